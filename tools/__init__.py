@@ -1,0 +1,1 @@
+"""Experiments, builders and benchmarks: run as ``python -m tools.<name>``."""

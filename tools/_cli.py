@@ -1,0 +1,63 @@
+"""Shared helpers for the tools' command lines: one-line errors and sub-command dispatch."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+
+class ToolError(Exception):
+    """An error to report as one line on stderr with a non-zero exit (no traceback)."""
+
+
+class SubcommandModule(Protocol):
+    """A module implementing one sub-command."""
+
+    HELP: str
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None: ...
+
+    def run(self, args: argparse.Namespace) -> int: ...
+
+
+def run_guarded(fn: Callable[[], int], prog: str) -> int:
+    """Run ``fn``; turn expected errors into ``prog: error: ...`` on stderr and exit code 2."""
+    try:
+        return fn()
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except (ToolError, OSError, ValueError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"{prog}: error: {msg}", file=sys.stderr)
+        return 2
+
+
+def dispatch(
+    prog: str, description: str, subcommands: dict[str, str], argv: Sequence[str] | None = None
+) -> int:
+    """Build ``prog SUBCOMMAND ...`` from modules named in ``subcommands`` (name -> module path).
+
+    Each module provides ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``. Modules are
+    imported lazily so one sub-command's heavy imports (torch) do not slow the others.
+    """
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv_list if not a.startswith("-")), None)
+    modules: dict[str, SubcommandModule] = {}
+    for name, module_path in subcommands.items():
+        if chosen == name:
+            module: SubcommandModule = importlib.import_module(module_path)  # type: ignore[assignment]
+            modules[name] = module
+            p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+            module.add_arguments(p)
+        else:
+            sub.add_parser(name, help=f"see `{prog} {name} --help`")
+    args = parser.parse_args(argv_list)
+    mod = modules[args.command]
+    return run_guarded(lambda: mod.run(args), f"{prog} {args.command}")

@@ -1,0 +1,1 @@
+"""Benchmarks that print figures: ``python -m tools.bench composer|mock|companion|replay``."""

@@ -1,0 +1,17 @@
+"""``python -m tools.bench composer|mock|companion|replay ...``: print measured figures."""
+
+from __future__ import annotations
+
+import sys
+
+from tools._cli import dispatch
+
+SUBCOMMANDS = {
+    "composer": "tools.bench.composer",
+    "mock": "tools.bench.mock",
+    "companion": "tools.bench.companion",
+    "replay": "tools.bench.replay",
+}
+
+if __name__ == "__main__":
+    sys.exit(dispatch("python -m tools.bench", __doc__ or "", SUBCOMMANDS))
