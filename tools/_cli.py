@@ -52,7 +52,7 @@ def dispatch(
     modules: dict[str, SubcommandModule] = {}
     for name, module_path in subcommands.items():
         if chosen == name:
-            module: SubcommandModule = importlib.import_module(module_path)  # type: ignore[assignment]
+            module: SubcommandModule = importlib.import_module(module_path)
             modules[name] = module
             p = sub.add_parser(name, help=module.HELP, description=module.HELP)
             module.add_arguments(p)

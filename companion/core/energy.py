@@ -22,6 +22,8 @@ Examples
 >>> p = PAPER_PROFILE
 >>> round(range_m(p.battery_capacity_j, 20.0), 2)
 12257.28
+>>> round(energy_per_metre_j_m(p, p.base_speed_m_s, 0.0), 6)
+20.0
 >>> abs(min_energy_speed_m_s(p, p.reference_payload_kg) - kmh_to_m_s(70.0)) < 0.05
 True
 """
@@ -127,7 +129,7 @@ def power_w(profile: DroneProfile, speed_m_s: float, payload_kg: float) -> float
 
     Examples
     --------
-    >>> power_w(PHANTOM3_PROFILE, 10.0, 0.0) > 100.0
+    >>> 50.0 < power_w(PHANTOM3_PROFILE, 10.0, 0.0) < 200.0
     True
     """
     _check(profile, speed_m_s, payload_kg)
@@ -281,8 +283,8 @@ def _calibrate_paper_profile() -> DroneProfile:
        reference payload (0.5 kg, the mean package of the request generator); E_pm stays convex
        with the operating range 70-120 km/h after its minimum, as the paper assumes;
     2. the power-transfer efficiency η, which scales power uniformly (so it does not move the
-       minimum) to give E_pm = 20 J/m at 105 km/h with the reference payload, the paper's
-       worked example (245,145.6 J / 20 J/m = 12,257.28 m).
+       minimum) to give E_pm = 20 J/m at 105 km/h for the empty drone, the paper's worked
+       example (245,145.6 J / 20 J/m = 12,257.28 m); payloads consume more.
     """
     base = replace(
         PHANTOM3_PROFILE,
@@ -290,6 +292,7 @@ def _calibrate_paper_profile() -> DroneProfile:
         min_speed_m_s=kmh_to_m_s(70.0),
         base_speed_m_s=kmh_to_m_s(105.0),
         max_speed_m_s=kmh_to_m_s(120.0),
+        charger_power_w=PAPER_CHARGER_POWER_W,
     )
     target = kmh_to_m_s(70.0)
     lo, hi = 1e-3, 1.0  # smaller drag -> faster optimum
@@ -301,10 +304,22 @@ def _calibrate_paper_profile() -> DroneProfile:
         else:
             hi = mid
     dragged = base.with_drag_scale(math.sqrt(lo * hi))
-    epm_at_base = energy_per_metre_j_m(dragged, dragged.base_speed_m_s, base.reference_payload_kg)
+    epm_at_base = energy_per_metre_j_m(dragged, dragged.base_speed_m_s, 0.0)
     eta = dragged.power_efficiency * epm_at_base / PAPER_EPM_AT_BASE_J_M
     return replace(dragged, power_efficiency=eta)
 
+
+PAPER_CHARGER_POWER_W = 450.0
+"""Rooftop pad power of the ``paper`` profile (an assumption; the paper gives none).
+
+With DJI's 100 W charger every joule flown at 105 km/h costs more time to recharge than the
+faster flight saves (break-even is about 350 W for the reference payload), which would contradict
+the paper's premise that speeding up shortens deliveries. 450 W (0-100 % in 9 min) keeps that
+premise; the ``phantom3`` profile keeps the real 100 W charger.
+"""
+
+LANDING_RESERVE_PCT = 10.0
+"""Battery share the planners keep for arrival (landing, go-around); never planned below."""
 
 PAPER_EPM_AT_BASE_J_M = 20.0
 """The paper's example consumption for the Phantom 3 (section IV.B)."""
