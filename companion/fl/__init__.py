@@ -1,0 +1,1 @@
+"""Federated learning between companions: wire format, round state machine, aggregation."""

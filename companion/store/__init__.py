@@ -1,0 +1,1 @@
+"""Durable per-drone storage (SQLite WAL flight history)."""
