@@ -15,7 +15,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from companion.core.energy import LANDING_RESERVE_PCT, get_profile
-from companion.core.requests import RequestParams, generate_requests, needs_recharge
+from companion.core.model import DeliveryWindow, Request
+from companion.core.requests import (
+    RequestParams,
+    generate_requests,
+    needs_recharge,
+    nominal_delivery_s,
+    validate_request,
+)
 from companion.core.skyway import (
     BuildParams,
     build_skyway,
@@ -73,6 +80,15 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from None
+
+
 def _fmt_stats(values: Sequence[float], unit: str) -> str:
     return (
         f"min {min(values):.0f}{unit}  mean {statistics.fmean(values):.0f}{unit}  "
@@ -110,6 +126,21 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _route(args: argparse.Namespace) -> int:
+    net = network_or_default(args.network)
+    profile = get_profile(args.profile)
+    packages = tuple(args.packages)
+    request = Request(0, args.source, args.destination, packages, DeliveryWindow(0.0, 1e9))
+    validate_request(net, profile, request)
+    path = net.shortest_path(args.source, args.destination)
+    print(f"path      {' -> '.join(map(str, path))} ({len(path) - 1} segments)")
+    print(f"distance  {net.path_length_m(path):.0f} m")
+    nominal = nominal_delivery_s(net, profile, path, packages)
+    print(f"nominal   {nominal:.0f} s at base speed, recharging at every intermediate node")
+    print(f"recharge  {'needed' if needs_recharge(net, profile, request) else 'not needed'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``tools.skyway`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -130,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
     i.add_argument("--requests", type=int, default=1700, help="requests to draw (default 1700)")
     i.set_defaults(func=_info)
+    r = sub.add_parser("route", help="check a request and print its shortest path")
+    r.add_argument("--network", default=None, help="network JSON (default: the embedded one)")
+    r.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
+    r.add_argument("--from", dest="source", type=int, required=True, help="source node id")
+    r.add_argument("--to", dest="destination", type=int, required=True, help="destination id")
+    r.add_argument("--packages", type=_floats, default=[0.5], help="package kg, comma-separated")
+    r.set_defaults(func=_route)
     return parser
 
 
