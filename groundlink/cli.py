@@ -1,22 +1,265 @@
-"""``groundlink``: command-line entry point."""
+"""``groundlink``: the ground station: monitor a swarm live, record tlogs, replay recorded tlogs."""
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
+
+from groundlink.fleet import FleetReducer, FleetState
+from groundlink.link import EndpointError, parse_endpoint
+
+DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
+
+
+class CliError(Exception):
+    """A one-line user error (printed without a traceback, exit code 2)."""
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
+def _rate(text: str) -> float | None:
+    if text.lower() == "max":
+        return None
+    try:
+        return _positive(text)
+    except argparse.ArgumentTypeError:
+        msg = f"rate must be 1, 10, max or a positive number: {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (sub-commands are added as their issues land)."""
-    return argparse.ArgumentParser(prog="groundlink", description=__doc__)
+    """The argument parser."""
+    parser = argparse.ArgumentParser(prog="groundlink", description=__doc__)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    mon = sub.add_parser(
+        "monitor",
+        help="live terminal view of every system on a MAVLink link",
+        description="Live view: one row per system, swarm summary, alerts.",
+    )
+    mon.add_argument(
+        "--listen", default=DEFAULT_LISTEN, help=f"connection string (default {DEFAULT_LISTEN})"
+    )
+    mon.add_argument("--plain", action="store_true", help="print a compact text view every second")
+    mon.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds")
+
+    rec = sub.add_parser(
+        "record",
+        help="write a MAVLink link to a standard tlog",
+        description="Record every valid frame with its arrival time (standard tlog).",
+    )
+    rec.add_argument("--listen", required=True, help="connection string, e.g. udpin:0.0.0.0:14550")
+    rec.add_argument("--out", required=True, type=Path, metavar="FILE.tlog", help="tlog to write")
+    rec.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds")
+
+    rep = sub.add_parser(
+        "replay",
+        help="replay a recorded tlog through the monitor's state, report and plot it",
+        description=(
+            "Replay a tlog (QGroundControl, MAVProxy, Mission Planner or our own) through the "
+            "same reducer as the monitor; optionally forward it, predict, report and plot."
+        ),
+    )
+    rep.add_argument("file", type=Path, metavar="FILE.tlog")
+    rep.add_argument(
+        "--rate", type=_rate, default=1.0, help="1, 10 (x real time) or max (default 1)"
+    )
+    rep.add_argument("--forward", metavar="URL", help="re-send the frames, e.g. udpout:HOST:PORT")
+    rep.add_argument(
+        "--predict", action="store_true", help="run the companion's feature pipeline + predictor"
+    )
+    rep.add_argument("--report", type=Path, metavar="OUT.json", help="write the report JSON")
+    rep.add_argument("--plot", type=Path, metavar="OUT.png", help="write the plot PNG")
+    rep.add_argument(
+        "--show", action="store_true", help="show the monitor view even with --report/--plot"
+    )
+    rep.add_argument("--plain", action="store_true", help="show the view as plain text")
+    return parser
+
+
+def _print_state(state: FleetState) -> None:
+    from groundlink.monitor.view import render_plain
+
+    print(render_plain(state), flush=True)
+    print(flush=True)
+
+
+def _use_tui(plain: bool) -> bool:
+    if plain:
+        return False
+    if not sys.stdout.isatty():
+        print("groundlink: stdout is not a terminal, using --plain", file=sys.stderr)
+        return False
+    return True
+
+
+async def _monitor_plain(listen: str, duration_s: float | None) -> int:
+    from groundlink.link import open_link
+    from groundlink.monitor.live import pump
+
+    link = await open_link(parse_endpoint(listen))
+    host, port = link.local_address
+    print(f"groundlink monitor: listening on {host}:{port}", file=sys.stderr, flush=True)
+    reducer = FleetReducer()
+    stop = asyncio.Event()
+    task = asyncio.create_task(pump(link, reducer, stop=stop))
+    loop = asyncio.get_running_loop()
+    start = loop.time()
+    try:
+        while duration_s is None or loop.time() - start < duration_s:
+            wait = 1.0 if duration_s is None else min(1.0, duration_s - (loop.time() - start))
+            await asyncio.sleep(max(0.0, wait))
+            _print_state(reducer.snapshot(time.time()))
+    finally:
+        stop.set()
+        await task
+        await link.close()
+    return 0
+
+
+def _run_monitor(args: argparse.Namespace) -> int:
+    endpoint = parse_endpoint(args.listen)
+    if endpoint.scheme == "udpout":
+        raise CliError("--listen needs udpin:, tcp: or tcpin: (udpout only sends)")
+    if not _use_tui(args.plain):
+        return asyncio.run(_monitor_plain(args.listen, args.duration))
+    from groundlink.link import open_link
+    from groundlink.monitor.app import MonitorApp
+    from groundlink.monitor.live import pump
+
+    reducer = FleetReducer()
+
+    async def source() -> None:
+        link = await open_link(endpoint)
+        try:
+            await pump(link, reducer)
+        finally:
+            await link.close()
+
+    MonitorApp(reducer, source=source, duration_s=args.duration).run()
+    return 0
+
+
+def _run_record(args: argparse.Namespace) -> int:
+    from groundlink.record import print_ready, record
+
+    endpoint = parse_endpoint(args.listen)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    result = asyncio.run(
+        record(
+            endpoint,
+            args.out,
+            duration_s=args.duration,
+            on_ready=print_ready("groundlink record: listening"),
+            progress=sys.stderr,
+        )
+    )
+    print(
+        f"groundlink record: {result.frames} frames ({result.bytes_written} bytes, "
+        f"{result.bad_bytes} bad bytes dropped) in {result.duration_s:.1f} s -> {result.path}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    from groundlink.replay import ReplaySession, replay, write_plot, write_report
+
+    path: Path = args.file
+    if not path.is_file():
+        raise CliError(f"no such tlog: {path}")
+    data = path.read_bytes()
+    forward = parse_endpoint(args.forward) if args.forward else None
+    if forward is not None and forward.scheme not in ("udpout", "tcp"):
+        raise CliError("--forward needs udpout:HOST:PORT or tcp:HOST:PORT")
+    predictor = None
+    if args.predict:
+        from groundlink.predict import load_companion_predictor
+
+        print("groundlink replay: loading the predictor ...", file=sys.stderr, flush=True)
+        predictor = load_companion_predictor()
+    session = ReplaySession(predictor=predictor)
+    show = args.show or (args.report is None and args.plot is None)
+    started = time.monotonic()
+
+    def progress(state: FleetState) -> None:
+        print(
+            f"groundlink replay: {state.summary.messages} messages, "
+            f"log t={session.timeline_s:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    if show and _use_tui(args.plain):
+        from groundlink.monitor.app import MonitorApp
+
+        async def source() -> None:
+            await replay(session, data, rate=args.rate, forward=forward)
+
+        MonitorApp(session.reducer, source=source, state_fn=session.state).run()
+        wall_s = time.monotonic() - started
+    else:
+        display = _print_state if show else progress
+        period = 1.0 if show else 5.0
+        wall_s = asyncio.run(
+            replay(
+                session,
+                data,
+                rate=args.rate,
+                forward=forward,
+                display=display,
+                display_period_s=period,
+            )
+        )
+    report = session.report(source=str(path), wall_s=wall_s)
+    if args.report is not None:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        write_report(report, args.report)
+    if args.plot is not None:
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        write_plot(session, args.plot, title=path.name)
+    m = report["messages"]
+    print(
+        f"groundlink replay: {m['total']} messages, {len(m['by_type'])} types, "
+        f"{m['bad_bytes']} bad bytes, {report['duration_s']:.1f} s of log in {wall_s:.2f} s"
+        + (f"; report -> {args.report}" if args.report else "")
+        + (f"; plot -> {args.plot}" if args.plot else ""),
+        file=sys.stderr,
+    )
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    build_parser().parse_args(argv)
-    return 0
+    args = build_parser().parse_args(argv)
+    handlers = {"monitor": _run_monitor, "record": _run_record, "replay": _run_replay}
+    prog = f"groundlink {args.command}"
+    from groundlink.predict import PredictUnavailableError
+
+    try:
+        return handlers[args.command](args)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except (CliError, EndpointError, PredictUnavailableError, OSError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    with contextlib.suppress(BrokenPipeError):
+        sys.exit(main())

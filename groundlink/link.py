@@ -1,0 +1,208 @@
+"""MAVLink connection strings and the thin asyncio byte transports behind them.
+
+Connection strings follow MAVProxy / mavutil:
+
+* ``udpin:HOST:PORT``: listen for UDP datagrams on HOST:PORT (port 0: any free port);
+* ``udpout:HOST:PORT``: send UDP datagrams to HOST:PORT (replies are received too);
+* ``tcp:HOST:PORT``: connect to a TCP server;
+* ``tcpin:HOST:PORT``: accept TCP clients on HOST:PORT.
+
+:func:`parse_endpoint` is pure; :func:`open_link` is the asyncio edge.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from dataclasses import dataclass
+from typing import Final
+
+SCHEMES: Final = ("udpin", "udpout", "tcp", "tcpin")
+QUEUE_LIMIT: Final = 10_000
+
+
+class EndpointError(ValueError):
+    """A connection string is malformed."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed connection string."""
+
+    scheme: str
+    host: str
+    port: int
+
+    def __str__(self) -> str:
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+def parse_endpoint(text: str) -> Endpoint:
+    """Parse ``SCHEME:HOST:PORT`` (``udp:`` is accepted as ``udpin:``).
+
+    Raises
+    ------
+    EndpointError
+        With a one-line reason.
+    """
+    parts = text.strip().split(":")
+    if len(parts) != 3:
+        raise EndpointError(f"bad connection string {text!r}: expected SCHEME:HOST:PORT")
+    scheme, host, port_text = parts
+    scheme = scheme.lower()
+    if scheme == "udp":
+        scheme = "udpin"
+    if scheme not in SCHEMES:
+        raise EndpointError(f"bad connection string {text!r}: scheme must be one of {SCHEMES}")
+    if not host:
+        raise EndpointError(f"bad connection string {text!r}: empty host")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise EndpointError(f"bad connection string {text!r}: port is not a number") from None
+    if not 0 <= port <= 65535:
+        raise EndpointError(f"bad connection string {text!r}: port out of range")
+    if port == 0 and scheme in ("udpout", "tcp"):
+        raise EndpointError(f"bad connection string {text!r}: port 0 needs udpin or tcpin")
+    return Endpoint(scheme, host, port)
+
+
+class Link:
+    """An open byte link: :meth:`recv` incoming chunks, :meth:`send` outgoing ones.
+
+    Incoming chunks are queued (at most :data:`QUEUE_LIMIT`; beyond that they are dropped and
+    counted in ``dropped``).
+    """
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.local_address: tuple[str, int] = ("", 0)
+        self.dropped = 0
+        self.sent_bytes = 0
+        self._queue: asyncio.Queue[bytes] = asyncio.Queue()
+        self._udp: asyncio.DatagramTransport | None = None
+        self._peer: tuple[str, int] | None = None
+        self._writers: list[asyncio.StreamWriter] = []
+        self._server: asyncio.Server | None = None
+        self._tasks: set[asyncio.Task[None]] = set()
+
+    def _push(self, data: bytes) -> None:
+        if self._queue.qsize() >= QUEUE_LIMIT:
+            self.dropped += 1
+            return
+        self._queue.put_nowait(data)
+
+    async def recv(self, timeout_s: float | None = None) -> bytes | None:
+        """The next incoming chunk, or ``None`` after ``timeout_s`` seconds."""
+        try:
+            return await asyncio.wait_for(self._queue.get(), timeout_s)
+        except TimeoutError:
+            return None
+
+    def send(self, data: bytes) -> None:
+        """Send ``data`` to the peer(s); silently nothing if no peer is known yet."""
+        if self._udp is not None:
+            if self.endpoint.scheme == "udpout":
+                self._udp.sendto(data)
+            elif self._peer is not None:
+                self._udp.sendto(data, self._peer)
+            else:
+                return
+            self.sent_bytes += len(data)
+            return
+        for writer in list(self._writers):
+            if writer.is_closing():
+                self._writers.remove(writer)
+                continue
+            writer.write(data)
+            self.sent_bytes += len(data)
+
+    async def drain(self) -> None:
+        """Wait until TCP buffers are flushed (no-op for UDP)."""
+        for writer in list(self._writers):
+            with contextlib.suppress(ConnectionError):
+                await writer.drain()
+
+    async def close(self) -> None:
+        """Close sockets and reader tasks."""
+        if self._udp is not None:
+            self._udp.close()
+        for task in list(self._tasks):
+            task.cancel()
+        for writer in self._writers:
+            writer.close()
+        if self._server is not None:
+            self._server.close()
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._server.wait_closed(), 1.0)
+        for task in list(self._tasks):
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+    async def _reader(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._writers.append(writer)
+        try:
+            while True:
+                chunk = await reader.read(65536)
+                if not chunk:
+                    break
+                self._push(chunk)
+        except ConnectionError:
+            pass
+        finally:
+            writer.close()
+
+    def _spawn(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        task = asyncio.get_running_loop().create_task(self._reader(reader, writer))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+
+class _Datagrams(asyncio.DatagramProtocol):
+    def __init__(self, link: Link) -> None:
+        self.link = link
+
+    def datagram_received(self, data: bytes, addr: tuple[str | object, int]) -> None:
+        if self.link.endpoint.scheme == "udpin":
+            self.link._peer = (str(addr[0]), int(addr[1]))
+        self.link._push(data)
+
+    def error_received(self, exc: Exception) -> None:  # e.g. ICMP port unreachable
+        self.link.dropped += 1
+
+
+async def open_link(endpoint: Endpoint) -> Link:
+    """Open ``endpoint``; ``link.local_address`` holds the bound address (useful with port 0).
+
+    Raises
+    ------
+    OSError
+        If the socket cannot be opened (port in use, host unknown, connection refused).
+    """
+    loop = asyncio.get_running_loop()
+    link = Link(endpoint)
+    if endpoint.scheme == "udpin":
+        transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Datagrams(link), local_addr=(endpoint.host, endpoint.port)
+        )
+        link._udp = transport
+    elif endpoint.scheme == "udpout":
+        transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Datagrams(link), remote_addr=(endpoint.host, endpoint.port)
+        )
+        link._udp = transport
+    elif endpoint.scheme == "tcp":
+        reader, writer = await asyncio.open_connection(endpoint.host, endpoint.port)
+        link._spawn(reader, writer)
+        sock = writer.get_extra_info("sockname")
+        link.local_address = (str(sock[0]), int(sock[1]))
+        return link
+    else:
+        server = await asyncio.start_server(link._spawn, endpoint.host, endpoint.port)
+        link._server = server
+        sock = server.sockets[0].getsockname()
+        link.local_address = (str(sock[0]), int(sock[1]))
+        return link
+    sock = transport.get_extra_info("sockname")
+    link.local_address = (str(sock[0]), int(sock[1]))
+    return link
