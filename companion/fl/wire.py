@@ -1,0 +1,399 @@
+"""Compact, authenticated datagrams between companions (pure; no sockets, time passed in).
+
+Datagram layout (big-endian), at most ``MAX_DATAGRAM`` = 1,200 bytes::
+
+    magic      2  b"FS"
+    version    1  WIRE_VERSION (1)
+    msg_type   1  MsgType
+    swarm_id   4  the swarm this datagram belongs to
+    sender     2  sender node id (1..65535)
+    round      4  federated round number
+    chunk_idx  2  0..chunk_cnt-1
+    chunk_cnt  2  1..MAX_CHUNKS
+    counter    8  per-sender strictly increasing counter (anti-replay)
+    length     2  payload bytes in this datagram
+    payload    length
+    mac        32 HMAC-SHA256(swarm key, every byte before it)
+
+API
+---
+``codec = WireCodec(swarm_id, node_id, key, counter_start=...)``
+
+* ``codec.encode(msg_type, round_no, payload) -> list[bytes]``: one datagram per chunk.
+* ``codec.decode(datagram, now_s) -> WireMessage | None``: verify, de-duplicate and reassemble;
+  returns the whole message once its last chunk is in, else None. Nothing raises: every
+  rejection is counted in ``codec.stats`` (:class:`WireStats`).
+* ``encode_weights(list[np.ndarray]) -> bytes`` / ``decode_weights(bytes)``: float32 arrays,
+  shape header + raw little-endian data (raises :class:`WireFormatError` on bad input).
+
+Replay: each sender's counter must increase; an IPsec-style 64-entry window accepts
+reordered datagrams once. ``counter_start`` must exceed anything a previous run of the same
+node sent: the edge passes e.g. ``time.time_ns() // 1000`` (µs), which a node never outruns.
+Chunks of one message (same sender, type, round and chunk count) from different transmissions
+are merged, so re-sending an unchanged message fills the holes left by lost datagrams.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+import hmac
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "HEADER",
+    "MAC_LEN",
+    "MAX_CHUNKS",
+    "MAX_DATAGRAM",
+    "MAX_PAYLOAD",
+    "WIRE_VERSION",
+    "MsgType",
+    "WireCodec",
+    "WireFormatError",
+    "WireMessage",
+    "WireStats",
+    "decode_weights",
+    "encode_weights",
+]
+
+MAGIC = b"FS"
+WIRE_VERSION = 1
+HEADER = struct.Struct(">2sBBIHIHHQH")
+MAC_LEN = 32
+MAX_DATAGRAM = 1200
+MAX_PAYLOAD = MAX_DATAGRAM - HEADER.size - MAC_LEN
+MAX_CHUNKS = 4096
+"""Largest message: 4,096 × 1,140 B ≈ 4.6 MB (about 1.1 M float32 weights)."""
+REPLAY_WINDOW = 64
+MAX_REASSEMBLIES = 64
+REASSEMBLY_TIMEOUT_S = 30.0
+
+
+class WireFormatError(ValueError):
+    """A payload could not be encoded or decoded."""
+
+
+class MsgType(enum.IntEnum):
+    """What a datagram carries."""
+
+    HEARTBEAT = 1
+    MODEL = 2  # leader -> follower: global model, please train
+    UPDATE = 3  # follower -> leader: trained weights + predictions
+    APP = 4  # application payload (e.g. the plan)
+    RESULT = 5  # leader -> all: the aggregated global model
+    POLL = 6  # leader -> follower: you have the model, your update did not arrive
+
+
+@dataclass(frozen=True, slots=True)
+class WireMessage:
+    """A verified, reassembled message."""
+
+    sender: int
+    msg_type: MsgType
+    round_no: int
+    payload: bytes
+    at_s: float
+
+
+@dataclass(slots=True)
+class WireStats:
+    """Counters for every datagram seen (accepted or why it was rejected)."""
+
+    datagrams_in: int = 0
+    accepted: int = 0
+    messages: int = 0
+    truncated: int = 0
+    oversized: int = 0
+    bad_magic: int = 0
+    bad_version: int = 0
+    wrong_swarm: int = 0
+    forged: int = 0
+    replayed: int = 0
+    malformed: int = 0
+    own: int = 0
+    duplicate_chunks: int = 0
+    reassembly_dropped: int = 0
+    datagrams_out: int = 0
+    bytes_out: int = 0
+
+    @property
+    def rejected(self) -> int:
+        """All datagrams refused before reassembly."""
+        return (
+            self.truncated
+            + self.oversized
+            + self.bad_magic
+            + self.bad_version
+            + self.wrong_swarm
+            + self.forged
+            + self.replayed
+            + self.malformed
+        )
+
+
+@dataclass(slots=True)
+class _ReplayWindow:
+    highest: int = -1
+    seen: int = 0  # bit i set: counter highest - i seen
+
+    def check_and_set(self, counter: int) -> bool:
+        if counter > self.highest:
+            shift = counter - self.highest
+            self.seen = ((self.seen << shift) | 1) & ((1 << REPLAY_WINDOW) - 1)
+            if self.highest < 0:
+                self.seen = 1
+            self.highest = counter
+            return True
+        offset = self.highest - counter
+        if offset >= REPLAY_WINDOW or (self.seen >> offset) & 1:
+            return False
+        self.seen |= 1 << offset
+        return True
+
+
+@dataclass(slots=True)
+class _Reassembly:
+    count: int
+    started_s: float
+    chunks: dict[int, bytes] = field(default_factory=dict)
+
+
+class WireCodec:
+    """Encodes, authenticates and reassembles one node's datagrams.
+
+    Parameters
+    ----------
+    swarm_id : int
+        32-bit swarm id; datagrams of other swarms are rejected.
+    node_id : int
+        This node's id (1..65535).
+    key : bytes
+        The per-swarm HMAC key (at least 16 bytes).
+    counter_start : int
+        First counter value this node sends (see the module notes).
+    max_datagram : int
+        Datagram size limit (≤ 1,200).
+    """
+
+    def __init__(
+        self,
+        swarm_id: int,
+        node_id: int,
+        key: bytes,
+        *,
+        counter_start: int = 1,
+        max_datagram: int = MAX_DATAGRAM,
+    ) -> None:
+        if not 0 <= swarm_id <= 0xFFFFFFFF:
+            raise ValueError("swarm_id must fit in 32 bits")
+        if not 1 <= node_id <= 0xFFFF:
+            raise ValueError("node_id must be 1..65535")
+        if len(key) < 16:
+            raise ValueError("the swarm key must be at least 16 bytes")
+        if not HEADER.size + MAC_LEN < max_datagram <= MAX_DATAGRAM:
+            raise ValueError(f"max_datagram must be in ({HEADER.size + MAC_LEN}, {MAX_DATAGRAM}]")
+        self.swarm_id = swarm_id
+        self.node_id = node_id
+        self._key = bytes(key)
+        self._counter = max(0, counter_start)
+        self.max_datagram = max_datagram
+        self.max_payload = max_datagram - HEADER.size - MAC_LEN
+        self.stats = WireStats()
+        self._windows: dict[int, _ReplayWindow] = {}
+        self._partial: dict[tuple[int, int, int, int], _Reassembly] = {}
+
+    # ------------------------------------------------------------------ out
+    def _mac(self, data: bytes) -> bytes:
+        return hmac.new(self._key, data, hashlib.sha256).digest()
+
+    def encode(self, msg_type: MsgType, round_no: int, payload: bytes) -> list[bytes]:
+        """Split ``payload`` into authenticated datagrams (one or more chunks).
+
+        Raises
+        ------
+        WireFormatError
+            If the payload needs more than ``MAX_CHUNKS`` datagrams or ``round_no`` is invalid.
+        """
+        if not 0 <= round_no <= 0xFFFFFFFF:
+            raise WireFormatError("round number must fit in 32 bits")
+        step = self.max_payload
+        pieces = [payload[i : i + step] for i in range(0, len(payload), step)] or [b""]
+        if len(pieces) > MAX_CHUNKS:
+            raise WireFormatError(
+                f"message of {len(payload)} bytes needs {len(pieces)} chunks (max {MAX_CHUNKS})"
+            )
+        out: list[bytes] = []
+        for idx, piece in enumerate(pieces):
+            self._counter += 1
+            head = HEADER.pack(
+                MAGIC,
+                WIRE_VERSION,
+                int(msg_type),
+                self.swarm_id,
+                self.node_id,
+                round_no,
+                idx,
+                len(pieces),
+                self._counter,
+                len(piece),
+            )
+            body = head + piece
+            dgram = body + self._mac(body)
+            self.stats.datagrams_out += 1
+            self.stats.bytes_out += len(dgram)
+            out.append(dgram)
+        return out
+
+    # ------------------------------------------------------------------ in
+    def decode(self, datagram: bytes, now_s: float) -> WireMessage | None:
+        """Verify one datagram; return the complete message when its last chunk arrives."""
+        st = self.stats
+        st.datagrams_in += 1
+        n = len(datagram)
+        if n > self.max_datagram:
+            st.oversized += 1
+            return None
+        if n < HEADER.size + MAC_LEN:
+            st.truncated += 1
+            return None
+        magic, version, mtype, swarm, sender, round_no, idx, cnt, counter, length = (
+            HEADER.unpack_from(datagram, 0)
+        )
+        if magic != MAGIC:
+            st.bad_magic += 1
+            return None
+        if version != WIRE_VERSION:
+            st.bad_version += 1
+            return None
+        if HEADER.size + length + MAC_LEN != n:
+            if HEADER.size + length + MAC_LEN > n:
+                st.truncated += 1
+            else:
+                st.malformed += 1
+            return None
+        body = datagram[: n - MAC_LEN]
+        if not hmac.compare_digest(self._mac(body), datagram[n - MAC_LEN :]):
+            st.forged += 1
+            return None
+        # authenticated from here on; reject foreign swarms (same key, different id) too
+        if swarm != self.swarm_id:
+            st.wrong_swarm += 1
+            return None
+        if sender == self.node_id:
+            st.own += 1
+            return None
+        try:
+            kind = MsgType(mtype)
+        except ValueError:
+            st.malformed += 1
+            return None
+        if cnt == 0 or cnt > MAX_CHUNKS or idx >= cnt:
+            st.malformed += 1
+            return None
+        window = self._windows.setdefault(sender, _ReplayWindow())
+        if not window.check_and_set(counter):
+            st.replayed += 1
+            return None
+        st.accepted += 1
+        piece = bytes(datagram[HEADER.size : HEADER.size + length])
+        if cnt == 1:
+            st.messages += 1
+            return WireMessage(sender, kind, round_no, piece, now_s)
+        return self._reassemble(sender, kind, round_no, idx, cnt, piece, now_s)
+
+    def _reassemble(
+        self,
+        sender: int,
+        kind: MsgType,
+        round_no: int,
+        idx: int,
+        cnt: int,
+        piece: bytes,
+        now_s: float,
+    ) -> WireMessage | None:
+        self._expire(now_s)
+        key = (sender, int(kind), round_no, cnt)
+        ra = self._partial.get(key)
+        if ra is None:
+            if len(self._partial) >= MAX_REASSEMBLIES:
+                oldest = min(self._partial, key=lambda k: self._partial[k].started_s)
+                del self._partial[oldest]
+                self.stats.reassembly_dropped += 1
+            ra = self._partial[key] = _Reassembly(cnt, now_s)
+        if idx in ra.chunks:
+            self.stats.duplicate_chunks += 1
+            return None
+        ra.chunks[idx] = piece
+        if len(ra.chunks) < cnt:
+            return None
+        del self._partial[key]
+        self.stats.messages += 1
+        payload = b"".join(ra.chunks[i] for i in range(cnt))
+        return WireMessage(sender, kind, round_no, payload, now_s)
+
+    def _expire(self, now_s: float) -> None:
+        stale = [k for k, r in self._partial.items() if now_s - r.started_s > REASSEMBLY_TIMEOUT_S]
+        for k in stale:
+            del self._partial[k]
+            self.stats.reassembly_dropped += 1
+
+    def forget_round(self, sender: int, kind: MsgType, round_no: int) -> None:
+        """Drop partial reassemblies of one message (e.g. once it is no longer wanted)."""
+        for k in [k for k in self._partial if k[:3] == (sender, int(kind), round_no)]:
+            del self._partial[k]
+
+
+# ---------------------------------------------------------------------- model weights
+_WHEAD = struct.Struct("<4sH")
+_WMAGIC = b"FSW1"
+MAX_WEIGHTS = 16_000_000
+
+
+def encode_weights(weights: Sequence[npt.ArrayLike]) -> bytes:
+    """Serialise arrays as float32: ``FSW1``, count, then per array ndim, dims, raw data."""
+    parts = [_WHEAD.pack(_WMAGIC, len(weights))]
+    for w in weights:
+        a = np.ascontiguousarray(np.asarray(w, dtype="<f4"))
+        if a.ndim > 8:
+            raise WireFormatError("arrays with more than 8 dimensions are not supported")
+        parts.append(struct.pack(f"<B{a.ndim}I", a.ndim, *a.shape))
+        parts.append(a.tobytes())
+    return b"".join(parts)
+
+
+def decode_weights(data: bytes) -> list[npt.NDArray[np.float32]]:
+    """Inverse of :func:`encode_weights` (raises :class:`WireFormatError` on bad data)."""
+    if len(data) < _WHEAD.size:
+        raise WireFormatError("weights blob too short")
+    magic, count = _WHEAD.unpack_from(data, 0)
+    if magic != _WMAGIC:
+        raise WireFormatError("weights blob has a bad magic")
+    off = _WHEAD.size
+    out: list[npt.NDArray[np.float32]] = []
+    total = 0
+    for _ in range(count):
+        if off + 1 > len(data):
+            raise WireFormatError("weights blob truncated in an array header")
+        ndim = data[off]
+        off += 1
+        if ndim > 8 or off + 4 * ndim > len(data):
+            raise WireFormatError("weights blob has a bad array header")
+        shape = struct.unpack_from(f"<{ndim}I", data, off)
+        off += 4 * ndim
+        size = 1
+        for d in shape:
+            size *= d
+        total += size
+        if total > MAX_WEIGHTS or off + 4 * size > len(data):
+            raise WireFormatError("weights blob truncated or too large")
+        arr = np.frombuffer(data, dtype="<f4", count=size, offset=off).reshape(shape)
+        out.append(arr.astype(np.float32, copy=True))
+        off += 4 * size
+    if off != len(data):
+        raise WireFormatError("weights blob has trailing bytes")
+    return out
