@@ -88,30 +88,40 @@ def _writer(db: Path, start: int, stop: int) -> subprocess.Popen[str]:
     )
 
 
-def test_sigkill_mid_write_loses_nothing_committed_duplicates_nothing(tmp_path: Path) -> None:
-    db = tmp_path / "drone4.sqlite"
-    total = 3000
-    proc = _writer(db, 0, total)
-    assert proc.stdout is not None
-    committed: list[int] = []
-    for line in proc.stdout:
-        committed.append(int(line))
-        if len(committed) >= 400:
-            break
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(timeout=30)
-    assert proc.returncode == -signal.SIGKILL
-    # restart: the companion replays telemetry from the start of the flight
-    proc2 = _writer(db, 0, total)
-    out, _ = proc2.communicate(timeout=120)
-    assert proc2.returncode == 0
-    dup = int(out.strip().splitlines()[-1].split()[1])
-    assert dup >= len(committed)  # every committed sample was already there
+def _stored_times(db: Path) -> list[int]:
     with FlightHistory.open(db, drone_id=4) as h:
         h.begin_flight("flight-2", 0.0)
-        feats = h.new_history()
-        times = feats.t_s.astype(int).tolist()
-        assert times == list(range(total))  # nothing lost, nothing duplicated
-        assert set(committed) <= set(times)
+        times = [int(t) for t in h.new_history().t_s]
+        # features and energy of a second are one transaction: both or neither
+        assert [int(e.t_s) for e in h.energy()] == times
+        return times
+
+
+def test_sigkill_mid_write_loses_nothing_committed_duplicates_nothing(tmp_path: Path) -> None:
+    db = tmp_path / "drone4.sqlite"
+    total = 20_000  # more output than a pipe buffer holds: the writer is alive when killed
+    for kill_after in (300, 1500, 4000):
+        proc = _writer(db, 0, total)  # every (re)start replays the flight from its beginning
+        assert proc.stdout is not None
+        committed: list[int] = []
+        for line in proc.stdout:
+            committed.append(int(line))
+            if len(committed) >= kill_after:
+                break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        proc.stdout.close()
+        assert proc.returncode == -signal.SIGKILL
+        times = _stored_times(db)
+        assert set(committed) <= set(times)  # nothing committed was lost
+        assert times == list(range(len(times)))  # no duplicates, no holes
+    proc = _writer(db, 0, total)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    dup = int(out.strip().splitlines()[-1].split()[1])
+    assert dup >= 4000  # replayed samples were recognised, not stored twice
+    with FlightHistory.open(db, drone_id=4) as h:
+        h.begin_flight("flight-2", 0.0)
+        assert [int(t) for t in h.new_history().t_s] == list(range(total))
         assert [int(e.t_s) for e in h.energy()] == list(range(total))
-        assert h.counts()["features"] == total
+        assert h.counts()["features"] == total == h.counts()["energy"]
