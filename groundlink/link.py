@@ -140,7 +140,6 @@ class Link:
                 await task
 
     async def _reader(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self._writers.append(writer)
         try:
             while True:
                 chunk = await reader.read(65536)
@@ -153,6 +152,7 @@ class Link:
             writer.close()
 
     def _spawn(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._writers.append(writer)
         task = asyncio.get_running_loop().create_task(self._reader(reader, writer))
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)

@@ -1,0 +1,55 @@
+"""Connection strings and the UDP transport on loopback."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from groundlink.link import Endpoint, EndpointError, open_link, parse_endpoint
+
+
+def test_parse_endpoint() -> None:
+    assert parse_endpoint("udpin:0.0.0.0:14550") == Endpoint("udpin", "0.0.0.0", 14550)
+    assert parse_endpoint("udpout:127.0.0.1:14551") == Endpoint("udpout", "127.0.0.1", 14551)
+    assert parse_endpoint("udp:127.0.0.1:0") == Endpoint("udpin", "127.0.0.1", 0)
+    assert parse_endpoint("tcp:localhost:5760").scheme == "tcp"
+    assert str(parse_endpoint("tcpin:127.0.0.1:0")) == "tcpin:127.0.0.1:0"
+
+
+@pytest.mark.parametrize(
+    "text", ["", "udpin", "udpin:1.2.3.4", "serial:/dev/tty:1", "udpin::1", "udpin:h:x",
+             "udpin:h:70000", "udpout:h:0"],
+)  # fmt: skip
+def test_bad_endpoints(text: str) -> None:
+    with pytest.raises(EndpointError):
+        parse_endpoint(text)
+
+
+async def test_udp_round_trip() -> None:
+    server = await open_link(parse_endpoint("udpin:127.0.0.1:0"))
+    host, port = server.local_address
+    client = await open_link(parse_endpoint(f"udpout:{host}:{port}"))
+    try:
+        client.send(b"hello")
+        assert await server.recv(2.0) == b"hello"
+        server.send(b"back")  # udpin replies to the last sender
+        assert await client.recv(2.0) == b"back"
+        assert await server.recv(0.05) is None
+    finally:
+        await client.close()
+        await server.close()
+
+
+async def test_tcp_round_trip() -> None:
+    server = await open_link(parse_endpoint("tcpin:127.0.0.1:0"))
+    host, port = server.local_address
+    client = await open_link(parse_endpoint(f"tcp:{host}:{port}"))
+    try:
+        client.send(b"abc")
+        await client.drain()
+        assert await server.recv(2.0) == b"abc"
+    finally:
+        await client.close()
+        await server.close()
+        await asyncio.sleep(0)
