@@ -260,6 +260,10 @@ def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
         ax_v.plot(t, volts, linestyle="--", label=f"sys {sid} V")
         ax_spd.plot(t, gs, label=f"sys {sid} groundspeed")
         ax_spd.plot(t, aspd, linestyle=":", label=f"sys {sid} airspeed")
+    if not any(s.battery_pct is not None for s in session.samples):
+        ax_bat.text(0.5, 0.5, "no battery % reported", transform=ax_bat.transAxes, ha="center")
+    if session.predictor is not None and not session.predictions:
+        axes[2].text(0.5, 0.5, "no predictions", transform=axes[2].transAxes, ha="center")
     ax_bat.set_ylabel("battery %")
     ax_v.set_ylabel("battery V")
     ax_spd.set_ylabel("speed m/s")

@@ -168,3 +168,70 @@ def test_cli_record_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
                  "--duration", "0.3"]) == 0  # fmt: skip
     assert out.is_file()
     assert "0 frames" in capsys.readouterr().err
+
+
+def test_recorded_tlog_is_read_by_mavlogdump(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from groundlink.synth import swarm_tlog
+
+    path = tmp_path / "ours.tlog"
+    path.write_bytes(swarm_tlog(SwarmSpec(n_vehicles=2, duration_s=1.0)))
+    _, summary = read_tlog(path.read_bytes())
+    proc = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", "--quiet", "--show-types", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    if proc.returncode != 0 and "No module named" in proc.stderr:
+        pytest.skip("mavlogdump not importable as a module")
+    assert proc.returncode == 0, proc.stderr
+    types = set(proc.stdout.split())
+    assert {"HEARTBEAT", "ATTITUDE", "VFR_HUD"} <= types
+    proc = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert len([ln for ln in proc.stdout.splitlines() if ln.strip()]) == summary.total
+
+
+async def test_textual_monitor_shows_50_vehicles() -> None:
+    r = FleetReducer()
+    last = 0.0
+    for f in swarm_frames(SwarmSpec(n_vehicles=50, duration_s=1.0)):
+        last = f.timestamp_us * 1e-6
+        r.apply(f, last)
+    app = MonitorApp(r, clock=lambda: last, refresh_s=0.1)
+    async with app.run_test(size=(220, 70)) as pilot:
+        await pilot.pause(0.2)
+        from textual.widgets import DataTable
+
+        assert app.query_one("#systems", DataTable).row_count == 50
+        await pilot.press("q")
+
+
+async def test_textual_monitor_runs_a_replay(tlog_data_0: Path) -> None:
+    from groundlink.replay import ReplaySession, replay
+
+    session = ReplaySession()
+    data = tlog_data_0.read_bytes()
+
+    async def source() -> None:
+        await replay(session, data, rate=None)
+
+    app = MonitorApp(session.reducer, source=source, state_fn=session.state, refresh_s=0.1)
+    async with app.run_test() as pilot:
+        for _ in range(50):
+            await pilot.pause(0.05)
+            if session.counts.total == 1426:
+                break
+        await pilot.pause(0.2)
+        assert session.counts.total == 1426
+        assert app.last_state is not None and app.last_state.summary.messages == 1426
+        await pilot.press("q")
