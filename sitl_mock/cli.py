@@ -1,21 +1,180 @@
-"""``sitl-mock``: command-line entry point."""
+"""``sitl-mock``: run a swarm of mock MAVLink vehicles on UDP.
+
+Vehicle i (system id i, component 1) sends to its companion on UDP BASE_PORT+i-1 and to the
+ground station, and answers whoever sends it commands on its own socket.
+"""
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
+import logging
+import signal
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+
+from companion.core.skyway import SkywayError, network_or_default
+from sitl_mock.modes import Autopilot
+from sitl_mock.scenario import Scenario, ScenarioError, load_scenario
+from sitl_mock.server import Swarm, SwarmConfig
+
+PROG = "sitl-mock"
+
+
+class CliError(Exception):
+    """A one-line user error."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (sub-commands are added as their issues land)."""
-    return argparse.ArgumentParser(prog="sitl-mock", description=__doc__)
+    """The argument parser."""
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__)
+    p.add_argument("--swarm", type=int, default=1, metavar="N", help="number of vehicles (1)")
+    p.add_argument("--network", type=Path, metavar="FILE", help="skyway network JSON (default: "
+                   "the committed 208-node Manhattan network)")  # fmt: skip
+    p.add_argument("--scenario", type=Path, metavar="FILE.toml", help="payloads, start nodes, "
+                   "failures, link loss (see docs/sitl_mock.md)")  # fmt: skip
+    p.add_argument("--speedup", type=float, default=1.0, metavar="X",
+                   help="simulated seconds per wall second (1)")  # fmt: skip
+    p.add_argument("--base-port", type=int, default=14540, metavar="PORT",
+                   help="companion port of vehicle 1; vehicle i uses PORT+i-1 (14540)")  # fmt: skip
+    p.add_argument("--companion-host", default="127.0.0.1", metavar="HOST",
+                   help="where the companions listen (127.0.0.1)")  # fmt: skip
+    p.add_argument("--bind", default="127.0.0.1", metavar="HOST",
+                   help="address the vehicles' sockets bind to (127.0.0.1)")  # fmt: skip
+    p.add_argument(
+        "--gcs",
+        default="udpout:127.0.0.1:14550",
+        metavar="udpout:H:P",
+        help="ground station to send to, or 'none' (udpout:127.0.0.1:14550)",
+    )
+    p.add_argument("--sign-key", metavar="HEX", help="MAVLink 2 signing key, 64 hex digits")
+    p.add_argument("--record", type=Path, metavar="DIR", help="write one tlog per vehicle here")
+    p.add_argument("--truth", type=Path, metavar="FILE", help="ground truth JSON (default: "
+                   "DIR/ground_truth.json with --record)")  # fmt: skip
+    p.add_argument("--autopilot", choices=[a.value for a in Autopilot], default="ardupilot",
+                   help="which autopilot to imitate (ardupilot)")  # fmt: skip
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--status-every", type=float, default=5.0, metavar="S",
+                   help="print a status line every S wall seconds (5; 0 = never)")  # fmt: skip
+    p.add_argument("-v", "--verbose", action="store_true", help="log every dropped datagram")
+    return p
+
+
+def parse_gcs(text: str) -> tuple[str, int] | None:
+    """``udpout:HOST:PORT`` -> (host, port); ``none`` -> None."""
+    if text.lower() == "none":
+        return None
+    scheme, _, rest = text.partition(":")
+    host, _, port = rest.rpartition(":")
+    if scheme != "udpout" or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise CliError(f"--gcs must look like udpout:HOST:PORT or be 'none', got {text!r}")
+    return host, int(port)
+
+
+def parse_key(text: str | None) -> bytes | None:
+    """64 hex digits -> 32-byte key."""
+    if text is None:
+        return None
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise CliError("--sign-key must be hexadecimal") from None
+    if len(key) != 32:
+        raise CliError(f"--sign-key must be 64 hex digits (32 bytes), got {len(text)} digits")
+    return key
+
+
+def make_config(args: argparse.Namespace) -> SwarmConfig:
+    """Validate arguments into a :class:`SwarmConfig`."""
+    if not 1 <= args.swarm <= 255:
+        raise CliError(f"--swarm must be 1..255, got {args.swarm}")
+    if not 0.0 < args.speedup <= 1000.0:
+        raise CliError(f"--speedup must be in (0, 1000], got {args.speedup:g}")
+    if not 1 <= args.base_port <= 65535 - args.swarm + 1:
+        raise CliError(f"--base-port {args.base_port} leaves no room for {args.swarm} vehicles")
+    if args.duration is not None and not args.duration > 0.0:
+        raise CliError(f"--duration must be positive, got {args.duration:g}")
+    try:
+        network = network_or_default(args.network)
+    except SkywayError as exc:
+        raise CliError(str(exc)) from None
+    scenario = load_scenario(args.scenario) if args.scenario is not None else Scenario()
+    truth = args.truth
+    if truth is None and args.record is not None:
+        truth = args.record / "ground_truth.json"
+    return SwarmConfig(
+        count=args.swarm,
+        network=network,
+        scenario=scenario,
+        autopilot=Autopilot(args.autopilot),
+        speedup=args.speedup,
+        base_port=args.base_port,
+        companion_host=args.companion_host,
+        bind_host=args.bind,
+        gcs=parse_gcs(args.gcs),
+        sign_key=parse_key(args.sign_key),
+        record_dir=args.record,
+        truth_path=truth,
+    )
+
+
+async def _run(config: SwarmConfig, duration: float | None, status_every: float) -> int:
+    swarm = Swarm(config)
+    await swarm.start()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, swarm.stop)
+    ports = ", ".join(f"#{ep.vehicle.sysid}:{ep.local_port}" for ep in swarm.endpoints)
+    print(
+        f"{PROG}: {len(swarm.vehicles)} vehicle(s) ({config.autopilot.value}) "
+        f"at x{config.speedup:g};"
+        f" sockets {ports}; companions on {config.companion_host}:{config.base_port}+",
+        file=sys.stderr,
+        flush=True,
+    )
+
+    def status(s: Swarm) -> None:
+        print(f"{PROG}: {s.status_line()}", file=sys.stderr, flush=True)
+
+    await swarm.run(duration, status if status_every > 0 else None, status_every or 5.0)
+    dropped = {
+        k: sum(v.stats.as_dict()[k] for v in swarm.vehicles)
+        for k in ("bad_frames", "truncated", "bad_signature", "other_target", "unknown_msgid",
+                  "malformed", "unsupported_command", "handler_errors")
+    }  # fmt: skip
+    sent = sum(v.stats.messages_out for v in swarm.vehicles)
+    bad = ", ".join(f"{k} {n}" for k, n in dropped.items() if n) or "none"
+    print(
+        f"{PROG}: stopped at t={swarm.clock.now():.1f}s; {sent} messages sent; "
+        f"dropped input: {bad}",
+        file=sys.stderr,
+    )
+    if config.truth_path is not None:
+        print(f"{PROG}: ground truth in {config.truth_path}", file=sys.stderr)
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    build_parser().parse_args(argv)
-    return 0
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    try:
+        config = make_config(args)
+        return asyncio.run(_run(config, args.duration, args.status_every))
+    except (CliError, ScenarioError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{PROG}: error: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":
