@@ -281,6 +281,11 @@ class MavlinkEndpoint:
             self._buf.clear()
         return self._take_events()
 
+    def reset_stream(self) -> None:
+        """Forget a partial frame (a stream transport reconnected)."""
+        self.stats.skipped_bytes += len(self._buf)
+        self._buf.clear()
+
     def _frames(self, *, final: bool) -> list[tuple[bytearray, Any]]:
         """Split the buffer into candidate frames, re-synchronising byte by byte on garbage."""
         buf = self._buf

@@ -1,0 +1,304 @@
+"""Thin asyncio edge: runs a :class:`~companion.link.codec.MavlinkEndpoint` over UDP or TCP.
+
+API
+---
+``link = MavlinkLink(EndpointConfig(vehicle_sysid=1), "udpin:0.0.0.0:14540", on_event)``
+
+* ``await link.start()`` / ``await link.close()`` (or ``async with link:``).
+* ``on_event(event)`` is called (synchronously, on the loop) for every
+  :data:`~companion.link.codec.LinkEvent`.
+* ``link.send_command(spec, supersede=False) -> int`` fire-and-forget (events report the
+  outcome); ``await link.command(spec)`` waits and returns the
+  :class:`~companion.link.commands.CommandAccepted` or raises
+  :class:`~companion.link.commands.CommandFailedError`.
+* ``link.send_message(msg)``, ``link.send_named_value_float(name, value)``,
+  ``link.send_statustext(text)``.
+* ``link.local_address`` (after ``start``), ``link.endpoint`` (the core, for stats/health).
+
+Transports: ``udpin`` binds and answers whoever spoke last (like ``mavutil``); ``udpout``
+sends to the given address; ``tcp`` connects as a client. The clock is ``loop.time()``; with a
+signing key the Unix epoch offset is filled in at ``start``. Reconnecting is automatic: a UDP
+socket that dies is re-created, a TCP connection that drops is retried every
+``reconnect_s``; the core meanwhile declares the link lost after 3 s and recovers (with the gap
+recorded) when heartbeats return.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import time
+from collections.abc import Callable
+from types import TracebackType
+from typing import Any
+
+from companion.io._timer import LoopTimer
+from companion.link.codec import EndpointConfig, LinkEvent, MavlinkEndpoint
+from companion.link.commands import (
+    CommandAccepted,
+    CommandFailed,
+    CommandFailedError,
+    CommandSpec,
+)
+from companion.link.endpoints import Endpoint, EndpointError, Transport, parse_endpoint
+
+__all__ = ["MavlinkLink"]
+
+log = logging.getLogger(__name__)
+Addr = tuple[str, int]
+
+
+class _Udp(asyncio.DatagramProtocol):
+    def __init__(self, owner: MavlinkLink) -> None:
+        self.owner = owner
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.owner._on_bytes(data, (str(addr[0]), int(addr[1])), datagram=True)
+
+    def error_received(self, exc: Exception) -> None:
+        self.owner.socket_errors += 1  # e.g. ICMP port unreachable on udpout: keep going
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.owner._on_transport_lost()
+
+
+class _Tcp(asyncio.Protocol):
+    def __init__(self, owner: MavlinkLink) -> None:
+        self.owner = owner
+
+    def data_received(self, data: bytes) -> None:
+        self.owner._on_bytes(data, None, datagram=False)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.owner._on_transport_lost()
+
+
+class MavlinkLink:
+    """The vehicle link edge.
+
+    Parameters
+    ----------
+    config : EndpointConfig
+        Core settings.
+    where : Endpoint or str
+        Connection string (``udpin:``, ``udpout:``, ``tcp:``).
+    on_event : callable
+        Receives every link event.
+    reconnect_s : float
+        Delay between reconnection attempts.
+    """
+
+    def __init__(
+        self,
+        config: EndpointConfig,
+        where: Endpoint | str,
+        on_event: Callable[[LinkEvent], None],
+        *,
+        reconnect_s: float = 1.0,
+    ) -> None:
+        self.where = parse_endpoint(where) if isinstance(where, str) else where
+        if self.where.transport is Transport.SERIAL:
+            raise EndpointError("serial links are not supported by this edge (use udp or tcp)")
+        self.config = config
+        self.endpoint = MavlinkEndpoint(config)
+        self.on_event = on_event
+        self.reconnect_s = reconnect_s
+        self.socket_errors = 0
+        self.reconnects = 0
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._timer: LoopTimer | None = None
+        self._transport: asyncio.BaseTransport | None = None
+        self._remote: Addr | None = None
+        self._closing = False
+        self._reconnect_task: asyncio.Task[None] | None = None
+        self._waiters: dict[int, asyncio.Future[CommandAccepted]] = {}
+        self.local_address: Addr | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+    async def start(self) -> None:
+        """Open the socket (TCP: first connection attempt; retried in the background)."""
+        self._loop = asyncio.get_running_loop()
+        if self.config.sign_key_hex and self.config.signing_epoch_unix_s == 0.0:
+            self.config = dataclasses.replace(
+                self.config, signing_epoch_unix_s=time.time() - self._loop.time()
+            )
+            self.endpoint = MavlinkEndpoint(self.config)
+        self._timer = LoopTimer(self._loop, self._on_timer)
+        try:
+            await self._open()
+        except OSError:
+            if self.where.transport is not Transport.TCP:
+                raise
+            self._schedule_reconnect()
+        self._pump()
+
+    async def _open(self) -> None:
+        loop = self._loop
+        assert loop is not None
+        w = self.where
+        transport: asyncio.BaseTransport
+        if w.transport is Transport.UDP_IN:
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda: _Udp(self), local_addr=(w.host, w.port)
+            )
+        elif w.transport is Transport.UDP_OUT:
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda: _Udp(self), remote_addr=(w.host, w.port)
+            )
+            self._remote = (w.host, w.port)
+        else:
+            transport, _ = await loop.create_connection(lambda: _Tcp(self), w.host, w.port)
+            self.endpoint.reset_stream()
+        self._transport = transport
+        sock = transport.get_extra_info("sockname")
+        if sock is not None:
+            self.local_address = (str(sock[0]), int(sock[1]))
+
+    async def close(self) -> None:
+        """Stop timers and close the socket."""
+        self._closing = True
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._reconnect_task is not None:
+            self._reconnect_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reconnect_task
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+        for fut in self._waiters.values():
+            if not fut.done():
+                fut.set_exception(CommandFailedError("link closed"))
+        self._waiters.clear()
+
+    async def __aenter__(self) -> MavlinkLink:
+        await self.start()
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
+
+    def _on_transport_lost(self) -> None:
+        self._transport = None
+        if not self._closing:
+            self._schedule_reconnect()
+
+    def _schedule_reconnect(self) -> None:
+        if self._closing or self._loop is None:
+            return
+        if self._reconnect_task is None or self._reconnect_task.done():
+            self._reconnect_task = self._loop.create_task(self._reconnect())
+
+    async def _reconnect(self) -> None:
+        while not self._closing and self._transport is None:
+            await asyncio.sleep(self.reconnect_s)
+            try:
+                await self._open()
+                self.reconnects += 1
+                log.info("vehicle link %s re-opened", self.where)
+            except OSError as exc:
+                log.debug("vehicle link %s: %s; retrying", self.where, exc)
+
+    # ------------------------------------------------------------------ plumbing
+    def _now(self) -> float:
+        assert self._loop is not None
+        return self._loop.time()
+
+    def _dispatch(self, events: list[LinkEvent]) -> None:
+        for ev in events:
+            if isinstance(ev, CommandAccepted | CommandFailed):
+                fut = self._waiters.pop(ev.handle, None)
+                if fut is not None and not fut.done():
+                    if isinstance(ev, CommandAccepted):
+                        fut.set_result(ev)
+                    else:
+                        fut.set_exception(ev.as_error())
+            try:
+                self.on_event(ev)
+            except Exception:  # an application bug must not kill the link
+                log.exception("link event handler failed on %r", ev)
+
+    def _transmit(self) -> None:
+        data = self.endpoint.datagrams_to_send(self._now())
+        t = self._transport
+        if t is None or not data:
+            return
+        try:
+            # (selector datagram transports are not DatagramTransport subclasses at runtime)
+            if self.where.transport is Transport.TCP:
+                t.write(b"".join(data))  # type: ignore[attr-defined]
+            elif self.where.transport is Transport.UDP_OUT:
+                for d in data:
+                    t.sendto(d)  # type: ignore[attr-defined]
+            elif self._remote is not None:
+                for d in data:
+                    t.sendto(d, self._remote)  # type: ignore[attr-defined]
+        except OSError:
+            self.socket_errors += 1
+
+    def _pump(self) -> None:
+        """Collect timer events, transmit, re-arm the timer."""
+        if self._closing or self._loop is None:
+            return
+        self._dispatch(self.endpoint.handle_timer(self._now()))
+        self._transmit()
+        assert self._timer is not None
+        self._timer.arm(self.endpoint.get_timer())
+
+    def _on_timer(self) -> None:
+        self._pump()
+
+    def _on_bytes(self, data: bytes, addr: Addr | None, *, datagram: bool) -> None:
+        if self._closing:
+            return
+        before = self.endpoint.stats.frames_in
+        events = self.endpoint.feed(data, self._now(), datagram=datagram)
+        listening = self.where.transport is Transport.UDP_IN
+        if addr is not None and listening and self.endpoint.stats.frames_in > before:
+            self._remote = addr  # answer whoever sent valid MAVLink last
+        self._dispatch(events)
+        self._pump()
+
+    # ------------------------------------------------------------------ API
+    def send_command(self, spec: CommandSpec, *, supersede: bool = False) -> int:
+        """Send a command with retries; the outcome arrives as an event."""
+        handle = self.endpoint.send_command(spec, self._now(), supersede=supersede)
+        self._pump()
+        return handle
+
+    async def command(self, spec: CommandSpec, *, supersede: bool = False) -> CommandAccepted:
+        """Send a command and wait for its final outcome.
+
+        Raises
+        ------
+        CommandFailedError
+            Refused by the vehicle or no answer after the retries.
+        """
+        assert self._loop is not None
+        fut: asyncio.Future[CommandAccepted] = self._loop.create_future()
+        handle = self.endpoint.commands.submit(spec, self._now(), supersede=supersede)
+        self._waiters[handle] = fut
+        self._pump()
+        return await fut
+
+    def send_message(self, msg: Any) -> None:
+        """Queue a pymavlink message built with ``link.endpoint.mav.<name>_encode``."""
+        self.endpoint.send_message(msg, self._now())
+        self._pump()
+
+    def send_named_value_float(self, name: str, value: float) -> None:
+        """NAMED_VALUE_FLOAT from component 191."""
+        self.endpoint.send_named_value_float(name, value, self._now())
+        self._pump()
+
+    def send_statustext(self, text: str, severity: int = 6) -> None:
+        """STATUSTEXT from component 191 (severity 6 = INFO)."""
+        self.endpoint.send_statustext(text, severity)
+        self._pump()

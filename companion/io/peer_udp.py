@@ -1,0 +1,215 @@
+"""Thin asyncio edge: runs a :class:`~companion.fl.round.RoundNode` over UDP between companions.
+
+API
+---
+``peer = PeerLink(node, bind=("0.0.0.0", 15001), peers={1: ("10.0.0.1", 15001), ...},
+on_event=handler)``
+
+* ``await peer.start()`` / ``await peer.close()`` (or ``async with peer:``);
+  ``peer.local_address`` after ``start`` (bind port 0 for an OS-chosen port).
+* ``on_event(event)`` for every :data:`~companion.fl.round.RoundEvent` (on the loop).
+* ``peer.start_round()``, ``peer.submit_update(weights, n_samples, ttf_s, uptime_s)``,
+  ``peer.broadcast_app(payload, tag)``: the node's API with ``now`` = ``loop.time()``, followed
+  by a transmit and timer re-arm.
+* ``peer.set_peer_address(node_id, (host, port))`` to fill in addresses learned later.
+
+Datagrams are authenticated by the node (HMAC), so the source address is not trusted; a
+datagram for a peer without an address is dropped and counted in ``unroutable``. Socket errors
+are counted; a closed socket is re-opened on the same address.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from types import TracebackType
+from typing import Any
+
+import numpy.typing as npt
+
+from companion.fl.round import RoundEvent, RoundNode
+from companion.io._timer import LoopTimer
+
+__all__ = ["PeerLink"]
+
+log = logging.getLogger(__name__)
+Addr = tuple[str, int]
+
+
+class _Proto(asyncio.DatagramProtocol):
+    def __init__(self, owner: PeerLink) -> None:
+        self.owner = owner
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.owner._on_datagram(data)
+
+    def error_received(self, exc: Exception) -> None:
+        self.owner.socket_errors += 1
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.owner._on_lost()
+
+
+class PeerLink:
+    """UDP transport for one federated node.
+
+    Parameters
+    ----------
+    node : RoundNode
+        The sans-IO round machine.
+    bind : (host, port)
+        Local address (port 0: OS-chosen).
+    peers : mapping of node id to (host, port)
+        Where each other node listens.
+    on_event : callable
+        Receives every round event.
+    """
+
+    def __init__(
+        self,
+        node: RoundNode,
+        bind: Addr,
+        peers: Mapping[int, Addr],
+        on_event: Callable[[RoundEvent], None],
+        *,
+        reopen_s: float = 1.0,
+    ) -> None:
+        self.node = node
+        self.bind = bind
+        self.peers: dict[int, Addr] = dict(peers)
+        self.on_event = on_event
+        self.reopen_s = reopen_s
+        self.socket_errors = 0
+        self.unroutable = 0
+        self.local_address: Addr | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._transport: asyncio.DatagramTransport | None = None
+        self._timer: LoopTimer | None = None
+        self._closing = False
+        self._reopen_task: asyncio.Task[None] | None = None
+
+    async def start(self) -> None:
+        """Bind the socket and start the node's timers."""
+        self._loop = asyncio.get_running_loop()
+        self._timer = LoopTimer(self._loop, self._pump)
+        await self._open()
+        self._pump()
+
+    async def _open(self) -> None:
+        assert self._loop is not None
+        transport, _ = await self._loop.create_datagram_endpoint(
+            lambda: _Proto(self), local_addr=self.bind
+        )
+        self._transport = transport
+        sock = transport.get_extra_info("sockname")
+        self.local_address = (str(sock[0]), int(sock[1]))
+        self.bind = self.local_address  # re-open on the same port
+
+    async def close(self) -> None:
+        """Stop timers and close the socket."""
+        self._closing = True
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._reopen_task is not None:
+            self._reopen_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reopen_task
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+    async def __aenter__(self) -> PeerLink:
+        await self.start()
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
+
+    def _on_lost(self) -> None:
+        self._transport = None
+        idle = self._reopen_task is None or self._reopen_task.done()
+        if not self._closing and self._loop is not None and idle:
+            self._reopen_task = self._loop.create_task(self._reopen())
+
+    async def _reopen(self) -> None:
+        while not self._closing and self._transport is None:
+            await asyncio.sleep(self.reopen_s)
+            try:
+                await self._open()
+            except OSError as exc:
+                log.debug("peer socket %s: %s; retrying", self.bind, exc)
+
+    def set_peer_address(self, node_id: int, addr: Addr) -> None:
+        """Set where ``node_id`` listens."""
+        self.peers[node_id] = addr
+
+    # ------------------------------------------------------------------ plumbing
+    def _now(self) -> float:
+        assert self._loop is not None
+        return self._loop.time()
+
+    def _dispatch(self, events: Sequence[RoundEvent]) -> None:
+        for ev in events:
+            try:
+                self.on_event(ev)
+            except Exception:  # an application bug must not stop the rounds
+                log.exception("round event handler failed on %r", ev)
+
+    def _pump(self) -> None:
+        if self._closing or self._loop is None:
+            return
+        self._dispatch(self.node.handle_timer(self._now()))
+        out = self.node.datagrams_to_send(self._now())
+        t = self._transport
+        for dest, data in out:
+            addr = self.peers.get(dest)
+            if addr is None or t is None:
+                self.unroutable += 1
+                continue
+            try:
+                t.sendto(data, addr)
+            except OSError:
+                self.socket_errors += 1
+        assert self._timer is not None
+        self._timer.arm(self.node.get_timer())
+
+    def _on_datagram(self, data: bytes) -> None:
+        if self._closing:
+            return
+        self._dispatch(self.node.receive(data, self._now()))
+        self._pump()
+
+    # ------------------------------------------------------------------ API
+    def start_round(self) -> int:
+        """Leader: start a round now (see :meth:`RoundNode.start_round`)."""
+        r = self.node.start_round(self._now())
+        self._pump()
+        return r
+
+    def submit_update(
+        self,
+        weights: Sequence[npt.ArrayLike],
+        n_samples: int,
+        ttf_s: float,
+        uptime_s: float,
+        *,
+        round_no: int | None = None,
+    ) -> bool:
+        """Answer the pending training request (see :meth:`RoundNode.submit_update`)."""
+        ok = self.node.submit_update(
+            weights, n_samples, ttf_s, uptime_s, self._now(), round_no=round_no
+        )
+        self._pump()
+        return ok
+
+    def broadcast_app(self, payload: bytes, tag: int = 0) -> None:
+        """Send an application payload to every peer."""
+        self.node.broadcast_app(payload, self._now(), tag)
+        self._pump()
