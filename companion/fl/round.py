@@ -19,16 +19,18 @@ initial_weights=[...])``
 
 Protocol
 --------
-Every node broadcasts HEARTBEAT (leader it follows, model round it holds, round it works on)
-each ``heartbeat_interval_s``. The leader sends MODEL/TRAIN with the global model to the live
-followers; each answers UPDATE (weights, sample count, predicted time to failure and uptime).
-The leader re-sends MODEL/TRAIN to followers that have not answered, every
-``resend_interval_s``, at most ``max_resends`` times; a follower that already answered treats a
-re-sent MODEL/TRAIN as "your update did not arrive" and re-sends it. The leader aggregates with
-FedAvg as soon as every expected update is in, or at the deadline if at least a quorum is in
-(the others are recorded as stragglers), then broadcasts MODEL/RESULT; followers whose
-heartbeats still show an older model get it again (bounded). Without a quorum the round fails
-and everyone keeps the last global model; so does a follower that misses a round.
+Every node broadcasts HEARTBEAT (the leader it follows, the model round it holds, the round it
+works on, the highest round seen) each ``heartbeat_interval_s``. The leader sends MODEL (the
+global model) to the live followers; each trains and answers UPDATE (weights, sample count,
+predicted time to failure and uptime). Every ``resend_interval_s``, at most ``max_resends``
+times per follower and round, the leader re-sends to a follower whose update is missing: MODEL
+again if its heartbeat shows it never got the model, a one-datagram POLL if its heartbeat says
+it already sent its update (which then got lost; the follower re-sends it unchanged), and
+nothing while it is still training. The leader aggregates with FedAvg as
+soon as every expected update is in, or at ``round_deadline_s`` if at least a quorum is in (the
+others are recorded as stragglers), then broadcasts RESULT; a follower whose heartbeat still
+shows an older model gets RESULT again (bounded). Without a quorum the round fails and
+everyone keeps the last global model; so does a follower that misses a round.
 
 Leader loss: a node that has not heard its leader for ``leader_timeout_s`` picks the lowest id
 among the live nodes (heard within ``peer_timeout_s``, itself included), without the old
@@ -81,7 +83,7 @@ __all__ = [
 
 Weights = list[npt.NDArray[np.float32]]
 
-_HB = struct.Struct(">HIII")  # leader (0 = none), model round, working round, highest round seen
+_HB = struct.Struct(">HIIII")  # leader (0 = none), model round, working, submitted, highest seen
 _MODEL = struct.Struct(">I")  # model round of the weights that follow
 _UPDATE = struct.Struct(">Idd")  # n_samples, ttf_s, uptime_s
 _APP = struct.Struct(">H")  # tag
@@ -171,7 +173,7 @@ class RoundConfig:
     node_id: int
     peers: tuple[int, ...]
     swarm_id: int
-    key: bytes
+    key: bytes = field(repr=False)
     counter_start: int = 1
     round_deadline_s: float = 10.0
     quorum_fraction: float = 0.5
@@ -352,6 +354,7 @@ class RoundNode:
         self._last_heard: dict[int, float] = {}
         self._peer_model_round: dict[int, int] = {}
         self._peer_working_round: dict[int, int] = {}
+        self._peer_submitted_round: dict[int, int] = {}
         self._app_seq = 0
         self._round_seen = 0
         self._next_hb_s = 0.0
@@ -444,7 +447,8 @@ class RoundNode:
 
     def _heartbeat(self, now_s: float) -> None:
         working = self._active.round_no if self._active is not None else self._train_round
-        payload = _HB.pack(self.leader or 0, self.model_round, working, self._round_seen)
+        submitted = max(self._submitted, default=0)
+        payload = _HB.pack(self.leader or 0, self.model_round, working, submitted, self._round_seen)
         self._send_many(self._others, MsgType.HEARTBEAT, self.model_round, payload)
 
     def _set_leader(self, new: int, reason: str, now_s: float) -> None:
@@ -502,16 +506,21 @@ class RoundNode:
         if now_s >= a.next_resend_s:
             a.next_resend_s = now_s + cfg.resend_interval_s
             for peer in sorted(a.expected - set(a.updates) - {cfg.node_id}):
-                if a.resends.get(peer, 0) < cfg.max_resends:
-                    a.resends[peer] = a.resends.get(peer, 0) + 1
-                    a.total_resends += 1
-                    if self._peer_working_round.get(peer, 0) >= a.round_no:
-                        # it has the model (its heartbeat says so): ask for the update only
-                        self.stats.polls += 1
-                        self._send(peer, MsgType.POLL, a.round_no, b"")
-                    else:
-                        self.stats.model_resends += 1
-                        self._send(peer, MsgType.MODEL, a.round_no, a.model_payload)
+                if a.resends.get(peer, 0) >= cfg.max_resends:
+                    continue
+                has_model = self._peer_working_round.get(peer, 0) >= a.round_no
+                has_sent = self._peer_submitted_round.get(peer, 0) >= a.round_no
+                if has_model and not has_sent:
+                    continue  # still training (its heartbeat says so): nothing to re-send
+                a.resends[peer] = a.resends.get(peer, 0) + 1
+                a.total_resends += 1
+                if has_sent:
+                    # its update was lost on the way: ask for it again (one small datagram)
+                    self.stats.polls += 1
+                    self._send(peer, MsgType.POLL, a.round_no, b"")
+                else:
+                    self.stats.model_resends += 1
+                    self._send(peer, MsgType.MODEL, a.round_no, a.model_payload)
 
     # ------------------------------------------------------------------ leader API
     def start_round(self, now_s: float) -> int:
@@ -684,10 +693,11 @@ class RoundNode:
                 self._set_leader(claimant, f"{claimant} claims the lead", now_s)
 
     def _on_heartbeat(self, msg: WireMessage, now_s: float) -> None:
-        leader, model_round, working, seen = _HB.unpack(msg.payload)
+        leader, model_round, working, submitted, seen = _HB.unpack(msg.payload)
         self._round_seen = max(self._round_seen, working, seen, model_round)
         self._peer_model_round[msg.sender] = model_round
         self._peer_working_round[msg.sender] = working
+        self._peer_submitted_round[msg.sender] = submitted
         if leader == msg.sender:
             self._on_claim(msg.sender, now_s)
         if self.is_leader and self._result_payload is not None and model_round < self.model_round:

@@ -41,7 +41,7 @@ import hashlib
 import hmac
 import os
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -136,7 +136,7 @@ class EndpointConfig:
     component_id: int = COMPANION_COMPONENT_ID
     heartbeat_interval_s: float = 1.0
     lost_after_s: float = 3.0
-    sign_key_hex: str | None = None
+    sign_key_hex: str | None = field(default=None, repr=False)
     signing_link_id: int = 0
     allow_unsigned: bool = False
     signing_epoch_unix_s: float = 0.0

@@ -218,3 +218,29 @@ def test_usage_errors_and_app_broadcast() -> None:
     assert {(a.sender, a.tag, a.payload) for a in apps} == {(1, 7, b"plan" * 500)}
     assert len(apps) == 2
     assert not net.of_type(GlobalModelUpdated, 2)
+
+
+def test_partition_heals_lower_id_leader_wins() -> None:
+    net = make_net(4)
+    _elect(net)
+    # node 1 is cut off: the others elect node 2
+    net.down.add(1)
+    net.run(net.now_s + 5.0)
+    assert all(net.nodes[i].leader == 2 for i in (2, 3, 4))
+    assert net.nodes[1].leader == 1  # it never noticed (its own view)
+    net.down.discard(1)  # the partition heals: two claimants, the lower id wins
+    net.run(net.now_s + 2.0)
+    assert all(n.leader == 1 for n in net.nodes.values())
+    stepped = [e for e in net.of_type(LeaderChanged, 2) if isinstance(e, LeaderChanged)]
+    assert stepped[-1].new_leader == 1 and not stepped[-1].is_self
+
+
+def test_submit_for_a_superseded_round_is_ignored() -> None:
+    net = make_net(3)
+    _elect(net)
+    net.no_train.update({1, 2, 3})
+    net.start_round(1)
+    net.run(net.now_s + 0.5)
+    node2 = net.nodes[2]
+    assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=0) is False
+    assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=1) is True

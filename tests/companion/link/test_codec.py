@@ -5,6 +5,9 @@ from __future__ import annotations
 import random
 from typing import Any
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from companion.link import commands as cmds
 from companion.link.codec import (
     COMPANION_COMPONENT_ID,
@@ -210,3 +213,18 @@ def test_command_int_for_reposition() -> None:
     m = msgs[0]
     assert m.command == 192 and m.x == -353632621 and m.y == 1491652374 and m.z == 30.0
     assert m.param1 == 8.0 and m.target_system == 1
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.binary(max_size=400), max_size=8), st.booleans())
+def test_fuzz_feed_never_raises(chunks: list[bytes], datagram: bool) -> None:
+    ep = MavlinkEndpoint(EndpointConfig(vehicle_sysid=1, telemetry=()))
+    veh = FakeVehicle(1)
+    good = veh.battery(12)
+    t = 0.0
+    for c in chunks:
+        ep.feed(c, t, datagram=datagram)
+        t += 0.01
+    # a valid frame after any garbage is still decoded (datagram mode drops partial state)
+    events = ep.feed(good, t + 0.01, datagram=True)
+    assert [m.battery_remaining for m in _messages(events, "BATTERY_STATUS")] == [12]
