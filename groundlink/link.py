@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import socket
 from dataclasses import dataclass
 from typing import Final
 
 SCHEMES: Final = ("udpin", "udpout", "tcp", "tcpin")
-QUEUE_LIMIT: Final = 10_000
+QUEUE_LIMIT: Final = 100_000
+RECV_BUFFER_BYTES: Final = 4 * 1024 * 1024
 
 
 class EndpointError(ValueError):
@@ -94,6 +96,8 @@ class Link:
 
     async def recv(self, timeout_s: float | None = None) -> bytes | None:
         """The next incoming chunk, or ``None`` after ``timeout_s`` seconds."""
+        if not self._queue.empty():
+            return self._queue.get_nowait()
         try:
             return await asyncio.wait_for(self._queue.get(), timeout_s)
         except TimeoutError:
@@ -186,6 +190,10 @@ async def open_link(endpoint: Endpoint) -> Link:
             lambda: _Datagrams(link), local_addr=(endpoint.host, endpoint.port)
         )
         link._udp = transport
+        sock_obj = transport.get_extra_info("socket")
+        if sock_obj is not None:
+            with contextlib.suppress(OSError):  # best effort: the kernel may cap it
+                sock_obj.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER_BYTES)
     elif endpoint.scheme == "udpout":
         transport, _ = await loop.create_datagram_endpoint(
             lambda: _Datagrams(link), remote_addr=(endpoint.host, endpoint.port)

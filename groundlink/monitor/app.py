@@ -6,6 +6,7 @@ import time
 from collections.abc import Awaitable, Callable
 from typing import Any, ClassVar
 
+from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Header, Static
@@ -78,8 +79,13 @@ class MonitorApp(App[None]):
         self.last_state = state
         table = self.query_one("#systems", DataTable)
         table.clear()
+        alerting = {a.sysid for a in state.alerts}
         for s in state.systems:
-            table.add_row(*system_row(s), key=str(s.sysid))
+            row = system_row(s)
+            cells: list[str | Text] = list(row)
+            if s.sysid in alerting:
+                cells[0] = Text(row[0], style="bold red")
+            table.add_row(*cells, key=str(s.sysid))
         self.query_one("#summary", Static).update(summary_line(state.summary))
         alerts = "\n".join(alert_line(a) for a in state.alerts)
         self.query_one("#alerts", Static).update(alerts)

@@ -215,3 +215,21 @@ def test_stream_parser_handles_split_chunks_and_garbage() -> None:
 def test_record_struct_is_big_endian_microseconds() -> None:
     rec = encode_record(1_600_000_000_123_456, b"\xfe\x00")
     assert struct.unpack(">Q", rec[:8])[0] == 1_600_000_000_123_456
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.binary(max_size=600), st.lists(st.integers(1, 64), min_size=1, max_size=20))
+def test_stream_parser_accounts_for_every_byte(noise: bytes, cuts: list[int]) -> None:
+    frames, _ = read_tlog(_BASE)
+    stream = noise + b"".join(f.raw for f in frames[:20]) + noise[: len(noise) // 2]
+    parser = StreamParser()
+    got = []
+    pos = 0
+    i = 0
+    while pos < len(stream):
+        step = cuts[i % len(cuts)]
+        got.extend(parser.feed(stream[pos : pos + step], 0))
+        pos += step
+        i += 1
+    assert parser.frames == len(got)
+    assert parser.bad_bytes + sum(len(f.raw) for f in got) + parser.pending_bytes == len(stream)
