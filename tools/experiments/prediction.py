@@ -1,0 +1,318 @@
+"""``python -m tools.experiments prediction``: the paper's prediction experiments on ALFA.
+
+Experiment 1 (paper Fig. "Loss using WCFL Prediction"): WCFL with weight 2 against NCFL, test
+loss (mean of time-to-failure and uptime MAE, seconds) against epoch. Experiment 2 (Fig.
+"Accuracy with Different Weights"): WCFL accuracy against epoch for each weight. Also: the
+paper's linear regression and the better model trained centrally, the mean baseline, and WCFL
+vs NCFL per fault type. Accuracy is the skill over the mean baseline,
+``100 x (1 - loss / loss_of_mean_baseline)`` (%).
+
+``--train DIR --test DIR``: one split (the folders are laid out like ALFA ``processed``, each
+with its ``flights.csv``; a flight present in both is an error). ``--train DIR`` alone:
+``--folds``-fold cross-validation stratified by fault type, every flight held out exactly once,
+errors pooled over the folds. Test flights are never used for training or for the
+standardisation statistics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tools._cli import ToolError
+
+HELP = "WCFL vs NCFL, weights, LR vs better model on ALFA flights; writes OUT/results.json + PNGs"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line options."""
+    parser.add_argument("--train", required=True, help="training flights folder (flights.csv)")
+    parser.add_argument("--test", help="held-out flights folder; omitted: cross-validation")
+    parser.add_argument("--folds", type=int, default=4, help="CV folds without --test (4)")
+    parser.add_argument("--drones", type=int, default=5, help="simulated drones K (5)")
+    parser.add_argument("--weights", default="1,2,3,4,5", help="WCFL weights to compare")
+    parser.add_argument("--wcfl-weight", type=float, default=2.0, help="weight of 'wcfl' (2)")
+    parser.add_argument("--epochs", type=int, default=3000, help="total epochs per model (3000)")
+    parser.add_argument("--local-epochs", type=int, default=50, help="epochs per FL round (50)")
+    parser.add_argument("--nodes", type=int, default=3, help="nodes revealing the flight (3)")
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (2)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="out/prediction", help="output folder")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def _weights(text: str) -> list[float]:
+    try:
+        ws = [float(w) for w in text.split(",") if w.strip()]
+    except ValueError:
+        raise ToolError(f"--weights: not a comma-separated list of numbers: {text!r}") from None
+    if not ws or any(w < 1 or not np.isfinite(w) for w in ws):
+        raise ToolError("--weights: need one or more weights >= 1")
+    return ws
+
+
+def _fmt_w(w: float) -> str:
+    return str(int(w)) if float(w).is_integer() else str(w)
+
+
+def _folds(flights: Sequence[Any], k: int) -> list[tuple[list[Any], list[Any]]]:
+    """Stratified by fault type: within each fault (sorted by name) flight i goes to fold i % k."""
+    by: dict[str, list[Any]] = {}
+    for f in sorted(flights, key=lambda f: f.name):
+        by.setdefault(f.fault, []).append(f)
+    out = []
+    for r in range(k):
+        tr: list[Any] = []
+        te: list[Any] = []
+        for fault in sorted(by):
+            for i, f in enumerate(by[fault]):
+                (te if i % k == r else tr).append(f)
+        out.append((tr, te))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the experiments and write ``OUT/results.json`` and the figures."""
+    import torch
+
+    from companion.features.pipeline import (
+        LABEL_EXACT,
+        LABEL_LOWER,
+        LoadReport,
+        load_processed_folder,
+    )
+    from companion.predict.predictor import History, concat, evaluate_predictions
+    from companion.predict.wcfl import (
+        WcflConfig,
+        central_training,
+        mean_baseline,
+        simulate,
+        test_loss,
+    )
+
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
+    torch.set_num_threads(max(1, args.threads))
+    torch.manual_seed(args.seed)
+    weights = _weights(args.weights)
+    if args.wcfl_weight < 1:
+        raise ToolError("--wcfl-weight must be >= 1")
+    for name in ("drones", "epochs", "local_epochs", "nodes"):
+        if getattr(args, name) < 1:
+            raise ToolError(f"--{name.replace('_', '-')} must be >= 1")
+    stage_epochs = (args.nodes + 1) * args.local_epochs
+    rounds = max(1, round(args.epochs / stage_epochs))
+    cfg = WcflConfig(args.drones, args.nodes, rounds, args.local_epochs, "linear", args.seed)
+
+    def log(msg: str) -> None:
+        print(f"[prediction {time.perf_counter() - t_wall:6.1f}s] {msg}", file=sys.stderr)
+
+    rep_train, rep_test = LoadReport(), LoadReport()
+    train_flights = load_processed_folder(args.train, report=rep_train)
+    if not train_flights:
+        raise ToolError(f"{args.train}: no usable training flights")
+    if args.test:
+        test_flights = load_processed_folder(args.test, report=rep_test)
+        if not test_flights:
+            raise ToolError(f"{args.test}: no usable test flights")
+        overlap = {f.name for f in train_flights} & {f.name for f in test_flights}
+        if overlap:
+            raise ToolError(f"flight {sorted(overlap)[0]} is in both --train and --test")
+        splits = [(train_flights, test_flights)]
+        mode = "split"
+    else:
+        if args.folds < 2:
+            raise ToolError("--folds must be >= 2")
+        splits = _folds(train_flights, args.folds)
+        mode = "cross-validation"
+    for warning in rep_train.warnings + rep_test.warnings:
+        log(f"warning: {warning}")
+    for f, why in rep_train.skipped + rep_test.skipped:
+        log(f"skipped {f}: {why}")
+
+    sims: dict[str, list[Any]] = {"ncfl": []}
+    wkeys = [_fmt_w(w) for w in weights]
+    wcfl_key = _fmt_w(args.wcfl_weight)
+    all_w = dict(zip(wkeys, weights, strict=True))
+    all_w.setdefault(wcfl_key, args.wcfl_weight)
+    for k in all_w:
+        sims[f"w{k}"] = []
+    tests: list[History] = []
+    faults: list[np.ndarray] = []
+    central: dict[str, list[np.ndarray]] = {"mean": [], "linear": [], "mlp": []}
+    base_curves: list[float] = []
+    round_cpu: list[float] = []
+    central_cpu: dict[str, float] = {"linear": 0.0, "mlp": 0.0}
+    for i, (tr, te) in enumerate(splits):
+        if not any(f.onset_s is not None for f in te):
+            log(f"fold {i + 1}: no failure flight among the test flights (only censored rows)")
+        test_h = concat([History.from_flight(f, segment=j) for j, f in enumerate(te)])
+        tests.append(test_h)
+        faults.append(np.concatenate([np.full(f.t_s.size, f.fault, dtype=object) for f in te]))
+        mb = mean_baseline(tr)
+        central["mean"].append(mb.predict_history(test_h))
+        base_curves.append(test_loss(mb.predict_history(test_h), test_h))
+        for kind in ("linear", "mlp"):
+            model, cpu = central_training(tr, kind, epochs=args.epochs, seed=args.seed)
+            central[kind].append(model.predict_history(test_h))
+            central_cpu[kind] += cpu
+        log(f"fold {i + 1}/{len(splits)}: {len(tr)} train / {len(te)} test flights, central done")
+        res = simulate(tr, test_h, weight=1.0, continual=False, cfg=cfg)
+        sims["ncfl"].append(res)
+        round_cpu += res.local_round_cpu_s
+        for k, w in all_w.items():
+            res = simulate(tr, test_h, weight=w, continual=True, cfg=cfg)
+            sims[f"w{k}"].append(res)
+            round_cpu += res.local_round_cpu_s
+        log(f"fold {i + 1}/{len(splits)}: NCFL + WCFL weights {', '.join(all_w)} done")
+
+    pooled = concat(tests)
+    fault_rows = np.concatenate(faults)
+
+    def metrics(preds: list[np.ndarray]) -> dict[str, float]:
+        m = evaluate_predictions(np.vstack(preds), pooled)
+        return {k: round(v, 4) for k, v in m.items()}
+
+    def curve(runs: list[Any]) -> list[list[float]]:
+        epochs = [e for e, _ in runs[0].curve]
+        losses = np.mean([[loss for _, loss in r.curve] for r in runs], axis=0)
+        return [[int(e), round(float(v), 4)] for e, v in zip(epochs, losses, strict=True)]
+
+    base_loss = float(np.mean(base_curves))
+
+    def sim_block(key: str) -> dict[str, Any]:
+        runs = sims[key]
+        block: dict[str, Any] = metrics([r.predictions for r in runs])
+        block["curve"] = curve(runs)
+        block["accuracy_curve"] = [
+            [e, round(100.0 * (1.0 - v / base_loss), 3)] for e, v in block["curve"]
+        ]
+        return block
+
+    results: dict[str, Any] = {
+        "mode": mode,
+        "folds": len(splits),
+        "config": {
+            "drones": cfg.drones,
+            "nodes": cfg.nodes,
+            "rounds_per_stage": cfg.rounds_per_stage,
+            "local_epochs": cfg.local_epochs,
+            "total_epochs": cfg.total_epochs,
+            "central_epochs": args.epochs,
+            "model": "linear",
+            "seed": args.seed,
+            "threads": args.threads,
+        },
+        "flights": {
+            "train_folder": len(train_flights),
+            "held_out": sum(len(te) for _, te in splits),
+        },
+    }
+    results["wcfl"] = {"weight": all_w[wcfl_key], **sim_block(f"w{wcfl_key}")}
+    results["ncfl"] = sim_block("ncfl")
+    results["weights"] = {k: sim_block(f"w{k}") for k in wkeys}
+    results["mean_baseline"] = metrics(central["mean"])
+    results["linear_regression"] = metrics(central["linear"])
+    better: dict[str, Any] = dict(metrics(central["mlp"]))
+    lr_ttf = results["linear_regression"]["ttf_mae_s"]
+    better["kind"] = "mlp"
+    better["ttf_improvement_over_lr_pct"] = round(100.0 * (1.0 - better["ttf_mae_s"] / lr_ttf), 2)
+    mb = results["mean_baseline"]
+    better["beats_mean_baseline_both"] = bool(
+        better["ttf_mae_s"] < mb["ttf_mae_s"] and better["uptime_mae_s"] < mb["uptime_mae_s"]
+    )
+    results["better_model"] = better
+
+    per_fault: dict[str, Any] = {}
+    wc = np.vstack([r.predictions for r in sims[f"w{wcfl_key}"]])
+    nc = np.vstack([r.predictions for r in sims["ncfl"]])
+    for fault in sorted(set(fault_rows.tolist())):
+        rows = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_EXACT)
+        n_flights = sum(
+            int(np.unique(t.segment[f == fault]).size) for t, f in zip(tests, faults, strict=True)
+        )
+        entry: dict[str, Any] = {"n_flights": n_flights, "n_rows": int(rows.sum())}
+        if rows.any():
+            y = pooled.y[rows, 0]
+            w_mae = float(np.mean(np.abs(wc[rows, 0] - y)))
+            n_mae = float(np.mean(np.abs(nc[rows, 0] - y)))
+            entry.update(
+                wcfl_ttf_mae_s=round(w_mae, 4),
+                ncfl_ttf_mae_s=round(n_mae, 4),
+                wcfl_improvement_pct=round(100.0 * (1.0 - w_mae / n_mae), 2) if n_mae else None,
+            )
+        else:
+            entry["note"] = "no failure in these flights: time to failure is censored"
+        cens = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_LOWER)
+        if cens.any():
+            bound = pooled.y[cens, 0]
+            entry["wcfl_ttf_censored_violation_s"] = round(
+                float(np.mean(np.maximum(bound - wc[cens, 0], 0.0))), 4
+            )
+            entry["ncfl_ttf_censored_violation_s"] = round(
+                float(np.mean(np.maximum(bound - nc[cens, 0], 0.0))), 4
+            )
+        per_fault[fault] = entry
+    results["per_fault"] = per_fault
+    results["timing"] = {
+        "local_round_cpu_s_max": round(max(round_cpu), 4) if round_cpu else 0.0,
+        "local_round_cpu_s_median": round(float(np.median(round_cpu)), 4) if round_cpu else 0.0,
+        "local_rounds": len(round_cpu),
+        "central_cpu_s": {k: round(v, 2) for k, v in central_cpu.items()},
+        "total_wall_s": round(time.perf_counter() - t_wall, 2),
+        "total_cpu_s": round(time.process_time() - t_cpu, 2),
+    }
+    results["data"] = {"train": rep_train.as_dict(), "test": rep_test.as_dict()}
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    if not args.no_plots:
+        _plots(out, results, wkeys)
+    log(
+        f"wrote {out / 'results.json'}: WCFL(w={wcfl_key}) TTF MAE "
+        f"{results['wcfl']['ttf_mae_s']:.2f} s vs NCFL {results['ncfl']['ttf_mae_s']:.2f} s; "
+        f"LR {lr_ttf:.2f} s, better {better['ttf_mae_s']:.2f} s "
+        f"({better['ttf_improvement_over_lr_pct']:+.1f} %), mean {mb['ttf_mae_s']:.2f} s"
+    )
+    return 0
+
+
+def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key, label in (
+        ("wcfl", f"WCFL (w = {_fmt_w(results['wcfl']['weight'])})"),
+        ("ncfl", "NCFL"),
+    ):
+        c = np.array(results[key]["curve"])
+        ax.plot(c[:, 0], c[:, 1], label=label)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("test loss: MAE (s), mean of TTF and uptime")
+    ax.set_title("Loss using WCFL prediction (ALFA, held-out flights)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "loss.png", dpi=120)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k in wkeys:
+        c = np.array(results["weights"][k]["accuracy_curve"])
+        ax.plot(c[:, 0], c[:, 1], label=f"w = {k}")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("accuracy: skill over mean baseline (%)")
+    ax.set_title("Accuracy with different weights in WCFL prediction")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "weights.png", dpi=120)
+    plt.close(fig)
