@@ -621,8 +621,8 @@ class RoundNode:
             raise NoTrainingRequestError("no training request is pending")
         if round_no is not None and round_no != self._train_round:
             return False
-        if n_samples < 0:
-            raise ValueError("n_samples must be non-negative")
+        if n_samples <= 0:
+            raise ValueError("n_samples must be positive (FedAvg weights updates by it)")
         self._advance(now_s)
         arrays = [np.asarray(w, dtype=np.float32) for w in weights]
         r = self._train_round
@@ -763,7 +763,8 @@ class RoundNode:
         n, ttf_s, uptime_s = _UPDATE.unpack_from(msg.payload, 0)
         weights = decode_weights(msg.payload[_UPDATE.size :])
         shapes = [w.shape for w in self.global_weights]
-        if [w.shape for w in weights] != shapes:
+        finite = all(bool(np.all(np.isfinite(w))) for w in weights)
+        if [w.shape for w in weights] != shapes or n <= 0 or not finite:
             self.stats.bad_payloads += 1
             return
         a.updates[msg.sender] = _Update(weights, int(n), float(ttf_s), float(uptime_s))
