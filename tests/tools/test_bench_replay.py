@@ -28,7 +28,7 @@ def test_bench_prints_both_throughputs(capsys: pytest.CaptureFixture[str]) -> No
     assert "pymavlink mavutil recv_match" in out
     assert "groundlink replay --rate max" in out
     assert "fastest pymavlink baseline" in out
-    assert "fleet reducer, 3 vehicles" in out
+    assert "monitor ingest (parse + reducer), 3 vehicles" in out
 
 
 def test_bench_missing_file_is_a_tool_error(tmp_path: Path) -> None:

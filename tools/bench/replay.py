@@ -113,23 +113,28 @@ def run(args: argparse.Namespace) -> int:
     if args.vehicles > 0:
         from groundlink.fleet import FleetReducer
         from groundlink.synth import SwarmSpec, swarm_frames
+        from groundlink.tlog import StreamParser
 
         spec = SwarmSpec(n_vehicles=args.vehicles, duration_s=args.seconds, mavlink1_every=5)
         swarm = list(swarm_frames(spec))
 
+        datagrams = [(f.raw, f.timestamp_us) for f in swarm]
+
         def reduce_all() -> int:
+            parser = StreamParser()
             reducer = FleetReducer()
             apply = reducer.apply
-            for f in swarm:
-                apply(f, f.timestamp_us * 1e-6)
+            for raw, ts_us in datagrams:  # one datagram per frame, as vehicles send them
+                for f in parser.feed(raw, ts_us):
+                    apply(f, ts_us * 1e-6)
             reducer.snapshot(swarm[-1].timestamp_us * 1e-6)
-            return len(swarm)
+            return len(datagrams)
 
         n, dt = _best(reduce_all, args.repeat)
         offered = n / args.seconds
         print(
-            f"fleet reducer, {args.vehicles} vehicles x {args.seconds:g} s synthetic traffic: "
-            f"{n} msgs ({offered:,.0f} msgs/s offered) reduced at {n / dt:,.0f} msgs/s "
-            f"= {n / dt / offered:.0f}x real time"
+            f"monitor ingest (parse + reducer), {args.vehicles} vehicles x {args.seconds:g} s "
+            f"synthetic traffic: {n} msgs ({offered:,.0f} msgs/s offered) handled at "
+            f"{n / dt:,.0f} msgs/s = {n / dt / offered:.0f}x real time"
         )
     return 0
