@@ -1,0 +1,78 @@
+"""Scenario files: parsing, one-line errors naming file and line, ground truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sitl_mock.scenario import GroundTruth, ScenarioError, load_scenario, loads_scenario
+
+DEMO = Path(__file__).resolve().parents[2] / "sitl_mock" / "scenarios" / "demo.toml"
+
+
+def test_demo_scenario_has_five_drones_one_soft_failure() -> None:
+    s = load_scenario(DEMO)
+    assert sorted(s.drones) == [1, 2, 3, 4, 5]
+    failing = [d for d in s.drones.values() if d.soft_failure is not None]
+    assert len(failing) == 1 and failing[0].soft_failure is not None
+    assert failing[0].soft_failure.multiplier > 1.0
+    assert s.drone(5).link_down(130.0) and not s.drone(5).link_down(150.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "words"),
+    [
+        ("[swarm]\nseed = 'x'\n", 2, "seed must be an integer"),
+        ("[swarm]\nseed = 1\n[[drone]]\nid = 1\npayload_kg = 9.0\n", 5, "payload_kg"),
+        ("[[drone]]\nid = 1\n[[drone]]\nid = 1\n", 4, "listed twice"),
+        ("[[drone]]\nid = 2\n[drone.soft_failure]\nat_s = 5\n", 3, "multiplier"),
+        ("[[drone]]\nid = 2\n[drone.soft_failure]\nat_s = 5\nmultiplier = 0.5\n", 5, "outside"),
+        ("[[drone]]\nid = 1\n[[drone.link_loss]]\nstart_s = 5\nend_s = 2\n", 5, "after"),
+        ("[swarm]\nspeed = 3\n", 2, "unknown key 'speed'"),
+        ("[swarm]\nseed = = 3\n", 2, "TOML syntax error"),
+        ("[swarm]\nprofile = 'zeppelin'\n", 2, "unknown profile"),
+    ],
+)
+def test_malformed_scenario_one_line_error(text: str, line: int, words: str) -> None:
+    with pytest.raises(ScenarioError) as exc:
+        loads_scenario(text, "bad.toml")
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"bad.toml:{line}: "), msg
+    assert words in msg
+
+
+def test_unknown_start_node_names_line(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text("[[drone]]\nid = 1\nstart_node = 999\n")
+    s = load_scenario(p)
+    with pytest.raises(ScenarioError, match=rf"^{p}:3: drone 1: start_node 999"):
+        s.check_nodes({0, 1, 2})
+
+
+def test_missing_file() -> None:
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario("/nonexistent/x.toml")
+
+
+def test_ground_truth_battery_crossings_and_failures() -> None:
+    s = loads_scenario("", "empty.toml")
+    gt = GroundTruth(s, "paper")
+    gt.add_drone(1, 0.5, 0, 100.0)
+    gt.battery(1, 1.0, 95.0)
+    gt.battery(1, 2.0, 79.0)  # crosses 90 and 80 at once
+    gt.battery(1, 3.0, 100.0)  # charged
+    gt.battery(1, 4.0, 89.0)
+    gt.soft_failure(1, 2.5, 1.8, "scenario")
+    gt.hard_failure(1, 9.0, "battery empty")
+    doc = json.loads(gt.dumps())
+    d = doc["drones"][0]
+    assert [(c["level_pct"], c["time_s"]) for c in d["battery_crossings"]] == [
+        (90.0, 2.0),
+        (80.0, 2.0),
+        (90.0, 4.0),
+    ]
+    assert d["soft_failures"] == [{"time_s": 2.5, "multiplier": 1.8, "source": "scenario"}]
+    assert d["hard_failure_s"] == 9.0
