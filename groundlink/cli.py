@@ -42,7 +42,10 @@ def _rate(text: str) -> float | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser."""
-    parser = argparse.ArgumentParser(prog="groundlink", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="groundlink",
+        description="Ground station: monitor a swarm live, record tlogs, replay recorded tlogs.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 

@@ -237,6 +237,11 @@ def write_report(report: dict[str, Any], path: Path) -> None:
     path.write_text(json.dumps(report, indent=2, sort_keys=False) + "\n", encoding="utf-8")
 
 
+def _legend(ax: Any, loc: str) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize=7)
+
+
 def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
     """Battery, speed and (with predictions) time to failure against log time, as a PNG."""
     import matplotlib
@@ -267,9 +272,9 @@ def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
     ax_bat.set_ylabel("battery %")
     ax_v.set_ylabel("battery V")
     ax_spd.set_ylabel("speed m/s")
-    ax_bat.legend(loc="upper left", fontsize=7)
-    ax_v.legend(loc="upper right", fontsize=7)
-    ax_spd.legend(loc="upper right", fontsize=7)
+    _legend(ax_bat, "upper left")
+    _legend(ax_v, "upper right")
+    _legend(ax_spd, "upper right")
     if session.predictor is not None:
         ax_p = axes[2]
         for sid in sorted({p.sysid for p in session.predictions}):
@@ -282,7 +287,7 @@ def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
                 label=f"sys {sid} uptime",
             )
         ax_p.set_ylabel("predicted s")
-        ax_p.legend(loc="upper right", fontsize=7)
+        _legend(ax_p, "upper right")
     axes[-1].set_xlabel("log time (s)")
     if title:
         fig.suptitle(title, fontsize=9)

@@ -233,3 +233,24 @@ def test_stream_parser_accounts_for_every_byte(noise: bytes, cuts: list[int]) ->
         i += 1
     assert parser.frames == len(got)
     assert parser.bad_bytes + sum(len(f.raw) for f in got) + parser.pending_bytes == len(stream)
+
+
+_IDS = sorted(mavlink2.mavlink_map)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(_IDS), st.binary(max_size=255), st.booleans(), st.integers(0, 255))
+def test_decode_frame_equals_pymavlink_for_any_valid_frame(
+    msgid: int, payload: bytes, v1: bool, seq: int
+) -> None:
+    extra = mavlink2.mavlink_map[msgid].crc_extra
+    if v1 and msgid < 256:
+        header = bytes([0xFE, len(payload), seq, 7, 1, msgid])
+    else:
+        header = bytes([0xFD, len(payload), 0, 0, seq, 7, 1]) + msgid.to_bytes(3, "little")
+    crc = crc_mcrf4xx(header[1:] + payload + bytes([extra]))
+    frame = header + payload + crc.to_bytes(2, "little")
+    ours = decode_frame(frame)
+    theirs = mavlink2.MAVLink(None).decode(bytearray(frame))
+    assert repr(sorted(ours.to_dict().items())) == repr(sorted(theirs.to_dict().items()))
+    assert StreamParser().feed(frame, 0)[0].raw == frame
