@@ -1,0 +1,603 @@
+"""Composition interface, plan types and the flight arithmetic shared by composers and the sim.
+
+The composers are incremental: at each node the swarm lands at (and at the source) the leader
+calls :meth:`Composer.next_leg` with the current :class:`MissionState` and the per-drone
+:class:`~companion.core.severity.FailurePrediction` of that moment, flies the returned
+:class:`Leg`, recharges, and calls again. The offline simulator (:mod:`companion.core.sim`) makes
+exactly the same calls, so live and offline runs take the same route and speed decisions for the
+same states and predictions.
+
+Time is *mission time*: seconds since the swarm left its source. A predicted or true soft failure
+is held internally as a :class:`Degradation` ``(onset_s, multiplier)``: from mission time
+``onset_s`` on the drone consumes ``multiplier`` times its default rate, at any speed (the failure
+persists across recharges). :func:`degradations_from_predictions` converts the predictor's
+``FailurePrediction(time_to_failure_s, uptime_s)`` (relative to *now*) with the convention of
+:mod:`companion.core.severity`: the uptime is what the drone, flying at base speed from its
+current battery, can still fly on what is left at the failure; :func:`prediction_from_degradation`
+is its exact inverse.
+
+Examples
+--------
+>>> from companion.core.energy import PAPER_PROFILE as P
+>>> d = Degradation(onset_s=100.0, multiplier=1.5)
+>>> pred = prediction_from_degradation(P, 0.5, 100.0, 20.0, d)
+>>> round(pred.time_to_failure_s, 6)
+80.0
+>>> back = degradation_from_prediction(P, 0.5, 100.0, 20.0, pred)
+>>> round(back.onset_s, 6), round(back.multiplier, 6)
+(100.0, 1.5)
+"""
+
+from __future__ import annotations
+
+import enum
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Protocol
+
+import networkx as nx
+
+from companion.core.charging import STOP_OVERHEAD_S, recharge_times_s, schedule_charging
+from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile, kmh_to_m_s
+from companion.core.model import Request
+from companion.core.severity import (
+    FailurePrediction,
+    consumption_pct_per_s,
+    implied_multiplier,
+)
+from companion.core.skyway import SkywayNetwork
+
+SPEEDS_KMH: tuple[float, ...] = tuple(float(v) for v in range(70, 121, 5))
+"""The discrete speed set every composer chooses from (70..120 km/h, step 5; base 105 is in it)."""
+
+
+class CompositionError(ValueError):
+    """A composer cannot produce a leg (for example the swarm is already at its destination)."""
+
+
+class Decision(enum.Enum):
+    """What the composer decided for a leg."""
+
+    MAINTAIN = "maintain"
+    SLOW_DOWN = "slow_down"
+    SPEED_UP = "speed_up"
+    MIN_ENERGY = "min_energy"
+    OPTIMAL = "optimal"
+
+
+@dataclass(frozen=True)
+class Degradation:
+    """A soft failure in mission time: consumption × ``multiplier`` from ``onset_s`` on."""
+
+    onset_s: float
+    multiplier: float
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.onset_s):
+            raise ValueError("onset must not be NaN")
+        if not self.multiplier >= 1.0:
+            raise ValueError(f"multiplier must be >= 1, got {self.multiplier}")
+
+
+@dataclass(frozen=True)
+class SpeedPhase:
+    """One constant-speed part of a leg."""
+
+    duration_s: float
+    speed_m_s: float
+
+    @property
+    def distance_m(self) -> float:
+        """Distance flown in this phase."""
+        return self.duration_s * self.speed_m_s
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One composed flight: take off at ``from_node`` (after ``wait_before_s``), overfly the inner
+    nodes of ``path`` without landing, land at ``to_node``.
+
+    ``expected_*`` are the composer's expectations under its predictions: battery of each drone at
+    arrival, charging makespan and pad waiting at ``to_node`` (0 at the destination), node time
+    (landing/take-off overhead + charging makespan) and arrival in mission time.
+    ``planned_route`` is the rest of the route the composer intends after ``to_node`` (a hint that
+    the next state carries; composers that follow a fixed route use it).
+    """
+
+    from_node: int
+    to_node: int
+    path: tuple[int, ...]
+    phases: tuple[SpeedPhase, ...]
+    wait_before_s: float
+    decision: Decision
+    reason: str
+    distance_m: float
+    expected_battery_pct: tuple[float, ...]
+    expected_charge_s: float
+    expected_pad_wait_s: float
+    expected_node_s: float
+    expected_arrival_s: float
+    feasible: bool
+    planned_route: tuple[int, ...] = ()
+
+    @property
+    def travel_s(self) -> float:
+        """Flight time of the leg (excluding the wait before it)."""
+        return sum(p.duration_s for p in self.phases)
+
+    @property
+    def stops_skipped(self) -> int:
+        """Nodes overflown without landing."""
+        return len(self.path) - 2
+
+    @property
+    def speeds_kmh(self) -> tuple[float, ...]:
+        """The phases' speeds in km/h (for display)."""
+        return tuple(round(p.speed_m_s * 3.6, 1) for p in self.phases)
+
+
+@dataclass(frozen=True)
+class MissionState:
+    """Where the swarm is when the composer is asked for the next leg.
+
+    ``time_s`` is the mission time at which the swarm is ready to leave ``node_id`` (after any
+    recharge), ``battery_pct`` the drones' levels then, ``visited`` every node passed so far.
+    """
+
+    request: Request
+    node_id: int
+    time_s: float
+    battery_pct: tuple[float, ...]
+    visited: tuple[int, ...]
+    planned_route: tuple[int, ...] = ()
+
+    @classmethod
+    def start(cls, request: Request) -> MissionState:
+        """A fully charged swarm at the request's source at mission time 0."""
+        n = len(request.packages_kg)
+        return cls(request, request.source_node, 0.0, (100.0,) * n, (request.source_node,))
+
+    @property
+    def payloads_kg(self) -> tuple[float, ...]:
+        """One package per drone."""
+        return self.request.packages_kg
+
+    @property
+    def at_destination(self) -> bool:
+        """True once the swarm has landed at the destination."""
+        return self.node_id == self.request.destination_node
+
+    def after_leg(
+        self, leg: Leg, arrival_s: float, node_s: float, battery_at_arrival_pct: Sequence[float]
+    ) -> MissionState:
+        """The state after flying ``leg``, landing at ``arrival_s`` with ``battery_at_arrival_pct``
+        and recharging fully for ``node_s`` (no recharge at the destination)."""
+        at_dest = leg.to_node == self.request.destination_node
+        n = len(self.battery_pct)
+        battery = tuple(battery_at_arrival_pct) if at_dest else (100.0,) * n
+        return replace(
+            self,
+            node_id=leg.to_node,
+            time_s=arrival_s + (0.0 if at_dest else node_s),
+            battery_pct=battery,
+            visited=self.visited + leg.path[1:],
+            planned_route=leg.planned_route,
+        )
+
+
+class Predictor(Protocol):
+    """Per-drone failure predictions at a node (``None`` = no failure predicted)."""
+
+    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
+        """Predictions for ``state`` (``time_to_failure_s`` counted from ``state.time_s``)."""
+        ...
+
+
+class Composer(Protocol):
+    """An incremental composer: one :class:`Leg` per call."""
+
+    name: str
+
+    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
+        """The next leg from ``state`` given the current predictions."""
+        ...
+
+
+class NoFailurePredictor:
+    """Predicts no failure for any drone (the no-failure baseline)."""
+
+    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
+        """All ``None``."""
+        return (None,) * len(state.battery_pct)
+
+
+# --- prediction <-> degradation --------------------------------------------------------------
+
+
+def degradation_from_prediction(
+    profile: DroneProfile,
+    payload_kg: float,
+    battery_pct: float,
+    now_s: float,
+    prediction: FailurePrediction | None,
+) -> Degradation | None:
+    """Mission-time degradation implied by one prediction made at ``now_s`` (see module doc)."""
+    if prediction is None:
+        return None
+    rate = consumption_pct_per_s(profile, profile.base_speed_m_s, payload_kg)
+    left = _battery_at_failure(battery_pct, rate, prediction.time_to_failure_s)
+    k = implied_multiplier(left, prediction.uptime_s, rate)
+    return Degradation(now_s + prediction.time_to_failure_s, k)
+
+
+def prediction_from_degradation(
+    profile: DroneProfile,
+    payload_kg: float,
+    battery_pct: float,
+    now_s: float,
+    degradation: Degradation | None,
+) -> FailurePrediction | None:
+    """The prediction (relative to ``now_s``) that :func:`degradation_from_prediction` inverts."""
+    if degradation is None:
+        return None
+    rate = consumption_pct_per_s(profile, profile.base_speed_m_s, payload_kg)
+    ttf = max(0.0, degradation.onset_s - now_s)
+    left = _battery_at_failure(battery_pct, rate, ttf)
+    return FailurePrediction(ttf, left / (degradation.multiplier * rate))
+
+
+def _battery_at_failure(battery_pct: float, rate_pct_s: float, ttf_s: float) -> float:
+    """Battery at the failure when flying at base speed from now; 100 % if the failure lies beyond
+    the current charge (the drone will have recharged by then)."""
+    left = battery_pct - rate_pct_s * ttf_s
+    return left if left > 0.0 else 100.0
+
+
+def degradations_from_predictions(
+    profile: DroneProfile, state: MissionState, predictions: Sequence[FailurePrediction | None]
+) -> tuple[Degradation | None, ...]:
+    """Convert one prediction per drone; raise ``ValueError`` on a length mismatch."""
+    if len(predictions) != len(state.battery_pct):
+        raise ValueError(
+            f"{len(predictions)} predictions for a swarm of {len(state.battery_pct)} drones"
+        )
+    return tuple(
+        degradation_from_prediction(profile, p, b, state.time_s, pred)
+        for p, b, pred in zip(state.payloads_kg, state.battery_pct, predictions, strict=True)
+    )
+
+
+# --- flight arithmetic shared by composers and the simulator -----------------------------------
+
+
+def phases_consumption_pct(
+    profile: DroneProfile,
+    payload_kg: float,
+    phases: Sequence[SpeedPhase],
+    depart_s: float,
+    degradation: Degradation | None,
+) -> float:
+    """Battery share one drone uses flying ``phases`` from mission time ``depart_s``."""
+    f = math.inf if degradation is None else degradation.onset_s - depart_s
+    k = 1.0 if degradation is None else degradation.multiplier
+    total = 0.0
+    t = 0.0
+    for ph in phases:
+        rate = consumption_pct_per_s(profile, ph.speed_m_s, payload_kg)
+        end = t + ph.duration_s
+        total += rate * ph.duration_s
+        if k != 1.0:
+            total += (k - 1.0) * rate * max(0.0, end - max(t, f))
+        t = end
+    return total
+
+
+def depletion_time_s(
+    profile: DroneProfile,
+    payload_kg: float,
+    battery_pct: float,
+    phases: Sequence[SpeedPhase],
+    depart_s: float,
+    degradation: Degradation | None,
+) -> float | None:
+    """Seconds after departure at which the battery reaches 0 during ``phases`` (None if never)."""
+    f = math.inf if degradation is None else degradation.onset_s - depart_s
+    k = 1.0 if degradation is None else degradation.multiplier
+    left = battery_pct
+    t = 0.0
+    for ph in phases:
+        rate = consumption_pct_per_s(profile, ph.speed_m_s, payload_kg)
+        end = t + ph.duration_s
+        cut = min(max(f, t), end)  # healthy part [t, cut), degraded part [cut, end)
+        healthy = rate * (cut - t)
+        if healthy >= left:
+            return t + left / rate
+        left -= healthy
+        degraded = k * rate * (end - cut)
+        if degraded >= left:
+            return cut + left / (k * rate)
+        left -= degraded
+        t = end
+    return None
+
+
+@dataclass(frozen=True)
+class NodeTime:
+    """Expected time at a node: overhead + charging makespan (with pad batches)."""
+
+    charge_s: float
+    pad_wait_s: float
+    total_s: float
+
+
+def node_time(profile: DroneProfile, battery_pct: Sequence[float], pads: int) -> NodeTime:
+    """Full recharge of every drone at a node with ``pads`` pads (FCFS batches) plus overhead."""
+    sched = schedule_charging(recharge_times_s(profile, [max(0.0, b) for b in battery_pct]), pads)
+    return NodeTime(sched.makespan_s, sched.swarm_wait_s, STOP_OVERHEAD_S + sched.makespan_s)
+
+
+def phases_for(
+    distance_m: float, speed_m_s: float, switch_s: float | None = None, base_m_s: float = 0.0
+) -> tuple[SpeedPhase, ...]:
+    """Constant ``speed_m_s``, or ``base_m_s`` until ``switch_s`` then ``speed_m_s``."""
+    if switch_s is None or switch_s <= 0.0 or base_m_s <= 0.0 or base_m_s == speed_m_s:
+        return (SpeedPhase(distance_m / speed_m_s, speed_m_s),)
+    d1 = base_m_s * switch_s
+    if d1 >= distance_m:
+        return (SpeedPhase(distance_m / base_m_s, base_m_s),)
+    return (SpeedPhase(switch_s, base_m_s), SpeedPhase((distance_m - d1) / speed_m_s, speed_m_s))
+
+
+class FlightModel:
+    """Network, profile and speed set shared by the composers, with small per-request caches."""
+
+    def __init__(
+        self,
+        net: SkywayNetwork,
+        profile: DroneProfile,
+        speeds_kmh: Sequence[float] = SPEEDS_KMH,
+        reserve_pct: float = LANDING_RESERVE_PCT,
+    ) -> None:
+        self.net = net
+        self.profile = profile
+        self.speeds_m_s: tuple[float, ...] = tuple(sorted(kmh_to_m_s(v) for v in speeds_kmh))
+        self.reserve_pct = reserve_pct
+        self.base_m_s = profile.base_speed_m_s
+        self.max_m_s = max(self.speeds_m_s)
+        self.min_energy_m_s = profile.min_speed_m_s
+        self._graph = net.graph
+        self._pads = {n.node_id: n.pads for n in net.nodes}
+        self._ctg: dict[tuple[int, tuple[float, ...]], dict[int, float]] = {}
+
+    def pads(self, node_id: int) -> int:
+        """Charging pads at a node."""
+        return self._pads[node_id]
+
+    def segment_m(self, a: int, b: int) -> float:
+        """Segment length (the graph's edge attribute)."""
+        return float(self._graph.edges[a, b]["length_m"])
+
+    def neighbours(self, node_id: int) -> list[int]:
+        """Adjacent nodes, sorted."""
+        return sorted(self._graph.adj[node_id])
+
+    def remaining_lb_s(self, node_id: int, dest: int, payloads_kg: Sequence[float]) -> float:
+        """Admissible lower bound on the time still needed from ``node_id`` (fully charged) to
+        ``dest``: the shortest graph distance ``d`` at top speed, plus the recharging the
+        heaviest-consuming drone needs at its most economical speed beyond one battery
+        (``max(0, d·e_min − usable)`` at the charger power), plus the landing overhead of the
+        fewest stops that implies. Failures only add to it."""
+        d = _dest_distances(self.net, dest).get(node_id, math.inf)
+        if not math.isfinite(d):
+            return math.inf
+        usable = 100.0 - self.reserve_pct
+        need = d * _min_pct_per_m(self.profile, tuple(payloads_kg), self.speeds_m_s)
+        extra = max(0.0, need - usable)
+        charge = extra / 100.0 * self.profile.battery_capacity_j / self.profile.charger_power_w
+        stops = max(0, math.ceil(need / usable - 1e-9) - 1)
+        return d / self.max_m_s + charge + stops * STOP_OVERHEAD_S
+
+    def remaining_estimate_s(self, node_id: int, dest: int, payloads_kg: Sequence[float]) -> float:
+        """Estimate of the time still needed from ``node_id`` (fully charged) to ``dest``.
+
+        It is the exact remaining time of a *failure-free* swarm flying at base speed and
+        stopping (full recharge, pad batches, landing overhead) at every node of its best route:
+        a backward Dijkstra from ``dest`` whose edge ``x→y`` costs the travel time plus the node
+        time at ``y`` (none at ``dest``). Charging times are linear in the segment length, so
+        the makespan per metre for each pad count is computed once per swarm. The heuristics rank
+        candidate next nodes by ``tt + nt + estimate``.
+        """
+        return self._cost_to_go(dest, tuple(payloads_kg)).get(node_id, math.inf)
+
+    def _cost_to_go(self, dest: int, payloads: tuple[float, ...]) -> dict[int, float]:
+        key = (dest, payloads)
+        hit = self._ctg.get(key)
+        if hit is not None:
+            return hit
+        vb = self.base_m_s
+        kappa = self.profile.battery_capacity_j / self.profile.charger_power_w / 100.0
+        per_m = [consumption_pct_per_s(self.profile, vb, p) / vb * kappa for p in payloads]
+        makespan_per_m = {
+            k: schedule_charging(per_m, k).makespan_s for k in sorted(set(self._pads.values()))
+        }
+        node_per_m = {n: makespan_per_m[k] for n, k in self._pads.items()}
+        dist: dict[int, float] = {dest: 0.0}
+        heap = [(0.0, dest)]
+        done: set[int] = set()
+        adj = self._graph.adj
+        while heap:
+            c, y = heapq.heappop(heap)
+            if y in done:
+                continue
+            done.add(y)
+            stop_per_m = 0.0 if y == dest else node_per_m[y]
+            stop_fixed = 0.0 if y == dest else STOP_OVERHEAD_S
+            for x, data in adj[y].items():
+                length = data["length_m"]
+                cx = c + length / vb + stop_fixed + length * stop_per_m
+                if cx < dist.get(x, math.inf):
+                    dist[x] = cx
+                    heapq.heappush(heap, (cx, x))
+        if len(self._ctg) > 256:
+            self._ctg.clear()
+        self._ctg[key] = dist
+        return dist
+
+    def min_pct_per_m(self, payloads_kg: Sequence[float]) -> float:
+        """Battery share per metre of the heaviest-consuming drone at its most economical speed."""
+        return _min_pct_per_m(self.profile, tuple(payloads_kg), self.speeds_m_s)
+
+    def distance_to_dest_m(self, node_id: int, dest: int) -> float:
+        """Shortest graph distance to ``dest`` (inf when unreachable)."""
+        return _dest_distances(self.net, dest).get(node_id, math.inf)
+
+    def max_range_m(self, payloads_kg: Sequence[float], battery_pct: float = 100.0) -> float:
+        """Longest nonstop healthy flight of the whole swarm at its best speed, keeping the reserve
+        (the heaviest drone limits it)."""
+        return _max_range_m(self.profile, tuple(payloads_kg), self.speeds_m_s, self.reserve_pct) * (
+            max(0.0, battery_pct - self.reserve_pct) / (100.0 - self.reserve_pct)
+        )
+
+    def consumption(
+        self,
+        payloads_kg: Sequence[float],
+        phases: Sequence[SpeedPhase],
+        depart_s: float,
+        degradations: Sequence[Degradation | None],
+    ) -> tuple[float, ...]:
+        """Per-drone battery share used flying ``phases``."""
+        return tuple(
+            phases_consumption_pct(self.profile, p, phases, depart_s, d)
+            for p, d in zip(payloads_kg, degradations, strict=True)
+        )
+
+    def build_leg(
+        self,
+        state: MissionState,
+        path: Sequence[int],
+        distance_m: float,
+        phases: tuple[SpeedPhase, ...],
+        degradations: Sequence[Degradation | None],
+        decision: Decision,
+        reason: str,
+        wait_before_s: float = 0.0,
+        planned_route: tuple[int, ...] = (),
+    ) -> Leg:
+        """A :class:`Leg` with its expected battery, node time and arrival."""
+        depart = state.time_s + wait_before_s
+        used = self.consumption(state.payloads_kg, phases, depart, degradations)
+        battery = tuple(b - u for b, u in zip(state.battery_pct, used, strict=True))
+        to = path[-1]
+        arrival = depart + sum(p.duration_s for p in phases)
+        if to == state.request.destination_node:
+            nt = NodeTime(0.0, 0.0, 0.0)
+        else:
+            nt = node_time(self.profile, battery, self.pads(to))
+        return Leg(
+            from_node=path[0],
+            to_node=to,
+            path=tuple(path),
+            phases=phases,
+            wait_before_s=wait_before_s,
+            decision=decision,
+            reason=reason,
+            distance_m=distance_m,
+            expected_battery_pct=battery,
+            expected_charge_s=nt.charge_s,
+            expected_pad_wait_s=nt.pad_wait_s,
+            expected_node_s=nt.total_s,
+            expected_arrival_s=arrival,
+            feasible=min(battery) >= self.reserve_pct - 1e-9,
+            planned_route=planned_route,
+        )
+
+    def with_wait_if_early(
+        self, state: MissionState, leg: Leg, degradations: Sequence[Degradation | None]
+    ) -> Leg:
+        """At the second-last node: do not arrive before the window opens.
+
+        First the swarm waits before take-off (the paper's rule). If the later take-off would
+        make the leg infeasible (a predicted failure then bites longer), it flies the leg at a
+        constant speed (fastest first) with the wait that speed still needs; failing that, it
+        waits as long as stays feasible (and arrives early).
+        """
+        if leg.to_node != state.request.destination_node or not leg.feasible:
+            return leg
+        start = state.request.window.start_s
+
+        def variant(phases: tuple[SpeedPhase, ...], wait: float, note: str) -> Leg:
+            return self.build_leg(
+                state,
+                leg.path,
+                leg.distance_m,
+                phases,
+                degradations,
+                leg.decision,
+                f"{leg.reason}; {note}",
+                wait_before_s=wait,
+                planned_route=leg.planned_route,
+            )
+
+        early = start - leg.expected_arrival_s
+        if early <= 0.0:
+            return leg
+        waited = variant(
+            leg.phases, leg.wait_before_s + early, f"wait {early:.0f} s for the window"
+        )
+        if waited.feasible:
+            return waited
+        for v in reversed(self.speeds_m_s):
+            ph = phases_for(leg.distance_m, v)
+            wait = max(0.0, start - state.time_s - ph[0].duration_s)
+            cand = variant(ph, wait, f"{v * 3.6:.0f} km/h and wait {wait:.0f} s for the window")
+            if cand.feasible and cand.expected_arrival_s >= start - 1e-6:
+                return cand
+        lo, hi = 0.0, early
+        for _ in range(30):
+            mid = (lo + hi) / 2.0
+            if variant(leg.phases, leg.wait_before_s + mid, "").feasible:
+                lo = mid
+            else:
+                hi = mid
+        if lo <= 0.0:
+            return leg
+        return variant(leg.phases, leg.wait_before_s + lo, f"wait {lo:.0f} s (more is infeasible)")
+
+
+@lru_cache(maxsize=256)
+def _max_range_m(
+    profile: DroneProfile, payloads_kg: tuple[float, ...], speeds: tuple[float, ...], reserve: float
+) -> float:
+    best = math.inf
+    for p in payloads_kg:
+        per_m = min(consumption_pct_per_s(profile, v, p) / v for v in speeds)
+        best = min(best, (100.0 - reserve) / per_m)
+    return best
+
+
+@lru_cache(maxsize=4096)
+def _min_pct_per_m(
+    profile: DroneProfile, payloads_kg: tuple[float, ...], speeds: tuple[float, ...]
+) -> float:
+    """Battery share per metre of the heaviest-consuming drone at its most economical speed."""
+    return max(min(consumption_pct_per_s(profile, v, p) / v for v in speeds) for p in payloads_kg)
+
+
+_DEST_CACHE: dict[tuple[int, int], tuple[SkywayNetwork, dict[int, float]]] = {}
+
+
+def _dest_distances(net: SkywayNetwork, dest: int) -> dict[int, float]:
+    key = (id(net), dest)
+    hit = _DEST_CACHE.get(key)
+    if hit is not None and hit[0] is net:
+        return hit[1]
+    if len(_DEST_CACHE) > 4096:
+        _DEST_CACHE.clear()
+    dist: dict[int, float] = nx.single_source_dijkstra_path_length(
+        net.graph, dest, weight="length_m"
+    )
+    _DEST_CACHE[key] = (net, dist)
+    return dist

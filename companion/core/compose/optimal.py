@@ -1,0 +1,332 @@
+"""Beyond the paper: an optimal composer by label-setting (A*) over recharge stops.
+
+Model
+-----
+Every stop recharges fully, so the state at a stop is just *(node, mission time of take-off)*.
+From a stop ``u`` left at ``t`` the swarm may fly nonstop to any node ``w`` within range along
+the shortest path (overflying the nodes between), with one of these speed profiles from the
+discrete set ``S`` (:data:`~companion.core.compose.base.SPEEDS_KMH`):
+
+* a constant speed ``v ∈ S``;
+* base speed until the predicted failure onset of a failing drone, then ``v ∈ S`` (the profile
+  the paper's heuristic flies), one such family per drone whose failure is still ahead.
+
+A flight is feasible when every drone keeps the landing reserve under the predicted degradations
+(``Degradation`` onsets and multipliers; the battery only decreases, so checking the landing
+battery checks every hop). Its cost is travel time + node time at ``w`` (landing/take-off
+overhead + full-recharge makespan with pad batches; 0 at the destination).
+
+The search is A* on the take-off time with the admissible, consistent bound
+``h(w) = dist(w, dest) / v_max``. Leaving a stop earlier never hurts: travel times do not depend
+on the take-off time, and a later take-off only lets a predicted failure bite longer, so
+earliest-take-off labels dominate and label-setting is exact for this model. The option set
+contains every leg the exhaustive baseline can fly (a stop at every node, heuristic profiles),
+so under the same predictions its expected delivery is never later than exhaustive's.
+
+All candidate flights of one expansion are evaluated at once with numpy (nodes × options ×
+drones). The composer re-plans at every call; it returns the first flight of the plan and the
+remaining stops as :attr:`Leg.planned_route`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.core.charging import STOP_OVERHEAD_S
+from companion.core.compose.base import (
+    SPEEDS_KMH,
+    CompositionError,
+    Decision,
+    Degradation,
+    Leg,
+    MissionState,
+    SpeedPhase,
+    _min_pct_per_m,
+    degradations_from_predictions,
+    phases_for,
+)
+from companion.core.compose.heuristic import HeuristicComposer
+from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.severity import FailurePrediction, consumption_pct_per_s
+from companion.core.skyway import SkywayNetwork
+
+FloatArray = npt.NDArray[np.float64]
+
+EARLY_PENALTY_S = 1e6
+"""Added to a plan that can only arrive before the window opens (kept as a last resort)."""
+
+
+@dataclass(frozen=True)
+class _NetTables:
+    ids: tuple[int, ...]
+    index: dict[int, int]
+    dist: FloatArray  # all-pairs shortest distances (m)
+    nxt: npt.NDArray[np.int64]  # next hop on the shortest path
+    pads: npt.NDArray[np.int64]
+
+
+_TABLES: dict[int, tuple[SkywayNetwork, _NetTables]] = {}
+
+
+def _tables(net: SkywayNetwork) -> _NetTables:
+    hit = _TABLES.get(id(net))
+    if hit is not None and hit[0] is net:
+        return hit[1]
+    ids = tuple(n.node_id for n in net.nodes)
+    index = {v: i for i, v in enumerate(ids)}
+    n = len(ids)
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    nxt = np.tile(np.arange(n, dtype=np.int64), (n, 1))
+    for a, b, length in net.segments:
+        i, j = index[a], index[b]
+        if length < dist[i, j]:
+            dist[i, j] = dist[j, i] = length
+    for k in range(n):  # Floyd-Warshall with next hops
+        via = dist[:, k : k + 1] + dist[k : k + 1, :]
+        better = via < dist
+        dist = np.where(better, via, dist)
+        nxt = np.where(better, nxt[:, k : k + 1], nxt)
+    pads = np.array([net.node(v).pads for v in ids], dtype=np.int64)
+    tables = _NetTables(ids, index, dist, nxt, pads)
+    if len(_TABLES) > 16:
+        _TABLES.clear()
+    _TABLES[id(net)] = (net, tables)
+    return tables
+
+
+@dataclass(frozen=True)
+class _Option:
+    speed_ix: int
+    switch_s: float | None  # None: constant speed
+
+
+class OptimalComposer:
+    """Exact earliest-delivery composer over stops, speeds and nonstop multi-hop flights."""
+
+    def __init__(
+        self,
+        net: SkywayNetwork,
+        profile: DroneProfile,
+        speeds_kmh: Sequence[float] = SPEEDS_KMH,
+        reserve_pct: float = LANDING_RESERVE_PCT,
+    ) -> None:
+        self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct)
+        self.fm = self._fallback.fm
+        self.name = "optimal"
+        self._t = _tables(net)
+        self._speeds = np.array(self.fm.speeds_m_s)
+        self._base_ix = int(np.argmin(np.abs(self._speeds - self.fm.base_m_s)))
+
+    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
+        """The first flight of an earliest-delivery plan under the predictions."""
+        if state.at_destination:
+            raise CompositionError("the swarm is already at its destination")
+        degr = degradations_from_predictions(self.fm.profile, state, predictions)
+        plan = self.plan(state, degr)
+        if plan is None:  # nothing feasible under the predictions: best effort
+            leg = self._fallback.next_leg(state, predictions)
+            return leg
+        (w, opt), rest = plan[0], tuple(p[0] for p in plan[1:])
+        return self._leg(state, w, opt, degr, rest)
+
+    def plan(
+        self, state: MissionState, degradations: Sequence[Degradation | None]
+    ) -> list[tuple[int, _Option]] | None:
+        """The stops (node id, flight option) of an optimal plan, or None if none is feasible."""
+        t = self._t
+        fm = self.fm
+        profile = fm.profile
+        payloads = state.payloads_kg
+        nd = len(payloads)
+        speeds = self._speeds
+        rates = np.array(
+            [[consumption_pct_per_s(profile, float(v), p) for p in payloads] for v in speeds]
+        )  # (nS, nd)
+        window_start = state.request.window.start_s
+        onset = np.array([math.inf if d is None else d.onset_s for d in degradations])
+        km1 = np.array([0.0 if d is None else d.multiplier - 1.0 for d in degradations])
+        src = t.index[state.node_id]
+        dst = t.index[state.request.destination_node]
+        h = self._lower_bounds(dst, payloads)
+        if not math.isfinite(h[src]):
+            return None
+        reserve = fm.reserve_pct - 1e-9
+        cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
+        max_pads = int(t.pads.max())
+        pad_ix = np.arange(max_pads)
+        range_full = fm.max_range_m(payloads, 100.0)
+
+        label = {src: state.time_s}
+        parent: dict[int, tuple[int, _Option]] = {}
+        settled: set[int] = set()
+        heap = [(state.time_s + h[src], src)]
+        first = True
+        while heap:
+            _, u = heapq.heappop(heap)
+            if u in settled:
+                continue
+            settled.add(u)
+            if u == dst:
+                break
+            t_dep = label[u]
+            battery = np.array(state.battery_pct) if first else np.full(nd, 100.0)
+            reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
+            first = False
+            du = t.dist[u]
+            cand = np.nonzero((du > 0.0) & (du <= reach + 1e-6))[0]
+            cand = np.array([c for c in cand if c not in settled], dtype=np.int64)
+            if cand.size == 0:
+                continue
+            dw = du[cand]  # (m,)
+            f = onset - t_dep  # (nd,) failure onset relative to take-off
+            switches = sorted({float(x) for x in f if 0.0 < x < math.inf})
+            options = [_Option(s, sw) for sw in (None, *switches) for s in range(len(speeds))]
+            tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1)
+            left = battery - used  # (m, nO, nd)
+            ok = np.all(left >= reserve, axis=-1)
+            dest_rows = np.nonzero(cand == dst)[0]
+            dest_cost: FloatArray | None = None
+            if dest_rows.size:
+                # the second-last node: wait so as not to arrive before the window opens; the
+                # later take-off is checked against the predicted failures
+                r = int(dest_rows[0])
+                wait = np.maximum(0.0, window_start - t_dep - tt_all[r])
+                _, used_w = self._flights(
+                    dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1
+                )
+                ok_w = np.all(battery - used_w[0] >= reserve, axis=-1)
+                dest_cost = np.where(
+                    ok_w, wait + tt_all[r], np.where(ok[r], tt_all[r] + EARLY_PENALTY_S, np.inf)
+                )
+            ct = np.maximum(0.0, 100.0 - left) * cap_over_p
+            free = np.where(pad_ix[None, None, :] < t.pads[cand][:, None, None], 0.0, np.inf)
+            free = np.broadcast_to(free, (*tt_all.shape, max_pads)).copy()
+            makespan = np.zeros(tt_all.shape)
+            for i in range(nd):
+                k = np.argmin(free, axis=-1)[..., None]
+                fin = np.take_along_axis(free, k, -1)[..., 0] + ct[..., i]
+                np.put_along_axis(free, k, fin[..., None], -1)
+                makespan = np.maximum(makespan, fin)
+            node_s = np.where((cand == dst)[:, None], 0.0, STOP_OVERHEAD_S + makespan)
+            cost = np.where(ok, tt_all + node_s, np.inf)
+            if dest_cost is not None:
+                cost[int(dest_rows[0])] = dest_cost
+            best = np.argmin(cost, axis=1)
+            best_cost = cost[np.arange(cand.size), best]
+            for w, o, c in zip(cand.tolist(), best.tolist(), best_cost.tolist(), strict=True):
+                if not math.isfinite(c):
+                    continue
+                tw = t_dep + c
+                if tw < label.get(w, math.inf) - 1e-9:
+                    label[w] = tw
+                    parent[w] = (u, options[o])
+                    heapq.heappush(heap, (tw + h[w], w))
+                    if w == dst and tw <= window_start + 1e-6:
+                        settled.add(dst)  # delivers when the window opens: nothing is earlier
+                        heap.clear()
+                        break
+        if dst not in settled:
+            return None
+        out: list[tuple[int, _Option]] = []
+        node = dst
+        while node != src:
+            u, opt = parent[node]
+            out.append((t.ids[node], opt))
+            node = u
+        out.reverse()
+        return out
+
+    def _flights(
+        self,
+        dw: FloatArray,
+        f_on: FloatArray,
+        switches: Sequence[float],
+        rates: FloatArray,
+        km1: FloatArray,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Travel times (m, nO) and battery used (m, nO, nd) of every flight option.
+
+        ``dw``: flight distances; ``f_on``: failure onsets relative to the actual take-off,
+        broadcastable to (m, nO, nd); ``switches``: switch times of the two-phase families
+        (base speed before), relative to the take-off the phases are planned from.
+        """
+        speeds = self._speeds
+        ns = len(speeds)
+        nd = rates.shape[1]
+        f_all = np.broadcast_to(f_on, (dw.size, ns * (1 + len(switches)), nd))
+        rb = rates[self._base_ix]
+        vb = float(speeds[self._base_ix])
+        tt = dw[:, None] / speeds[None, :]
+        fc = f_all[:, :ns, :]
+        travel = [tt]
+        used = [
+            rates[None] * tt[..., None]
+            + km1 * rates[None] * np.maximum(0.0, tt[..., None] - np.maximum(0.0, fc))
+        ]
+        for q, j in enumerate(switches):
+            fq = f_all[:, (q + 1) * ns : (q + 2) * ns, :]
+            d1 = vb * j
+            t2 = np.maximum(dw - d1, 0.0)[:, None] / speeds[None, :]
+            end = j + t2
+            c1 = rb * j + km1 * rb * np.maximum(0.0, j - np.maximum(0.0, fq))
+            c2 = rates[None] * t2[..., None] + km1 * rates[None] * np.maximum(
+                0.0, end[..., None] - np.maximum(j, fq)
+            )
+            c = c1 + c2
+            c[dw <= d1] = np.inf  # the switch lies beyond the flight: same as constant base
+            travel.append(end)
+            used.append(c)
+        return np.concatenate(travel, axis=1), np.concatenate(used, axis=1)
+
+    def _lower_bounds(self, dst: int, payloads: tuple[float, ...]) -> FloatArray:
+        """:meth:`FlightModel.remaining_lb_s` for every node at once (consistent for A*)."""
+        fm = self.fm
+        d = self._t.dist[:, dst]
+        usable = 100.0 - fm.reserve_pct
+        need = d * _min_pct_per_m(fm.profile, payloads, fm.speeds_m_s)
+        kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
+        with np.errstate(invalid="ignore"):
+            stops = np.maximum(0.0, np.ceil(need / usable - 1e-9) - 1.0)
+        out: FloatArray = d / fm.max_m_s + np.maximum(0.0, need - usable) * kappa
+        return np.where(np.isfinite(d), out + stops * STOP_OVERHEAD_S, np.inf)
+
+    def _path(self, a: int, b: int) -> tuple[int, ...]:
+        t = self._t
+        i, j = t.index[a], t.index[b]
+        out = [a]
+        while i != j:
+            i = int(t.nxt[i, j])
+            out.append(t.ids[i])
+        return tuple(out)
+
+    def _leg(
+        self,
+        state: MissionState,
+        to: int,
+        opt: _Option,
+        degradations: Sequence[Degradation | None],
+        rest: tuple[int, ...],
+    ) -> Leg:
+        fm = self.fm
+        path = self._path(state.node_id, to)
+        dist = float(self._t.dist[self._t.index[state.node_id], self._t.index[to]])
+        v = fm.speeds_m_s[opt.speed_ix]
+        phases: tuple[SpeedPhase, ...] = phases_for(dist, v, opt.switch_s, fm.base_m_s)
+        how = f"{v * 3.6:.0f} km/h" + (
+            f" from {opt.switch_s:.0f} s (base before)" if opt.switch_s else ""
+        )
+        reason = (
+            f"optimal plan: nonstop over {len(path) - 1} segment(s) at {how}; "
+            f"{len(rest)} more stop(s)"
+        )
+        leg = fm.build_leg(
+            state, path, dist, phases, degradations, Decision.OPTIMAL, reason, planned_route=rest
+        )
+        return fm.with_wait_if_early(state, leg, degradations)

@@ -1,0 +1,403 @@
+"""Run every composition approach on the same requests and true failures (paper section V).
+
+Writes ``results.json``, ``results.csv`` (one row per request and approach), ``run.json`` (the
+configuration and extra comparisons) and the paper's four figures (``successful.png``,
+``on_time.png``, ``delivery_time.png``, ``execution_time.png``) into ``--out``.
+
+Requests are split over ``--workers`` processes; each request's failures are drawn from
+``(seed, request_id)`` only, so every result except the measured execution times is identical to
+a serial run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from companion.core.compose import APPROACHES, NoFailurePredictor, make_composer
+from companion.core.compose.base import Composer, Degradation, Predictor
+from companion.core.energy import DroneProfile, get_profile
+from companion.core.model import Request
+from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
+from companion.core.sim import (
+    DEFAULT_RHO_S,
+    FailureModel,
+    FailureScenario,
+    MissionResult,
+    ScenarioPredictor,
+    draw_scenario,
+    run_mission,
+)
+from companion.core.skyway import SkywayError, SkywayNetwork, network_or_default
+from tools._cli import ToolError
+
+HELP = "run all composition approaches on the same requests and failures; write results + figures"
+
+FIGURES = {
+    "successful.png": ("successful", "Number of successful requests", "requests"),
+    "on_time.png": ("on_time", "Number of on-time requests", "requests"),
+    "delivery_time.png": ("mean_delivery_s", "Average delivery time (successful)", "seconds"),
+    "execution_time.png": ("mean_exec_ms", "Average execution time per request", "ms (CPU)"),
+}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything a run depends on (except the machine)."""
+
+    n_requests: int = 1700
+    seed: int = 1700
+    network: str | None = None
+    profile: str = "paper"
+    approaches: tuple[str, ...] = APPROACHES
+    failures: FailureModel = field(default_factory=FailureModel)
+    exact_predictions: bool = False
+    rho_s: float = DEFAULT_RHO_S
+
+
+def _row(r: MissionResult) -> dict[str, Any]:
+    return {
+        "request_id": r.request_id,
+        "approach": r.approach,
+        "success": r.success,
+        "on_time": r.on_time,
+        "delivery_s": None if r.delivery_s is None else round(r.delivery_s, 3),
+        "exec_ms": r.exec_ms,
+        "outcome": r.outcome,
+        "reason": r.reason,
+        "legs": len(r.legs),
+        "stops": r.stops,
+        "route": " ".join(map(str, r.route)),
+    }
+
+
+class _Worker:
+    """Per-process state: network, profile, requests and composers, built once."""
+
+    def __init__(self, cfg: ExperimentConfig) -> None:
+        self.cfg = cfg
+        self.net: SkywayNetwork = network_or_default(cfg.network)
+        self.profile: DroneProfile = get_profile(cfg.profile)
+        self.requests: list[Request] = generate_requests(
+            self.net, self.profile, RequestParams(n_requests=cfg.n_requests, seed=cfg.seed)
+        )
+        self.composers: dict[str, Composer] = {
+            a: make_composer(a, self.net, self.profile) for a in cfg.approaches
+        }
+        self.model = cfg.failures.exact() if cfg.exact_predictions else cfg.failures
+
+    def scenario(self, req: Request) -> FailureScenario:
+        try:
+            path = self.net.shortest_path(req.source_node, req.destination_node)
+            nominal = nominal_delivery_s(self.net, self.profile, path, req.packages_kg)
+        except SkywayError:
+            nominal = 0.0
+        return draw_scenario(self.model, req, nominal, self.cfg.seed)
+
+    def run_request(self, index: int) -> list[dict[str, Any]]:
+        req = self.requests[index]
+        scen = self.scenario(req)
+        rows = []
+        for name, comp in self.composers.items():
+            predictor: Predictor
+            true: tuple[Degradation | None, ...]
+            if name == "baseline":
+                predictor, true = NoFailurePredictor(), (None,) * len(req.packages_kg)
+            else:
+                predictor, true = ScenarioPredictor(self.profile, scen), scen.true
+            res = run_mission(
+                comp,
+                self.net,
+                self.profile,
+                req,
+                predictor,
+                true,
+                self.cfg.rho_s,
+                clock=time.process_time,
+            )
+            rows.append(_row(res))
+        return rows
+
+
+_WORKER: _Worker | None = None
+
+
+def _init(cfg: ExperimentConfig) -> None:
+    global _WORKER
+    _WORKER = _Worker(cfg)
+
+
+def _run_chunk(indices: Sequence[int]) -> list[dict[str, Any]]:
+    assert _WORKER is not None
+    return [row for i in indices for row in _WORKER.run_request(i)]
+
+
+def _chunks(n: int, size: int) -> Iterator[list[int]]:
+    for a in range(0, n, size):
+        yield list(range(a, min(n, a + size)))
+
+
+def run_experiment(
+    cfg: ExperimentConfig,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """All rows (request-major, approaches in ``cfg.approaches`` order)."""
+    n = cfg.n_requests
+    rows: list[dict[str, Any]] = []
+    if workers <= 1:
+        w = _Worker(cfg)
+        for i in range(n):
+            rows.extend(w.run_request(i))
+            if progress:
+                progress(i + 1, n)
+        return rows
+    size = max(1, min(25, math.ceil(n / (workers * 8))))
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+    done = 0
+    with ctx.Pool(workers, initializer=_init, initargs=(cfg,)) as pool:
+        for chunk_rows in pool.imap(_run_chunk, _chunks(n, size)):
+            rows.extend(chunk_rows)
+            done += len(chunk_rows) // max(1, len(cfg.approaches))
+            if progress:
+                progress(done, n)
+    return rows
+
+
+def _percentile(values: Sequence[float], q: float) -> float:
+    if not values:
+        return 0.0
+    s = sorted(values)
+    k = (len(s) - 1) * q / 100.0
+    lo, hi = math.floor(k), math.ceil(k)
+    return s[lo] + (s[hi] - s[lo]) * (k - lo)
+
+
+def summarise(rows: Sequence[dict[str, Any]], cfg: ExperimentConfig) -> dict[str, Any]:
+    """The ``results.json`` document."""
+    out: dict[str, Any] = {"requests": cfg.n_requests, "approaches": {}}
+    for a in cfg.approaches:
+        mine = [r for r in rows if r["approach"] == a]
+        delivered = [r["delivery_s"] for r in mine if r["success"]]
+        composed = [r["exec_ms"] for r in mine if r["outcome"] != "rejected"]
+        out["approaches"][a] = {
+            "successful": sum(1 for r in mine if r["success"]),
+            "on_time": sum(1 for r in mine if r["on_time"]),
+            "mean_delivery_s": round(sum(delivered) / len(delivered), 3) if delivered else 0.0,
+            "mean_exec_ms": round(sum(composed) / len(composed), 4) if composed else 0.0,
+            "p99_exec_ms": round(_percentile(composed, 99.0), 4),
+        }
+    return out
+
+
+def compare(rows: Sequence[dict[str, Any]], a: str, b: str) -> dict[str, Any]:
+    """Per-request delivery of ``a`` against ``b`` where both delivered."""
+    da = {r["request_id"]: r["delivery_s"] for r in rows if r["approach"] == a and r["success"]}
+    db = {r["request_id"]: r["delivery_s"] for r in rows if r["approach"] == b and r["success"]}
+    both = sorted(set(da) & set(db))
+    later = [i for i in both if da[i] > db[i] + 0.5]
+    return {
+        "both_delivered": len(both),
+        f"{a}_later_than_{b}_by_more_than_0.5s": len(later),
+        "worst_excess_s": round(max((da[i] - db[i] for i in both), default=0.0), 3),
+        "mean_delivery_s": {
+            a: round(sum(da[i] for i in both) / len(both), 3) if both else 0.0,
+            b: round(sum(db[i] for i in both) / len(both), 3) if both else 0.0,
+        },
+        "examples_later": later[:10],
+    }
+
+
+def exec_percentiles(rows: Sequence[dict[str, Any]], approaches: Sequence[str]) -> dict[str, Any]:
+    """p50 / p99 CPU composition time per request of each approach."""
+    res = {}
+    for a in approaches:
+        xs = [r["exec_ms"] for r in rows if r["approach"] == a and r["outcome"] != "rejected"]
+        res[a] = {"p50_ms": round(_percentile(xs, 50), 4), "p99_ms": round(_percentile(xs, 99), 4)}
+    return res
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """One row per request and approach."""
+    cols = [
+        "request_id",
+        "approach",
+        "success",
+        "on_time",
+        "delivery_s",
+        "exec_ms",
+        "outcome",
+        "reason",
+        "legs",
+        "stops",
+        "route",
+    ]
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r[k] is None else r[k]) for k in cols})
+
+
+def write_figures(summary: dict[str, Any], out: Path) -> list[Path]:
+    """The paper's four bar charts."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summary["approaches"])
+    paths = []
+    for fname, (key, title, unit) in FIGURES.items():
+        vals = [summary["approaches"][a][key] for a in names]
+        fig, ax = plt.subplots(figsize=(7.5, 4.0))
+        bars = ax.bar(names, vals, color="#4477aa")
+        ax.bar_label(bars, fmt="%.4g" if key == "mean_exec_ms" else "%.0f", fontsize=8)
+        ax.set_title(f"{title} ({summary['requests']} requests)")
+        ax.set_ylabel(unit)
+        if key == "mean_exec_ms" and min(vals) > 0:
+            ax.set_yscale("log")
+        ax.tick_params(axis="x", rotation=20)
+        fig.tight_layout()
+        p = out / fname
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line flags."""
+    fm = FailureModel()
+    parser.add_argument("--requests", type=int, default=1700, help="number of requests (1700)")
+    parser.add_argument("--seed", type=int, default=1700, help="seed of requests and failures")
+    parser.add_argument("--network", help="skyway network file (default: the embedded 208 nodes)")
+    parser.add_argument("--out", default="results/composition", help="output folder")
+    parser.add_argument(
+        "--workers", type=int, default=min(2, os.cpu_count() or 1), help="processes (2)"
+    )
+    parser.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
+    parser.add_argument(
+        "--approaches", default=",".join(APPROACHES), help="comma-separated approaches"
+    )
+    parser.add_argument(
+        "--exact-predictions",
+        action="store_true",
+        help="predict the true failures perfectly (no noise, misses, false alarms)",
+    )
+    parser.add_argument("--failure-prob", type=float, default=fm.failure_prob)
+    parser.add_argument("--miss-prob", type=float, default=fm.miss_prob)
+    parser.add_argument("--false-alarm-prob", type=float, default=fm.false_alarm_prob)
+    parser.add_argument("--onset-noise-s", type=float, default=fm.onset_noise_s)
+    parser.add_argument("--multiplier-noise", type=float, default=fm.multiplier_noise)
+
+
+def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
+    """Validate flags into a config; :class:`ToolError` names the bad one."""
+    if args.requests < 1:
+        raise ToolError(f"--requests must be >= 1, got {args.requests}")
+    if args.workers < 1:
+        raise ToolError(f"--workers must be >= 1, got {args.workers}")
+    approaches = tuple(a.strip() for a in args.approaches.split(",") if a.strip())
+    if not approaches:
+        raise ToolError("--approaches is empty")
+    for a in approaches:
+        try:
+            make_composer(a, network_or_default(None), get_profile("paper"))
+        except ValueError as exc:
+            raise ToolError(str(exc)) from None
+    try:
+        get_profile(args.profile)
+        failures = FailureModel(
+            failure_prob=args.failure_prob,
+            miss_prob=args.miss_prob,
+            false_alarm_prob=args.false_alarm_prob,
+            onset_noise_s=args.onset_noise_s,
+            multiplier_noise=args.multiplier_noise,
+        )
+    except (KeyError, ValueError) as exc:
+        raise ToolError(str(exc.args[0] if exc.args else exc)) from None
+    if args.network is not None:
+        network_or_default(args.network)  # fail fast with a one-line error
+    return ExperimentConfig(
+        n_requests=args.requests,
+        seed=args.seed,
+        network=args.network,
+        profile=args.profile,
+        approaches=approaches,
+        failures=failures,
+        exact_predictions=args.exact_predictions,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``python -m tools.experiments composition``."""
+    cfg = config_from_args(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    last = [0.0]
+
+    def progress(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done == total or now - last[0] >= 2.0:
+            last[0] = now
+            print(
+                f"composition: {done}/{total} requests ({100 * done // total}%) "
+                f"{now - start:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    rows = run_experiment(cfg, args.workers, progress)
+    wall = time.monotonic() - start
+    summary = summarise(rows, cfg)
+    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    write_csv(rows, out / "results.csv")
+    extra: dict[str, Any] = {
+        "config": {**asdict(cfg), "approaches": list(cfg.approaches), "workers": args.workers},
+        "wall_s": round(wall, 1),
+        "exec_percentiles": exec_percentiles(rows, cfg.approaches),
+        "outcomes": {
+            a: _count(r["outcome"] for r in rows if r["approach"] == a) for a in cfg.approaches
+        },
+    }
+    if "optimal" in cfg.approaches and "exhaustive" in cfg.approaches:
+        extra["optimal_vs_exhaustive"] = compare(rows, "optimal", "exhaustive")
+    (out / "run.json").write_text(json.dumps(extra, indent=1) + "\n", encoding="utf-8")
+    write_figures(summary, out)
+    _print_table(summary, extra["exec_percentiles"])
+    print(
+        f"wrote {out}/results.json, results.csv, run.json and 4 figures in {wall:.0f} s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _count(xs: Iterator[str]) -> dict[str, int]:
+    c: dict[str, int] = {}
+    for x in xs:
+        c[x] = c.get(x, 0) + 1
+    return dict(sorted(c.items()))
+
+
+def _print_table(summary: dict[str, Any], pct: dict[str, Any]) -> None:
+    print(
+        f"{'approach':<11} {'successful':>10} {'on_time':>8} {'delivery_s':>11} "
+        f"{'mean_ms':>9} {'p50_ms':>9} {'p99_ms':>9}"
+    )
+    for a, s in summary["approaches"].items():
+        print(
+            f"{a:<11} {s['successful']:>10} {s['on_time']:>8} {s['mean_delivery_s']:>11.1f} "
+            f"{s['mean_exec_ms']:>9.3f} {pct[a]['p50_ms']:>9.3f} {s['p99_exec_ms']:>9.3f}"
+        )
