@@ -153,7 +153,10 @@ def _run_monitor(args: argparse.Namespace) -> int:
         finally:
             await link.close()
 
-    MonitorApp(reducer, source=source, duration_s=args.duration).run()
+    app = MonitorApp(reducer, source=source, duration_s=args.duration)
+    app.run()
+    if app.source_error is not None:
+        raise CliError(str(app.source_error))
     return 0
 
 
@@ -213,7 +216,10 @@ def _run_replay(args: argparse.Namespace) -> int:
         async def source() -> None:
             await replay(session, data, rate=args.rate, forward=forward)
 
-        MonitorApp(session.reducer, source=source, state_fn=session.state).run()
+        app = MonitorApp(session.reducer, source=source, state_fn=session.state)
+        app.run()
+        if app.source_error is not None:
+            raise CliError(str(app.source_error))
         wall_s = time.monotonic() - started
     else:
         display = _print_state if show else progress

@@ -12,7 +12,13 @@ from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Header, Static
 
 from groundlink.fleet import FleetReducer, FleetState
-from groundlink.monitor.view import COLUMNS, alert_line, summary_line, system_row
+from groundlink.monitor.view import (
+    COLUMNS,
+    alert_line,
+    companion_lines,
+    summary_line,
+    system_row,
+)
 
 
 class MonitorApp(App[None]):
@@ -55,6 +61,8 @@ class MonitorApp(App[None]):
         self._refresh_s = refresh_s
         self._state_fn = state_fn
         self.last_state: FleetState | None = None
+        self.source_error: Exception | None = None
+        """Set when ``source`` failed (e.g. the port is in use); the app then exits."""
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -68,10 +76,18 @@ class MonitorApp(App[None]):
         table.add_columns(*COLUMNS)
         self.set_interval(self._refresh_s, self.refresh_view)
         if self._source is not None:
-            self.run_worker(self._source(), exclusive=True, group="source")
+            self.run_worker(self._run_source(), exclusive=True, group="source")
         if self._duration_s is not None:
             self.set_timer(self._duration_s, self.exit)
         self.refresh_view()
+
+    async def _run_source(self) -> None:
+        assert self._source is not None
+        try:
+            await self._source()
+        except Exception as exc:  # reported by the CLI as one line after the app exits
+            self.source_error = exc
+            self.exit()
 
     def refresh_view(self) -> None:
         """Take a snapshot and redraw the table, summary and alerts."""
@@ -87,5 +103,5 @@ class MonitorApp(App[None]):
                 cells[0] = Text(row[0], style="bold red")
             table.add_row(*cells, key=str(s.sysid))
         self.query_one("#summary", Static).update(summary_line(state.summary))
-        alerts = "\n".join(alert_line(a) for a in state.alerts)
+        alerts = "\n".join([alert_line(a) for a in state.alerts] + companion_lines(state))
         self.query_one("#alerts", Static).update(alerts)

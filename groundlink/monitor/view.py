@@ -78,6 +78,15 @@ def alert_line(a: Alert) -> str:
     return f"ALERT sys {a.sysid} {a.kind}" + (f": {a.detail}" if a.detail else "")
 
 
+def companion_lines(state: FleetState) -> list[str]:
+    """``sys 3 companion: <last STATUSTEXT>`` for every system whose companion sent one."""
+    return [
+        f"sys {s.sysid} companion: {s.companion.last_text}"
+        for s in state.systems
+        if s.companion is not None and s.companion.last_text
+    ]
+
+
 def render_plain(state: FleetState) -> str:
     """A compact multi-line text view (for --plain, logs and CI)."""
     rows = [COLUMNS] + [system_row(s) for s in state.systems]
@@ -85,4 +94,5 @@ def render_plain(state: FleetState) -> str:
     lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(r)) for r in rows]
     lines.append(summary_line(state.summary))
     lines.extend(alert_line(a) for a in state.alerts)
+    lines.extend(companion_lines(state))
     return "\n".join(lines)

@@ -235,3 +235,18 @@ async def test_textual_monitor_runs_a_replay(tlog_data_0: Path) -> None:
         assert session.counts.total == 1426
         assert app.last_state is not None and app.last_state.summary.messages == 1426
         await pilot.press("q")
+
+
+async def test_textual_monitor_source_error_exits_cleanly() -> None:
+    async def source() -> None:
+        raise OSError("address already in use")
+
+    app = MonitorApp(FleetReducer(), source=source, refresh_s=0.1)
+    async with app.run_test() as pilot:
+        await pilot.pause(0.2)
+    assert isinstance(app.source_error, OSError)
+
+
+def test_plain_view_shows_companion_text() -> None:
+    r, last = _fed_reducer()
+    assert "sys 2 companion: soft failure predicted" in render_plain(r.snapshot(last))
