@@ -357,6 +357,8 @@ def _read_csv(path: Path) -> tuple[list[str], list[list[str]], int]:
         raise FeatureError(f"{path}: empty file (no header)") from None
     except csv.Error as exc:
         raise FeatureError(f"{path}: malformed CSV ({exc})") from exc
+    if not any(h.strip() for h in header):
+        raise FeatureError(f"{path}: empty file (no header)")
     rows: list[list[str]] = []
     bad = 0
     try:

@@ -1,0 +1,48 @@
+"""FedAvg strategy: rounds, stale results, failures, quorum, epoch bookkeeping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.fl.strategy import FedAvgStrategy, FitFailure, FitResult
+
+
+def _w(v: float) -> list[np.ndarray]:
+    return [np.full(3, v), np.array([v])]
+
+
+def test_round_trip_averages_by_samples_and_advances_epochs() -> None:
+    s = FedAvgStrategy(_w(0.0), local_epochs=50, new_history_weight=2.0, min_fit_clients=2)
+    ins = s.configure_round(["a", "b", "c"])
+    assert [i.client_id for i in ins] == ["a", "b", "c"]
+    assert all(i.round_id == 1 and i.epochs == 50 and i.epoch_offset == 0 for i in ins)
+    assert all(i.new_history_weight == 2.0 for i in ins)
+    ins[0].weights[0][:] = 99.0  # instructions are copies
+    out = s.aggregate(
+        [FitResult(1, "a", _w(1.0), 1.0, 0.5), FitResult(1, "b", _w(3.0), 3.0, 0.7)],
+        [FitFailure("c", "timeout")],
+    )
+    assert out.aggregated and out.used == ("a", "b") and out.failures == {"c": "timeout"}
+    assert out.missing == () and out.mean_loss == pytest.approx(0.6)
+    np.testing.assert_allclose(s.weights[0], np.full(3, 2.5))
+    assert s.epochs_done == 50
+    assert s.configure_round(["a"])[0].epoch_offset == 50
+
+
+def test_stale_results_rejected_and_no_quorum_keeps_weights() -> None:
+    s = FedAvgStrategy(_w(1.0), local_epochs=10, min_fit_clients=2)
+    s.configure_round(["a", "b"])
+    s.configure_round(["a", "b"])
+    out = s.aggregate([FitResult(1, "a", _w(5.0), 1.0), FitResult(2, "b", _w(7.0), 1.0)])
+    assert not out.aggregated and out.rejected == {"a": "stale round 1"}
+    assert out.used == ("b",) and out.missing == ("a",)
+    np.testing.assert_array_equal(s.weights[0], np.full(3, 1.0))
+    assert s.epochs_done == 0 and len(s.history) == 1
+
+
+def test_bad_configuration() -> None:
+    with pytest.raises(ValueError, match="local_epochs"):
+        FedAvgStrategy(_w(0), local_epochs=0)
+    with pytest.raises(ValueError, match="distinct"):
+        FedAvgStrategy(_w(0), local_epochs=1).configure_round(["a", "a"])

@@ -1,0 +1,100 @@
+"""``python -m tools.experiments prediction`` and ``python -m tools.train`` on real flights."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.paths import data_dir
+from tools._cli import dispatch
+
+PROCESSED = data_dir() / "alfa" / "processed"
+pytestmark = pytest.mark.skipif(not (PROCESSED / "flights.csv").is_file(), reason="no ALFA data")
+
+SUB = {"prediction": "tools.experiments.prediction"}
+
+
+def _subset(dest: Path, picks: dict[str, int], offset: int = 0, broken: bool = False) -> Path:
+    """A flights folder with a few real flights (symlinks) and a filtered flights.csv."""
+    with open(PROCESSED / "flights.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    header = list(rows[0])
+    chosen = []
+    for folder, count in picks.items():
+        chosen += [r for r in rows if r["folder"] == folder][offset : offset + count]
+    for r in chosen:
+        (dest / r["folder"]).mkdir(parents=True, exist_ok=True)
+        name = f"{r['flight']}.csv.gz"
+        (dest / r["folder"] / name).symlink_to(PROCESSED / r["folder"] / name)
+    if broken:
+        (dest / "engine").mkdir(parents=True, exist_ok=True)
+        (dest / "engine" / "broken.csv.gz").write_bytes(b"\x1f\x8b\x08\x00truncated")
+        chosen.append({**chosen[0], "flight": "broken", "folder": "engine"})
+    with open(dest / "flights.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, header)
+        w.writeheader()
+        w.writerows(chosen)
+    return dest
+
+
+FAST = ["--epochs", "40", "--local-epochs", "10", "--nodes", "1", "--drones", "2"]
+
+
+def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
+    train = _subset(tmp_path / "train", {"engine": 4, "rudder": 1, "no_failure": 1}, broken=True)
+    test = _subset(tmp_path / "test", {"engine": 1, "no_failure": 1}, offset=6)
+    out = tmp_path / "out"
+    argv = ["prediction", "--train", str(train), "--test", str(test), "--out", str(out)]
+    rc = dispatch("x", "", SUB, [*argv, *FAST, "--weights", "1,2", "--threads", "1"])
+    assert rc == 0
+    r = json.loads((out / "results.json").read_text())
+    for key in ("wcfl", "ncfl", "weights", "mean_baseline", "better_model", "per_fault"):
+        assert key in r
+    assert set(r["weights"]) == {"1", "2"} and r["wcfl"]["weight"] == 2.0
+    assert r["wcfl"]["curve"][0][0] == 0 and r["wcfl"]["curve"][-1][0] == 40
+    for block in (r["wcfl"], r["ncfl"], r["mean_baseline"], r["better_model"]):
+        assert np.isfinite(block["ttf_mae_s"]) and np.isfinite(block["uptime_mae_s"])
+    assert r["per_fault"]["no_failure"]["n_rows"] == 0  # censored, reported, not scored
+    assert r["data"]["train"]["skipped"][0]["file"].endswith("broken.csv.gz")
+    assert r["flights"] == {"train_folder": 6, "held_out": 2}
+    assert (out / "loss.png").stat().st_size > 0 and (out / "weights.png").stat().st_size > 0
+
+
+def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> None:
+    train = _subset(tmp_path / "all", {"engine": 4, "ailerons": 2})
+    out = tmp_path / "cv"
+    argv = ["prediction", "--train", str(train), "--folds", "2", "--out", str(out), "--no-plots"]
+    assert dispatch("x", "", SUB, [*argv, *FAST, "--weights", "2"]) == 0
+    r = json.loads((out / "results.json").read_text())
+    assert r["mode"] == "cross-validation" and r["flights"]["held_out"] == 6
+    assert r["per_fault"]["engine"]["n_flights"] == 4
+
+
+def test_bad_input_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    train = _subset(tmp_path / "train", {"engine": 2})
+    (tmp_path / "empty").mkdir()
+    argv = ["prediction", "--train", str(train), "--out", str(tmp_path / "o"), *FAST]
+    assert dispatch("x", "", SUB, [*argv, "--test", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("flights.csv: not found (a flights folder needs flights.csv)")
+    assert dispatch("x", "", SUB, [*argv, "--test", str(train)]) == 2
+    assert "is in both --train and --test" in capsys.readouterr().err
+    assert dispatch("x", "", SUB, [*argv, "--weights", "0,a"]) == 2
+    assert "--weights" in capsys.readouterr().err
+
+
+def test_train_tool_is_deterministic(tmp_path: Path) -> None:
+    from companion.predict.predictor import Predictor
+    from tools.train import main
+
+    data = _subset(tmp_path / "d", {"engine": 2, "no_failure": 1})
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    assert main(["--data", str(data), "--out", str(a), "--epochs", "30"]) == 0
+    assert main(["--data", str(data), "--out", str(b), "--epochs", "30"]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    assert Predictor.load(a).kind == "mlp"
+    assert main(["--data", str(tmp_path / "nope"), "--out", str(a)]) == 2
