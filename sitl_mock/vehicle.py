@@ -282,6 +282,7 @@ class Vehicle:
         self.home_lon_deg = config.home_lon_deg
         self.boot_s = start_s
         self._t = start_s
+        self._steps = 0
         self.rng = random.Random(config.seed * 1009 + config.sysid)
         cruise = config.cruise_m_s if config.cruise_m_s is not None else self.profile.base_speed_m_s
         limits = config.limits or Limits(max_speed_m_s=self.profile.max_speed_m_s)
@@ -422,7 +423,8 @@ class Vehicle:
     def step(self, now_s: float) -> None:
         """Advance physics and telemetry in fixed steps up to ``now_s``."""
         while self._t + PHYSICS_DT_S <= now_s + 1e-9:
-            self._t += PHYSICS_DT_S
+            self._steps += 1
+            self._t = self.boot_s + self._steps * PHYSICS_DT_S
             self._physics(PHYSICS_DT_S)
             self._telemetry()
             self.stats.physics_steps += 1
@@ -528,7 +530,7 @@ class Vehicle:
     def _physics(self, dt: float) -> None:
         t = self._t
         spec_soft = self.spec.soft_failure
-        if spec_soft is not None and self.soft is None and t >= spec_soft.at_s:
+        if spec_soft is not None and self.soft is None and t >= spec_soft.at_s - 1e-9:
             self._begin_soft_failure(spec_soft, "scenario")
         if self.phase in (Phase.LANDED, Phase.STOPPED):
             self._ground(dt)
