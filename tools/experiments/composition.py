@@ -174,7 +174,7 @@ def run_experiment(
     return rows
 
 
-def _percentile(values: Sequence[float], q: float) -> float:
+def percentile(values: Sequence[float], q: float) -> float:
     if not values:
         return 0.0
     s = sorted(values)
@@ -195,7 +195,7 @@ def summarise(rows: Sequence[dict[str, Any]], cfg: ExperimentConfig) -> dict[str
             "on_time": sum(1 for r in mine if r["on_time"]),
             "mean_delivery_s": round(sum(delivered) / len(delivered), 3) if delivered else 0.0,
             "mean_exec_ms": round(sum(composed) / len(composed), 4) if composed else 0.0,
-            "p99_exec_ms": round(_percentile(composed, 99.0), 4),
+            "p99_exec_ms": round(percentile(composed, 99.0), 4),
         }
     return out
 
@@ -223,7 +223,7 @@ def exec_percentiles(rows: Sequence[dict[str, Any]], approaches: Sequence[str]) 
     res = {}
     for a in approaches:
         xs = [r["exec_ms"] for r in rows if r["approach"] == a and r["outcome"] != "rejected"]
-        res[a] = {"p50_ms": round(_percentile(xs, 50), 4), "p99_ms": round(_percentile(xs, 99), 4)}
+        res[a] = {"p50_ms": round(percentile(xs, 50), 4), "p99_ms": round(percentile(xs, 99), 4)}
     return res
 
 

@@ -1,0 +1,107 @@
+"""Exhaustive (top-k paths) and the optimal label-setting composer."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.core.compose import (
+    CompositionError,
+    ExhaustiveComposer,
+    MissionState,
+    OptimalComposer,
+)
+from companion.core.compose.base import Composer, Degradation
+from companion.core.energy import PAPER_PROFILE as P
+from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
+from companion.core.sim import FailureModel, ScenarioPredictor, draw_scenario, run_mission
+from companion.core.skyway import SkywayNetwork, SkywayNode, default_network, offset_deg
+from tests.companion.core.compose.nets import line_network, request
+
+
+def _diamond(pads_b: int, pads_c: int) -> SkywayNetwork:
+    """0 -> {1 (north), 2 (south)} -> 3, equal lengths; only the pads differ."""
+    pts = [(0.0, 0.0), (1500.0, 1500.0), (-1500.0, 1500.0), (0.0, 3000.0)]
+    pads = [5, pads_b, pads_c, 5]
+    nodes = tuple(
+        SkywayNode(i, *offset_deg(40.75, -73.98, n, e), pads[i]) for i, (n, e) in enumerate(pts)
+    )
+    segs = ((0, 1, 2100.0), (0, 2, 2100.0), (1, 3, 2100.0), (2, 3, 2100.0))
+    return SkywayNetwork(nodes, segs)
+
+
+def _expected_delivery(composer: Composer, state: MissionState) -> float:
+    n = len(state.battery_pct)
+    while not state.at_destination:
+        leg = composer.next_leg(state, (None,) * n)
+        state = state.after_leg(
+            leg,
+            state.time_s + leg.wait_before_s + leg.travel_s,
+            leg.expected_node_s,
+            leg.expected_battery_pct,
+        )
+    return state.time_s
+
+
+def test_exhaustive_prefers_the_route_with_more_pads() -> None:
+    net = _diamond(pads_b=1, pads_c=5)
+    ex = ExhaustiveComposer(net, P)
+    state = MissionState.start(request(0, 3, (0.4, 0.4, 0.4, 0.4, 0.4)))
+    leg = ex.next_leg(state, (None,) * 5)
+    assert leg.to_node == 2 and leg.planned_route == (3,)
+
+
+def test_exhaustive_follows_its_route_at_later_nodes() -> None:
+    net = _diamond(pads_b=1, pads_c=5)
+    ex = ExhaustiveComposer(net, P)
+    state = MissionState.start(request(0, 3, (0.4,) * 5))
+    leg = ex.next_leg(state, (None,) * 5)
+    s1 = state.after_leg(leg, leg.expected_arrival_s, leg.expected_node_s, leg.expected_battery_pct)
+    assert s1.planned_route == (3,)
+    assert ex.next_leg(s1, (None,) * 5).to_node == 3
+
+
+def test_composers_refuse_a_swarm_at_its_destination() -> None:
+    net = line_network()
+    state = MissionState(request(0, 1), 1, 10.0, (90.0, 90.0), (0, 1))
+    for c in (ExhaustiveComposer(net, P), OptimalComposer(net, P)):
+        with pytest.raises(CompositionError):
+            c.next_leg(state, (None, None))
+
+
+def test_optimal_flies_nonstop_when_it_can() -> None:
+    net = line_network((2000.0, 2000.0, 2000.0))
+    leg = OptimalComposer(net, P).next_leg(MissionState.start(request(0, 3, (0.3,))), (None,))
+    assert leg.path == (0, 1, 2, 3) and leg.feasible
+
+
+def test_optimal_falls_back_when_nothing_is_feasible() -> None:
+    net = line_network((2000.0,))
+    state = MissionState.start(request(0, 1, (0.5,)))
+    doomed = (Degradation(0.0, 50.0),)  # predicted to burn the battery 50 times faster
+    from companion.core.compose.base import prediction_from_degradation
+
+    pred = (prediction_from_degradation(P, 0.5, 100.0, 0.0, doomed[0]),)
+    leg = OptimalComposer(net, P).next_leg(state, pred)
+    assert not leg.feasible and leg.to_node == 1
+
+
+def test_optimal_never_later_than_exhaustive_with_exact_predictions() -> None:
+    net = default_network()
+    reqs = generate_requests(net, P, RequestParams(n_requests=14, seed=11))
+    model = FailureModel(failure_prob=1.0).exact()
+    opt, ex = OptimalComposer(net, P), ExhaustiveComposer(net, P, top_k=30)
+    compared = 0
+    for req in reqs:
+        path = net.shortest_path(req.source_node, req.destination_node)
+        nominal = nominal_delivery_s(net, P, path, req.packages_kg)
+        scen = draw_scenario(model, req, nominal, seed=5)
+        ro = run_mission(opt, net, P, req, ScenarioPredictor(P, scen), scen.true)
+        rx = run_mission(ex, net, P, req, ScenarioPredictor(P, scen), scen.true)
+        if ro.success and rx.success:
+            assert ro.delivery_s is not None and rx.delivery_s is not None
+            assert ro.delivery_s <= rx.delivery_s + 0.5, req
+            compared += 1
+        # exact predictions: every leg the optimal flies keeps the reserve in truth too
+        if rx.success:
+            assert ro.success, (req, ro.reason)
+    assert compared >= 10

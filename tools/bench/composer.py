@@ -1,0 +1,73 @@
+"""``python -m tools.bench composer``: per-request composition CPU time of every approach.
+
+All approaches compose the same requests under the same failures in one process and one run
+(serial, so the timings are comparable); only the composers' ``next_leg`` calls are timed
+(``time.process_time``). Prints p50 / p99 per request and each approach's p50 relative to the
+exhaustive baseline's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from companion.core.compose import APPROACHES
+from tools._cli import ToolError
+from tools.experiments.composition import (
+    ExperimentConfig,
+    percentile,
+    run_experiment,
+)
+
+HELP = "per-request composition time p50/p99 of each approach and its ratio to exhaustive"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line flags."""
+    parser.add_argument("--requests", type=int, default=300, help="requests to compose (300)")
+    parser.add_argument("--seed", type=int, default=1700, help="seed of requests and failures")
+    parser.add_argument("--network", help="skyway network file (default: the embedded one)")
+    parser.add_argument("--json", dest="json_out", help="also write the figures to this file")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point."""
+    if args.requests < 1:
+        raise ToolError(f"--requests must be >= 1, got {args.requests}")
+    cfg = ExperimentConfig(n_requests=args.requests, seed=args.seed, network=args.network)
+    start = time.monotonic()
+    last = [0.0]
+
+    def progress(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done == total or now - last[0] >= 2.0:
+            last[0] = now
+            print(f"bench composer: {done}/{total} requests", file=sys.stderr, flush=True)
+
+    rows = run_experiment(cfg, workers=1, progress=progress)
+    figures: dict[str, dict[str, float]] = {}
+    for a in APPROACHES:
+        xs = [r["exec_ms"] for r in rows if r["approach"] == a and r["outcome"] != "rejected"]
+        figures[a] = {"p50_ms": percentile(xs, 50), "p99_ms": percentile(xs, 99)}
+    ref = figures["exhaustive"]["p50_ms"]
+    print(
+        f"composition time per request, {args.requests} requests, one serial run "
+        f"({time.monotonic() - start:.0f} s)"
+    )
+    print(f"{'approach':<11} {'p50_ms':>9} {'p99_ms':>9} {'p50/exh':>9} {'exh/p50':>9}")
+    for a, f in figures.items():
+        f["ratio_to_exhaustive"] = f["p50_ms"] / ref if ref > 0 else 0.0
+        speedup = ref / f["p50_ms"] if f["p50_ms"] > 0 else 0.0
+        print(
+            f"{a:<11} {f['p50_ms']:>9.3f} {f['p99_ms']:>9.3f} "
+            f"{f['ratio_to_exhaustive']:>9.4f} {speedup:>8.0f}x"
+        )
+    if args.json_out:
+        Path(args.json_out).write_text(
+            json.dumps({"requests": args.requests, "approaches": figures}, indent=1) + "\n",
+            encoding="utf-8",
+        )
+    return 0
