@@ -52,6 +52,9 @@ def _fly(port: int, swarm: Swarm) -> dict[str, float]:
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 9.0, -1, 0, 0, 0, 0)
         assert _ack(conn, M.MAV_CMD_DO_CHANGE_SPEED) == M.MAV_RESULT_ACCEPTED
         hud = _recv(conn, "VFR_HUD", "VFR_HUD.groundspeed > 8.99")
+        att = _recv(conn, "ATTITUDE")
+        bat = _recv(conn, "BATTERY_STATUS")
+        sys_status = _recv(conn, "SYS_STATUS")
         conn.mav.command_long_send(ts, tc, 4242, 0, 0, 0, 0, 0, 0, 0, 0)
         unsupported = _ack(conn, 4242)
         gp2 = _recv(conn, "GLOBAL_POSITION_INT", "abs(GLOBAL_POSITION_INT.vy) < 1")
@@ -60,6 +63,11 @@ def _fly(port: int, swarm: Swarm) -> dict[str, float]:
             "unsupported": unsupported,
             "moved_m": haversine_m(gp.lat / 1e7, gp.lon / 1e7, gp2.lat / 1e7, gp2.lon / 1e7),
             "alt_m": gp2.relative_alt / 1000.0,
+            "pitch": att.pitch,
+            "battery_pct": bat.battery_remaining,
+            "current_a": bat.current_battery / 100.0,
+            "voltage_v": sys_status.voltage_battery / 1000.0,
+            "true_pct": swarm.vehicles[0].battery.remaining_pct,
         }
     finally:
         conn.close()
@@ -73,6 +81,9 @@ async def test_mavutil_client_flies_the_vehicle(tmp_path: Path) -> None:
     assert out["unsupported"] == M.MAV_RESULT_UNSUPPORTED
     assert out["moved_m"] > 300.0
     assert 24.0 < out["alt_m"] < 26.0
+    assert out["pitch"] < 0.0  # nose down while cruising
+    assert out["true_pct"] - 1.0 <= out["battery_pct"] < 100  # read earlier, so higher
+    assert out["current_a"] > 5.0 and 13.0 < out["voltage_v"] < 17.5
     # the tlog is readable by mavutil and its timestamps follow simulated time
     tlog = mavutil.mavlink_connection(str(tmp_path / "vehicle_1.tlog"))
     types: set[str] = set()
