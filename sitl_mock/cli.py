@@ -33,8 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--swarm", type=int, default=1, metavar="N", help="number of vehicles (1)")
     p.add_argument("--network", type=Path, metavar="FILE", help="skyway network JSON (default: "
                    "the committed 208-node Manhattan network)")  # fmt: skip
-    p.add_argument("--scenario", type=Path, metavar="FILE.toml", help="payloads, start nodes, "
-                   "failures, link loss (see docs/sitl_mock.md)")  # fmt: skip
+    p.add_argument("--scenario", type=Path, metavar="FILE.toml",
+                   help="payloads, start nodes, failures, link loss (docs/sitl_mock.md); "
+                   "'demo' = the built-in demo")  # fmt: skip
     p.add_argument("--speedup", type=float, default=1.0, metavar="X",
                    help="simulated seconds per wall second (1)")  # fmt: skip
     p.add_argument("--base-port", type=int, default=14540, metavar="PORT",

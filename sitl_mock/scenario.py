@@ -343,9 +343,22 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
     )
 
 
+def builtin_scenario_path(name: str) -> Path | None:
+    """Path of a scenario shipped in ``sitl_mock/scenarios`` (``demo``), else ``None``."""
+    if not name.replace("_", "").replace("-", "").isalnum():
+        return None
+    p = Path(__file__).resolve().parent / "scenarios" / f"{name}.toml"
+    return p if p.is_file() else None
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Load a scenario file; :class:`ScenarioError` if missing or malformed."""
+    """Load a scenario file (or a built-in one by name, e.g. ``demo``).
+
+    Raises :class:`ScenarioError` if it is missing or malformed.
+    """
     p = Path(path)
+    if not p.exists():
+        p = builtin_scenario_path(str(path)) or p
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:

@@ -52,6 +52,10 @@ def test_unknown_start_node_names_line(tmp_path: Path) -> None:
         s.check_nodes({0, 1, 2})
 
 
+def test_builtin_scenario_by_name() -> None:
+    assert load_scenario("demo").drones == load_scenario(DEMO).drones
+
+
 def test_missing_file() -> None:
     with pytest.raises(ScenarioError, match="not found"):
         load_scenario("/nonexistent/x.toml")
