@@ -1297,7 +1297,7 @@ class Vehicle:
         return M.MAV_RESULT_ACCEPTED, None
 
     def _fly_to(self, n: float, e: float, rel: float) -> None:
-        if self.phase in (Phase.LANDING,):
+        if self.phase in (Phase.LANDING, Phase.TAKEOFF):
             self.phase = Phase.AIRBORNE
         self.pm.hold_vertical = False
         self.land_target = None

@@ -178,14 +178,21 @@ def test_command_errors_unsupported_denied_failed() -> None:
 def test_retried_command_is_idempotent() -> None:
     v, _ = make_vehicle()
     gcs = Gcs(v)
-    airborne(gcs)
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == ACCEPTED
+    gcs.run(3.0)
+    # the ACK was lost: the same TAKEOFF resent with confirmation 1 is answered as before ...
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20, confirmation=1) == ACCEPTED
+    assert v.pm.target_up_m == 20.0
+    gcs.run(15.0)
+    # ... while a new TAKEOFF in the air is refused
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == FAILED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 8.0, -1) == ACCEPTED
     v.pm.set_speed(5.0)  # something changed meanwhile
-    # the same command resent with a higher confirmation: answered again, not re-executed
-    assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 8.0, -1, confirmation=1) == ACCEPTED
-    assert v.pm.speed_m_s == 5.0
-    # a retried TAKEOFF while airborne gets the same ACCEPTED as the first one
-    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20, confirmation=0) == FAILED
+    assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 8.0, -1, confirmation=2) == ACCEPTED
+    assert v.pm.speed_m_s == 5.0  # the retry was not executed again
+    assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 8.0, -1) == ACCEPTED
+    assert v.pm.speed_m_s == 8.0  # a fresh command (confirmation 0) is
 
 
 def test_modes_land_rtl_and_set_mode() -> None:
