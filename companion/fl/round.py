@@ -53,6 +53,7 @@ import numpy.typing as npt
 
 from companion.fl.wire import (
     MsgType,
+    Partial,
     WireCodec,
     WireFormatError,
     WireMessage,
@@ -87,6 +88,8 @@ _HB = struct.Struct(">HIIII")  # leader (0 = none), model round, working, submit
 _MODEL = struct.Struct(">I")  # model round of the weights that follow
 _UPDATE = struct.Struct(">Idd")  # n_samples, ttf_s, uptime_s
 _APP = struct.Struct(">H")  # tag
+_NACK = struct.Struct(">BH")  # message type, chunk count; then a bitmap of missing chunks
+OUTBOX_SIZE = 16
 
 
 class RoundError(RuntimeError):
@@ -183,6 +186,8 @@ class RoundConfig:
     leader_timeout_s: float = 3.0
     peer_timeout_s: float = 3.0
     join_wait_s: float = 2.0
+    nack_delay_s: float = 0.1
+    max_nacks: int = 10
 
     def __post_init__(self) -> None:
         if self.node_id not in self.peers:
@@ -306,6 +311,8 @@ class RoundStats:
     bad_payloads: int = 0
     ignored: int = 0
     leader_changes: int = 0
+    nacks_sent: int = 0
+    chunks_resent: int = 0
 
 
 @dataclass(slots=True)
@@ -356,6 +363,8 @@ class RoundNode:
         self._peer_working_round: dict[int, int] = {}
         self._peer_submitted_round: dict[int, int] = {}
         self._app_seq = 0
+        self._outbox: dict[tuple[int, int], bytes] = {}
+        self._nacked: dict[tuple[int, int, int], tuple[int, float]] = {}
         self._round_seen = 0
         self._next_hb_s = 0.0
         self._out: list[tuple[int, bytes]] = []
@@ -365,7 +374,7 @@ class RoundNode:
         self._result_resends: dict[int, tuple[int, int, float]] = {}
         self._train_round = 0  # newest round we were asked to train for
         self._train_pending = False
-        self._submitted: dict[int, list[bytes]] = {}
+        self._submitted: dict[int, bytes] = {}
 
     # ------------------------------------------------------------------ properties
     @property
@@ -401,6 +410,12 @@ class RoundNode:
         return ev
 
     def _send(self, dest: int, kind: MsgType, round_no: int, payload: bytes) -> None:
+        if len(payload) > self.wire.max_payload:  # chunked: keep it for selective re-sends
+            key = (int(kind), round_no)
+            self._outbox.pop(key, None)
+            self._outbox[key] = payload
+            while len(self._outbox) > OUTBOX_SIZE:
+                del self._outbox[next(iter(self._outbox))]
         for d in self.wire.encode(kind, round_no, payload):
             self._out.append((dest, d))
 
@@ -431,7 +446,60 @@ class RoundNode:
             times.append(heard + self.config.leader_timeout_s)
         if self._active is not None:
             times.append(min(self._active.deadline_s, self._active.next_resend_s))
+        nack = self._next_nack_s()
+        if nack is not None:
+            times.append(nack)
         return min(times)
+
+    # ------------------------------------------------------------------ selective repeat
+    def _nack_due(self) -> list[tuple[float, Partial]]:
+        out = []
+        for p in self.wire.partials():
+            if p.sender not in self._others:
+                continue
+            count, last = self._nacked.get((p.sender, int(p.msg_type), p.round_no), (0, -math.inf))
+            if count >= self.config.max_nacks:
+                continue
+            out.append((max(p.last_s, last) + self.config.nack_delay_s, p))
+        return out
+
+    def _next_nack_s(self) -> float | None:
+        due = self._nack_due()
+        return min(t for t, _ in due) if due else None
+
+    def _send_nacks(self, now_s: float) -> None:
+        for t, p in self._nack_due():
+            if t > now_s:
+                continue
+            key = (p.sender, int(p.msg_type), p.round_no)
+            count, _ = self._nacked.get(key, (0, -math.inf))
+            self._nacked[key] = (count + 1, now_s)
+            bitmap = bytearray((p.count + 7) // 8)
+            for i in p.missing:
+                bitmap[i // 8] |= 1 << (i % 8)
+            self.stats.nacks_sent += 1
+            payload = _NACK.pack(int(p.msg_type), p.count) + bytes(bitmap)
+            self._send(p.sender, MsgType.NACK, p.round_no, payload)
+        if len(self._nacked) > 4 * OUTBOX_SIZE:
+            live = {(p.sender, int(p.msg_type), p.round_no) for p in self.wire.partials()}
+            self._nacked = {k: v for k, v in self._nacked.items() if k in live}
+
+    def _on_nack(self, msg: WireMessage) -> None:
+        kind, count = _NACK.unpack_from(msg.payload, 0)
+        payload = self._outbox.get((kind, msg.round_no))
+        if payload is None:
+            return
+        step = self.wire.max_payload
+        if (len(payload) + step - 1) // step != count:
+            self.stats.bad_payloads += 1
+            return
+        bitmap = msg.payload[_NACK.size :]
+        missing = {
+            i for i in range(count) if i // 8 < len(bitmap) and (bitmap[i // 8] >> (i % 8)) & 1
+        }
+        self.stats.chunks_resent += len(missing)
+        for d in self.wire.encode(MsgType(kind), msg.round_no, payload, only=missing):
+            self._out.append((msg.sender, d))
 
     # ------------------------------------------------------------------ timers
     def _advance(self, now_s: float) -> None:
@@ -439,6 +507,7 @@ class RoundNode:
         self._check_leader(now_s)
         if self._active is not None:
             self._leader_timers(now_s)
+        self._send_nacks(now_s)
         if now_s >= self._next_hb_s:
             self._heartbeat(now_s)
             self._next_hb_s += self.config.heartbeat_interval_s
@@ -633,10 +702,9 @@ class RoundNode:
             return True
         payload = _UPDATE.pack(int(n_samples), float(ttf_s), float(uptime_s))
         payload += encode_weights(arrays)
-        datagrams = self.wire.encode(MsgType.UPDATE, r, payload)
-        self._submitted = {r: datagrams}
+        self._submitted = {r: payload}
         if self.leader is not None and not self.is_leader:
-            self._out.extend((self.leader, d) for d in datagrams)
+            self._send(self.leader, MsgType.UPDATE, r, payload)
         return True
 
     def broadcast_app(self, payload: bytes, now_s: float, tag: int = 0) -> None:
@@ -677,6 +745,8 @@ class RoundNode:
             self._on_result(msg, now_s)
         elif msg.msg_type is MsgType.UPDATE:
             self._on_update(msg, now_s)
+        elif msg.msg_type is MsgType.NACK:
+            self._on_nack(msg)
         elif msg.msg_type is MsgType.POLL:
             self._on_poll(msg)
         elif msg.msg_type is MsgType.APP:
@@ -731,7 +801,7 @@ class RoundNode:
     def _on_poll(self, msg: WireMessage) -> None:
         if msg.sender == self.leader and msg.round_no in self._submitted:
             self.stats.update_resends += 1
-            self._out.extend((msg.sender, d) for d in self._submitted[msg.round_no])
+            self._send(msg.sender, MsgType.UPDATE, msg.round_no, self._submitted[msg.round_no])
 
     def _on_model(self, msg: WireMessage, now_s: float) -> None:
         (model_round,) = _MODEL.unpack_from(msg.payload, 0)
@@ -751,7 +821,7 @@ class RoundNode:
         elif r == self._train_round and r in self._submitted:
             # the leader has not got our update: send it again
             self.stats.update_resends += 1
-            self._out.extend((msg.sender, d) for d in self._submitted[r])
+            self._send(msg.sender, MsgType.UPDATE, r, self._submitted[r])
 
     def _on_update(self, msg: WireMessage, now_s: float) -> None:
         a = self._active

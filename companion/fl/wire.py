@@ -30,7 +30,9 @@ Replay: each sender's counter must increase; an IPsec-style 64-entry window acce
 reordered datagrams once. ``counter_start`` must exceed anything a previous run of the same
 node sent: the edge passes e.g. ``time.time_ns() // 1000`` (µs), which a node never outruns.
 Chunks of one message (same sender, type, round and chunk count) from different transmissions
-are merged, so re-sending an unchanged message fills the holes left by lost datagrams.
+are merged, so re-sending an unchanged message, or only the chunks a NACK names
+(``encode(.., only=...)``; ``partials()`` lists what is missing), fills the holes left by lost
+datagrams. Copies arriving after a message was delivered are counted as duplicates.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ import enum
 import hashlib
 import hmac
 import struct
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +55,7 @@ __all__ = [
     "MAX_PAYLOAD",
     "WIRE_VERSION",
     "MsgType",
+    "Partial",
     "WireCodec",
     "WireFormatError",
     "WireMessage",
@@ -87,6 +90,7 @@ class MsgType(enum.IntEnum):
     APP = 4  # application payload (e.g. the plan)
     RESULT = 5  # leader -> all: the aggregated global model
     POLL = 6  # leader -> follower: you have the model, your update did not arrive
+    NACK = 7  # receiver -> sender: these chunks of your message are missing
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,7 +164,21 @@ class _ReplayWindow:
 class _Reassembly:
     count: int
     started_s: float
+    last_s: float
     chunks: dict[int, bytes] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Partial:
+    """A message being reassembled: which chunks are still missing (for a NACK)."""
+
+    sender: int
+    msg_type: MsgType
+    round_no: int
+    count: int
+    missing: tuple[int, ...]
+    started_s: float
+    last_s: float
 
 
 class WireCodec:
@@ -206,13 +224,23 @@ class WireCodec:
         self.stats = WireStats()
         self._windows: dict[int, _ReplayWindow] = {}
         self._partial: dict[tuple[int, int, int, int], _Reassembly] = {}
+        self._done: dict[tuple[int, int, int, int], float] = {}
 
     # ------------------------------------------------------------------ out
     def _mac(self, data: bytes) -> bytes:
         return hmac.new(self._key, data, hashlib.sha256).digest()
 
-    def encode(self, msg_type: MsgType, round_no: int, payload: bytes) -> list[bytes]:
+    def encode(
+        self,
+        msg_type: MsgType,
+        round_no: int,
+        payload: bytes,
+        *,
+        only: Collection[int] | None = None,
+    ) -> list[bytes]:
         """Split ``payload`` into authenticated datagrams (one or more chunks).
+
+        ``only`` restricts the output to those chunk indices (selective re-send after a NACK).
 
         Raises
         ------
@@ -229,6 +257,8 @@ class WireCodec:
             )
         out: list[bytes] = []
         for idx, piece in enumerate(pieces):
+            if only is not None and idx not in only:
+                continue
             self._counter += 1
             head = HEADER.pack(
                 MAGIC,
@@ -318,20 +348,25 @@ class WireCodec:
     ) -> WireMessage | None:
         self._expire(now_s)
         key = (sender, int(kind), round_no, cnt)
+        if key in self._done:
+            self.stats.duplicate_chunks += 1  # late copy of a message already delivered
+            return None
         ra = self._partial.get(key)
         if ra is None:
             if len(self._partial) >= MAX_REASSEMBLIES:
                 oldest = min(self._partial, key=lambda k: self._partial[k].started_s)
                 del self._partial[oldest]
                 self.stats.reassembly_dropped += 1
-            ra = self._partial[key] = _Reassembly(cnt, now_s)
+            ra = self._partial[key] = _Reassembly(cnt, now_s, now_s)
         if idx in ra.chunks:
             self.stats.duplicate_chunks += 1
             return None
         ra.chunks[idx] = piece
+        ra.last_s = now_s
         if len(ra.chunks) < cnt:
             return None
         del self._partial[key]
+        self._done[key] = now_s
         self.stats.messages += 1
         payload = b"".join(ra.chunks[i] for i in range(cnt))
         return WireMessage(sender, kind, round_no, payload, now_s)
@@ -341,6 +376,21 @@ class WireCodec:
         for k in stale:
             del self._partial[k]
             self.stats.reassembly_dropped += 1
+        if len(self._done) > 4 * MAX_REASSEMBLIES or any(
+            now_s - t > REASSEMBLY_TIMEOUT_S for t in self._done.values()
+        ):
+            keep = sorted(self._done.items(), key=lambda kv: kv[1])[-MAX_REASSEMBLIES:]
+            self._done = {k: t for k, t in keep if now_s - t <= REASSEMBLY_TIMEOUT_S}
+
+    def partials(self) -> list[Partial]:
+        """Messages with chunks still missing (oldest first)."""
+        out = []
+        for (sender, kind, round_no, cnt), ra in self._partial.items():
+            missing = tuple(i for i in range(cnt) if i not in ra.chunks)
+            out.append(
+                Partial(sender, MsgType(kind), round_no, cnt, missing, ra.started_s, ra.last_s)
+            )
+        return sorted(out, key=lambda p: p.started_s)
 
     def forget_round(self, sender: int, kind: MsgType, round_no: int) -> None:
         """Drop partial reassemblies of one message (e.g. once it is no longer wanted)."""

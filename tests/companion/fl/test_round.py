@@ -81,7 +81,7 @@ def test_election_then_clean_round_everyone_gets_the_aggregate() -> None:
 
 
 def test_thirty_percent_loss_duplication_reordering_correct_aggregates() -> None:
-    net = make_net(5, loss=0.3, dup=0.2, jitter_s=0.05, seed=3, max_resends=6, round_deadline_s=8.0)
+    net = make_net(5, loss=0.3, dup=0.2, jitter_s=0.05, seed=3, round_deadline_s=8.0)
     net.run(4.0)
     leader = min(i for i, n in net.nodes.items() if n.is_leader)
     assert all(n.leader == leader for n in net.nodes.values())
@@ -99,8 +99,10 @@ def test_thirty_percent_loss_duplication_reordering_correct_aggregates() -> None
         _assert_correct(net, done)
     stats = [n.wire.stats for n in net.nodes.values()]
     assert sum(s.replayed for s in stats) > 0  # duplicated datagrams were refused
-    assert sum(s.duplicate_chunks for s in stats) >= 0
     assert net.dropped > 0
+    # lost chunks were asked for (NACK) and re-sent selectively
+    assert sum(n.stats.nacks_sent for n in net.nodes.values()) > 0
+    assert sum(n.stats.chunks_resent for n in net.nodes.values()) > 0
 
 
 def test_follower_killed_mid_round_does_not_stall() -> None:

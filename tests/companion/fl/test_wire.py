@@ -59,7 +59,24 @@ def test_resend_fills_holes_from_lost_chunks() -> None:
     assert all(b.decode(d, 0.0) is None for d in first[::2])  # only even chunks arrive
     msgs = [m for m in (b.decode(d, 0.1) for d in second) if m is not None]
     assert len(msgs) == 1 and msgs[0].payload == blob
-    assert b.stats.duplicate_chunks == 2  # chunks 0 and 2 again; 4 comes after completion
+    # 0 and 2 again, and 4 after the message was delivered: all counted, none re-delivered
+    assert b.stats.duplicate_chunks == 3
+    assert b.partials() == []
+
+
+def test_selective_resend_of_missing_chunks() -> None:
+    a, b = _pair()
+    blob = bytes(range(256)) * 20
+    first = a.encode(MsgType.MODEL, 4, blob)
+    for i, d in enumerate(first):
+        if i not in (1, 3):
+            assert b.decode(d, 0.0) is None
+    (p,) = b.partials()
+    assert (p.sender, p.msg_type, p.round_no, p.missing) == (1, MsgType.MODEL, 4, (1, 3))
+    again = a.encode(MsgType.MODEL, 4, blob, only={1, 3})
+    assert len(again) == 2
+    msgs = [m for m in (b.decode(d, 0.1) for d in again) if m is not None]
+    assert len(msgs) == 1 and msgs[0].payload == blob
 
 
 def test_forged_replayed_truncated_oversized_are_rejected_and_counted() -> None:
