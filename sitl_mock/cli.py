@@ -149,7 +149,7 @@ async def _run(config: SwarmConfig, duration: float | None, status_every: float)
     sent = sum(v.stats.messages_out for v in swarm.vehicles)
     bad = ", ".join(f"{k} {n}" for k, n in dropped.items() if n) or "none"
     print(
-        f"{PROG}: stopped at t={swarm.clock.now():.1f}s; {sent} messages sent; "
+        f"{PROG}: stopped at t={max(v.now_s for v in swarm.vehicles):.1f}s; {sent} messages sent; "
         f"dropped input: {bad}",
         file=sys.stderr,
     )

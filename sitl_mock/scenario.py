@@ -362,9 +362,9 @@ def load_scenario(path: str | Path) -> Scenario:
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ScenarioError(f"{p}:0: scenario file not found") from None
+        raise ScenarioError(f"{p}: scenario file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}:0: cannot read scenario file: {exc}") from None
+        raise ScenarioError(f"{p}: cannot read scenario file: {exc}") from None
     return loads_scenario(text, str(p))
 
 

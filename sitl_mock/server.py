@@ -240,6 +240,8 @@ class Swarm:
             while not self._stop.is_set():
                 now = self.clock.now()
                 if duration_s is not None and now >= duration_s:
+                    for ep in self.endpoints:
+                        ep.flush(duration_s)  # end exactly at the bound
                     break
                 for ep in self.endpoints:
                     ep.flush(now)
