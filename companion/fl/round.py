@@ -32,6 +32,11 @@ others are recorded as stragglers), then broadcasts RESULT; a follower whose hea
 shows an older model gets RESULT again (bounded). Without a quorum the round fails and
 everyone keeps the last global model; so does a follower that misses a round.
 
+Lost chunks: a node holding a partly reassembled message that has not progressed for
+``nack_delay_s`` sends its sender a NACK with a bitmap of the missing chunks (at most
+``max_nacks`` per message); the sender re-sends just those chunks from its outbox of recent
+chunked messages. Chunks of a message already delivered are dropped, never re-delivered.
+
 Leader loss: a node that has not heard its leader for ``leader_timeout_s`` picks the lowest id
 among the live nodes (heard within ``peer_timeout_s``, itself included), without the old
 leader. A new node first listens for ``join_wait_s`` and adopts a leader it hears claim the
