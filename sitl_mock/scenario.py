@@ -166,17 +166,17 @@ class _Locator:
         for name, index in path:
             within = self._range(name, index, within)
         lo, hi = within if within else (1, len(self.lines) + 1)
+        if not path:  # top level: the lines before the first table header
+            hi = self.blocks[0][1] if self.blocks else hi
         if key is None:
             return lo
         pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
-        for i in range(lo, min(hi, len(self.lines) + 1)):
-            if pat.match(self.lines[i - 1]):
-                # skip lines belonging to nested sub-tables
-                inner = [ln for _, ln in self.blocks if lo < ln <= i]
-                if not inner or path == ():
-                    return i
-                return i
-        return lo
+        matches = [
+            i for i in range(lo, min(hi, len(self.lines) + 1)) if pat.match(self.lines[i - 1])
+        ]
+        nested = [ln for _, ln in self.blocks if lo < ln < hi]
+        own = [i for i in matches if not any(ln <= i for ln in nested)]
+        return (own or matches or [lo])[0]
 
 
 def _num(
@@ -269,6 +269,9 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
 
         def derr(k: str, p: str, dp: tuple[tuple[str, int], ...] = dp, i: int = i) -> None:
             fail(dp, k, f"drone #{i + 1}: {p}")
+
+        if not isinstance(d, dict):
+            fail((), "drone", f"drone #{i + 1} must be a table: write [[drone]]")
 
         _unknown(
             d, {"id", "payload_kg", "start_node", "battery_pct", "soft_failure", "link_loss"}, derr

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sitl_mock.scenario import GroundTruth, ScenarioError, load_scenario, loads_scenario
 
@@ -33,6 +36,9 @@ def test_demo_scenario_has_five_drones_one_soft_failure() -> None:
         ("[swarm]\nspeed = 3\n", 2, "unknown key 'speed'"),
         ("[swarm]\nseed = = 3\n", 2, "TOML syntax error"),
         ("[swarm]\nprofile = 'zeppelin'\n", 2, "unknown profile"),
+        ("drone = [1, 2]\n", 1, "must be a table"),
+        ("swarm = 3\n", 1, "[swarm] must be a table"),
+        ("[[drone]]\nid = 1\nsoft_failure = 3\n", 3, "soft_failure must be a table"),
     ],
 )
 def test_malformed_scenario_one_line_error(text: str, line: int, words: str) -> None:
@@ -80,3 +86,29 @@ def test_ground_truth_battery_crossings_and_failures() -> None:
     ]
     assert d["soft_failures"] == [{"time_s": 2.5, "multiplier": 1.8, "source": "scenario"}]
     assert d["hard_failure_s"] == 9.0
+
+
+_keys = st.sampled_from(
+    ["seed", "profile", "start_node", "wind_north_m_s", "id", "payload_kg", "battery_pct",
+     "at_s", "multiplier", "start_s", "end_s", "soft_failure", "link_loss", "drone", "x"]
+)  # fmt: skip
+_values = st.one_of(
+    st.integers(-5, 300).map(str),
+    st.floats(-1e3, 1e3, allow_nan=False).map(repr),
+    st.sampled_from(["'paper'", "'x'", "true", "[1, 2]", "{a = 1}", "nan", "inf", "[]", "="]),
+)
+_headers = st.sampled_from(
+    ["[swarm]", "[[drone]]", "[drone.soft_failure]", "[[drone.link_loss]]", "[drone]", "[x]"]
+)
+_lines = st.one_of(st.tuples(_keys, _values).map(lambda kv: f"{kv[0]} = {kv[1]}"), _headers)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_lines, max_size=15))
+def test_any_scenario_text_parses_or_fails_on_one_line(lines: list[str]) -> None:
+    text = "\n".join(lines) + "\n"
+    try:
+        loads_scenario(text, "f.toml")
+    except ScenarioError as exc:
+        msg = str(exc)
+        assert re.match(r"^f\.toml:\d+: \S", msg) and "\n" not in msg, msg
