@@ -43,7 +43,7 @@ leader. A new node first listens for ``join_wait_s`` and adopts a leader it hear
 role; if two nodes both claim, the lower id wins. With the same view every node therefore
 chooses the same leader.
 
-Aggregation uses :func:`fedavg` (a local pure function, weights by sample count).
+Aggregation uses :func:`companion.fl.aggregate.fedavg` (sample-weighted FedAvg).
 """
 
 from __future__ import annotations
@@ -56,6 +56,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from companion.fl.aggregate import ClientUpdate
+from companion.fl.aggregate import fedavg as aggregate_fedavg
 from companion.fl.wire import (
     MsgType,
     Partial,
@@ -114,36 +116,22 @@ class NoTrainingRequestError(RoundError):
 
 
 def fedavg(updates: Sequence[tuple[Sequence[npt.ArrayLike], int]]) -> Weights:
-    """Federated averaging: the sample-weighted mean of each layer.
+    """Federated averaging, the sample-weighted mean of each layer, as float32 arrays.
 
-    Parameters
-    ----------
-    updates : sequence of (weights, n_samples)
-        Every update must have the same number of arrays with the same shapes.
-
-    Returns
-    -------
-    list of float32 arrays
+    A thin adapter over :func:`companion.fl.aggregate.fedavg` (the project's one FedAvg) for
+    ``(weights, n_samples)`` pairs.
 
     Raises
     ------
     ValueError
-        No updates, mismatched shapes, or no samples at all.
+        No updates, mismatched shapes, non-finite weights or a non-positive sample count
+        (:class:`companion.fl.aggregate.AggregationError` is a ``ValueError``).
     """
-    if not updates:
-        raise ValueError("fedavg needs at least one update")
-    total = sum(int(n) for _, n in updates)
-    if total <= 0 or any(int(n) < 0 for _, n in updates):
-        raise ValueError("sample counts must be non-negative with a positive total")
-    first = [np.asarray(a, dtype=np.float64) for a in updates[0][0]]
-    acc = [np.zeros_like(a) for a in first]
-    for weights, n in updates:
-        arrays = [np.asarray(a, dtype=np.float64) for a in weights]
-        if [a.shape for a in arrays] != [b.shape for b in acc]:
-            raise ValueError("updates have different shapes")
-        for i, a in enumerate(arrays):
-            acc[i] += a * (int(n) / total)
-    return [a.astype(np.float32) for a in acc]
+    clients = [
+        ClientUpdate(str(i), [np.asarray(a, dtype=np.float64) for a in w], float(n))
+        for i, (w, n) in enumerate(updates)
+    ]
+    return [a.astype(np.float32) for a in aggregate_fedavg(clients)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -697,8 +685,12 @@ class RoundNode:
             return False
         if n_samples <= 0:
             raise ValueError("n_samples must be positive (FedAvg weights updates by it)")
-        self._advance(now_s)
         arrays = [np.asarray(w, dtype=np.float32) for w in weights]
+        if [a.shape for a in arrays] != [g.shape for g in self.global_weights]:
+            raise ValueError("update shapes differ from the global model's")
+        if not all(bool(np.all(np.isfinite(a))) for a in arrays):
+            raise ValueError("update contains NaN or infinity")
+        self._advance(now_s)
         r = self._train_round
         self._train_pending = False
         if self.is_leader and self._active is not None and self._active.round_no == r:
