@@ -231,3 +231,60 @@ async def test_three_peers_run_a_round_over_loopback_udp() -> None:
     finally:
         for link in links.values():
             await link.close()
+
+
+def _mavutil_vehicle(port: int, key: bytes | None, out: dict[str, Any]) -> None:
+    """A real pymavlink client (mavutil) playing the vehicle: heartbeat, then ACK a command."""
+    import time
+
+    from pymavlink import mavutil
+
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+    try:
+        if key is not None:
+            m.setup_signing(key, sign_outgoing=True)
+        deadline = time.monotonic() + 8.0
+        while time.monotonic() < deadline:
+            m.mav.heartbeat_send(
+                mavutil.mavlink.MAV_TYPE_QUADROTOR,
+                mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                0,
+                0,
+                mavutil.mavlink.MAV_STATE_ACTIVE,
+            )
+            msg = m.recv_match(type=["HEARTBEAT", "COMMAND_LONG"], blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            if msg.get_type() == "HEARTBEAT":
+                out["hb_comp"] = msg.get_srcComponent()
+                out["hb_type"] = msg.type
+            else:
+                out["command"] = (msg.command, msg.param1, msg.param2)
+                m.mav.command_ack_send(msg.command, 0, 0, 0, msg.get_srcSystem(), 191)
+                out["signed_ok"] = key is None or m.mav.signing.goodsig_count > 0
+            if "command" in out and "hb_comp" in out:
+                return
+    finally:
+        m.close()
+
+
+@pytest.mark.parametrize("signed", [False, True])
+async def test_mavutil_vehicle_talks_to_the_link(signed: bool) -> None:
+    key = bytes(range(32, 64))
+    events: list[LinkEvent] = []
+    cfg = EndpointConfig(vehicle_sysid=0, telemetry=(), sign_key_hex=key.hex() if signed else None)
+    link = MavlinkLink(cfg, "udpin:127.0.0.1:0", events.append)
+    out: dict[str, Any] = {}
+    async with link:
+        assert link.local_address is not None
+        worker = asyncio.create_task(
+            asyncio.to_thread(_mavutil_vehicle, link.local_address[1], key if signed else None, out)
+        )
+        await _wait_for(lambda: any(isinstance(e, LinkEstablished) for e in events), 8.0)
+        acc = await asyncio.wait_for(link.command(cmds.change_speed(7.5)), 8.0)
+        await asyncio.wait_for(worker, 10.0)
+    assert acc.spec.command == 178
+    assert out["command"] == (178, 1.0, 7.5)
+    assert out["hb_comp"] == 191 and out["hb_type"] == 18
+    assert out["signed_ok"]
+    assert link.endpoint.sysid == 1
