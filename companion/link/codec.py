@@ -83,8 +83,12 @@ DEFAULT_TELEMETRY: tuple[tuple[int, float], ...] = (
     (mavlink2.MAVLINK_MSG_ID_ATTITUDE, 10.0),
     (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, 10.0),
     (mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, 4.0),
+    (mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 4.0),
+    (mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE, 2.0),
 )
-"""(message id, Hz) the companion asks for: the features pipeline's inputs."""
+"""(message id, Hz) the companion asks for: the inputs of ``companion.features.pipeline``
+(LOCAL_POSITION_NED, ATTITUDE, HIGHRES_IMU, SCALED_PRESSURE, NAV_CONTROLLER_OUTPUT, SYS_STATUS,
+BATTERY_STATUS) plus GLOBAL_POSITION_INT and VFR_HUD for navigation and speed."""
 
 
 class SigningError(ValueError):
