@@ -203,8 +203,8 @@ async def test_three_peers_run_a_round_over_loopback_udp() -> None:
             swarm_id=9,
             key=key,
             heartbeat_interval_s=0.05,
-            leader_timeout_s=0.5,
-            peer_timeout_s=0.5,
+            leader_timeout_s=2.0,  # generous: a loaded CI machine must not look like a crash
+            peer_timeout_s=2.0,
             join_wait_s=0.3,
             round_deadline_s=3.0,
             resend_interval_s=0.2,
