@@ -641,10 +641,21 @@ class Vehicle:
                 self._pad_logged = True
                 self._truth_charging("pad")
 
+    _CHARGING_TEXT: ClassVar[dict[str, str]] = {
+        "arrive": "Landed at node {node}: waiting for a pad",
+        "pad": "Charging on a pad at node {node}",
+        "full": "Battery full at node {node}",
+        "leave": "Left node {node}",
+    }
+
     def _truth_charging(self, event: str, **extra: Any) -> None:
+        """A charging-stop event: STATUSTEXT to the link, and a ground-truth record."""
+        node = extra.pop("node", self.world.node_of(self.sysid))
+        if not (event == "arrive" and extra.get("pad")):
+            text = self._CHARGING_TEXT[event].format(node=node)
+            self._status_text(M.MAV_SEVERITY_INFO, text)
         if self.truth is None:
             return
-        node = extra.pop("node", self.world.node_of(self.sysid))
         self.truth.charging(
             self.sysid,
             {

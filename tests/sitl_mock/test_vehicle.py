@@ -112,6 +112,8 @@ def test_companion_flow_fly_to_node_land_and_charge() -> None:
         100.0 * PAPER_PROFILE.charger_power_w * 10.0 / PAPER_PROFILE.battery_capacity_j, rel=0.02
     )
     assert gcs.last("BATTERY_STATUS", msgs).charge_state == M.MAV_BATTERY_CHARGE_STATE_CHARGING
+    texts = [m.text for m in gcs.received if m.get_type() == "STATUSTEXT"]
+    assert "Charging on a pad at node 1" in texts
     # taking off releases the pad
     airborne(gcs)
     assert world.pad_state(1).holders == ()
