@@ -20,7 +20,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +63,7 @@ class ExperimentConfig:
     failures: FailureModel = field(default_factory=FailureModel)
     exact_predictions: bool = False
     rho_s: float = DEFAULT_RHO_S
+    charger_power_w: float | None = None
 
 
 def _row(r: MissionResult) -> dict[str, Any]:
@@ -88,6 +89,8 @@ class _Worker:
         self.cfg = cfg
         self.net: SkywayNetwork = network_or_default(cfg.network)
         self.profile: DroneProfile = get_profile(cfg.profile)
+        if cfg.charger_power_w is not None:
+            self.profile = replace(self.profile, charger_power_w=cfg.charger_power_w)
         self.requests: list[Request] = generate_requests(
             self.net, self.profile, RequestParams(n_requests=cfg.n_requests, seed=cfg.seed)
         )
@@ -295,6 +298,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="predict the true failures perfectly (no noise, misses, false alarms)",
     )
+    parser.add_argument(
+        "--charger-w", type=float, help="pad charger power in W (default: the profile's)"
+    )
     parser.add_argument("--failure-prob", type=float, default=fm.failure_prob)
     parser.add_argument("--miss-prob", type=float, default=fm.miss_prob)
     parser.add_argument("--false-alarm-prob", type=float, default=fm.false_alarm_prob)
@@ -327,6 +333,8 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         )
     except (KeyError, ValueError) as exc:
         raise ToolError(str(exc.args[0] if exc.args else exc)) from None
+    if args.charger_w is not None and not args.charger_w > 0.0:
+        raise ToolError(f"--charger-w must be > 0, got {args.charger_w}")
     if args.network is not None:
         network_or_default(args.network)  # fail fast with a one-line error
     return ExperimentConfig(
@@ -337,6 +345,7 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         approaches=approaches,
         failures=failures,
         exact_predictions=args.exact_predictions,
+        charger_power_w=args.charger_w,
     )
 
 

@@ -54,6 +54,10 @@ SPEEDS_KMH: tuple[float, ...] = tuple(float(v) for v in range(70, 121, 5))
 """The discrete speed set every composer chooses from (70..120 km/h, step 5; base 105 is in it)."""
 
 
+WAIT_MARGIN_S = 1e-3
+"""Added to every wait for the window so float rounding never makes an arrival early."""
+
+
 class CompositionError(ValueError):
     """A composer cannot produce a leg (for example the swarm is already at its destination)."""
 
@@ -545,13 +549,15 @@ class FlightModel:
         if early <= 0.0:
             return leg
         waited = variant(
-            leg.phases, leg.wait_before_s + early, f"wait {early:.0f} s for the window"
+            leg.phases,
+            leg.wait_before_s + early + WAIT_MARGIN_S,
+            f"wait {early:.0f} s for the window",
         )
         if waited.feasible:
             return waited
         for v in reversed(self.speeds_m_s):
             ph = phases_for(leg.distance_m, v)
-            wait = max(0.0, start - state.time_s - ph[0].duration_s)
+            wait = max(0.0, start - state.time_s - ph[0].duration_s + WAIT_MARGIN_S)
             cand = variant(ph, wait, f"{v * 3.6:.0f} km/h and wait {wait:.0f} s for the window")
             if cand.feasible and cand.expected_arrival_s >= start - 1e-6:
                 return cand

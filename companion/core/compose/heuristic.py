@@ -31,14 +31,16 @@ Speeds come from the discrete set :data:`~companion.core.compose.base.SPEEDS_KMH
 Next node (documented choice)
 -----------------------------
 The paper picks "the neighbour that results in the least travel time and node time". On its own
-that rule can wander away from the destination, so the cost of a candidate ``w`` is
-``tt(u→w) + nt(w) + h(w)`` with ``nt`` the full-recharge node time (charging makespan with pad
-batches + landing overhead; 0 at the destination) and ``h(w)`` an admissible lower bound on the
-time still needed: the shortest graph distance from ``w`` to the destination at top speed.
-Nodes already visited are excluded (fallback: all neighbours at a dead end). Feasible flights
-(every drone keeps the landing reserve) are preferred; ties go to fewer hops, then lower ids.
-With lookahead ``k`` the candidates are all simple paths of 1..k+1 hops (flown without landing);
-see :mod:`companion.core.compose.lookahead`.
+that rule wanders, so the cost of a candidate ``w`` is ``tt(u→w) + nt(w) + estimate(w)`` with
+``nt`` the full-recharge node time (charging makespan with pad batches + landing overhead; 0 at
+the destination) and ``estimate`` the exact remaining time of a failure-free swarm at base speed
+stopping at every node (:meth:`FlightModel.remaining_estimate_s`). Nodes already visited are
+excluded (fallback: all neighbours at a dead end). Feasible flights (every drone keeps the
+landing reserve) are preferred; ties go to fewer hops, then lower ids. With lookahead ``k`` the
+candidates are the shortest nonstop paths of 1..k+1 hops to each node (see
+:mod:`companion.core.compose.lookahead`). Candidates are evaluated in order of a cheap lower
+bound on their cost and the search stops once no remaining candidate can beat the best feasible
+one, which keeps lookahead 2 at about a millisecond.
 """
 
 from __future__ import annotations

@@ -41,13 +41,13 @@ import numpy.typing as npt
 from companion.core.charging import STOP_OVERHEAD_S
 from companion.core.compose.base import (
     SPEEDS_KMH,
+    WAIT_MARGIN_S,
     CompositionError,
     Decision,
     Degradation,
     Leg,
     MissionState,
     SpeedPhase,
-    _min_pct_per_m,
     degradations_from_predictions,
     phases_for,
 )
@@ -197,7 +197,7 @@ class OptimalComposer:
                 # the second-last node: wait so as not to arrive before the window opens; the
                 # later take-off is checked against the predicted failures
                 r = int(dest_rows[0])
-                wait = np.maximum(0.0, window_start - t_dep - tt_all[r])
+                wait = np.maximum(0.0, window_start - t_dep - tt_all[r] + WAIT_MARGIN_S)
                 _, used_w = self._flights(
                     dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1
                 )
@@ -228,7 +228,7 @@ class OptimalComposer:
                     label[w] = tw
                     parent[w] = (u, options[o])
                     heapq.heappush(heap, (tw + h[w], w))
-                    if w == dst and tw <= window_start + 1e-6:
+                    if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
                         settled.add(dst)  # delivers when the window opens: nothing is earlier
                         heap.clear()
                         break
@@ -290,7 +290,7 @@ class OptimalComposer:
         fm = self.fm
         d = self._t.dist[:, dst]
         usable = 100.0 - fm.reserve_pct
-        need = d * _min_pct_per_m(fm.profile, payloads, fm.speeds_m_s)
+        need = d * fm.min_pct_per_m(payloads)
         kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
         with np.errstate(invalid="ignore"):
             stops = np.maximum(0.0, np.ceil(need / usable - 1e-9) - 1.0)
