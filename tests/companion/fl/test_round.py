@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.fl.round import (
     AppMessage,
@@ -246,3 +248,25 @@ def test_submit_for_a_superseded_round_is_ignored() -> None:
     node2 = net.nodes[2]
     assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=0) is False
     assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=1) is True
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.integers(0, 10_000),
+    st.floats(0.0, 0.4),
+    st.floats(0.0, 0.3),
+)
+def test_property_rounds_complete_with_the_fedavg_of_what_arrived(
+    seed: int, loss: float, dup: float
+) -> None:
+    net = make_net(4, loss=loss, dup=dup, jitter_s=0.03, seed=seed)
+    net.run(4.0)
+    leaders = {n.leader for n in net.nodes.values()}
+    assert len(leaders) == 1
+    (leader,) = leaders
+    assert leader is not None
+    net.start_round(leader)
+    net.run(net.now_s + 15.0, stop=lambda n: bool(_completed(n)) or bool(n.of_type(RoundFailed)))
+    (done,) = _completed(net)
+    assert len(done.result.participants) >= 2  # the quorum of 4
+    _assert_correct(net, done)
