@@ -312,6 +312,7 @@ class Vehicle:
         self._outbox: list[bytes] = []
         self._intervals = dict(DEFAULT_INTERVALS_S)
         self._next_due = {mid: start_s for mid, iv in self._intervals.items() if iv > 0.0}
+        self._min_due = start_s
         self._last_cmd: dict[tuple[int, int], tuple[int, tuple[float, ...], int]] = {}
         self._yaw_rad = 0.0
         self._att = (0.0, 0.0, 0.0)
@@ -414,7 +415,7 @@ class Vehicle:
 
     def get_timer(self) -> float | None:
         """Simulated time at which the vehicle next has something to send."""
-        due = min(self._next_due.values(), default=None)
+        due = self._min_due if self._next_due else None
         dl = self.mission.upload_deadline_s
         if dl is not None and (due is None or dl < due):
             due = dl
@@ -732,12 +733,14 @@ class Vehicle:
 
     def _telemetry(self) -> None:
         t = self._t
-        for mid, due in list(self._next_due.items()):
-            if due <= t + 1e-9:
-                self._send_message(mid)
-                iv = self._intervals[mid]
-                nxt = due + iv
-                self._next_due[mid] = nxt if nxt > t else t + iv
+        if t + 1e-9 >= self._min_due:
+            for mid, due in list(self._next_due.items()):
+                if due <= t + 1e-9:
+                    self._send_message(mid)
+                    iv = self._intervals[mid]
+                    nxt = due + iv
+                    self._next_due[mid] = nxt if nxt > t else t + iv
+            self._min_due = min(self._next_due.values(), default=math.inf)
         m = self.mission
         if m.upload_deadline_s is not None and t >= m.upload_deadline_s:
             self._mission_upload_retry()
@@ -1403,6 +1406,7 @@ class Vehicle:
         self._intervals[mid] = iv
         if iv > 0.0:
             self._next_due[mid] = self._t + iv
+            self._min_due = min(self._min_due, self._t + iv)
         else:
             self._next_due.pop(mid, None)
         return M.MAV_RESULT_ACCEPTED, None

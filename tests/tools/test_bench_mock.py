@@ -17,7 +17,8 @@ def _args(*extra: str) -> argparse.Namespace:
 
 
 def test_bench_mock_prints_figures(capsys: pytest.CaptureFixture[str]) -> None:
-    args = _args("--sizes", "1,2", "--sim-seconds", "2", "--swarm", "2", "--wall-seconds", "0.5")
+    args = _args("--sizes", "1,2", "--sim-seconds", "2", "--swarm", "2", "--wall-seconds", "0.5",
+                 "--repeat", "1")  # fmt: skip
     assert bench.run(args) == 0
     out = capsys.readouterr().out
     assert "simulated steps/s" in out and "MAVLink messages/s" in out

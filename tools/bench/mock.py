@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sizes", default="1,5,20", help="swarm sizes for the core bench")
     parser.add_argument("--sim-seconds", type=float, default=60.0,
                         help="simulated seconds per core run (60)")  # fmt: skip
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="core runs per size; the best is printed (3)")  # fmt: skip
     parser.add_argument("--swarm", type=int, default=5, help="vehicles in the UDP swarm run (5)")
     parser.add_argument("--speedup", type=float, default=20.0, help="UDP swarm speed-up (20)")
     parser.add_argument("--wall-seconds", type=float, default=5.0,
@@ -132,9 +134,10 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError("--sizes must list swarm sizes in 1..255")
     if not 0 < args.speedup <= 1000 or not args.wall_seconds > 0 or not args.sim_seconds > 0:
         raise ToolError("--speedup, --wall-seconds and --sim-seconds must be positive")
-    print(f"sans-IO vehicle core, {args.sim_seconds:g} simulated s in cruise (physics at 20 Hz):")
+    print(f"sans-IO vehicle core, {args.sim_seconds:g} simulated s in cruise (physics at 20 Hz), "
+          f"best of {max(1, args.repeat)}:")  # fmt: skip
     for n in sizes:
-        steps, msgs = bench_core(n, args.sim_seconds)
+        steps, msgs = max(bench_core(n, args.sim_seconds) for _ in range(max(1, args.repeat)))
         print(
             f"  {n:3d} vehicle(s): {steps:10.0f} simulated steps/s  {msgs:10.0f} MAVLink messages/s"
             f"  (the {n} run x{steps / (20.0 * n):.0f} faster than real time)",
