@@ -98,3 +98,16 @@ def test_train_tool_is_deterministic(tmp_path: Path) -> None:
     assert a.read_bytes() == b.read_bytes()
     assert Predictor.load(a).kind == "mlp"
     assert main(["--data", str(tmp_path / "nope"), "--out", str(a)]) == 2
+
+
+def test_make_split_writes_disjoint_folders(tmp_path: Path) -> None:
+    from companion.features.pipeline import load_processed_folder
+
+    src = _subset(tmp_path / "src", {"engine": 4, "no_failure": 2})
+    dest = tmp_path / "split"
+    argv = ["prediction", "--train", str(src), "--make-split", str(dest), "--folds", "2"]
+    assert dispatch("x", "", SUB, argv) == 0
+    tr = {f.name for f in load_processed_folder(dest / "train")}
+    te = {f.name for f in load_processed_folder(dest / "test")}
+    assert len(tr) == 3 and len(te) == 3 and not tr & te
+    assert dispatch("x", "", SUB, argv) == 2  # refuses to overwrite

@@ -46,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="out/prediction", help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--make-split",
+        metavar="DIR",
+        help="only write DIR/train and DIR/test (symlinks + flights.csv: CV fold 1 of --train) "
+        "for a later --train DIR/train --test DIR/test run, then exit",
+    )
 
 
 def _weights(text: str) -> list[float]:
@@ -78,6 +84,37 @@ def _folds(flights: Sequence[Any], k: int) -> list[tuple[list[Any], list[Any]]]:
     return out
 
 
+def make_split(source: Path, dest: Path, folds: int) -> tuple[int, int]:
+    """Write ``dest/train`` and ``dest/test`` flight folders (symlinks to ``source`` files and a
+    filtered ``flights.csv``) holding fold 1 of the stratified split; returns the two sizes."""
+    import csv
+
+    from companion.features.pipeline import load_processed_folder
+
+    flights = load_processed_folder(source)
+    tr, te = _folds(flights, folds)[0]
+    index = source / "flights.csv"
+    with open(index, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        header = list(reader.fieldnames or [])
+        rows = {r["flight"]: r for r in reader}
+    for part, chosen in (("train", tr), ("test", te)):
+        root = dest / part
+        if root.exists():
+            raise ToolError(f"{root}: already exists (choose a new --make-split folder)")
+        for f in chosen:
+            folder = rows[f.name]["folder"]
+            (root / folder).mkdir(parents=True, exist_ok=True)
+            src = next((source / folder).glob(f"{f.name}.csv*"))
+            (root / folder / src.name).symlink_to(src.resolve())
+        root.mkdir(parents=True, exist_ok=True)
+        with open(root / "flights.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, header)
+            w.writeheader()
+            w.writerows(rows[f.name] for f in chosen)
+    return len(tr), len(te)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the experiments and write ``OUT/results.json`` and the figures."""
     import torch
@@ -98,6 +135,12 @@ def run(args: argparse.Namespace) -> int:
     )
 
     t_wall, t_cpu = time.perf_counter(), time.process_time()
+    if args.make_split:
+        if args.folds < 2:
+            raise ToolError("--folds must be >= 2")
+        n_tr, n_te = make_split(Path(args.train), Path(args.make_split), args.folds)
+        print(f"wrote {args.make_split}/train ({n_tr} flights) and /test ({n_te} flights)")
+        return 0
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
     weights = _weights(args.weights)
@@ -284,6 +327,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _zoom(ax: Any, series: list[np.ndarray]) -> None:
+    """Y-limits around the curves after the first round (epoch 0 is the untrained model)."""
+    vals = np.concatenate([s for s in series if s.size])
+    if vals.size:
+        lo, hi = float(vals.min()), float(vals.max())
+        pad = max(0.05 * (hi - lo), 0.05)
+        ax.set_ylim(lo - pad, hi + pad)
+
+
 def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
     import matplotlib
 
@@ -297,6 +349,7 @@ def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
     ):
         c = np.array(results[key]["curve"])
         ax.plot(c[:, 0], c[:, 1], label=label)
+    _zoom(ax, [np.array(results[k]["curve"])[1:, 1] for k in ("wcfl", "ncfl")])
     ax.set_xlabel("epoch")
     ax.set_ylabel("test loss: MAE (s), mean of TTF and uptime")
     ax.set_title("Loss using WCFL prediction (ALFA, held-out flights)")
@@ -309,6 +362,7 @@ def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
     for k in wkeys:
         c = np.array(results["weights"][k]["accuracy_curve"])
         ax.plot(c[:, 0], c[:, 1], label=f"w = {k}")
+    _zoom(ax, [np.array(results["weights"][k]["accuracy_curve"])[1:, 1] for k in wkeys])
     ax.set_xlabel("epoch")
     ax.set_ylabel("accuracy: skill over mean baseline (%)")
     ax.set_title("Accuracy with different weights in WCFL prediction")
