@@ -108,6 +108,7 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
         self.tlog = tlog
         self.transport: asyncio.DatagramTransport | None = None
         self.send_errors = 0
+        self.internal_errors = 0
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = cast(asyncio.DatagramTransport, transport)
@@ -115,7 +116,12 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
     def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
         peer = (str(addr[0]), int(addr[1]))
         now = self.clock.now()
-        accepted = self.vehicle.receive(data, now)
+        try:
+            accepted = self.vehicle.receive(data, now)
+        except Exception:  # a bug must not take the swarm down: log, count, carry on
+            self.internal_errors += 1
+            log.exception("vehicle %d: error handling a datagram", self.vehicle.sysid)
+            return
         if accepted and peer not in self.peers and peer not in self.fixed:
             self.peers.append(peer)
             if len(self.peers) > MAX_PEERS:

@@ -121,6 +121,7 @@ _RELATIVE_FRAMES = {
     M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
 }
 _AMSL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
+_INT32_MAX = 2**31 - 1
 _EARTH_MAG_NED_GAUSS = (0.20, -0.04, 0.45)  # about New York
 
 
@@ -1261,8 +1262,8 @@ class Vehicle:
         """Lat/lon of a command (params 5, 6); None: keep current; 'bad': out of range."""
         x, y = cmd.params[4], cmd.params[5]
         if cmd.frame is not None:
-            if x == 0 and y == 0:
-                return None
+            if (x == 0 and y == 0) or x == _INT32_MAX or y == _INT32_MAX:
+                return None  # 0/0 or INT32_MAX: stay where you are
             lat, lon = x / 1e7, y / 1e7
         else:
             if not _finite(x, y) or (x == 0.0 and y == 0.0):
