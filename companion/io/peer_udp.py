@@ -16,6 +16,10 @@ on_event=handler)``
 Datagrams are authenticated by the node (HMAC), so the source address is not trusted; a
 datagram for a peer without an address is dropped and counted in ``unroutable``. Socket errors
 are counted; a closed socket is re-opened on the same address.
+
+For reliability tests and benchmarks, ``impair=Impairment(loss=0.3, dup=0.1, seed=1)`` drops
+and duplicates received datagrams (seeded) before the node sees them; counts are in
+``peer.impaired_dropped`` / ``peer.impaired_duplicated``.
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import random
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
 
@@ -32,10 +38,23 @@ import numpy.typing as npt
 from companion.fl.round import RoundEvent, RoundNode
 from companion.io._timer import LoopTimer
 
-__all__ = ["PeerLink"]
+__all__ = ["Impairment", "PeerLink"]
 
 log = logging.getLogger(__name__)
 Addr = tuple[str, int]
+
+
+@dataclass(frozen=True, slots=True)
+class Impairment:
+    """Seeded receive-side loss and duplication (tests and benchmarks only)."""
+
+    loss: float = 0.0
+    dup: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.loss < 1.0 and 0.0 <= self.dup <= 1.0):
+            raise ValueError("loss must be in [0, 1) and dup in [0, 1]")
 
 
 class _Proto(asyncio.DatagramProtocol):
@@ -75,8 +94,13 @@ class PeerLink:
         on_event: Callable[[RoundEvent], None],
         *,
         reopen_s: float = 1.0,
+        impair: Impairment | None = None,
     ) -> None:
         self.node = node
+        self.impair = impair
+        self._rng = random.Random(impair.seed if impair is not None else 0)
+        self.impaired_dropped = 0
+        self.impaired_duplicated = 0
         self.bind = bind
         self.peers: dict[int, Addr] = dict(peers)
         self.on_event = on_event
@@ -183,7 +207,16 @@ class PeerLink:
     def _on_datagram(self, data: bytes) -> None:
         if self._closing:
             return
-        self._dispatch(self.node.receive(data, self._now()))
+        copies = 1
+        if self.impair is not None:
+            if self._rng.random() < self.impair.loss:
+                self.impaired_dropped += 1
+                return
+            if self._rng.random() < self.impair.dup:
+                self.impaired_duplicated += 1
+                copies = 2
+        for _ in range(copies):
+            self._dispatch(self.node.receive(data, self._now()))
         self._pump()
 
     # ------------------------------------------------------------------ API

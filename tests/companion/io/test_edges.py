@@ -17,7 +17,7 @@ from companion.fl.round import (
     fedavg,
 )
 from companion.io.mavlink_udp import MavlinkLink
-from companion.io.peer_udp import PeerLink
+from companion.io.peer_udp import Impairment, PeerLink
 from companion.link import commands as cmds
 from companion.link.codec import EndpointConfig, LinkEvent, MessageReceived
 from companion.link.endpoints import EndpointError
@@ -175,7 +175,8 @@ async def test_tcp_link_reconnects_after_the_server_drops_it() -> None:
         await server.wait_closed()
 
 
-async def test_three_peers_run_a_round_over_loopback_udp() -> None:
+@pytest.mark.parametrize("loss", [0.0, 0.3])
+async def test_three_peers_run_a_round_over_loopback_udp(loss: float) -> None:
     n = 3
     key = b"k" * 32
     shapes = [(30, 20), (20,)]  # 2.5 KB: chunked
@@ -210,7 +211,8 @@ async def test_three_peers_run_a_round_over_loopback_udp() -> None:
             resend_interval_s=0.2,
         )
         node = RoundNode(cfg, [np.zeros(s, np.float32) for s in shapes])
-        links[i] = PeerLink(node, ("127.0.0.1", 0), {}, handler(i))
+        impair = Impairment(loss=loss, dup=0.1 if loss else 0.0, seed=i)
+        links[i] = PeerLink(node, ("127.0.0.1", 0), {}, handler(i), impair=impair)
     for link in links.values():
         await link.start()
     try:
@@ -221,13 +223,15 @@ async def test_three_peers_run_a_round_over_loopback_udp() -> None:
                     link.set_peer_address(j, other.local_address)
         await _wait_for(lambda: all(lk.node.leader == 1 for lk in links.values()))
         links[1].start_round()
-        await _wait_for(lambda: bool(results))
+        await _wait_for(lambda: bool(results), 12.0)
         r = results[0].result
         assert r.participants == (1, 2, 3)
         want = fedavg([submitted[i] for i in r.participants])
         for a, b in zip(r.weights, want, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-6)
-        await _wait_for(lambda: all(lk.node.model_round == 1 for lk in links.values()))
+        await _wait_for(lambda: all(lk.node.model_round == 1 for lk in links.values()), 12.0)
+        if loss:
+            assert sum(lk.impaired_dropped for lk in links.values()) > 0
     finally:
         for link in links.values():
             await link.close()
