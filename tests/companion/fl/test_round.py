@@ -270,3 +270,14 @@ def test_property_rounds_complete_with_the_fedavg_of_what_arrived(
     (done,) = _completed(net)
     assert len(done.result.participants) >= 2  # the quorum of 4
     _assert_correct(net, done)
+
+
+def test_single_drone_swarm_rounds_alone() -> None:
+    net = make_net(1)
+    net.run(3.0)
+    assert net.nodes[1].is_leader
+    net.start_round(1)
+    net.run(net.now_s + 1.0, stop=lambda n: bool(_completed(n)))
+    (done,) = _completed(net)
+    assert done.result.participants == (1,)
+    _assert_correct(net, done)
