@@ -146,7 +146,13 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
 
     def flush(self, now: float) -> int:
         """Advance the vehicle to ``now`` and send its frames; returns the number sent."""
-        frames = self.vehicle.datagrams_to_send(now)
+        try:
+            frames = self.vehicle.datagrams_to_send(now)
+        except Exception:
+            self.internal_errors += 1
+            if self.internal_errors <= 5:
+                log.exception("vehicle %d: error stepping", self.vehicle.sysid)
+            return 0
         if not frames or self.transport is None or self.transport.is_closing():
             return 0
         dests = self.fixed + self.peers
