@@ -303,6 +303,23 @@ def run(args: argparse.Namespace) -> int:
             )
         per_fault[fault] = entry
     results["per_fault"] = per_fault
+    per_fold = []
+    for i, t in enumerate(tests):
+        fold: dict[str, Any] = {"fold": i + 1, "test_flights": int(np.unique(t.segment).size)}
+        for key, preds in (
+            ("mean_baseline", central["mean"][i]),
+            ("linear_regression", central["linear"][i]),
+            ("better_model", central["mlp"][i]),
+            ("ncfl", sims["ncfl"][i].predictions),
+            ("wcfl", sims[f"w{wcfl_key}"][i].predictions),
+        ):
+            m = evaluate_predictions(preds, t)
+            fold[key] = {
+                "ttf_mae_s": round(m["ttf_mae_s"], 4),
+                "uptime_mae_s": round(m["uptime_mae_s"], 4),
+            }
+        per_fold.append(fold)
+    results["per_fold"] = per_fold
     results["timing"] = {
         "local_round_cpu_s_max": round(max(round_cpu), 4) if round_cpu else 0.0,
         "local_round_cpu_s_median": round(float(np.median(round_cpu)), 4) if round_cpu else 0.0,
