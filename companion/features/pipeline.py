@@ -11,10 +11,10 @@ Public API (used by the companion, issue 6, and ``groundlink replay --predict``,
 ``FeatureWindow``
     The incremental, sans-IO MAVLink path::
 
-        win = FeatureWindow()                      # origin = time of the first message
+        win = FeatureWindow(origin_s=takeoff_s)    # default origin: the first message's time
         for msg, now_s in messages:                # pymavlink message objects, now_s in seconds
             for vec in win.add(msg, now_s):        # 0 or more vectors per call
-                predictor.observe(vec)
+                recent.append(vec)                 # e.g. predictor.predict(recent) -> ttf_s
         tail = win.flush()                         # the last, partial second (optional)
 
     ``add`` never raises for bad input: unknown message types are ignored, out-of-range or
