@@ -1,44 +1,427 @@
-"""``python -m tools.demo``: the main job end to end (what ``make demo`` runs).
+"""``python -m tools.demo``: the live end-to-end demo (what ``make demo`` runs).
 
-Until the live swarm demo lands, this draws a few requests on the default skyway network and
-prints each one's shortest path, nominal delivery time and window.
+Starts, as subprocesses on loopback: a ground monitor in plain-text mode (``groundlink monitor
+--plain``), five companions (``companion run``, one per drone) and a mock swarm of five
+(``sitl-mock`` with a soft failure injected by the scenario, sped up); the swarm serves one
+delivery request across the default skyway network. Then it prints the delivery report (route,
+stops, speed decisions with their reasons, predicted versus actual failure times, delivery time
+against the window, success and on-time) and writes ``report.json``, every vehicle's tlog, the
+ground truth and every process's log under ``runs/<timestamp>/``.
+
+Every process is bounded (``--timeout``) and stopped on exit, failure or Ctrl-C. Ports: vehicle i
+sends to its companion on UDP 14540+i-1, the companions talk on 15540+i-1, the ground station
+listens on 14550; when one of them is taken another block is chosen (``--port-offset`` forces
+one), and the report says which.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import os
+import re
+import signal
+import socket
+import subprocess
 import sys
+import threading
+import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
 
-from companion.core.energy import PAPER_PROFILE
-from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
-from companion.core.skyway import default_network
-from tools._cli import run_guarded
+from tools._cli import ToolError, run_guarded
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIGS = REPO / "companion" / "configs"
+DEFAULT_CONFIG = CONFIGS / "demo_swarm.toml"
+DEFAULT_SCENARIO = CONFIGS / "demo_scenario.toml"
+VEHICLE_BASE = 14540
+PEER_BASE = 15540
+GCS_PORT = 14550
+RELAYED = ("(leader)", "confirmed", "landed", "leader is me", "round", "complete", "error",
+           "lost", "back")  # fmt: skip
+
+
+def _udp_free(port: int) -> bool:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+    except OSError:
+        return False
+    finally:
+        s.close()
+    return True
+
+
+def choose_offset(n: int, forced: int | None) -> int:
+    """A port offset with the vehicle, peer and GCS ports all free."""
+    candidates = [forced] if forced is not None else [0, 1000, 2000, 3000, 4000, 5000]
+    for off in candidates:
+        ports = [VEHICLE_BASE + off + i for i in range(n)] + [PEER_BASE + off + i for i in range(n)]
+        ports.append(GCS_PORT + off)
+        if all(0 < p < 65536 and _udp_free(p) for p in ports):
+            return off
+    raise ToolError(
+        f"UDP ports {VEHICLE_BASE}+, {PEER_BASE}+ and {GCS_PORT} (and the alternatives tried) are"
+        " in use on 127.0.0.1; stop the other swarm or pass --port-offset"
+    )
+
+
+def write_run_config(src: Path, dst: Path, offset: int, run_dir: Path, scenario: Path) -> None:
+    """The demo configuration with this run's ports, history folder and scenario."""
+    text = src.read_text(encoding="utf-8")
+
+    def port(m: re.Match[str]) -> str:
+        return f"{m.group(1)}{int(m.group(2)) + offset}"
+
+    text = re.sub(r"(127\.0\.0\.1:)(\d+)", port, text)
+    text = re.sub(r"(?m)^history_dir\s*=.*$", f'history_dir = "{run_dir / "history"}"', text)
+    text = re.sub(r"(?m)^scenario\s*=.*$", f'scenario = "{scenario}"', text)
+    dst.write_text(text, encoding="utf-8")
+
+
+class Proc:
+    """A child process whose output goes to a log file (and optionally is relayed)."""
+
+    def __init__(
+        self, name: str, argv: list[str], log: Path, relay: bool, echo: IO[str] | None = None
+    ) -> None:
+        self.name = name
+        self.log_path = log
+        self._fh = log.open("w", encoding="utf-8")
+        self.lines: list[str] = []
+        env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
+        self.p = subprocess.Popen(
+            argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            env=env,
+            cwd=str(REPO),
+            start_new_session=True,
+        )
+        self.relay = relay
+        self.echo = echo or sys.stdout
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self) -> None:
+        assert self.p.stdout is not None
+        for line in self.p.stdout:
+            self._fh.write(line)
+            self._fh.flush()
+            self.lines.append(line.rstrip("\n"))
+            if self.relay:
+                print(f"  [{self.name}] {line.rstrip()}", file=self.echo, flush=True)
+
+    def seen(self, text: str) -> bool:
+        """Some output line contains ``text``."""
+        return any(text in ln for ln in self.lines)
+
+    def stop(self, grace_s: float = 3.0) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL (the whole process group)."""
+        for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if self.p.poll() is not None:
+                break
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(self.p.pid, sig)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.p.wait(wait)
+        self._t.join(1.0)
+        self._fh.close()
+
+
+def _py() -> str:
+    return sys.executable
+
+
+def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
+    """Assemble the delivery report from the companions' reports and the ground truth."""
+    comps: dict[int, dict[str, Any]] = {}
+    for i in range(1, n + 1):
+        p = run_dir / f"companion{i}.json"
+        if p.is_file():
+            with contextlib.suppress(ValueError, OSError):
+                comps[i] = json.loads(p.read_text())
+    truth: dict[str, Any] = {}
+    tp = run_dir / "tlogs" / "ground_truth.json"
+    if tp.is_file():
+        with contextlib.suppress(ValueError, OSError):
+            truth = json.loads(tp.read_text())
+    if not comps:
+        return {"meta": meta, "success": False, "error": "no companion report", "truth": truth}
+    best = max(comps.values(), key=lambda c: (len(c["plan"]["legs"]), c["plan"]["done"]))
+    plan = best["plan"]
+    req = best["request"]
+    t0 = plan.get("t0_vehicle_s")
+    legs = plan["legs"]
+    route = [legs[0]["path"][0]] + [x for leg in legs for x in leg["path"][1:]] if legs else []
+    drones_truth = {int(d["sysid"]): d for d in truth.get("drones", [])}
+    per_drone = []
+    arrivals: list[float] = []
+    delivered = 0
+    for i in range(1, n + 1):
+        c = comps.get(i, {})
+        dt = drones_truth.get(i, {})
+        true_fail = dt.get("soft_failures", [])
+        tf = true_fail[0]["time_s"] - t0 if true_fail and t0 is not None else None
+        conf = c.get("confirmed_failure")
+        cf = conf["onset_vehicle_s"] - t0 if conf and t0 is not None else None
+        pred_at_nodes = []
+        for leg in legs:
+            preds = leg.get("predictions") or []
+            pr = preds[i - 1] if i - 1 < len(preds) else None
+            pred_at_nodes.append(None if pr is None else round(pr[0], 1))
+        last: dict[str, Any] = (c.get("legs") or [{}])[-1]
+        landed = last.get("landed_vehicle_s")
+        at_dest = c.get("legs_done", 0) == len(legs) and plan["done"]
+        if at_dest and landed is not None and t0 is not None:
+            arrivals.append(landed - t0)
+            delivered += 1
+        lp = c.get("last_prediction")
+        per_drone.append(
+            {
+                "drone": i,
+                "payload_kg": req["packages_kg"][i - 1],
+                "true_soft_failure_mission_s": None if tf is None else round(tf, 1),
+                "true_multiplier": true_fail[0]["multiplier"] if true_fail else None,
+                "confirmed_from_energy_mission_s": None if cf is None else round(cf, 1),
+                "confirmed_multiplier": None if not conf else round(conf["multiplier"], 2),
+                "composer_ttf_at_each_node_s": pred_at_nodes,
+                "model_last_ttf_s": None if not lp else round(lp[0], 1),
+                "model_last_uptime_s": None if not lp else round(lp[1], 1),
+                "hard_failure_s": dt.get("hard_failure_s"),
+                "delivered": bool(at_dest and landed is not None),
+                "arrival_mission_s": None if landed is None or t0 is None else landed - t0,
+                "cpu_s": c.get("cpu_s"),
+                "max_rss_mb": c.get("max_rss_mb"),
+            }
+        )
+    w0, w1 = req["window"]
+    delivery = max(arrivals) if arrivals else None
+    success = bool(plan["done"]) and delivered == n
+    simultaneous = bool(arrivals) and (max(arrivals) - min(arrivals) <= 60.0)
+    on_time = success and delivery is not None and w0 <= delivery <= w1 and simultaneous
+    rounds = [r for c in comps.values() for r in c.get("rounds", [])]
+    return {
+        "meta": meta,
+        "request": req,
+        "composer": best["composer"],
+        "predictor": best["predictor"],
+        "route": route,
+        "stops": max(0, len(legs) - 1),
+        "legs": legs,
+        "planned_delivery_s": plan["state_time_s"] if plan["done"] else None,
+        "delivery_s": delivery,
+        "window_s": [w0, w1],
+        "success": success,
+        "on_time": on_time,
+        "drones": per_drone,
+        "rounds": rounds,
+        "t0_vehicle_s": t0,
+    }
+
+
+def print_report(rep: dict[str, Any], out: IO[str]) -> None:
+    """The human-readable delivery report."""
+
+    def p(text: str = "") -> None:
+        print(text, file=out)
+
+    p()
+    p("=" * 78)
+    p("DELIVERY REPORT")
+    p("=" * 78)
+    if "request" not in rep:
+        p(f"no report: {rep.get('error')}")
+        return
+    r = rep["request"]
+    p(
+        f"request {r['request_id']}: node {r['source_node']} -> {r['destination_node']}, "
+        f"packages {', '.join(f'{x:g}' for x in r['packages_kg'])} kg, window "
+        f"{rep['window_s'][0]:.0f}-{rep['window_s'][1]:.0f} s"
+    )
+    p(f"composer {rep['composer']}, predictor {rep['predictor']}")
+    p(f"route: {' - '.join(map(str, rep['route']))}   ({rep['stops']} stop(s))")
+    p("legs (speed decisions and reasons):")
+    for leg in rep["legs"]:
+        speeds = " then ".join(f"{v * 3.6:.0f} km/h for {d:.0f} s" for d, v in leg["phases"])
+        wait = f", wait {leg['wait_before_s']:.0f} s" if leg["wait_before_s"] > 0 else ""
+        p(f"  {leg['index'] + 1}. {'-'.join(map(str, leg['path']))}: {leg['decision']}: "
+          f"{speeds}{wait}")  # fmt: skip
+        p(f"     reason: {leg['reason']}")
+        for note in leg.get("corrections", []):
+            p(f"     correction: {note}")
+    p("failures (mission seconds; predicted = what the composer used at each node):")
+    for d in rep["drones"]:
+        tf = d["true_soft_failure_mission_s"]
+        true = "none" if tf is None else f"{tf:.0f} s (x{d['true_multiplier']:g})"
+        cf = d["confirmed_from_energy_mission_s"]
+        conf = "-" if cf is None else f"{cf:.0f} s (x{d['confirmed_multiplier']:g})"
+        preds = ", ".join(
+            "none" if x is None else f"{x:.0f}" for x in d["composer_ttf_at_each_node_s"]
+        )
+        model = "-" if d["model_last_ttf_s"] is None else f"{d['model_last_ttf_s']:.0f} s"
+        arr = "-" if d["arrival_mission_s"] is None else f"{d['arrival_mission_s']:.0f} s"
+        p(f"  drone {d['drone']}: actual {true}; confirmed from energy {conf}; predicted at nodes "
+          f"[{preds}]; model ttf {model}; landed at destination {arr}")  # fmt: skip
+    planned = rep["planned_delivery_s"]
+    dl = rep["delivery_s"]
+    p(
+        f"delivery: {('-' if dl is None else f'{dl:.0f} s')} measured"
+        f" ({('-' if planned is None else f'{planned:.0f} s')} planned), window "
+        f"{rep['window_s'][0]:.0f}-{rep['window_s'][1]:.0f} s"
+    )
+    ok = sum(1 for r in rep["rounds"] if r["ok"])
+    p(f"federated rounds: {ok} completed, {len(rep['rounds']) - ok} failed")
+    yes = {True: "yes", False: "no"}
+    p(f"success: {yes[bool(rep['success'])]}   on time: {yes[bool(rep['on_time'])]}")
+    p(f"run folder: {rep['meta']['run_dir']}")
 
 
 def _run(args: argparse.Namespace) -> int:
-    net = default_network()
-    reqs = generate_requests(net, PAPER_PROFILE, RequestParams(n_requests=args.requests))
-    print(
-        f"{'req':>4} {'route':<28} {'km':>5} {'packages kg':<22} {'nominal s':>9} {'window s':>15}"
-    )
-    for r in reqs:
-        path = net.shortest_path(r.source_node, r.destination_node)
-        km = net.path_length_m(path) / 1000.0
-        nominal = nominal_delivery_s(net, PAPER_PROFILE, path, r.packages_kg)
-        route = "-".join(map(str, path))
-        pk = ",".join(f"{p:.2f}" for p in r.packages_kg)
-        window = f"{r.window.start_s:.0f}-{r.window.end_s:.0f}"
-        print(f"{r.request_id:>4} {route:<28.28} {km:>5.1f} {pk:<22} {nominal:>9.0f} {window:>15}")
-    return 0
+    n = 5
+    started = time.monotonic()
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = (args.run_dir or (REPO / "runs" / stamp)).resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name in ("config", "scenario"):
+        if not getattr(args, name).is_file():
+            raise ToolError(f"--{name}: no such file {getattr(args, name)}")
+    offset = choose_offset(n, args.port_offset)
+    cfg_path = run_dir / "swarm.toml"
+    write_run_config(args.config, cfg_path, offset, run_dir, args.scenario.resolve())
+    gcs = GCS_PORT + offset
+
+    def say(text: str) -> None:
+        print(f"demo: {text}", flush=True)
+
+    say(f"run folder {run_dir}; ports: vehicles {VEHICLE_BASE + offset}+, peers "
+        f"{PEER_BASE + offset}+, ground station {gcs}")  # fmt: skip
+    procs: list[Proc] = []
+    meta: dict[str, Any] = {
+        "run_dir": str(run_dir),
+        "speedup": args.speedup,
+        "port_offset": offset,
+        "started_unix_s": time.time(),
+    }
+    code = 1
+    try:
+        monitor = Proc(
+            "monitor",
+            [
+                _py(),
+                "-m",
+                "groundlink.cli",
+                "monitor",
+                "--listen",
+                f"udpin:127.0.0.1:{gcs}",
+                "--plain",
+            ],
+            run_dir / "monitor.log",
+            relay=False,
+        )
+        procs.append(monitor)
+        comps = []
+        for i in range(1, n + 1):
+            argv = [_py(), "-m", "companion.cli", "run", "--config", str(cfg_path), "--drone",
+                    str(i), "--run-dir", str(run_dir), "--timeout", str(args.timeout)]  # fmt: skip
+            if args.composer:
+                argv += ["--composer", args.composer]
+            c = Proc(f"companion {i}", argv, run_dir / f"companion{i}.log", relay=args.verbose)
+            comps.append(c)
+            procs.append(c)
+        say("starting 5 companions and the ground monitor")
+        t_wait = time.monotonic() + 90.0
+        while not all(c.seen("companion up") for c in comps):
+            dead = [c for c in comps if c.p.poll() is not None]
+            if dead:
+                tail = "; ".join(dead[0].lines[-2:])
+                raise ToolError(f"{dead[0].name} exited early: {tail}")
+            if time.monotonic() > t_wait:
+                raise ToolError("the companions did not start within 90 s")
+            time.sleep(0.2)
+        mock = Proc(
+            "sitl-mock",
+            [
+                _py(),
+                "-m",
+                "sitl_mock.cli",
+                "--swarm",
+                str(n),
+                "--scenario",
+                str(args.scenario.resolve()),
+                "--speedup",
+                str(args.speedup),
+                "--base-port",
+                str(VEHICLE_BASE + offset),
+                "--gcs",
+                f"udpout:127.0.0.1:{gcs}",
+                "--record",
+                str(run_dir / "tlogs"),
+                "--status-every",
+                "10",
+            ],
+            run_dir / "sitl_mock.log",
+            relay=True,
+        )
+        procs.append(mock)
+        say(f"mock swarm of 5 started at x{args.speedup:g}; flying")
+        progress = {c.name: 0 for c in comps}
+        deadline = time.monotonic() + args.timeout
+        while any(c.p.poll() is None for c in comps):
+            for c in comps:  # relay the companions' decisions and events (not every line)
+                for ln in c.lines[progress[c.name] :]:
+                    if any(k in ln for k in RELAYED):
+                        print(f"  {ln.removeprefix('companion: ')}", flush=True)
+                progress[c.name] = len(c.lines)
+            if mock.p.poll() is not None:
+                raise ToolError(f"sitl-mock exited early: {'; '.join(mock.lines[-2:])}")
+            if time.monotonic() > deadline:
+                raise ToolError(f"the delivery did not finish within {args.timeout:g} s")
+            time.sleep(0.2)
+        codes = [c.p.returncode for c in comps]
+        code = 0 if all(x == 0 for x in codes) else 1
+    finally:
+        for p in reversed(procs):
+            p.stop()
+        meta["wall_s"] = time.monotonic() - started
+        rep = build_report(run_dir, n, meta)
+        (run_dir / "report.json").write_text(json.dumps(rep, indent=1, default=str))
+        print_report(rep, sys.stdout)
+        mon = [ln for ln in (procs[0].lines if procs else []) if ln.strip()]
+        if mon:
+            print("ground monitor (last view):")
+            for ln in mon[-8:]:
+                print(f"  {ln}")
+        print(f"demo: finished in {meta['wall_s']:.0f} s wall; report {run_dir / 'report.json'}")
+    return code if rep.get("success") else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser."""
+    p = argparse.ArgumentParser(prog="python -m tools.demo", description=__doc__.split("\n\n")[0])
+    p.add_argument("--data", default=None, help="shared data folder (not needed by the live demo)")
+    p.add_argument("--speedup", type=float, default=15.0, help="mock speed-up (15)")
+    p.add_argument("--timeout", type=float, default=170.0, help="wall-time bound in s (170)")
+    p.add_argument("--composer", help="override the composer (default from the config)")
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="swarm configuration")
+    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="mock scenario")
+    p.add_argument("--run-dir", type=Path, help="run folder (default runs/<timestamp>)")
+    p.add_argument("--port-offset", type=int, help="add this to every port (default: first free)")
+    p.add_argument("-v", "--verbose", action="store_true", help="relay every companion line")
+    return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
-    parser = argparse.ArgumentParser(prog="python -m tools.demo", description=__doc__)
-    parser.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
-    parser.add_argument("--requests", type=int, default=8, help="requests to show")
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
+    if not 0.0 < args.speedup <= 100.0:
+        print("python -m tools.demo: error: --speedup must be in (0, 100]", file=sys.stderr)
+        return 2
     return run_guarded(lambda: _run(args), "tools.demo")
 
 

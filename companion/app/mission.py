@@ -1,0 +1,222 @@
+"""The leader's mission logic (pure): states for the composer, predictions, the next leg.
+
+How the live leader feeds the composer (the choice that makes live and offline agree)
+------------------------------------------------------------------------------------
+Exactly like :func:`companion.core.sim.run_mission`: the state the next leg is composed from is
+``state.after_leg(leg, out.arrival_s, out.node.total_s, out.battery_pct)`` with
+``out = fly_leg(profile, net, state, leg, known)`` — the *planned* arrival, battery and node time
+from the energy model, not the measured ones — where ``known`` are the soft failures the swarm
+knows of when it lands: the ones confirmed from energy in flight (onset and multiplier as
+measured), or with the oracle predictor the scenario's true ones. Measured times are reported
+(the delivery report shows both), but decisions never depend on telemetry timing, so the same
+scenario gives the same decisions live and offline.
+
+Predictions at a node (``predictor = "model"``): a confirmed failure is known exactly; else the
+federated model's prediction counts when its time to failure is within ``horizon_s`` (0 = the
+model's predictions are reported but not acted upon); a predicted failure whose time passed
+without being confirmed is withdrawn, noted as a correction, and that drone's model predictions
+are not acted upon again in this mission (the paper's "failures not occurring as predicted").
+With ``predictor = "oracle"`` the predictions are the scenario's truth
+(:class:`companion.core.sim.ScenarioPredictor` with exact predictions), as in the sim.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+from companion.app.protocol import Plan, PlannedLeg, Status
+from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
+from companion.core.compose.base import prediction_from_degradation
+from companion.core.energy import DroneProfile
+from companion.core.model import Request
+from companion.core.severity import FailurePrediction
+from companion.core.sim import FailureScenario, ScenarioPredictor, fly_leg
+from companion.core.skyway import SkywayNetwork
+
+
+@dataclass(frozen=True)
+class ModelPrediction:
+    """The federated model's prediction for one drone, made at ``vehicle_s``."""
+
+    ttf_s: float
+    uptime_s: float
+    vehicle_s: float
+
+
+def leg_from_planned(p: PlannedLeg, request: Request) -> Leg:
+    """A :class:`Leg` good for :func:`companion.core.sim.fly_leg` (expectations are not kept)."""
+    phases = p.speed_phases
+    n = len(request.packages_kg)
+    return Leg(
+        from_node=p.path[0],
+        to_node=p.path[-1],
+        path=p.path,
+        phases=phases,
+        wait_before_s=p.wait_before_s,
+        decision=Decision(p.decision),
+        reason=p.reason,
+        distance_m=sum(ph.distance_m for ph in phases),
+        expected_battery_pct=(0.0,) * n,
+        expected_charge_s=0.0,
+        expected_pad_wait_s=0.0,
+        expected_node_s=0.0,
+        expected_arrival_s=p.expected_arrival_s,
+        feasible=True,
+        planned_route=p.planned_route,
+    )
+
+
+class MissionLeader:
+    """Composes legs for the swarm.
+
+    Parameters
+    ----------
+    truth_vehicle : per-drone (onset vehicle s, multiplier) or None
+        Only with the oracle predictor: the scenario's true soft failures in vehicle time.
+    """
+
+    def __init__(
+        self,
+        net: SkywayNetwork,
+        profile: DroneProfile,
+        composer: Composer,
+        request: Request,
+        drone_ids: Sequence[int],
+        *,
+        oracle: bool = False,
+        truth_vehicle: Sequence[tuple[float, float] | None] = (),
+        horizon_s: float = 0.0,
+    ) -> None:
+        self.net = net
+        self.profile = profile
+        self.composer = composer
+        self.request = request
+        self.drone_ids = tuple(drone_ids)
+        self.oracle = oracle
+        self.truth_vehicle = tuple(truth_vehicle) or (None,) * len(self.drone_ids)
+        self.horizon_s = horizon_s
+        self.distrusted: set[int] = set()
+
+    def initial_plan(self, leader: int) -> Plan:
+        """No leg yet: the swarm at its source."""
+        s = MissionState.start(self.request)
+        return Plan(leader, (), s.node_id, s.time_s, s.battery_pct, s.visited, (), None)
+
+    def truth_mission(self, t0_vehicle_s: float) -> tuple[Degradation | None, ...]:
+        """The oracle's true failures in mission time."""
+        out: list[Degradation | None] = []
+        for t in self.truth_vehicle:
+            out.append(None if t is None else Degradation(t[0] - t0_vehicle_s, t[1]))
+        return tuple(out)
+
+    def _confirmed(
+        self, statuses: Mapping[int, Status], t0: float
+    ) -> tuple[Degradation | None, ...]:
+        out: list[Degradation | None] = []
+        for d in self.drone_ids:
+            s = statuses.get(d)
+            if s is None or s.failure is None:
+                out.append(None)
+            else:
+                onset = s.failure[0] - t0
+                out.append(Degradation(onset, max(1.0, s.failure[1])))
+        return tuple(out)
+
+    def known(self, statuses: Mapping[int, Status], t0: float) -> tuple[Degradation | None, ...]:
+        """Failures the swarm knows of (truth with the oracle, else confirmed from energy)."""
+        return self.truth_mission(t0) if self.oracle else self._confirmed(statuses, t0)
+
+    def predictions(
+        self,
+        state: MissionState,
+        statuses: Mapping[int, Status],
+        model: Mapping[int, ModelPrediction],
+        t0: float,
+        previous: PlannedLeg | None,
+    ) -> tuple[tuple[FailurePrediction | None, ...], tuple[str, ...]]:
+        """Per-drone predictions for composing from ``state`` and the corrections made."""
+        if self.oracle:
+            truth = self.truth_mission(t0)
+            sp = ScenarioPredictor(self.profile, FailureScenario(truth, truth))
+            return sp.predict(state), ()
+        confirmed = self._confirmed(statuses, t0)
+        notes: list[str] = []
+        out: list[FailurePrediction | None] = []
+        now_vehicle = t0 + state.time_s
+        for i, d in enumerate(self.drone_ids):
+            c = confirmed[i]
+            if c is not None:
+                out.append(
+                    prediction_from_degradation(
+                        self.profile,
+                        state.payloads_kg[i],
+                        state.battery_pct[i],
+                        state.time_s,
+                        c,
+                    )
+                )
+                continue
+            if previous is not None and i < len(previous.predictions):
+                before = previous.predictions[i]
+                depart = previous.expected_arrival_s - sum(t for t, _ in previous.phases)
+                made_at = depart - previous.wait_before_s
+                passed = before is not None and made_at + before[0] <= state.time_s
+                if before is not None and passed and d not in self.distrusted:
+                    self.distrusted.add(d)
+                    notes.append(
+                        f"drone {d}: predicted failure (ttf {before[0]:.0f} s) did not occur;"
+                        " withdrawn"
+                    )
+            m = model.get(d)
+            if m is None or self.horizon_s <= 0.0 or d in self.distrusted:
+                out.append(None)
+                continue
+            ttf = max(0.0, m.ttf_s - max(0.0, now_vehicle - m.vehicle_s))
+            if ttf <= self.horizon_s and m.uptime_s > 0.0:
+                out.append(FailurePrediction(ttf, m.uptime_s))
+            else:
+                out.append(None)
+        return tuple(out), tuple(notes)
+
+    def advance(self, plan: Plan, statuses: Mapping[int, Status]) -> Plan:
+        """After the last leg has been flown: the state at its end node (sim arithmetic)."""
+        leg_p = plan.current
+        if leg_p is None or plan.t0_vehicle_s is None:
+            return plan
+        state = plan.state(self.request)
+        if state.node_id == leg_p.path[-1]:
+            return plan  # already advanced
+        leg = leg_from_planned(leg_p, self.request)
+        out = fly_leg(self.profile, self.net, state, leg, self.known(statuses, plan.t0_vehicle_s))
+        nxt = state.after_leg(leg, out.arrival_s, out.node.total_s, out.battery_pct)
+        return replace(
+            plan,
+            state_node=nxt.node_id,
+            state_time_s=nxt.time_s,
+            state_battery_pct=nxt.battery_pct,
+            state_visited=nxt.visited,
+            state_planned_route=nxt.planned_route,
+            done=nxt.at_destination,
+        )
+
+    def next_plan(
+        self,
+        plan: Plan,
+        leader: int,
+        statuses: Mapping[int, Status],
+        model: Mapping[int, ModelPrediction],
+        now_vehicle_s: float,
+    ) -> Plan:
+        """Advance past the flown leg and compose the next one (or mark the mission done)."""
+        plan = self.advance(plan, statuses)
+        plan = replace(plan, leader=leader)
+        if plan.done:
+            return plan
+        t0 = plan.t0_vehicle_s if plan.t0_vehicle_s is not None else now_vehicle_s
+        state = plan.state(self.request)
+        preds, notes = self.predictions(state, statuses, model, t0, plan.current)
+        leg = self.composer.next_leg(state, preds)
+        pairs = tuple(None if p is None else (p.time_to_failure_s, p.uptime_s) for p in preds)
+        planned = PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes)
+        return replace(plan, legs=(*plan.legs, planned), t0_vehicle_s=t0)

@@ -1,0 +1,197 @@
+"""Flies one planned leg with standard MAVLink commands (pure state machine).
+
+Per leg: wait ``wait_before_s`` (vehicle time) -> ARM -> NAV_TAKEOFF to the cruise altitude ->
+DO_CHANGE_SPEED + DO_REPOSITION to each node of the path in turn (inner nodes are overflown:
+the next node is commanded once the drone is within ``overfly_m``) -> NAV_LAND on the last
+node's pad. The speed follows the leg's phases (the second phase's DO_CHANGE_SPEED is sent when
+the first phase's duration has elapsed since the cruise began). Commands are re-sent when the
+vehicle does not do what was asked within ``resend_wall_s`` of wall time (after a link loss,
+a refused command, a restart of the companion); a leg can be resumed mid-air.
+
+``step(view, vehicle_s, wall_s)`` returns the :class:`~companion.link.commands.CommandSpec`
+objects to send now; the edge sends them and calls :meth:`Pilot.command_failed` on a final
+failure.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from companion.app.protocol import PlannedLeg
+from companion.app.vehicle import VehicleView
+from companion.core.skyway import SkywayNetwork, haversine_m
+from companion.link import commands as cmds
+
+
+class Stage(enum.Enum):
+    """Where the pilot is in the current leg."""
+
+    IDLE = "idle"
+    WAIT = "wait"
+    ARM = "arm"
+    TAKEOFF = "takeoff"
+    CRUISE = "cruise"
+    LAND = "land"
+    LANDED = "landed"
+
+
+class Pilot:
+    """Drives the vehicle through legs."""
+
+    def __init__(
+        self,
+        net: SkywayNetwork,
+        cruise_alt_m: float = 30.0,
+        overfly_m: float = 40.0,
+        resend_wall_s: float = 2.0,
+    ) -> None:
+        self.net = net
+        self.cruise_alt_m = cruise_alt_m
+        self.overfly_m = overfly_m
+        self.resend_wall_s = resend_wall_s
+        self.leg: PlannedLeg | None = None
+        self.stage = Stage.IDLE
+        self.waypoint = 1
+        self.leg_start_vehicle_s: float | None = None
+        self.cruise_start_vehicle_s: float | None = None
+        self.commanded_m_s: float | None = None
+        self.landed_vehicle_s: float | None = None
+        self._last_sent_wall: float = -1e9
+        self._phase_idx = 0
+        self._force = True
+        self.log: list[str] = []
+
+    # ------------------------------------------------------------------ control
+    def start_leg(self, leg: PlannedLeg, vehicle_s: float, view: VehicleView) -> None:
+        """Begin (or resume, if the vehicle is already airborne) ``leg``."""
+        self.leg = leg
+        self.leg_start_vehicle_s = vehicle_s
+        self.landed_vehicle_s = None
+        self._phase_idx = 0
+        self._force = True
+        if view.on_ground:
+            self.stage = Stage.WAIT if leg.wait_before_s > 0 else Stage.ARM
+            self.waypoint = 1
+            self.cruise_start_vehicle_s = None
+            return
+        # resume mid-air: continue from the nearest remaining node
+        self.stage = Stage.CRUISE
+        self.cruise_start_vehicle_s = vehicle_s
+        self.waypoint = self._nearest_waypoint(view)
+
+    def command_failed(self) -> None:
+        """A command finally failed: re-send at the next step."""
+        self._force = True
+
+    @property
+    def busy(self) -> bool:
+        """Flying (or about to fly) a leg."""
+        return self.stage not in (Stage.IDLE, Stage.LANDED)
+
+    # ------------------------------------------------------------------ helpers
+    def _node_pos(self, node_id: int) -> tuple[float, float]:
+        n = self.net.node(node_id)
+        return n.lat_deg, n.lon_deg
+
+    def _dist_to(self, view: VehicleView, node_id: int) -> float:
+        if view.lat_deg is None or view.lon_deg is None:
+            return float("inf")
+        lat, lon = self._node_pos(node_id)
+        return haversine_m(view.lat_deg, view.lon_deg, lat, lon)
+
+    def _nearest_waypoint(self, view: VehicleView) -> int:
+        assert self.leg is not None
+        path = self.leg.path
+        dists = [self._dist_to(view, n) for n in path]
+        j = min(range(len(path)), key=lambda i: dists[i])
+        if j < len(path) - 1 and dists[j] < self.overfly_m:
+            j += 1
+        return max(1, j)
+
+    def _speed(self, vehicle_s: float) -> float:
+        assert self.leg is not None
+        phases = self.leg.phases
+        if self.cruise_start_vehicle_s is None or len(phases) == 1:
+            return phases[0][1]
+        if vehicle_s - self.cruise_start_vehicle_s >= phases[0][0]:
+            return phases[-1][1]
+        return phases[0][1]
+
+    def _due(self, wall_s: float) -> bool:
+        if self._force or wall_s - self._last_sent_wall >= self.resend_wall_s:
+            self._force = False
+            self._last_sent_wall = wall_s
+            return True
+        return False
+
+    def _goto(self, vehicle_s: float) -> list[cmds.CommandSpec]:
+        assert self.leg is not None
+        v = self._speed(vehicle_s)
+        self.commanded_m_s = v
+        lat, lon = self._node_pos(self.leg.path[self.waypoint])
+        return [cmds.change_speed(v), cmds.reposition(lat, lon, self.cruise_alt_m, speed_m_s=v)]
+
+    # ------------------------------------------------------------------ step
+    def step(self, view: VehicleView, vehicle_s: float, wall_s: float) -> list[cmds.CommandSpec]:
+        """Commands to send now for the current leg."""
+        leg = self.leg
+        if leg is None or self.stage in (Stage.IDLE, Stage.LANDED):
+            return []
+        if self.stage is Stage.WAIT:
+            assert self.leg_start_vehicle_s is not None
+            if vehicle_s - self.leg_start_vehicle_s < leg.wait_before_s:
+                return []
+            self.stage = Stage.ARM
+            self._force = True
+        if self.stage is Stage.ARM:
+            if view.armed:
+                self.stage = Stage.TAKEOFF
+                self._force = True
+            elif self._due(wall_s):
+                return [cmds.arm()]
+            else:
+                return []
+        if self.stage is Stage.TAKEOFF:
+            if not view.on_ground and view.rel_alt_m >= self.cruise_alt_m - 1.5:
+                self.stage = Stage.CRUISE
+                self.cruise_start_vehicle_s = vehicle_s
+                self._force = True
+            elif not view.armed:
+                self.stage = Stage.ARM
+                self._force = True
+                return []
+            elif view.on_ground and self._due(wall_s):
+                return [cmds.takeoff(self.cruise_alt_m)]
+            else:
+                return []
+        if self.stage is Stage.CRUISE:
+            last = len(leg.path) - 1
+            out: list[cmds.CommandSpec] = []
+            d = self._dist_to(view, leg.path[self.waypoint])
+            if self.waypoint < last and d < self.overfly_m:
+                self.waypoint += 1
+                self._force = True
+            elif self.waypoint == last and d < 3.0 and view.groundspeed_m_s < 1.0:
+                self.stage = Stage.LAND
+                self.commanded_m_s = None
+                self._force = True
+            if self.stage is Stage.CRUISE:
+                v = self._speed(vehicle_s)
+                if v != self.commanded_m_s:
+                    self._force = True
+                    self.log.append(f"speed {v * 3.6:.0f} km/h at {vehicle_s:.0f} s")
+                stalled = view.groundspeed_m_s < 0.5 and d > 3.0
+                if self._force or (stalled and self._due(wall_s)):
+                    self._force = False
+                    self._last_sent_wall = wall_s
+                    out = self._goto(vehicle_s)
+                return out
+        if self.stage is Stage.LAND:
+            if view.on_ground:
+                self.stage = Stage.LANDED
+                self.landed_vehicle_s = vehicle_s
+                return []
+            if self._due(wall_s):
+                lat, lon = self._node_pos(leg.path[-1])
+                return [cmds.land(lat, lon)]
+        return []

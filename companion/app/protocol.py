@@ -1,0 +1,240 @@
+"""Plan and status messages between companions (pure).
+
+They travel as application payloads of the authenticated federated datagrams
+(:meth:`companion.fl.round.RoundNode.broadcast_app`, message type ``APP``) with a tag:
+``TAG_STATUS`` (every companion, periodically) and ``TAG_PLAN`` (the leader, periodically, the
+whole mission so far so that a new leader can take over). The body is compact JSON; a malformed
+body raises :class:`ProtocolError` (the edge counts and drops it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from companion.core.compose import Decision, Leg, MissionState, SpeedPhase
+from companion.core.model import DeliveryWindow, Request
+
+TAG_STATUS = 1
+TAG_PLAN = 2
+
+
+class ProtocolError(ValueError):
+    """A plan or status body that cannot be decoded."""
+
+
+@dataclass(frozen=True)
+class Status:
+    """What one companion reports about its drone.
+
+    ``legs_done``: legs of the current plan this drone has completed (landed at their end);
+    ``ready``: landed at its node and charged (or at the destination); ``failure``: a soft
+    failure confirmed from energy ``(onset mission s, multiplier)``; ``prediction``: the
+    predictor's latest ``(time to failure s, uptime s)`` at ``vehicle_s``.
+    """
+
+    drone_id: int
+    legs_done: int
+    phase: str
+    battery_pct: float
+    ready: bool
+    vehicle_s: float
+    failure: tuple[float, float] | None = None
+    prediction: tuple[float, float] | None = None
+    hard_failed: bool = False
+    link_up: bool = True
+    landed_at_s: float | None = None
+
+
+@dataclass(frozen=True)
+class PlannedLeg:
+    """One leg as broadcast: what every drone flies, and why."""
+
+    index: int
+    path: tuple[int, ...]
+    phases: tuple[tuple[float, float], ...]  # (duration s, speed m/s)
+    wait_before_s: float
+    decision: str
+    reason: str
+    expected_arrival_s: float
+    predictions: tuple[tuple[float, float] | None, ...] = ()
+    corrections: tuple[str, ...] = ()
+    planned_route: tuple[int, ...] = ()
+
+    @classmethod
+    def from_leg(
+        cls,
+        index: int,
+        leg: Leg,
+        predictions: tuple[tuple[float, float] | None, ...] = (),
+        corrections: tuple[str, ...] = (),
+    ) -> PlannedLeg:
+        """From a composer's :class:`Leg`."""
+        return cls(
+            index,
+            leg.path,
+            tuple((p.duration_s, p.speed_m_s) for p in leg.phases),
+            leg.wait_before_s,
+            leg.decision.value,
+            leg.reason,
+            leg.expected_arrival_s,
+            predictions,
+            corrections,
+            leg.planned_route,
+        )
+
+    @property
+    def speed_phases(self) -> tuple[SpeedPhase, ...]:
+        """The phases as :class:`SpeedPhase` objects."""
+        return tuple(SpeedPhase(d, v) for d, v in self.phases)
+
+    @property
+    def decision_enum(self) -> Decision:
+        """The decision as the composer's enum."""
+        return Decision(self.decision)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The mission as the leader sees it: every leg so far and the state to continue from.
+
+    ``state_*`` is the :class:`MissionState` the next leg is composed from (mission seconds);
+    ``t0_vehicle_s`` the vehicle time at which leg 0 was issued (mission time 0); ``done`` once
+    the swarm has landed at the destination.
+    """
+
+    leader: int
+    legs: tuple[PlannedLeg, ...]
+    state_node: int
+    state_time_s: float
+    state_battery_pct: tuple[float, ...]
+    state_visited: tuple[int, ...]
+    state_planned_route: tuple[int, ...]
+    t0_vehicle_s: float | None
+    done: bool = False
+    note: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def state(self, request: Request) -> MissionState:
+        """The mission state the plan carries."""
+        return MissionState(
+            request,
+            self.state_node,
+            self.state_time_s,
+            self.state_battery_pct,
+            self.state_visited,
+            self.state_planned_route,
+        )
+
+    @property
+    def current(self) -> PlannedLeg | None:
+        """The last leg issued."""
+        return self.legs[-1] if self.legs else None
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def encode_status(s: Status) -> bytes:
+    """Status -> bytes."""
+    return json.dumps(_clean(asdict(s)), separators=(",", ":")).encode()
+
+
+def encode_plan(p: Plan) -> bytes:
+    """Plan -> bytes."""
+    return json.dumps(_clean(asdict(p)), separators=(",", ":")).encode()
+
+
+def _pair(v: Any) -> tuple[float, float] | None:
+    if v is None:
+        return None
+    a, b = v
+    return (float(a), float(b))
+
+
+def decode_status(data: bytes) -> Status:
+    """Bytes -> Status (:class:`ProtocolError` if malformed)."""
+    try:
+        d = json.loads(data)
+        return Status(
+            int(d["drone_id"]),
+            int(d["legs_done"]),
+            str(d["phase"]),
+            float(d["battery_pct"]),
+            bool(d["ready"]),
+            float(d["vehicle_s"]),
+            _pair(d.get("failure")),
+            _pair(d.get("prediction")),
+            bool(d.get("hard_failed", False)),
+            bool(d.get("link_up", True)),
+            None if d.get("landed_at_s") is None else float(d["landed_at_s"]),
+        )
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ProtocolError(f"bad status: {exc}") from None
+
+
+def _leg(d: dict[str, Any]) -> PlannedLeg:
+    return PlannedLeg(
+        int(d["index"]),
+        tuple(int(x) for x in d["path"]),
+        tuple((float(a), float(b)) for a, b in d["phases"]),
+        float(d["wait_before_s"]),
+        str(Decision(d["decision"]).value),
+        str(d["reason"]),
+        float(d["expected_arrival_s"]),
+        tuple(_pair(x) for x in d.get("predictions", ())),
+        tuple(str(x) for x in d.get("corrections", ())),
+        tuple(int(x) for x in d.get("planned_route", ())),
+    )
+
+
+def decode_plan(data: bytes) -> Plan:
+    """Bytes -> Plan (:class:`ProtocolError` if malformed)."""
+    try:
+        d = json.loads(data)
+        return Plan(
+            int(d["leader"]),
+            tuple(_leg(x) for x in d["legs"]),
+            int(d["state_node"]),
+            float(d["state_time_s"]),
+            tuple(float(x) for x in d["state_battery_pct"]),
+            tuple(int(x) for x in d["state_visited"]),
+            tuple(int(x) for x in d["state_planned_route"]),
+            None if d.get("t0_vehicle_s") is None else float(d["t0_vehicle_s"]),
+            bool(d.get("done", False)),
+            str(d.get("note", "")),
+            dict(d.get("extra", {})),
+        )
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ProtocolError(f"bad plan: {exc}") from None
+
+
+def request_to_dict(r: Request) -> dict[str, Any]:
+    """A request as plain data (for the report)."""
+    return {
+        "request_id": r.request_id,
+        "source_node": r.source_node,
+        "destination_node": r.destination_node,
+        "packages_kg": list(r.packages_kg),
+        "window": [r.window.start_s, r.window.end_s],
+    }
+
+
+def request_from_dict(d: dict[str, Any]) -> Request:
+    """Inverse of :func:`request_to_dict`."""
+    return Request(
+        int(d["request_id"]),
+        int(d["source_node"]),
+        int(d["destination_node"]),
+        tuple(float(x) for x in d["packages_kg"]),
+        DeliveryWindow(float(d["window"][0]), float(d["window"][1])),
+    )

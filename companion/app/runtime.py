@@ -1,0 +1,819 @@
+"""The per-drone companion (asyncio edge): wiring, lifecycle, signals.
+
+One :class:`Companion` per drone. It connects
+
+* the vehicle link (:class:`companion.io.mavlink_udp.MavlinkLink`, component 191) ->
+  :class:`~companion.app.vehicle.VehicleView`, the feature window
+  (:class:`companion.features.pipeline.FeatureWindow`) -> the durable history
+  (:class:`companion.store.history.FlightHistory`) and the predictor;
+* the federated peers (:class:`companion.io.peer_udp.PeerLink` over
+  :class:`companion.fl.round.RoundNode`): rounds at the source and at every node while the
+  swarm charges, leader election, and the plan/status messages of
+  :mod:`companion.app.protocol`;
+* the leader's :class:`~companion.app.mission.MissionLeader` (severity + composer) and every
+  companion's :class:`~companion.app.pilot.Pilot` (DO_REPOSITION / DO_CHANGE_SPEED / TAKEOFF /
+  LAND to its own vehicle);
+* status to the ground station from component 191: NAMED_VALUE_FLOAT ``TTF``, ``UPTIME``,
+  ``DLS``, ``SLS``, ``SPEED_CMD`` and STATUSTEXT for decisions.
+
+All decisions are taken on a 10 Hz wall-clock tick; the mission's clock is the vehicle's
+(``time_boot_ms``), so a sped-up mock vehicle speeds the whole mission up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import math
+import os
+import resource
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from pymavlink.dialects.v20 import common as mavlink2
+
+from companion.app.mission import MissionLeader, ModelPrediction
+from companion.app.pilot import Pilot, Stage
+from companion.app.protocol import (
+    TAG_PLAN,
+    TAG_STATUS,
+    Plan,
+    ProtocolError,
+    Status,
+    decode_plan,
+    decode_status,
+    encode_plan,
+    encode_status,
+    request_to_dict,
+)
+from companion.app.vehicle import EnergyWatch, VehicleView
+from companion.config import SwarmConfig
+from companion.core.compose import Composer, make_composer
+from companion.core.energy import PROFILES
+from companion.core.severity import FailurePrediction, drone_severity, sls
+from companion.core.skyway import SkywayNetwork, network_or_default
+from companion.features.pipeline import (
+    FEATURES,
+    LABEL_EXACT,
+    LABEL_LOWER,
+    LABEL_UNKNOWN,
+    FeatureVector,
+    FeatureWindow,
+    stack,
+)
+from companion.fl.round import (
+    AppMessage,
+    GlobalModelUpdated,
+    LeaderChanged,
+    RoundCompleted,
+    RoundConfig,
+    RoundEvent,
+    RoundFailed,
+    RoundNode,
+    TrainRequested,
+)
+from companion.io.mavlink_udp import MavlinkLink
+from companion.io.peer_udp import PeerLink
+from companion.link.codec import EndpointConfig, MessageReceived
+from companion.link.commands import CommandFailed
+from companion.link.endpoints import parse_endpoint
+from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.predict.predictor import History, Predictor, load_default_predictor
+from companion.store.history import EnergySample, FlightHistory
+
+log = logging.getLogger("companion")
+
+TICK_S = 0.1
+STATUS_EVERY_S = 0.4
+PLAN_EVERY_S = 0.4
+GCS_EVERY_S = 1.0
+ROUND_WAIT_S = 10.0
+PEER_STALE_S = 4.0
+LINGER_S = 2.5
+TRAIN_EPOCHS = 10
+NEW_HISTORY_WEIGHT = 2.0
+
+
+@dataclass
+class RoundRecord:
+    """One federated round as the leader saw it."""
+
+    round_no: int
+    node: int
+    ok: bool
+    participants: tuple[int, ...]
+    stragglers: tuple[int, ...]
+    duration_s: float
+    reason: str = ""
+
+
+@dataclass
+class Counters:
+    """What one companion counted (in its report)."""
+
+    telemetry: int = 0
+    features: int = 0
+    energy_samples: int = 0
+    commands_sent: int = 0
+    commands_failed: int = 0
+    link_lost: int = 0
+    link_recovered: int = 0
+    bad_peer_messages: int = 0
+    leader_changes: int = 0
+    feature_latency_s: list[float] = field(default_factory=list)
+
+
+def _mav_gcs(drone_id: int) -> Any:
+    return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
+
+
+class _GcsProto(asyncio.DatagramProtocol):
+    def error_received(self, exc: Exception) -> None:
+        pass
+
+
+class Companion:
+    """One drone's companion.
+
+    Parameters
+    ----------
+    cfg : SwarmConfig
+        The swarm configuration.
+    drone_id : int
+        Which drone this is.
+    composer : str, optional
+        Overrides ``cfg.composer``.
+    run_dir : Path, optional
+        Where ``companion<ID>.json`` (this companion's report) is written at exit.
+    say : callable
+        Progress lines (stderr by default).
+    """
+
+    def __init__(
+        self,
+        cfg: SwarmConfig,
+        drone_id: int,
+        *,
+        composer: str | None = None,
+        run_dir: Path | None = None,
+        say: Callable[[str], None] | None = None,
+        vehicle_override: str | None = None,
+        peer_bind_override: tuple[str, int] | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.drone_id = drone_id
+        self.me = cfg.drone(drone_id)
+        self.index = cfg.index_of(drone_id)
+        self.say = say or (lambda s: log.info("%s", s))
+        self.run_dir = run_dir
+        self.profile = PROFILES[cfg.profile]
+        self.net: SkywayNetwork = network_or_default(
+            None if cfg.network == "default" else Path(cfg.network)
+        )
+        self.composer_name = composer or cfg.composer
+        self.composer: Composer = make_composer(self.composer_name, self.net, self.profile)
+        truth: list[tuple[float, float] | None] = []
+        if cfg.predictor == "oracle":
+            from sitl_mock.scenario import load_scenario
+
+            assert cfg.scenario is not None
+            sc = load_scenario(cfg.scenario)
+            for d in cfg.drone_ids:
+                sf = sc.drone(d).soft_failure
+                truth.append(None if sf is None else (sf.at_s, sf.multiplier))
+        self.mission = MissionLeader(
+            self.net,
+            self.profile,
+            self.composer,
+            cfg.request,
+            cfg.drone_ids,
+            oracle=cfg.predictor == "oracle",
+            truth_vehicle=truth,
+            horizon_s=cfg.predict_horizon_s,
+        )
+        path = None if cfg.predictor in ("model", "oracle") else cfg.predictor
+        self.predictor: Predictor = load_default_predictor(path)
+        self.view = VehicleView()
+        self.pilot = Pilot(self.net, cfg.cruise_alt_m)
+        self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
+        self.window: FeatureWindow | None = None
+        self.vectors: list[FeatureVector] = []
+        self.last_prediction: tuple[float, float, float] | None = None
+        self.plan: Plan = self.mission.initial_plan(0)
+        self.statuses: dict[int, Status] = {}
+        self.status_wall: dict[int, float] = {}
+        self.model_predictions: dict[int, ModelPrediction] = {}
+        self.legs_done = 0
+        self.leg_times: list[dict[str, Any]] = []
+        self.rounds: list[RoundRecord] = []
+        self.decisions_said: set[int] = set()
+        self.counters = Counters()
+        self.vehicle_override = vehicle_override
+        self.peer_bind_override = peer_bind_override
+        self.link: MavlinkLink | None = None
+        self.peer: PeerLink | None = None
+        self.history: FlightHistory | None = None
+        self._round_for: int | None = None
+        self._round_started_wall: float | None = None
+        self._round_done_for: int | None = None
+        self._gcs: asyncio.DatagramTransport | None = None
+        self._gcs_mav = _mav_gcs(drone_id)
+        self._stop = asyncio.Event()
+        self._done_wall: float | None = None
+        self._last_status = self._last_plan = self._last_gcs = -1e9
+        self._link_lost_at: float | None = None
+        self.flight_id = f"req{cfg.request.request_id}-d{drone_id}"
+        self.exit_code = 1
+        self._tasks: set[asyncio.Task[None]] = set()
+
+    # ================================================================== lifecycle
+    def stop(self) -> None:
+        """Ask the companion to stop (signal handler)."""
+        self._stop.set()
+
+    async def start(self) -> None:
+        """Open the history, the vehicle link, the peer socket and the GCS socket."""
+        cfg = self.cfg
+        torch.set_num_threads(1)
+        self.history = FlightHistory.open(
+            cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id
+        )
+        resumed = not self.history.begin_flight(self.flight_id, time.time())
+        if resumed:
+            self.say(f"drone {self.drone_id}: resuming flight {self.flight_id} from history")
+        rate = cfg.telemetry_hz
+        telemetry = (
+            (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, rate),
+            (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, rate),
+            (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, rate * 2),
+            (mavlink2.MAVLINK_MSG_ID_VFR_HUD, rate * 2),
+            (mavlink2.MAVLINK_MSG_ID_ATTITUDE, rate * 2),
+            (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, rate * 2),
+            (mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, rate),
+            (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, rate),
+        )
+        ecfg = EndpointConfig(
+            vehicle_sysid=self.drone_id, sign_key_hex=cfg.sign_key_hex, telemetry=telemetry
+        )
+        self.link = MavlinkLink(ecfg, self.vehicle_override or self.me.vehicle, self._on_link)
+        await self.link.start()
+        rcfg = RoundConfig(
+            node_id=self.drone_id,
+            peers=cfg.drone_ids,
+            swarm_id=cfg.swarm_id,
+            key=cfg.key,
+            counter_start=time.time_ns() // 1000,
+            round_deadline_s=8.0,
+            resend_interval_s=0.5,
+            leader_timeout_s=2.5,
+            peer_timeout_s=2.5,
+            join_wait_s=1.5,
+        )
+        node = RoundNode(rcfg, [w.astype(np.float32) for w in self.predictor.get_weights()])
+        peers = {d.drone_id: d.peer for d in cfg.drones if d.drone_id != self.drone_id}
+        bind = self.peer_bind_override or self.me.peer
+        self.peer = PeerLink(node, bind, peers, self._on_round)
+        await self.peer.start()
+        await asyncio.get_running_loop().run_in_executor(None, self._warm_up)
+        if cfg.gcs is not None:
+            ep = parse_endpoint(cfg.gcs)
+            loop = asyncio.get_running_loop()
+            tr, _ = await loop.create_datagram_endpoint(_GcsProto, remote_addr=(ep.host, ep.port))
+            self._gcs = tr
+        self.say(
+            f"drone {self.drone_id}: companion up (vehicle {self.link.where}, peers on "
+            f"{self.peer.local_address}, composer {self.composer_name}, predictor "
+            f"{cfg.predictor})"
+        )
+
+    async def close(self) -> None:
+        """Close everything (idempotent)."""
+        if self.peer is not None:
+            await self.peer.close()
+        if self.link is not None:
+            await self.link.close()
+        if self._gcs is not None:
+            self._gcs.close()
+            self._gcs = None
+        if self.history is not None:
+            with contextlib.suppress(Exception):
+                self.history.close()
+            self.history = None
+
+    async def run(self, timeout_s: float | None = None) -> int:
+        """Run until the mission is done (and this drone landed) or ``timeout_s`` / stop."""
+        await self.start()
+        loop = asyncio.get_running_loop()
+        deadline = None if timeout_s is None else loop.time() + timeout_s
+        try:
+            while not self._stop.is_set():
+                self._tick(loop.time())
+                if self._done_wall is not None and loop.time() - self._done_wall > LINGER_S:
+                    self.exit_code = 0
+                    break
+                if deadline is not None and loop.time() > deadline:
+                    self.say(f"drone {self.drone_id}: timeout after {timeout_s:g} s")
+                    self.exit_code = 3
+                    break
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(self._stop.wait(), TICK_S)
+            if self._stop.is_set() and self._done_wall is None:
+                self.exit_code = 130
+        finally:
+            self.write_report()
+            await self.close()
+        return self.exit_code
+
+    # ================================================================== vehicle link
+    def _on_link(self, ev: Any) -> None:
+        if isinstance(ev, MessageReceived):
+            self.counters.telemetry += 1
+            used = self.view.on_message(ev.message, ev.compid)
+            if used is None:
+                return
+            self._features(ev.message)
+            if used == "SYS_STATUS":
+                self._energy_sample()
+        elif isinstance(ev, LinkLost):
+            self.counters.link_lost += 1
+            self._link_lost_at = self.view.vehicle_s
+            self.say(f"drone {self.drone_id}: vehicle link lost")
+        elif isinstance(ev, LinkRecovered):
+            self.counters.link_recovered += 1
+            gap = ev.gap
+            self.say(f"drone {self.drone_id}: vehicle link back after {gap.duration_s:.1f} s")
+            if self.history is not None:
+                with contextlib.suppress(ValueError):
+                    self.history.add_link_gap(gap.start_s, gap.end_s)
+            self.pilot.command_failed()  # re-send the current command
+        elif isinstance(ev, LinkEstablished):
+            self.say(f"drone {self.drone_id}: vehicle link up")
+        elif isinstance(ev, CommandFailed):
+            self.counters.commands_failed += 1
+            log.info("drone %d: %s", self.drone_id, ev.message)
+            self.pilot.command_failed()
+
+    def _features(self, msg: Any) -> None:
+        if self.window is None or self.view.vehicle_s is None:
+            return
+        t0 = time.perf_counter()
+        out = self.window.add(msg, self.view.vehicle_s)
+        if not out:
+            return
+        self.counters.feature_latency_s.append(time.perf_counter() - t0)
+        for v in out:
+            self.counters.features += 1
+            self.vectors.append(v)
+            if self.history is not None:
+                self.history.add_features(v.t_s, v.values, names=FEATURES)
+        try:
+            p = self.predictor.predict(self.vectors[-1:])
+        except ValueError:
+            return
+        self.last_prediction = (p.ttf_s, p.uptime_s, self.view.vehicle_s)
+
+    def _energy_sample(self) -> None:
+        v = self.view
+        if v.vehicle_s is None or v.power_w is None:
+            return
+        self.counters.energy_samples += 1
+        if self.history is not None and self.window is not None:
+            self.history.add_energy(
+                EnergySample(
+                    v.vehicle_s,
+                    v.battery_pct if v.battery_pct is not None else float("nan"),
+                    power_w=v.power_w,
+                    speed_m_s=v.groundspeed_m_s,
+                    payload_kg=self.me.payload_kg,
+                )
+            )
+        if self.pilot.stage is Stage.CRUISE and abs(v.climb_m_s) < 0.3:
+            c = self.watch.sample(
+                v.vehicle_s, v.power_w, v.groundspeed_m_s, self.pilot.commanded_m_s
+            )
+            if c is not None:
+                text = (
+                    f"D{self.drone_id} soft failure confirmed: energy x{c.multiplier:.2f} "
+                    f"at t={c.onset_vehicle_s:.0f}s"
+                )
+                self.say(f"drone {self.drone_id}: {text}")
+                self._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
+                if self.history is not None:
+                    self.history.set_label(c.onset_vehicle_s, "soft_failure", c.multiplier)
+
+    # ================================================================== peers
+    def _on_round(self, ev: RoundEvent) -> None:
+        if isinstance(ev, AppMessage):
+            self._on_app(ev)
+        elif isinstance(ev, TrainRequested):
+            task = asyncio.get_running_loop().create_task(self._train_and_submit(ev))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+        elif isinstance(ev, GlobalModelUpdated):
+            with contextlib.suppress(ValueError):
+                self.predictor.set_weights([w.astype(np.float64) for w in ev.weights])
+        elif isinstance(ev, RoundCompleted):
+            r = ev.result
+            now_v = self.view.vehicle_s or 0.0
+            for p in r.predictions:
+                if p.ttf_s >= 0.0 and p.uptime_s > 0.0:
+                    self.model_predictions[p.node_id] = ModelPrediction(p.ttf_s, p.uptime_s, now_v)
+            self.rounds.append(
+                RoundRecord(
+                    r.round_no,
+                    self.plan.state_node,
+                    True,
+                    r.participants,
+                    r.stragglers,
+                    r.duration_s,
+                )
+            )
+            self._round_done_for = self._round_for
+            self.say(
+                f"drone {self.drone_id}: federated round {r.round_no} at node "
+                f"{self.plan.state_node}: {len(r.participants)} updates, "
+                f"{len(r.stragglers)} stragglers, {r.duration_s:.2f} s"
+            )
+        elif isinstance(ev, RoundFailed):
+            self.rounds.append(
+                RoundRecord(
+                    ev.round_no,
+                    self.plan.state_node,
+                    False,
+                    ev.arrived,
+                    ev.stragglers,
+                    0.0,
+                    ev.reason,
+                )
+            )
+            self._round_done_for = self._round_for
+            self.say(f"drone {self.drone_id}: federated round {ev.round_no} failed: {ev.reason}")
+        elif isinstance(ev, LeaderChanged):
+            self.counters.leader_changes += 1
+            who = "me" if ev.is_self else f"drone {ev.new_leader}"
+            self.say(f"drone {self.drone_id}: leader is {who} ({ev.reason})")
+            self._round_for = None
+
+    def _warm_up(self) -> None:
+        """One tiny training step so the first federated round is not slowed by torch's
+        first-call set-up."""
+        model = self.predictor.clone()
+        n = 4
+        h = History(
+            np.zeros((n, len(FEATURES))),
+            np.arange(n, dtype=np.float64),
+            np.zeros(n, dtype=np.int64),
+            np.zeros((n, 2)),
+            np.full((n, 2), LABEL_LOWER, dtype=np.int64),
+        )
+        with contextlib.suppress(ValueError):
+            model.train(History.empty(), h, 1.0, epochs=1)
+
+    async def _train_and_submit(self, ev: TrainRequested) -> None:
+        """Train on the global model and this flight's history (in a worker thread, so the
+        links keep running), then answer the round."""
+        n = len(self.vectors)
+        h = self._labelled_history() if n >= 2 else None
+
+        def train() -> list[npt.NDArray[np.float32]]:
+            model = self.predictor.clone()
+            with contextlib.suppress(ValueError):
+                model.set_weights([w.astype(np.float64) for w in ev.weights])
+            if h is not None:
+                with contextlib.suppress(ValueError):
+                    model.train(History.empty(), h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
+            return [w.astype(np.float32) for w in model.get_weights()]
+
+        try:
+            weights = await asyncio.get_running_loop().run_in_executor(None, train)
+        except Exception:
+            log.exception("drone %d: local training failed", self.drone_id)
+            return
+        if self.peer is None:
+            return
+        ttf, up = (-1.0, -1.0)
+        if self.last_prediction is not None:
+            ttf, up = self.last_prediction[0], self.last_prediction[1]
+        try:
+            self.peer.submit_update(weights, max(1, n), ttf, up, round_no=ev.round_no)
+        except RuntimeError as exc:  # the round moved on meanwhile
+            log.info("drone %d: update not submitted: %s", self.drone_id, exc)
+
+    def _labelled_history(self) -> History:
+        """This flight's vectors labelled with what is known now: the time to the confirmed
+        failure (exact), else a lower bound (the drone has not failed so far)."""
+        t, x = stack(self.vectors)
+        n = t.size
+        y = np.zeros((n, 2))
+        kind = np.full((n, 2), LABEL_UNKNOWN, dtype=np.int64)
+        c = self.watch.confirmed
+        if c is not None and self.window is not None and self.window.origin_s is not None:
+            onset = c.onset_vehicle_s - self.window.origin_s
+            y[:, 0] = np.maximum(0.0, onset - t)
+            kind[:, 0] = LABEL_EXACT
+        else:
+            y[:, 0] = np.maximum(0.0, t[-1] - t)
+            kind[:, 0] = LABEL_LOWER
+        return History(x, t, np.zeros(n, dtype=np.int64), y, kind)
+
+    def _on_app(self, ev: AppMessage) -> None:
+        try:
+            if ev.tag == TAG_STATUS:
+                s = decode_status(ev.payload)
+                if s.drone_id != ev.sender:
+                    raise ProtocolError("status for another drone")
+                self.statuses[s.drone_id] = s
+                self.status_wall[s.drone_id] = time.monotonic()
+            elif ev.tag == TAG_PLAN:
+                self._adopt_plan(decode_plan(ev.payload))
+            else:
+                raise ProtocolError(f"unknown tag {ev.tag}")
+        except ProtocolError as exc:
+            self.counters.bad_peer_messages += 1
+            log.info("drone %d: dropped peer message: %s", self.drone_id, exc)
+
+    def _adopt_plan(self, p: Plan) -> None:
+        mine = self.plan
+        newer = len(p.legs) > len(mine.legs) or (
+            len(p.legs) == len(mine.legs) and p.done and not mine.done
+        )
+        if newer or (len(p.legs) == len(mine.legs) and p.state_node != mine.state_node):
+            self.plan = p
+
+    # ================================================================== the tick
+    def _tick(self, wall: float) -> None:
+        v = self.view
+        self._self_status()
+        node = self.peer.node if self.peer is not None else None
+        if node is not None and node.is_leader and v.vehicle_s is not None:
+            self._lead(wall)
+        self._fly(wall)
+        if wall - self._last_status >= STATUS_EVERY_S:
+            self._last_status = wall
+            self._broadcast(TAG_STATUS, encode_status(self.statuses[self.drone_id]))
+        if node is not None and node.is_leader and wall - self._last_plan >= PLAN_EVERY_S:
+            self._last_plan = wall
+            if self.plan.legs or self.plan.done:
+                self._broadcast(TAG_PLAN, encode_plan(self.plan))
+        if wall - self._last_gcs >= GCS_EVERY_S:
+            self._last_gcs = wall
+            self._gcs_status()
+        if self.plan.done and self._done_wall is None and not self.pilot.busy:
+            self._done_wall = wall
+            self.say(f"drone {self.drone_id}: mission complete")
+
+    def _self_status(self) -> None:
+        v = self.view
+        ready = False
+        if v.has_position and v.on_ground and not self.pilot.busy:
+            at_dest = self.plan.current is not None and (
+                self.plan.current.path[-1] == self.cfg.request.destination_node
+            )
+            full = v.battery_pct is not None and v.battery_pct >= 99.0 and not v.charging
+            ready = at_dest or full
+        c = self.watch.confirmed
+        pred = None
+        if self.last_prediction is not None:
+            pred = (self.last_prediction[0], self.last_prediction[1])
+        self.statuses[self.drone_id] = Status(
+            self.drone_id,
+            self.legs_done,
+            self.pilot.stage.value,
+            v.battery_pct if v.battery_pct is not None else -1.0,
+            ready,
+            v.vehicle_s if v.vehicle_s is not None else -1.0,
+            None if c is None else (c.onset_vehicle_s, c.multiplier),
+            pred,
+            v.emergency,
+            self.link is not None and self.link.endpoint.health.up,
+            self.pilot.landed_vehicle_s,
+        )
+        self.status_wall[self.drone_id] = time.monotonic()
+
+    def _live(self) -> list[int]:
+        now = time.monotonic()
+        return [d for d in self.cfg.drone_ids if now - self.status_wall.get(d, -1e9) < PEER_STALE_S]
+
+    def _lead(self, wall: float) -> None:
+        plan = self.plan
+        if plan.done:
+            return
+        k = len(plan.legs)
+        live = self._live()
+        everyone_seen = all(d in self.statuses for d in self.cfg.drone_ids)
+        if not everyone_seen or not live:
+            return
+        landed = all(self.statuses[d].legs_done >= k for d in live)
+        if not landed:
+            return
+        # federated round at this node while the swarm charges (not at the destination)
+        at_dest = plan.current is not None and (
+            plan.current.path[-1] == self.cfg.request.destination_node
+        )
+        if self._round_done_for != k and not at_dest:
+            assert self.peer is not None
+            if self._round_for != k:
+                try:
+                    self.peer.start_round()
+                    self._round_for = k
+                    self._round_started_wall = wall
+                except RuntimeError as exc:
+                    log.info("drone %d: round not started: %s", self.drone_id, exc)
+                    return
+            started = self._round_started_wall or wall
+            if wall - started < ROUND_WAIT_S:
+                return
+            self._round_done_for = k  # give up waiting; keep the last global model
+        if not all(self.statuses[d].ready for d in live):
+            return
+        v_now = self.view.vehicle_s
+        assert v_now is not None
+        try:
+            nxt = self.mission.next_plan(
+                plan, self.drone_id, self.statuses, self.model_predictions, v_now
+            )
+        except ValueError as exc:
+            self.say(f"drone {self.drone_id}: composition failed: {exc}")
+            return
+        self.plan = nxt
+        self._last_plan = -1e9
+        if nxt.done:
+            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node}")
+            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination")
+            return
+        leg = nxt.legs[-1]
+        speeds = "/".join(f"{s * 3.6:.0f}" for _, s in leg.phases)
+        route = "-".join(map(str, leg.path))
+        text = f"leg {leg.index + 1} {route} {leg.decision} {speeds} km/h"
+        self.say(f"drone {self.drone_id} (leader): {text}: {leg.reason}")
+        for note in leg.corrections:
+            self.say(f"drone {self.drone_id} (leader): correction: {note}")
+        self._statustext(f"D{self.drone_id} {text}"[:50])
+
+    def _fly(self, wall: float) -> None:
+        v = self.view
+        if v.vehicle_s is None or not v.has_position:
+            return
+        leg = self.plan.current
+        if (
+            leg is not None
+            and leg.index == self.legs_done
+            and not self.pilot.busy
+            and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
+        ):
+            if self.window is None:
+                self.window = FeatureWindow(origin_s=v.vehicle_s)
+            self.pilot.start_leg(leg, v.vehicle_s, v)
+            self.leg_times.append({"leg": leg.index, "start_vehicle_s": v.vehicle_s})
+            if self.history is not None:
+                self.history.begin_segment(
+                    leg.index, str(leg.path[0]), str(leg.path[-1]), v.vehicle_s
+                )
+            self.say(
+                f"drone {self.drone_id}: flying leg {leg.index + 1} {'-'.join(map(str, leg.path))}"
+            )
+        if (
+            self.pilot.leg is not None
+            and self.pilot.stage is Stage.LANDED
+            and self.legs_done == self.pilot.leg.index
+        ):
+            self.legs_done = self.pilot.leg.index + 1
+            lv = self.pilot.landed_vehicle_s
+            if self.leg_times:
+                self.leg_times[-1]["landed_vehicle_s"] = lv
+                self.leg_times[-1]["battery_pct"] = v.battery_pct
+            if self.history is not None and lv is not None:
+                self.history.end_segment(self.pilot.leg.index, lv)
+            self.say(
+                f"drone {self.drone_id}: landed at node {self.pilot.leg.path[-1]} "
+                f"(battery {v.battery_pct:.0f} %)"
+            )
+        assert self.link is not None
+        for spec in self.pilot.step(v, v.vehicle_s, wall):
+            self.counters.commands_sent += 1
+            self.link.send_command(spec, supersede=True)
+
+    # ================================================================== outputs
+    def _broadcast(self, tag: int, payload: bytes) -> None:
+        if self.peer is not None:
+            self.peer.broadcast_app(payload, tag)
+
+    def _send_gcs(self, msg: Any) -> None:
+        if self._gcs is None:
+            return
+        with contextlib.suppress(OSError):
+            self._gcs.sendto(msg.pack(self._gcs_mav))
+
+    def _statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_INFO) -> None:
+        raw = text.encode()[:50]
+        if self.link is not None:
+            self.link.send_statustext(text[:50], severity)
+        self._send_gcs(mavlink2.MAVLink_statustext_message(severity, raw))
+
+    def severities(self) -> tuple[float, float]:
+        """This drone's DLS and the swarm's SLS on the current leg (0 when none predicted)."""
+        leg = self.plan.current
+        if leg is None or not leg.predictions:
+            return 0.0, 0.0
+        sev = []
+        dist = sum(d * s for d, s in leg.phases)
+        speed = leg.phases[0][1]
+        mine = 0.0
+        for i, d in enumerate(self.cfg.drone_ids):
+            p = leg.predictions[i] if i < len(leg.predictions) else None
+            fp = None if p is None or p[1] <= 0 else FailurePrediction(max(0.0, p[0]), p[1])
+            s = drone_severity(
+                d, self.profile, self.cfg.request.packages_kg[i], speed, dist, 100.0, fp
+            )
+            sev.append(s)
+            if d == self.drone_id:
+                mine = s.dls
+        return mine, sls(sev)
+
+    def _gcs_status(self) -> None:
+        boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
+        values: dict[str, float] = {}
+        if self.last_prediction is not None:
+            values["TTF"] = self.last_prediction[0]
+            values["UPTIME"] = self.last_prediction[1]
+        dls_v, sls_v = self.severities()
+        values["DLS"] = dls_v
+        values["SLS"] = sls_v
+        values["SPEED_CMD"] = self.pilot.commanded_m_s or 0.0
+        self._send_gcs(
+            mavlink2.MAVLink_heartbeat_message(
+                mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3
+            )
+        )
+        for name, value in values.items():
+            if not math.isfinite(value):
+                continue
+            if self.link is not None:
+                self.link.send_named_value_float(name, value)
+            self._send_gcs(
+                mavlink2.MAVLink_named_value_float_message(boot, name.encode(), float(value))
+            )
+
+    def report(self) -> dict[str, Any]:
+        """This companion's part of the delivery report."""
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        lat = sorted(self.counters.feature_latency_s)
+        c = self.watch.confirmed
+        node = self.peer.node if self.peer is not None else None
+        link_stats: dict[str, Any] = {}
+        if self.link is not None:
+            link_stats = {
+                "frames_in": self.link.endpoint.stats.frames_in,
+                "bad_frames": self.link.endpoint.stats.bad_frames,
+                "reconnects": self.link.reconnects,
+            }
+        wire: dict[str, Any] = {}
+        if node is not None:
+            ws = node.wire.stats
+            wire = {"datagrams_in": ws.datagrams_in, "rejected": ws.rejected, "forged": ws.forged}
+        return {
+            "drone_id": self.drone_id,
+            "composer": self.composer_name,
+            "predictor": self.cfg.predictor,
+            "request": request_to_dict(self.cfg.request),
+            "plan": json.loads(encode_plan(self.plan)),
+            "is_leader": bool(node is not None and node.is_leader),
+            "legs": self.leg_times,
+            "legs_done": self.legs_done,
+            "confirmed_failure": None if c is None else asdict(c),
+            "last_prediction": self.last_prediction,
+            "rounds": [asdict(r) for r in self.rounds],
+            "counters": {
+                k: v for k, v in asdict(self.counters).items() if k != "feature_latency_s"
+            },
+            "feature_latency_ms": {
+                "n": len(lat),
+                "p50": 1e3 * lat[len(lat) // 2] if lat else None,
+                "p99": 1e3 * lat[min(len(lat) - 1, int(len(lat) * 0.99))] if lat else None,
+            },
+            "cpu_s": ru.ru_utime + ru.ru_stime,
+            "max_rss_mb": ru.ru_maxrss / 1024.0,
+            "link": link_stats,
+            "wire": wire,
+            "energy_ratio_last": self.watch.last_ratio,
+        }
+
+    def write_report(self) -> None:
+        """Write ``companion<ID>.json`` into the run folder (if any)."""
+        if self.run_dir is None:
+            return
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        path = self.run_dir / f"companion{self.drone_id}.json"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.report(), indent=1, default=str))
+        tmp.replace(path)
