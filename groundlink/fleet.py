@@ -248,12 +248,42 @@ class _System:
 
 
 class _Link:
-    __slots__ = ("last_seq", "lost", "received")
+    """Sequence-gap accounting for one (sysid, compid) stream.
+
+    A repeated sequence number is a duplicate (not a loss); a frame up to
+    :data:`_REORDER_WINDOW` behind the last one arrived late (it was counted lost, so it is
+    taken back); three late frames in a row mean the sender restarted: resynchronise.
+    """
+
+    __slots__ = ("duplicates", "last_seq", "late_run", "lost", "received")
 
     def __init__(self, seq: int) -> None:
         self.last_seq = seq
         self.received = 1
         self.lost = 0
+        self.duplicates = 0
+        self.late_run = 0
+
+    def update(self, seq: int) -> None:
+        if seq == self.last_seq:
+            self.duplicates += 1
+            return
+        gap = (seq - self.last_seq - 1) & 0xFF
+        self.received += 1
+        if gap >= 256 - _REORDER_WINDOW:
+            self.late_run += 1
+            if self.late_run >= 3:
+                self.last_seq = seq
+                self.late_run = 0
+            elif self.lost > 0:
+                self.lost -= 1
+            return
+        self.late_run = 0
+        self.lost += gap
+        self.last_seq = seq
+
+
+_REORDER_WINDOW: Final = 64
 
 
 def _deg(rad: float) -> float:
@@ -301,10 +331,7 @@ class FleetReducer:
         if link is None:
             self._links[key] = _Link(frame.seq)
         else:
-            gap = (frame.seq - link.last_seq - 1) & 0xFF
-            link.lost += gap
-            link.received += 1
-            link.last_seq = frame.seq
+            link.update(frame.seq)
         handler = self._handlers.get(frame.msgid)
         if handler is not None:
             try:

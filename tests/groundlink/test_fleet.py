@@ -92,6 +92,22 @@ def test_link_loss_from_sequence_gaps() -> None:
     assert s.link_loss_pct == pytest.approx(100 * 2 / 7)
 
 
+def test_duplicates_and_late_frames_are_not_losses() -> None:
+    r = FleetReducer()
+    v = Vehicle(7)
+    for seq in (0, 0, 1, 1, 3, 2, 4, 5):  # duplicates, 2 arrives after 3
+        feed(r, v, heartbeat(), T0, seq)
+    assert r.snapshot(T0).systems[0].link_loss_pct == 0.0
+
+
+def test_sender_restart_resynchronises() -> None:
+    r = FleetReducer()
+    v = Vehicle(7)
+    for seq in [*range(100, 120), *range(80, 90)]:  # restarted 40 behind
+        feed(r, v, heartbeat(), T0, seq)
+    assert r.snapshot(T0).systems[0].link_loss_pct == 0.0
+
+
 def test_hard_failure_from_emergency_state() -> None:
     r = FleetReducer()
     feed(r, Vehicle(2), heartbeat(status=m.MAV_STATE_EMERGENCY), T0)
