@@ -69,6 +69,10 @@ class Pilot:
         self.landed_vehicle_s = None
         self._phase_idx = 0
         self._force = True
+        if view.on_ground and self._dist_to(view, leg.path[-1]) < 30.0:
+            self.stage = Stage.LANDED  # resumed after landing at the leg's end
+            self.landed_vehicle_s = vehicle_s
+            return
         if view.on_ground:
             self.stage = Stage.WAIT if leg.wait_before_s > 0 else Stage.ARM
             self.waypoint = 1

@@ -311,8 +311,10 @@ class Companion:
             self.history = None
 
     async def run(self, timeout_s: float | None = None) -> int:
-        """Run until the mission is done (and this drone landed) or ``timeout_s`` / stop."""
-        await self.start()
+        """Run until the mission is done (and this drone landed) or ``timeout_s`` / stop
+        (calls :meth:`start` unless it was called already)."""
+        if self.link is None:
+            await self.start()
         loop = asyncio.get_running_loop()
         deadline = None if timeout_s is None else loop.time() + timeout_s
         try:
@@ -431,7 +433,7 @@ class Companion:
             self.rounds.append(
                 RoundRecord(
                     r.round_no,
-                    self.plan.state_node,
+                    self._node_now(),
                     True,
                     r.participants,
                     r.stragglers,
@@ -441,14 +443,14 @@ class Companion:
             self._round_done_for = self._round_for
             self.say(
                 f"drone {self.drone_id}: federated round {r.round_no} at node "
-                f"{self.plan.state_node}: {len(r.participants)} updates, "
+                f"{self._node_now()}: {len(r.participants)} updates, "
                 f"{len(r.stragglers)} stragglers, {r.duration_s:.2f} s"
             )
         elif isinstance(ev, RoundFailed):
             self.rounds.append(
                 RoundRecord(
                     ev.round_no,
-                    self.plan.state_node,
+                    self._node_now(),
                     False,
                     ev.arrived,
                     ev.stragglers,
@@ -463,6 +465,11 @@ class Companion:
             who = "me" if ev.is_self else f"drone {ev.new_leader}"
             self.say(f"drone {self.drone_id}: leader is {who} ({ev.reason})")
             self._round_for = None
+
+    def _node_now(self) -> int:
+        """The node the swarm is at (or flying to)."""
+        cur = self.plan.current
+        return self.plan.state_node if cur is None else cur.path[-1]
 
     def _warm_up(self) -> None:
         """One tiny training step so the first federated round is not slowed by torch's
@@ -665,6 +672,10 @@ class Companion:
         if v.vehicle_s is None or not v.has_position:
             return
         leg = self.plan.current
+        if leg is not None and self.legs_done < leg.index:
+            # restarted mid-mission: the earlier legs were flown before the restart
+            self.say(f"drone {self.drone_id}: resuming at leg {leg.index + 1} of the plan")
+            self.legs_done = leg.index
         if (
             leg is not None
             and leg.index == self.legs_done
