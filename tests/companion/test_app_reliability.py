@@ -1,0 +1,130 @@
+"""Reliability of the live companion swarm on loopback: the leader killed mid-flight is
+replaced and the delivery completes; a 5-second vehicle link loss mid-segment is survived."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from companion.app.pilot import Stage
+from companion.app.runtime import Companion
+from tests.companion._app_harness import Harness, run_live, swarm_toml
+
+SCENARIO_3 = """
+format = "sitl-mock-scenario/1"
+[swarm]
+seed = 5
+start_node = 0
+[[drone]]
+id = 1
+payload_kg = 0.3
+[[drone]]
+id = 2
+payload_kg = 0.5
+[[drone]]
+id = 3
+payload_kg = 0.4
+"""
+
+
+async def _wait_for(cond: object, timeout_s: float) -> None:
+    loop = asyncio.get_running_loop()
+    end = loop.time() + timeout_s
+    while not cond():  # type: ignore[operator]
+        if loop.time() > end:
+            raise AssertionError("condition not reached in time")
+        await asyncio.sleep(0.05)
+
+
+async def test_leader_killed_mid_flight_is_replaced_and_delivery_completes(
+    tmp_path: Path,
+) -> None:
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(SCENARIO_3)
+    cfg = swarm_toml(3, (0.3, 0.5, 0.4), 63, (150.0, 500.0), history_dir=tmp_path / "h",
+                     predictor="model")  # fmt: skip
+    events: dict[str, object] = {}
+
+    async def during(
+        h: Harness, comps: dict[int, Companion], tasks: dict[int, asyncio.Task[int]]
+    ) -> None:
+        leader = comps[1]
+        # wait until leg 1 is being flown by everyone, then kill the leader's companion
+        await _wait_for(lambda: all(c.pilot.stage is Stage.CRUISE for c in comps.values()), 40.0)
+        assert leader.peer is not None and leader.peer.node.is_leader
+        tasks[1].cancel()  # killed: its sockets go silent
+        await asyncio.gather(tasks[1], return_exceptions=True)
+        events["killed_at_leg"] = len(leader.plan.legs)
+        await _wait_for(lambda: comps[2].peer is not None and comps[2].peer.node.is_leader, 10.0)
+        events["new_leader"] = 2
+        # a supervisor restarts it; it resumes the flight from the peers' plan
+        again = h.companion(leader.cfg, 1)
+        comps[1] = again
+        await again.start()
+        h.connect(comps)
+        tasks[1] = asyncio.create_task(again.run(60.0))
+
+    run = await run_live(tmp_path, cfg, scenario, speedup=25.0, timeout_s=60.0, during=during)
+    assert events.get("new_leader") == 2, run.lines[-30:]
+    assert events["killed_at_leg"] == 1
+    plan = run.plan()
+    assert plan["done"], run.lines[-30:]
+    assert len(plan["legs"]) >= 2
+    assert plan["leader"] == 2  # leg 2 and the end were decided by the replacement
+    assert all(c.legs_done == len(plan["legs"]) for c in run.companions.values())
+    assert all(code == 0 for code in run.codes.values()), run.codes
+    assert any("resuming at leg" in ln or "resuming flight" in ln for ln in run.lines)
+    assert all(d["hard_failure_s"] is None for d in run.truth["drones"])
+
+
+SCENARIO_LINK = """
+format = "sitl-mock-scenario/1"
+[swarm]
+seed = 9
+start_node = 0
+[[drone]]
+id = 1
+payload_kg = 0.3
+[[drone.link_loss]]
+start_s = {start}
+end_s = {end}
+[[drone]]
+id = 2
+payload_kg = 0.4
+"""
+
+
+async def test_vehicle_link_loss_mid_segment_reconnects_and_flight_continues(
+    tmp_path: Path,
+) -> None:
+    speedup = 5.0
+    scenario = tmp_path / "scenario.toml"
+    # a 5 s (wall) link loss, i.e. 25 simulated seconds, while the drones cruise
+    scenario.write_text(SCENARIO_LINK.format(start=40.0, end=40.0 + 5.0 * speedup))
+    cfg = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp_path / "h",
+                     predictor="model")  # fmt: skip
+    seen: dict[str, object] = {}
+
+    async def during(
+        h: Harness, comps: dict[int, Companion], tasks: dict[int, asyncio.Task[int]]
+    ) -> None:
+        c = comps[1]
+        await _wait_for(lambda: c.counters.link_lost > 0, 40.0)
+        seen["stage_at_loss"] = c.pilot.stage
+        seen["alt_at_loss"] = c.view.rel_alt_m
+
+    run = await run_live(tmp_path, cfg, scenario, speedup=speedup, timeout_s=60.0, during=during)
+    c1 = run.companions[1]
+    assert seen["stage_at_loss"] is Stage.CRUISE, run.lines[-20:]
+    assert c1.counters.link_lost == 1 and c1.counters.link_recovered == 1
+    plan = run.plan()
+    assert plan["done"] and c1.legs_done == 1
+    assert all(code == 0 for code in run.codes.values()), run.codes
+    # the gap is in the durable history (4-6 s of wall time, the link loss)
+    from companion.store.history import FlightHistory
+
+    with FlightHistory.open(tmp_path / "h" / "drone1.sqlite", 1) as hist:
+        gaps = hist.link_gaps()
+    assert len(gaps) == 1 and 3.0 <= gaps[0].end_s - gaps[0].start_s <= 8.0
+    d1 = next(d for d in run.truth["drones"] if d["sysid"] == 1)
+    assert d1["hard_failure_s"] is None
