@@ -195,7 +195,10 @@ class Pilot:
                 self.stage = Stage.LANDED
                 self.landed_vehicle_s = vehicle_s
                 return []
-            if self._due(wall_s):
+            descending = view.climb_m_s < -0.2
+            if self._force or (not descending and self._due(wall_s)):
+                self._force = False
+                self._last_sent_wall = wall_s
                 lat, lon = self._node_pos(leg.path[-1])
                 return [cmds.land(lat, lon)]
         return []

@@ -1,0 +1,194 @@
+"""Pure parts of the companion app: plan/status messages, the pilot's command sequence, the
+online soft-failure confirmation from energy, and the leader's mission logic."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from companion.app.mission import MissionLeader, ModelPrediction
+from companion.app.pilot import Pilot, Stage
+from companion.app.protocol import (
+    Plan,
+    PlannedLeg,
+    ProtocolError,
+    Status,
+    decode_plan,
+    decode_status,
+    encode_plan,
+    encode_status,
+)
+from companion.app.vehicle import EnergyWatch, VehicleView
+from companion.core.compose import Degradation, make_composer
+from companion.core.energy import PAPER_PROFILE, power_w
+from companion.core.model import DeliveryWindow, Request
+from companion.core.sim import FailureScenario, ScenarioPredictor, run_mission
+from companion.core.skyway import default_network
+from companion.link.commands import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_REPOSITION,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_TAKEOFF,
+)
+
+M = mavlink2
+NET = default_network()
+REQ = Request(1, 0, 63, (0.3, 0.5, 0.4), DeliveryWindow(200.0, 400.0))
+
+
+def test_status_and_plan_round_trip_exactly() -> None:
+    s = Status(3, 1, "cruise", 55.0, False, 123.25, (100.5, 1.8), (12.0, 30.0), False, True, None)
+    assert decode_status(encode_status(s)) == s
+    leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
+                           REQ, (1, 2, 3))  # fmt: skip
+    plan = leader.next_plan(leader.initial_plan(1), 1, {}, {}, 50.0)
+    back = decode_plan(encode_plan(plan))
+    assert back == plan  # floats survive JSON exactly, so a new leader continues identically
+    assert len(encode_plan(plan)) < 4000
+    for bad in (b"", b"{", b'{"drone_id": 1}', b"[1,2]", b'{"legs": 3}'):
+        with pytest.raises(ProtocolError):
+            decode_status(bad)
+        with pytest.raises(ProtocolError):
+            decode_plan(bad)
+
+
+def test_leader_makes_the_same_legs_as_the_simulator() -> None:
+    true = (None, Degradation(30.0, 1.6), None)
+    composer = make_composer("heuristic", NET, PAPER_PROFILE)
+    predictor = ScenarioPredictor(PAPER_PROFILE, FailureScenario(true, true))
+    offline = run_mission(composer, NET, PAPER_PROFILE, REQ, predictor, true)
+    t0 = 70.0
+    leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
+                           REQ, (1, 2, 3), oracle=True,
+                           truth_vehicle=(None, (30.0 + t0, 1.6), None))  # fmt: skip
+    plan = leader.initial_plan(1)
+    while not plan.done:
+        plan = decode_plan(encode_plan(plan))  # every leg through the wire format
+        plan = leader.next_plan(plan, 1, {}, {}, t0)
+    assert [lg.path for lg in plan.legs] == [lg.path for lg in offline.legs]
+    assert [lg.decision for lg in plan.legs] == [lg.decision.value for lg in offline.legs]
+    assert plan.state_time_s == offline.delivery_s
+
+
+def test_model_mode_confirmed_failure_is_used_and_unfulfilled_prediction_withdrawn() -> None:
+    leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
+                           REQ, (1, 2, 3), horizon_s=500.0)  # fmt: skip
+    t0 = 10.0
+    model = {1: ModelPrediction(20.0, 60.0, t0)}
+    plan = leader.next_plan(leader.initial_plan(1), 1, {}, model, t0)
+    assert plan.legs[0].predictions[0] is not None  # acted upon (within the horizon)
+    assert plan.legs[0].predictions[1] is None
+    # drone 2's failure was confirmed from energy during leg 1; drone 1's did not happen
+    st2 = Status(2, 1, "landed", 40.0, True, 200.0, (t0 + 50.0, 1.7))
+    plan2 = leader.next_plan(plan, 1, {2: st2}, model, t0 + 300.0)
+    leg2 = plan2.legs[1]
+    assert leg2.predictions[1] is not None and leg2.predictions[1][0] == 0.0
+    assert leg2.predictions[0] is None
+    assert any("drone 1" in c and "withdrawn" in c for c in leg2.corrections)
+
+
+def _view(**kw: float) -> VehicleView:
+    v = VehicleView()
+    v.vehicle_s = 0.0
+    v.lat_deg, v.lon_deg = NET.node(0).lat_deg, NET.node(0).lon_deg
+    v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
+    for k, val in kw.items():
+        setattr(v, k, val)
+    return v
+
+
+def test_pilot_flies_a_leg_with_standard_commands() -> None:
+    leg = PlannedLeg(0, (0, 18, 118), ((50.0, 29.0), (60.0, 25.0)), 5.0, "slow_down", "r", 110.0)
+    pilot = Pilot(NET, cruise_alt_m=20.0)
+    v = _view()
+    pilot.start_leg(leg, 0.0, v)
+    assert pilot.stage is Stage.WAIT and pilot.step(v, 2.0, 0.0) == []
+    cmds = pilot.step(v, 6.0, 0.1)
+    assert [c.command for c in cmds] == [MAV_CMD_COMPONENT_ARM_DISARM]
+    assert pilot.step(v, 6.1, 0.2) == []  # not re-sent before the resend interval
+    assert [c.command for c in pilot.step(v, 6.2, 3.0)] == [MAV_CMD_COMPONENT_ARM_DISARM]
+    v.armed = True
+    cmds = pilot.step(v, 7.0, 3.1)
+    assert [c.command for c in cmds] == [MAV_CMD_NAV_TAKEOFF] and cmds[0].params[6] == 20.0
+    v.landed_state, v.rel_alt_m = M.MAV_LANDED_STATE_IN_AIR, 19.0
+    cmds = pilot.step(v, 15.0, 3.2)
+    assert [c.command for c in cmds] == [MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_DO_REPOSITION]
+    assert cmds[0].params[1] == 29.0 and pilot.waypoint == 1
+    n18 = NET.node(18)
+    v.lat_deg, v.lon_deg, v.groundspeed_m_s = n18.lat_deg, n18.lon_deg, 29.0
+    cmds = pilot.step(v, 40.0, 3.3)  # overfly node 18: next waypoint, same speed
+    assert pilot.waypoint == 2 and cmds[1].command == MAV_CMD_DO_REPOSITION
+    cmds = pilot.step(v, 70.0, 3.4)  # first phase over: the second speed
+    assert cmds[0].command == MAV_CMD_DO_CHANGE_SPEED and cmds[0].params[1] == 25.0
+    n118 = NET.node(118)
+    v.lat_deg, v.lon_deg, v.groundspeed_m_s = n118.lat_deg, n118.lon_deg, 0.2
+    cmds = pilot.step(v, 120.0, 3.5)
+    assert pilot.stage is Stage.LAND and [c.command for c in cmds] == [MAV_CMD_NAV_LAND]
+    v.climb_m_s = -1.0
+    assert pilot.step(v, 125.0, 9.0) == []  # descending: no re-send
+    v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
+    pilot.step(v, 140.0, 3.7)
+    assert pilot.stage is Stage.LANDED and pilot.landed_vehicle_s == 140.0
+    assert not pilot.busy
+
+
+def test_pilot_resumes_mid_air_and_after_landing() -> None:
+    leg = PlannedLeg(2, (0, 18, 118), ((100.0, 29.0),), 0.0, "maintain", "r", 110.0)
+    v = _view(landed_state=M.MAV_LANDED_STATE_IN_AIR, rel_alt_m=30.0)
+    n18 = NET.node(18)
+    v.lat_deg, v.lon_deg = n18.lat_deg + 0.0001, n18.lon_deg
+    p = Pilot(NET)
+    p.start_leg(leg, 10.0, v)
+    assert p.stage is Stage.CRUISE and p.waypoint == 2
+    v2 = _view()
+    v2.lat_deg, v2.lon_deg = NET.node(118).lat_deg, NET.node(118).lon_deg
+    p2 = Pilot(NET)
+    p2.start_leg(leg, 10.0, v2)
+    assert p2.stage is Stage.LANDED
+
+
+def test_energy_watch_confirms_only_sustained_excess() -> None:
+    w = EnergyWatch(PAPER_PROFILE, 0.5, epsilon=0.2, confirm_samples=4)
+    ex = power_w(PAPER_PROFILE, 29.0, 0.5)
+    for t in range(10):
+        assert w.sample(float(t), ex * 1.05, 29.0, 29.0) is None
+    assert w.sample(10.0, ex * 1.9, 29.0, 29.0) is None  # a spike
+    assert w.sample(11.0, ex, 29.0, 29.0) is None
+    assert w.sample(12.0, ex * 3, 10.0, 29.0) is None  # not at the commanded speed: ignored
+    got = None
+    for t in range(20, 26):
+        got = got or w.sample(float(t), ex * 1.8, 29.0, 29.0)
+    assert got is not None and got.onset_vehicle_s == 20.0
+    assert got.multiplier == pytest.approx(1.8)
+    assert w.sample(30.0, ex * 2.5, 29.0, 29.0) is None  # latched
+
+
+def test_vehicle_view_folds_messages() -> None:
+    v = VehicleView()
+    armed = M.MAV_MODE_FLAG_SAFETY_ARMED
+    hb = M.MAVLink_heartbeat_message(
+        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, armed, 4, M.MAV_STATE_ACTIVE, 3
+    )
+    assert v.on_message(hb, 1) == "HEARTBEAT" and v.armed
+    assert v.on_message(hb, 191) is None
+    pos = M.MAVLink_global_position_int_message(12_500, 407_469_220, -739_712_200, 40_000,
+                                                30_000, 0, 0, 0, 0)  # fmt: skip
+    v.on_message(pos, 1)
+    assert v.vehicle_s == 12.5 and v.rel_alt_m == 30.0 and v.has_position
+    sys_status = M.MAVLink_sys_status_message(0, 0, 0, 0, 15_000, 1_200, 77, 0, 0, 0, 0, 0, 0)
+    v.on_message(sys_status, 1)
+    assert v.power_w == pytest.approx(180.0) and v.battery_pct == 77.0
+    ext = M.MAVLink_extended_sys_state_message(0, M.MAV_LANDED_STATE_IN_AIR)
+    v.on_message(ext, 1)
+    assert not v.on_ground
+
+
+def test_plan_dataclass_state() -> None:
+    p = Plan(1, (), 0, 0.0, (100.0,) * 3, (0,), (), None)
+    s = p.state(REQ)
+    assert s.node_id == 0 and s.battery_pct == (100.0, 100.0, 100.0) and p.current is None
