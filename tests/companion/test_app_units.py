@@ -102,12 +102,16 @@ def _view(**kw: float) -> VehicleView:
     return v
 
 
+def _stage(p: Pilot) -> Stage:
+    return p.stage  # (defeats mypy's narrowing across steps)
+
+
 def test_pilot_flies_a_leg_with_standard_commands() -> None:
     leg = PlannedLeg(0, (0, 18, 118), ((50.0, 29.0), (60.0, 25.0)), 5.0, "slow_down", "r", 110.0)
     pilot = Pilot(NET, cruise_alt_m=20.0)
     v = _view()
     pilot.start_leg(leg, 0.0, v)
-    assert pilot.stage is Stage.WAIT and pilot.step(v, 2.0, 0.0) == []
+    assert _stage(pilot) is Stage.WAIT and pilot.step(v, 2.0, 0.0) == []
     cmds = pilot.step(v, 6.0, 0.1)
     assert [c.command for c in cmds] == [MAV_CMD_COMPONENT_ARM_DISARM]
     assert pilot.step(v, 6.1, 0.2) == []  # not re-sent before the resend interval
@@ -128,12 +132,12 @@ def test_pilot_flies_a_leg_with_standard_commands() -> None:
     n118 = NET.node(118)
     v.lat_deg, v.lon_deg, v.groundspeed_m_s = n118.lat_deg, n118.lon_deg, 0.2
     cmds = pilot.step(v, 120.0, 3.5)
-    assert pilot.stage is Stage.LAND and [c.command for c in cmds] == [MAV_CMD_NAV_LAND]
+    assert _stage(pilot) is Stage.LAND and [c.command for c in cmds] == [MAV_CMD_NAV_LAND]
     v.climb_m_s = -1.0
     assert pilot.step(v, 125.0, 9.0) == []  # descending: no re-send
     v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
     pilot.step(v, 140.0, 3.7)
-    assert pilot.stage is Stage.LANDED and pilot.landed_vehicle_s == 140.0
+    assert _stage(pilot) is Stage.LANDED and pilot.landed_vehicle_s == 140.0
     assert not pilot.busy
 
 
