@@ -283,14 +283,19 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    n = 5
+    from companion.config import ConfigError, load_config
+
+    for name in ("config", "scenario"):
+        if not getattr(args, name).is_file():
+            raise ToolError(f"--{name}: no such file {getattr(args, name)}")
+    try:
+        n = len(load_config(args.config).drones)
+    except ConfigError as exc:
+        raise ToolError(str(exc)) from None
     started = time.monotonic()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.run_dir or (REPO / "runs" / stamp)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in ("config", "scenario"):
-        if not getattr(args, name).is_file():
-            raise ToolError(f"--{name}: no such file {getattr(args, name)}")
     offset = choose_offset(n, args.port_offset)
     cfg_path = run_dir / "swarm.toml"
     write_run_config(args.config, cfg_path, offset, run_dir, args.scenario.resolve())
@@ -334,7 +339,7 @@ def _run(args: argparse.Namespace) -> int:
             c = Proc(f"companion {i}", argv, run_dir / f"companion{i}.log", relay=args.verbose)
             comps.append(c)
             procs.append(c)
-        say("starting 5 companions and the ground monitor")
+        say(f"starting {n} companions and the ground monitor")
         t_wait = time.monotonic() + 90.0
         while not all(c.seen("companion up") for c in comps):
             dead = [c for c in comps if c.p.poll() is not None]
@@ -369,7 +374,7 @@ def _run(args: argparse.Namespace) -> int:
             relay=True,
         )
         procs.append(mock)
-        say(f"mock swarm of 5 started at x{args.speedup:g}; flying")
+        say(f"mock swarm of {n} started at x{args.speedup:g}; flying")
         progress = {c.name: 0 for c in comps}
         deadline = time.monotonic() + args.timeout
         while any(c.p.poll() is None for c in comps):

@@ -60,7 +60,12 @@ from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.energy import PROFILES
-from companion.core.severity import FailurePrediction, drone_severity, sls
+from companion.core.severity import (
+    FailurePrediction,
+    consumption_pct_per_s,
+    drone_severity,
+    sls,
+)
 from companion.core.skyway import SkywayNetwork, network_or_default
 from companion.features.pipeline import (
     FEATURES,
@@ -751,12 +756,32 @@ class Companion:
                 mine = s.dls
         return mine, sls(sev)
 
+    def acted_prediction(self) -> tuple[float, float] | None:
+        """This drone's (time to failure, uptime) as the swarm uses it now, if any: confirmed
+        from energy (failing now), else the prediction the current leg was composed with."""
+        c = self.watch.confirmed
+        if c is not None:
+            v = self.pilot.commanded_m_s or self.profile.base_speed_m_s
+            rate = consumption_pct_per_s(self.profile, v, self.me.payload_kg) * c.multiplier
+            left = self.view.battery_pct if self.view.battery_pct is not None else 100.0
+            return 0.0, max(0.0, left) / rate
+        leg = self.plan.current
+        if leg is not None and self.index < len(leg.predictions):
+            p = leg.predictions[self.index]
+            if p is not None and self.pilot.leg_start_vehicle_s is not None:
+                elapsed = max(0.0, (self.view.vehicle_s or 0.0) - self.pilot.leg_start_vehicle_s)
+                return max(0.0, p[0] - elapsed), p[1]
+        return None
+
     def _gcs_status(self) -> None:
         boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
         values: dict[str, float] = {}
-        if self.last_prediction is not None:
-            values["TTF"] = self.last_prediction[0]
-            values["UPTIME"] = self.last_prediction[1]
+        acted = self.acted_prediction()
+        if acted is not None:  # what the swarm acts upon (a confirmed or accepted prediction)
+            values["TTF"], values["UPTIME"] = acted
+        if self.last_prediction is not None:  # the federated model's raw output
+            values["MTTF"] = self.last_prediction[0]
+            values["MUPTIME"] = self.last_prediction[1]
         dls_v, sls_v = self.severities()
         values["DLS"] = dls_v
         values["SLS"] = sls_v

@@ -1,0 +1,125 @@
+"""``python -m tools.demo``: the live demo pipeline end to end (a shortened two-drone scenario:
+real sitl-mock, companion and groundlink subprocesses), its report, ports and errors."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from companion.config import load_config
+from tools.demo import DEFAULT_CONFIG, choose_offset, main, write_run_config
+from tools._cli import ToolError
+
+REPO = Path(__file__).resolve().parents[2]
+
+SCENARIO = """
+format = "sitl-mock-scenario/1"
+[swarm]
+seed = 2
+start_node = 0
+[[drone]]
+id = 1
+payload_kg = 0.3
+[drone.soft_failure]
+at_s = 20.0
+multiplier = 1.7
+[[drone]]
+id = 2
+payload_kg = 0.4
+"""
+
+CONFIG = """
+[swarm]
+id = 5
+key = "0f0e0d0c0b0a09080706050403020100"
+composer = "heuristic"
+predictor = "model"
+scenario = "scenario.toml"
+gcs = "udpout:127.0.0.1:14550"
+cruise_alt_m = 10
+history_dir = "history"
+telemetry_hz = 1
+[request]
+source = 0
+destination = 2
+window_start_s = 30
+window_end_s = 400
+[[drone]]
+id = 1
+payload_kg = 0.3
+vehicle = "udpin:127.0.0.1:14540"
+peer = "127.0.0.1:15540"
+[[drone]]
+id = 2
+payload_kg = 0.4
+vehicle = "udpin:127.0.0.1:14541"
+peer = "127.0.0.1:15541"
+"""
+
+
+def test_demo_runs_end_to_end_and_writes_the_report(tmp_path: Path) -> None:
+    (tmp_path / "scenario.toml").write_text(SCENARIO)
+    cfg = tmp_path / "swarm.toml"
+    cfg.write_text(CONFIG)
+    run_dir = tmp_path / "run"
+    argv = [sys.executable, "-m", "tools.demo", "--config", str(cfg), "--scenario",
+            str(tmp_path / "scenario.toml"), "--speedup", "20", "--timeout", "90",
+            "--run-dir", str(run_dir)]  # fmt: skip
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=150, cwd=REPO)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    out = p.stdout
+    assert "DELIVERY REPORT" in out and "route: 0 - 2" in out
+    assert "success: yes" in out
+    rep = json.loads((run_dir / "report.json").read_text())
+    assert rep["success"] and rep["route"] == [0, 2] and rep["stops"] == 0
+    assert rep["legs"][0]["decision"] in ("maintain", "slow_down", "speed_up")
+    d1 = rep["drones"][0]
+    assert d1["true_soft_failure_mission_s"] is not None and d1["true_multiplier"] == 1.7
+    for i in (1, 2):
+        tlog = run_dir / "tlogs" / f"vehicle_{i}.tlog"
+        assert tlog.is_file() and tlog.stat().st_size > 1000
+        assert (run_dir / f"companion{i}.json").is_file()
+    assert (run_dir / "tlogs" / "ground_truth.json").is_file()
+    mon = (run_dir / "monitor.log").read_text()
+    assert "companion" in mon or "sys 1" in mon  # the ground monitor saw the swarm
+
+
+def test_run_config_rewrites_ports_history_and_scenario(tmp_path: Path) -> None:
+    dst = tmp_path / "swarm.toml"
+    scen = REPO / "companion" / "configs" / "demo_scenario.toml"
+    write_run_config(DEFAULT_CONFIG, dst, 1000, tmp_path, scen)
+    cfg = load_config(dst)
+    assert cfg.drone(1).vehicle == "udpin:127.0.0.1:15540"
+    assert cfg.drone(5).peer == ("127.0.0.1", 16544)
+    assert cfg.gcs == "udpout:127.0.0.1:15550"
+    assert cfg.history_dir == tmp_path / "history" and cfg.scenario == scen
+
+
+def test_taken_port_gives_a_clear_error() -> None:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    try:
+        with pytest.raises(ToolError, match="in use"):
+            choose_offset(1, port - 14540)
+    finally:
+        s.close()
+
+
+def test_bad_arguments_are_one_line_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["--speedup", "0"]) == 2
+    assert "--speedup" in capsys.readouterr().err
+    assert main(["--config", str(tmp_path / "none.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[swarm]\nkey = 3\n")
+    assert main(["--config", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "swarm.key" in err and len(err.strip().splitlines()) == 1
