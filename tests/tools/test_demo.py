@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from companion.config import load_config
-from tools.demo import DEFAULT_CONFIG, choose_offset, main, write_run_config
 from tools._cli import ToolError
+from tools.demo import DEFAULT_CONFIG, choose_offset, main, write_run_config
 
 REPO = Path(__file__).resolve().parents[2]
 
