@@ -202,7 +202,8 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         )
     w0, w1 = req["window"]
     delivery = max(arrivals) if arrivals else None
-    success = bool(plan["done"]) and delivered == n
+    hard = [d["sysid"] for d in truth.get("drones", []) if d.get("hard_failure_s") is not None]
+    success = bool(plan["done"]) and delivered == n and not hard
     simultaneous = bool(arrivals) and (max(arrivals) - min(arrivals) <= 60.0)
     on_time = success and delivery is not None and w0 <= delivery <= w1 and simultaneous
     rounds = [r for c in comps.values() for r in c.get("rounds", [])]
@@ -222,6 +223,7 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         "drones": per_drone,
         "rounds": rounds,
         "t0_vehicle_s": t0,
+        "hard_failures": hard,
     }
 
 
@@ -325,6 +327,8 @@ def _run(args: argparse.Namespace) -> int:
                 "--listen",
                 f"udpin:127.0.0.1:{gcs}",
                 "--plain",
+                "--duration",
+                str(args.timeout + 120.0),
             ],
             run_dir / "monitor.log",
             relay=False,
@@ -369,6 +373,8 @@ def _run(args: argparse.Namespace) -> int:
                 str(run_dir / "tlogs"),
                 "--status-every",
                 "10",
+                "--duration",
+                str((args.timeout + 60.0) * args.speedup),
             ],
             run_dir / "sitl_mock.log",
             relay=True,

@@ -240,6 +240,7 @@ class Companion:
         self.flight_id = f"req{cfg.request.request_id}-d{drone_id}"
         self.exit_code = 1
         self._tasks: set[asyncio.Task[None]] = set()
+        self._compose_error = ""
 
     # ================================================================== lifecycle
     def stop(self) -> None:
@@ -655,8 +656,12 @@ class Companion:
                 plan, self.drone_id, self.statuses, self.model_predictions, v_now
             )
         except ValueError as exc:
-            self.say(f"drone {self.drone_id}: composition failed: {exc}")
+            if str(exc) != self._compose_error:
+                self._compose_error = str(exc)
+                self.say(f"drone {self.drone_id}: composition failed: {exc}")
+                self._statustext(f"D{self.drone_id} no plan: {exc}"[:50])
             return
+        self._compose_error = ""
         self.plan = nxt
         self._last_plan = -1e9
         if nxt.done:
