@@ -8,6 +8,9 @@ Interface (units: seconds)
     (the better model: a small MLP with weight decay that also sees the elapsed time
     ``t_s`` of each vector, i.e. seconds since the feature window's origin, which the companion
     sets at take-off).
+``History.from_vectors(vectors, now_s=..., onset_s=None, ended=False)``
+    The current flight so far (new history) or a stored flight (old history) as labelled
+    history; without a detected failure its time to failure is a lower bound (censored).
 ``predictor.train(old, new=None, weight=1.0, epochs=..., epoch_offset=0) -> TrainResult``
     Weighted continual training: the rows of ``new`` count ``weight`` times (a sample weight,
     exactly equivalent to the paper's repetition; ``duplicate=True`` repeats rows instead).
@@ -28,6 +31,7 @@ Interface (units: seconds)
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -129,6 +133,33 @@ class History:
     def from_flights(cls, flights: Sequence[Flight]) -> History:
         """Whole flights, one segment each."""
         return concat([cls.from_flight(f, segment=i) for i, f in enumerate(flights)])
+
+    @classmethod
+    def from_vectors(
+        cls,
+        vectors: Sequence[FeatureVector],
+        *,
+        now_s: float,
+        onset_s: float | None = None,
+        ended: bool = False,
+    ) -> History:
+        """A live or stored flight as labelled history (what the companion trains on).
+
+        Parameters
+        ----------
+        vectors : the flight's vectors so far (``t_s`` since take-off), oldest first.
+        now_s : current time on the same clock (the flight's end if ``ended``).
+        onset_s : failure onset if one has been detected, else ``None``.
+        ended : ``True`` for a finished flight (then uptime after an onset is exact).
+
+        Labels follow :func:`companion.features.pipeline.flight_labels` with ``reveal_s =
+        now_s``: no failure yet -> time to failure ``>= now_s - t`` (lower bound), uptime
+        unknown; a detected onset -> exact time to failure, uptime a lower bound until ``ended``.
+        """
+        t, x = stack(vectors)
+        end = float(now_s) if ended else math.inf
+        flight = Flight("current", "", t, x, end, onset_s)
+        return cls.from_flight(flight, reveal_s=float(now_s))
 
     @classmethod
     def unlabelled(cls, vectors: Sequence[FeatureVector]) -> History:

@@ -160,3 +160,15 @@ def test_concat_keeps_segments_distinct() -> None:
     a, b = History.from_flight(synthetic_flight(1)), History.from_flight(synthetic_flight(2))
     c = concat([a, History.empty(), b])
     assert c.n == a.n + b.n and np.unique(c.segment).tolist() == [0, 1]
+
+
+def test_history_from_live_vectors_is_censored_until_known() -> None:
+    vecs = synthetic_flight(5).vectors()[:20]  # t = 1..20
+    live = History.from_vectors(vecs, now_s=20.0)
+    assert (live.kind[:, 0] == LABEL_LOWER).all() and (live.kind[:, 1] == LABEL_UNKNOWN).all()
+    assert live.y[0, 0] == 19.0
+    failing = History.from_vectors(vecs, now_s=20.0, onset_s=15.0)
+    assert (failing.kind[:, 0] == LABEL_EXACT).all() and failing.y[0, 0] == 14.0
+    assert (failing.kind[:, 1] == LABEL_LOWER).all() and failing.y[0, 1] == 5.0
+    done = History.from_vectors(vecs, now_s=20.0, onset_s=15.0, ended=True)
+    assert (done.kind == LABEL_EXACT).all() and done.y[19, 1] == 0.0
