@@ -4,9 +4,12 @@ real sitl-mock, companion and groundlink subprocesses), its report, ports and er
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -123,3 +126,59 @@ def test_bad_arguments_are_one_line_errors(
     assert main(["--config", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "swarm.key" in err and len(err.strip().splitlines()) == 1
+
+
+def _children(parent: int) -> list[int]:
+    pids = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat", encoding="utf-8") as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[1]) == parent and fields[0] != "Z":
+            pids.append(int(d))
+    return pids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="utf-8") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc to look for leftovers")
+def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
+    (tmp_path / "scenario.toml").write_text(SCENARIO)
+    cfg = tmp_path / "swarm.toml"
+    cfg.write_text(CONFIG)
+    run_dir = tmp_path / "interrupted"
+    argv = [sys.executable, "-m", "tools.demo", "--config", str(cfg), "--scenario",
+            str(tmp_path / "scenario.toml"), "--speedup", "5", "--timeout", "90",
+            "--run-dir", str(run_dir)]  # fmt: skip
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         cwd=REPO)  # fmt: skip
+    assert p.stdout is not None
+    seen = []
+    deadline = time.monotonic() + 60.0
+    for line in p.stdout:
+        seen.append(line)
+        if "flying" in line or time.monotonic() > deadline:
+            break
+    assert any("flying" in ln for ln in seen), seen
+    kids = _children(p.pid)
+    assert len(kids) >= 4  # monitor, two companions, the mock
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 130, out[-2000:]
+    assert "DELIVERY REPORT" in out  # whatever was done is still reported
+    assert (run_dir / "report.json").is_file()
+    end = time.monotonic() + 10.0
+    while any(_alive(k) for k in kids) and time.monotonic() < end:
+        time.sleep(0.2)
+    assert [k for k in kids if _alive(k)] == []
