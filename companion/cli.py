@@ -34,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
                      " heuristic, lookaheadK, exhaustive, optimal)")  # fmt: skip
     run.add_argument("--vehicle", metavar="CONN", help="override this drone's vehicle connection"
                      " string (udpin:H:P, udpout:H:P, tcp:H:P)")  # fmt: skip
+    run.add_argument("--sign-key", metavar="HEX", help="MAVLink 2 signing key of the vehicle "
+                     "link, 64 hex digits (overrides swarm.sign_key)")  # fmt: skip
     run.add_argument("--run-dir", type=Path, metavar="DIR",
                      help="write companion<ID>.json (this companion's report) here")  # fmt: skip
     run.add_argument("--timeout", type=float, metavar="S", help="give up after S wall seconds")
@@ -49,6 +51,17 @@ async def _run(args: argparse.Namespace) -> int:
     from companion.config import load_config
 
     cfg = load_config(args.config)
+    if args.sign_key is not None:
+        import dataclasses
+
+        from companion.config import ConfigError
+        from companion.link.codec import SigningError, parse_sign_key
+
+        try:
+            parse_sign_key(args.sign_key)
+        except SigningError as exc:
+            raise ConfigError(f"--sign-key: {exc}") from None
+        cfg = dataclasses.replace(cfg, sign_key_hex=args.sign_key)
     if args.composer is not None:
         from companion.config import ConfigError, check_composer
 

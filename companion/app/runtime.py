@@ -107,6 +107,7 @@ PEER_STALE_S = 4.0
 LINGER_S = 2.5
 TRAIN_EPOCHS = 10
 NEW_HISTORY_WEIGHT = 2.0
+MAX_OLD_ROWS = 5000
 
 
 @dataclass
@@ -140,6 +141,33 @@ class Counters:
 
 def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
+
+
+def old_history(store: FlightHistory) -> History:
+    """Earlier flights' vectors from the store, labelled: time to the flight's recorded soft
+    failure (exact), else a lower bound (the flight ended without one)."""
+    table = store.old_history(FEATURES)
+    if len(table) == 0:
+        return History.empty()
+    onset: dict[str, float] = {}
+    for lab in store.labels("old", kind="soft_failure"):
+        onset.setdefault(lab.flight_id, lab.t_s)
+    flights = sorted(set(table.flight_id))
+    seg = np.asarray([flights.index(f) for f in table.flight_id], dtype=np.int64)
+    n = len(table)
+    y = np.zeros((n, 2))
+    kind = np.full((n, 2), LABEL_UNKNOWN, dtype=np.int64)
+    for k, f in enumerate(flights):
+        rows = seg == k
+        t = table.t_s[rows]
+        if f in onset:
+            y[rows, 0] = np.maximum(0.0, onset[f] - t)
+            kind[rows, 0] = LABEL_EXACT
+        else:
+            y[rows, 0] = np.maximum(0.0, t.max() - t)
+            kind[rows, 0] = LABEL_LOWER
+    keep = slice(max(0, n - MAX_OLD_ROWS), n)  # bound the training time
+    return History(table.x[keep], table.t_s[keep], seg[keep], y[keep], kind[keep])
 
 
 class _GcsProto(asyncio.DatagramProtocol):
@@ -241,6 +269,7 @@ class Companion:
         self.exit_code = 1
         self._tasks: set[asyncio.Task[None]] = set()
         self._compose_error = ""
+        self.old: History = History.empty()
 
     # ================================================================== lifecycle
     def stop(self) -> None:
@@ -255,6 +284,9 @@ class Companion:
             cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id
         )
         resumed = not self.history.begin_flight(self.flight_id, time.time())
+        self.old = old_history(self.history)
+        if self.old.n:
+            self.say(f"drone {self.drone_id}: {self.old.n} feature vectors of old history")
         if resumed:
             self.say(f"drone {self.drone_id}: resuming flight {self.flight_id} from history")
         rate = cfg.telemetry_hz
@@ -417,7 +449,9 @@ class Companion:
                 self.say(f"drone {self.drone_id}: {text}")
                 self._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
                 if self.history is not None:
-                    self.history.set_label(c.onset_vehicle_s, "soft_failure", c.multiplier)
+                    origin = self.window.origin_s if self.window is not None else None
+                    at = c.onset_vehicle_s - (origin or 0.0)
+                    self.history.set_label(at, "soft_failure", c.multiplier)
 
     # ================================================================== peers
     def _on_round(self, ev: RoundEvent) -> None:
@@ -504,7 +538,7 @@ class Companion:
                 model.set_weights([w.astype(np.float64) for w in ev.weights])
             if h is not None:
                 with contextlib.suppress(ValueError):
-                    model.train(History.empty(), h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
+                    model.train(self.old, h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
             return [w.astype(np.float32) for w in model.get_weights()]
 
         try:
@@ -693,7 +727,10 @@ class Companion:
             and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
         ):
             if self.window is None:
-                self.window = FeatureWindow(origin_s=v.vehicle_s)
+                # origin: mission time 0 (in the plan), so a restarted companion keeps the
+                # same time base in the history
+                t0 = self.plan.t0_vehicle_s
+                self.window = FeatureWindow(origin_s=t0 if t0 is not None else v.vehicle_s)
             self.pilot.start_leg(leg, v.vehicle_s, v)
             self.leg_times.append({"leg": leg.index, "start_vehicle_s": v.vehicle_s})
             if self.history is not None:

@@ -4,6 +4,7 @@ online soft-failure confirmation from energy, and the leader's mission logic."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -196,3 +197,26 @@ def test_plan_dataclass_state() -> None:
     p = Plan(1, (), 0, 0.0, (100.0,) * 3, (0,), (), None)
     s = p.state(REQ)
     assert s.node_id == 0 and s.battery_pct == (100.0, 100.0, 100.0) and p.current is None
+
+
+def test_old_history_is_labelled_from_the_store(tmp_path: Path) -> None:
+    from companion.app.runtime import old_history
+    from companion.features.pipeline import FEATURES, LABEL_EXACT, LABEL_LOWER
+    from companion.store.history import FlightHistory
+
+    with FlightHistory.open(tmp_path / "d.sqlite", 1) as h:
+        for flight, fail in (("a", 5.0), ("b", None)):
+            h.begin_flight(flight, 0.0)
+            for t in range(1, 11):
+                h.add_features(float(t), [float(t)] * len(FEATURES), names=FEATURES)
+            if fail is not None:
+                h.set_label(fail, "soft_failure", 1.5)
+        h.begin_flight("now", 0.0)
+        h.add_features(1.0, [0.0] * len(FEATURES), names=FEATURES)
+        old = old_history(h)
+    assert old.n == 20 and set(old.segment.tolist()) == {0, 1}
+    a = old.segment == 0
+    assert old.kind[a, 0].tolist() == [LABEL_EXACT] * 10
+    assert old.y[a, 0].tolist() == [4.0, 3.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    b = old.segment == 1
+    assert old.kind[b, 0].tolist() == [LABEL_LOWER] * 10 and old.y[b, 0][0] == 9.0

@@ -118,6 +118,8 @@ def test_cli_check_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "drone 7 is not in the file" in capsys.readouterr().err
     assert main(["run", "--config", str(good), "--drone", "1", "--composer", "x"]) == 2
     assert "--composer" in capsys.readouterr().err
+    assert main(["run", "--config", str(good), "--drone", "1", "--sign-key", "abc"]) == 2
+    assert "--sign-key" in capsys.readouterr().err
     assert main(["check", "--config", str(tmp_path / "missing.toml")]) == 2
     assert "cannot read" in capsys.readouterr().err
     with pytest.raises(SystemExit) as ex:
