@@ -59,6 +59,7 @@ from companion.app.protocol import (
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
+from companion.core.compose.base import degradation_from_prediction
 from companion.core.energy import PROFILES
 from companion.core.severity import (
     FailurePrediction,
@@ -779,23 +780,33 @@ class Companion:
         self._send_gcs(mavlink2.MAVLink_statustext_message(severity, raw))
 
     def severities(self) -> tuple[float, float]:
-        """This drone's DLS and the swarm's SLS on the current leg (0 when none predicted)."""
+        """This drone's DLS and the swarm's SLS on the current leg, as the composer computed
+        them (base speed, the battery and predictions the leg was composed from; 0 if none)."""
         leg = self.plan.current
-        if leg is None or not leg.predictions:
+        if leg is None or not leg.predictions or self.plan.done:
             return 0.0, 0.0
+        dist = sum(d * v for d, v in leg.phases)
+        vb = self.profile.base_speed_m_s
         sev = []
-        dist = sum(d * s for d, s in leg.phases)
-        speed = leg.phases[0][1]
         mine = 0.0
         for i, d in enumerate(self.cfg.drone_ids):
             p = leg.predictions[i] if i < len(leg.predictions) else None
-            fp = None if p is None or p[1] <= 0 else FailurePrediction(max(0.0, p[0]), p[1])
-            s = drone_severity(
-                d, self.profile, self.cfg.request.packages_kg[i], speed, dist, 100.0, fp
+            if p is None or p[1] <= 0.0:
+                continue
+            payload = self.cfg.request.packages_kg[i]
+            battery = self.plan.state_battery_pct[i]
+            deg = degradation_from_prediction(
+                self.profile, payload, battery, 0.0, FailurePrediction(max(0.0, p[0]), p[1])
             )
-            sev.append(s)
-            if d == self.drone_id:
-                mine = s.dls
+            assert deg is not None
+            s = drone_severity(
+                d, self.profile, payload, vb, dist, battery,
+                FailurePrediction(max(0.0, deg.onset_s), 1.0), multiplier_hint=deg.multiplier,
+            )  # fmt: skip
+            if s.failure_in_segment:
+                sev.append(s)
+                if d == self.drone_id:
+                    mine = s.dls
         return mine, sls(sev)
 
     def acted_prediction(self) -> tuple[float, float] | None:
