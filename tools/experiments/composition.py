@@ -78,6 +78,8 @@ def _row(r: MissionResult) -> dict[str, Any]:
         "reason": r.reason,
         "legs": len(r.legs),
         "stops": r.stops,
+        "infeasible_legs": sum(1 for leg in r.legs if not leg.feasible),
+        "decisions": " ".join(leg.decision.value for leg in r.legs),
         "route": " ".join(map(str, r.route)),
     }
 
@@ -209,9 +211,13 @@ def compare(rows: Sequence[dict[str, Any]], a: str, b: str) -> dict[str, Any]:
     db = {r["request_id"]: r["delivery_s"] for r in rows if r["approach"] == b and r["success"]}
     both = sorted(set(da) & set(db))
     later = [i for i in both if da[i] > db[i] + 0.5]
+    risky = {
+        r["request_id"] for r in rows if r["approach"] == b and r.get("infeasible_legs", 0) > 0
+    }
     return {
         "both_delivered": len(both),
         f"{a}_later_than_{b}_by_more_than_0.5s": len(later),
+        f"of_which_{b}_flew_below_the_reserve": sum(1 for i in later if i in risky),
         "worst_excess_s": round(max((da[i] - db[i] for i in both), default=0.0), 3),
         "mean_delivery_s": {
             a: round(sum(da[i] for i in both) / len(both), 3) if both else 0.0,
@@ -243,6 +249,8 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
         "reason",
         "legs",
         "stops",
+        "infeasible_legs",
+        "decisions",
         "route",
     ]
     with path.open("w", newline="", encoding="utf-8") as fh:
