@@ -34,6 +34,7 @@ def swarm_toml(
     scenario: Path | None = None,
     history_dir: Path,
     cruise_alt_m: float = 10.0,
+    sign_key: str | None = None,
 ) -> str:
     """A swarm configuration (placeholder addresses; the harness overrides them)."""
     lines = [
@@ -48,6 +49,8 @@ def swarm_toml(
     ]
     if scenario is not None:
         lines.append(f'scenario = "{scenario}"')
+    if sign_key is not None:
+        lines.append(f'sign_key = "{sign_key}"')
     lines += [
         "[request]",
         "source = 0",
@@ -87,7 +90,10 @@ class LiveRun:
 class Harness:
     """Start the mock, the companions, run them to completion (bounded)."""
 
-    def __init__(self, tmp: Path, n: int, scenario: Path, speedup: float) -> None:
+    def __init__(
+        self, tmp: Path, n: int, scenario: Path, speedup: float, sign_key: str | None = None
+    ) -> None:
+        self.sign_key = sign_key
         self.tmp = tmp
         self.n = n
         self.scenario = scenario
@@ -102,6 +108,8 @@ class Harness:
                 str(self.scenario), "--speedup", str(self.speedup), "--base-port", "9",
                 "--gcs", "none", "--record", str(self.tmp / "tlogs"), "--status-every", "0",
                 "--duration", "5000"]  # fmt: skip
+        if self.sign_key is not None:
+            argv += ["--sign-key", self.sign_key]
         env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
         self.mock = subprocess.Popen(
             argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env,
@@ -176,7 +184,7 @@ async def run_live(
 ) -> LiveRun:
     """Run a whole delivery live; ``during`` may kill/restart companions meanwhile."""
     cfg = loads_config(cfg_text, "test.toml", tmp)
-    h = Harness(tmp, len(cfg.drones), scenario, speedup)
+    h = Harness(tmp, len(cfg.drones), scenario, speedup, cfg.sign_key_hex)
     t0 = time.monotonic()
     h.start_mock()
     comps: dict[int, Companion] = {}

@@ -94,15 +94,17 @@ payload_kg = 0.4
 """
 
 
-async def test_vehicle_link_loss_mid_segment_reconnects_and_flight_continues(
+async def test_signed_vehicle_link_loss_mid_segment_reconnects_and_flight_continues(
     tmp_path: Path,
 ) -> None:
     speedup = 5.0
     scenario = tmp_path / "scenario.toml"
     # a 5 s (wall) link loss, i.e. 25 simulated seconds, while the drones cruise
     scenario.write_text(SCENARIO_LINK.format(start=40.0, end=40.0 + 5.0 * speedup))
+    # the vehicle link is MAVLink 2 signed: recovery must resume the signed stream
+    key = "a1" * 32
     cfg = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp_path / "h",
-                     predictor="model")  # fmt: skip
+                     predictor="model", sign_key=key)  # fmt: skip
     seen: dict[str, object] = {}
 
     async def during(
@@ -116,6 +118,9 @@ async def test_vehicle_link_loss_mid_segment_reconnects_and_flight_continues(
     run = await run_live(tmp_path, cfg, scenario, speedup=speedup, timeout_s=60.0, during=during)
     c1 = run.companions[1]
     assert seen["stage_at_loss"] is Stage.CRUISE, run.lines[-20:]
+    assert c1.link is not None and c1.link.endpoint.config.sign_key_hex == key
+    st = c1.link.endpoint.stats
+    assert st.frames_in > 100 and st.bad_signature == 0 and st.unsigned_rejected == 0
     assert c1.counters.link_lost == 1 and c1.counters.link_recovered == 1
     plan = run.plan()
     assert plan["done"] and c1.legs_done == 1
