@@ -18,6 +18,7 @@ from companion.core.compose.base import (
     NoFailurePredictor,
     Predictor,
     SpeedPhase,
+    expected_route,
 )
 from companion.core.compose.baseline import BaselineComposer
 from companion.core.compose.exhaustive import ExhaustiveComposer
@@ -76,5 +77,6 @@ __all__ = [
     "OptimalComposer",
     "Predictor",
     "SpeedPhase",
+    "expected_route",
     "make_composer",
 ]

@@ -218,6 +218,22 @@ class NoFailurePredictor:
         return (None,) * len(state.battery_pct)
 
 
+def expected_route(
+    composer: Composer, predictor: Predictor, state: MissionState, max_legs: int = 1000
+) -> list[Leg]:
+    """The whole route the composer expects from ``state``: the same ``next_leg`` calls, each
+    state advanced as the leg expects (for display and planning; the live loop re-plans at every
+    node with the real state). Stops early if ``max_legs`` is reached."""
+    legs: list[Leg] = []
+    while not state.at_destination and len(legs) < max_legs:
+        leg = composer.next_leg(state, predictor.predict(state))
+        legs.append(leg)
+        state = state.after_leg(
+            leg, leg.expected_arrival_s, leg.expected_node_s, leg.expected_battery_pct
+        )
+    return legs
+
+
 # --- prediction <-> degradation --------------------------------------------------------------
 
 

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from companion.core.compose import (
     CompositionError,
     ExhaustiveComposer,
     MissionState,
+    NoFailurePredictor,
     OptimalComposer,
+    expected_route,
 )
-from companion.core.compose.base import Composer, Degradation
+from companion.core.compose.base import Degradation
 from companion.core.energy import PAPER_PROFILE as P
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
 from companion.core.sim import FailureModel, ScenarioPredictor, draw_scenario, run_mission
@@ -29,17 +33,13 @@ def _diamond(pads_b: int, pads_c: int) -> SkywayNetwork:
     return SkywayNetwork(nodes, segs)
 
 
-def _expected_delivery(composer: Composer, state: MissionState) -> float:
-    n = len(state.battery_pct)
-    while not state.at_destination:
-        leg = composer.next_leg(state, (None,) * n)
-        state = state.after_leg(
-            leg,
-            state.time_s + leg.wait_before_s + leg.travel_s,
-            leg.expected_node_s,
-            leg.expected_battery_pct,
-        )
-    return state.time_s
+def test_expected_route_reaches_the_destination() -> None:
+    net = _diamond(pads_b=1, pads_c=5)
+    state = MissionState.start(request(0, 3, (0.4,) * 5))
+    for comp in (ExhaustiveComposer(net, P), OptimalComposer(net, P)):
+        legs = expected_route(comp, NoFailurePredictor(), state)
+        assert legs[0].from_node == 0 and legs[-1].to_node == 3
+        assert all(a.to_node == b.from_node for a, b in itertools.pairwise(legs))
 
 
 def test_exhaustive_prefers_the_route_with_more_pads() -> None:
