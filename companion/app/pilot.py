@@ -4,7 +4,10 @@ Per leg: wait ``wait_before_s`` (vehicle time) -> ARM -> NAV_TAKEOFF to the crui
 DO_CHANGE_SPEED + DO_REPOSITION to each node of the path in turn (inner nodes are overflown:
 the next node is commanded once the drone is within ``overfly_m``) -> NAV_LAND on the last
 node's pad. The speed follows the leg's phases (the second phase's DO_CHANGE_SPEED is sent when
-the first phase's duration has elapsed since the cruise began). Commands are re-sent when the
+the first phase's duration has elapsed since the cruise began). :meth:`Pilot.start_hop` lifts a
+charged drone off its pad and lands it again next to it, which frees the pad for a drone waiting
+at the node (pads are first come, first served; a charged drone otherwise keeps its pad until it
+leaves). Commands are re-sent when the
 vehicle does not do what was asked within ``resend_wall_s`` of wall time (after a link loss,
 a refused command, a restart of the companion); a leg can be resumed mid-air.
 
@@ -35,6 +38,10 @@ class Stage(enum.Enum):
     LANDED = "landed"
 
 
+HOP_ALT_M = 3.0
+"""Height of a pad-clearing hop."""
+
+
 class Pilot:
     """Drives the vehicle through legs."""
 
@@ -59,6 +66,9 @@ class Pilot:
         self._last_sent_wall: float = -1e9
         self._phase_idx = 0
         self._force = True
+        self.hopping = False
+        self.hops = 0
+        self._last_step_s: float | None = None
         self.log: list[str] = []
 
     # ------------------------------------------------------------------ control
@@ -82,6 +92,15 @@ class Pilot:
         self.stage = Stage.CRUISE
         self.cruise_start_vehicle_s = vehicle_s
         self.waypoint = self._nearest_waypoint(view)
+
+    def start_hop(self) -> None:
+        """Lift off the pad and land again at the same node (frees the pad)."""
+        if self.leg is None or self.busy:
+            return
+        self.hopping = True
+        self.hops += 1
+        self.stage = Stage.ARM
+        self._force = True
 
     def command_failed(self) -> None:
         """A command finally failed: re-send at the next step."""
@@ -156,7 +175,11 @@ class Pilot:
             else:
                 return []
         if self.stage is Stage.TAKEOFF:
-            if not view.on_ground and view.rel_alt_m >= self.cruise_alt_m - 1.5:
+            target = HOP_ALT_M if self.hopping else self.cruise_alt_m
+            if self.hopping and not view.on_ground and view.rel_alt_m >= target - 0.5:
+                self.stage = Stage.LAND
+                self._force = True
+            elif not view.on_ground and view.rel_alt_m >= target - 1.5:
                 self.stage = Stage.CRUISE
                 self.cruise_start_vehicle_s = vehicle_s
                 self._force = True
@@ -165,14 +188,19 @@ class Pilot:
                 self._force = True
                 return []
             elif view.on_ground and self._due(wall_s):
-                return [cmds.takeoff(self.cruise_alt_m)]
+                return [cmds.takeoff(target)]
             else:
                 return []
         if self.stage is Stage.CRUISE:
             last = len(leg.path) - 1
             out: list[cmds.CommandSpec] = []
             d = self._dist_to(view, leg.path[self.waypoint])
-            if self.waypoint < last and d < self.overfly_m:
+            # overfly radius: at least overfly_m, more when the steps are far apart in vehicle
+            # time (a sped-up vehicle), so an inner node is not missed between two steps
+            dt = 0.0 if self._last_step_s is None else max(0.0, vehicle_s - self._last_step_s)
+            radius = max(self.overfly_m, 1.5 * view.groundspeed_m_s * dt)
+            self._last_step_s = vehicle_s
+            if self.waypoint < last and d < radius:
                 self.waypoint += 1
                 self._force = True
             elif self.waypoint == last and d < 3.0 and view.groundspeed_m_s < 1.0:
@@ -193,7 +221,10 @@ class Pilot:
         if self.stage is Stage.LAND:
             if view.on_ground:
                 self.stage = Stage.LANDED
-                self.landed_vehicle_s = vehicle_s
+                if self.hopping:
+                    self.hopping = False  # the leg's landing time stays as it was
+                else:
+                    self.landed_vehicle_s = vehicle_s
                 return []
             descending = view.climb_m_s < -0.2
             if self._force or (not descending and self._due(wall_s)):

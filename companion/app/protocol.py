@@ -46,6 +46,7 @@ class Status:
     hard_failed: bool = False
     link_up: bool = True
     landed_at_s: float | None = None
+    charging: bool = False
 
 
 @dataclass(frozen=True)
@@ -177,6 +178,7 @@ def decode_status(data: bytes) -> Status:
             bool(d.get("hard_failed", False)),
             bool(d.get("link_up", True)),
             None if d.get("landed_at_s") is None else float(d["landed_at_s"]),
+            bool(d.get("charging", False)),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

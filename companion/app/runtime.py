@@ -270,6 +270,8 @@ class Companion:
         self.exit_code = 1
         self._tasks: set[asyncio.Task[None]] = set()
         self._compose_error = ""
+        self._charged_for: int | None = None
+        self._hopped_for: int | None = None
         self.old: History = History.empty()
 
     # ================================================================== lifecycle
@@ -605,6 +607,7 @@ class Companion:
         node = self.peer.node if self.peer is not None else None
         if node is not None and node.is_leader and v.vehicle_s is not None:
             self._lead(wall)
+        self._clear_pad()
         self._fly(wall)
         if wall - self._last_status >= STATUS_EVERY_S:
             self._last_status = wall
@@ -628,7 +631,9 @@ class Companion:
                 self.plan.current.path[-1] == self.cfg.request.destination_node
             )
             full = v.battery_pct is not None and v.battery_pct >= 99.0 and not v.charging
-            ready = at_dest or full
+            if full:
+                self._charged_for = self.legs_done  # latched: a pad hop does not undo it
+            ready = at_dest or self._charged_for == self.legs_done
         c = self.watch.confirmed
         pred = None
         if self.last_prediction is not None:
@@ -645,8 +650,38 @@ class Companion:
             v.emergency,
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
+            v.charging,
         )
         self.status_wall[self.drone_id] = time.monotonic()
+
+    def _clear_pad(self) -> None:
+        """Charged and another drone at this node waits for a pad: hop off ours (once)."""
+        k = self.legs_done
+        if (
+            self._charged_for != k
+            or self._hopped_for == k
+            or self.pilot.busy
+            or self.pilot.leg is None
+            or not self.view.on_ground
+            or self.plan.done
+        ):
+            return
+        live = set(self._live())
+        waiting = [
+            s.drone_id
+            for s in self.statuses.values()
+            if s.drone_id != self.drone_id
+            and s.drone_id in live
+            and s.legs_done == k
+            and s.phase in ("landed", "idle")
+            and not s.ready
+            and not s.charging
+            and 0.0 <= s.battery_pct < 99.0
+        ]
+        if waiting:
+            self._hopped_for = k
+            self.pilot.start_hop()
+            self.say(f"drone {self.drone_id}: charged; clearing the pad for drone {waiting[0]}")
 
     def _live(self) -> list[int]:
         now = time.monotonic()

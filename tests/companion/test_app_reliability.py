@@ -133,3 +133,24 @@ async def test_signed_vehicle_link_loss_mid_segment_reconnects_and_flight_contin
     assert len(gaps) == 1 and 3.0 <= gaps[0].end_s - gaps[0].start_s <= 8.0
     d1 = next(d for d in run.truth["drones"] if d["sysid"] == 1)
     assert d1["hard_failure_s"] is None
+
+
+async def test_one_pad_stop_charges_first_come_first_served_and_completes(
+    tmp_path: Path,
+) -> None:
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(SCENARIO_3)
+    # 0 -> 97 -> 122: node 97 has a single charging pad for the three drones
+    cfg = swarm_toml(3, (0.3, 0.5, 0.4), 122, (300.0, 900.0), history_dir=tmp_path / "h",
+                     predictor="model")  # fmt: skip
+    run = await run_live(tmp_path, cfg, scenario, speedup=30.0, timeout_s=75.0)
+    plan = run.plan()
+    assert plan["done"], run.lines[-30:]
+    assert [leg["path"][-1] for leg in plan["legs"]] == [97, 122]
+    assert all(c.legs_done == 2 for c in run.companions.values())
+    assert all(code == 0 for code in run.codes.values()), run.codes
+    assert sum(c.pilot.hops for c in run.companions.values()) >= 2  # two pads handed over
+    for d in run.truth["drones"]:
+        at_97 = [e for e in d["charging"] if e["node"] == 97]
+        assert any(e["event"] == "full" for e in at_97), d["charging"]
+        assert d["hard_failure_s"] is None

@@ -220,3 +220,25 @@ def test_old_history_is_labelled_from_the_store(tmp_path: Path) -> None:
     assert old.y[a, 0].tolist() == [4.0, 3.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     b = old.segment == 1
     assert old.kind[b, 0].tolist() == [LABEL_LOWER] * 10 and old.y[b, 0][0] == 9.0
+
+
+def test_pilot_pad_hop_lifts_off_and_lands_without_a_new_leg() -> None:
+    leg = PlannedLeg(0, (0, 2), ((60.0, 29.0),), 0.0, "maintain", "r", 60.0)
+    n2 = NET.node(2)
+    v = _view()
+    v.lat_deg, v.lon_deg = n2.lat_deg, n2.lon_deg
+    p = Pilot(NET)
+    p.start_leg(leg, 100.0, v)  # already on the end pad
+    assert _stage(p) is Stage.LANDED and p.landed_vehicle_s == 100.0
+    p.start_hop()
+    assert p.busy and p.hops == 1
+    assert [c.command for c in p.step(v, 101.0, 0.0)] == [MAV_CMD_COMPONENT_ARM_DISARM]
+    v.armed = True
+    cmds = p.step(v, 102.0, 0.1)
+    assert [c.command for c in cmds] == [MAV_CMD_NAV_TAKEOFF] and cmds[0].params[6] == 3.0
+    v.landed_state, v.rel_alt_m = M.MAV_LANDED_STATE_IN_AIR, 2.8
+    assert [c.command for c in p.step(v, 104.0, 0.2)] == [MAV_CMD_NAV_LAND]
+    v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
+    p.step(v, 110.0, 0.3)
+    assert _stage(p) is Stage.LANDED and not p.hopping
+    assert p.landed_vehicle_s == 100.0  # the leg's landing time is kept
