@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 
 class ToolError(Exception):
@@ -21,6 +21,25 @@ class SubcommandModule(Protocol):
     def add_arguments(self, parser: argparse.ArgumentParser) -> None: ...
 
     def run(self, args: argparse.Namespace) -> int: ...
+
+
+def float_list(text: str) -> list[float]:
+    """``argparse`` type for comma-separated numbers (``"0,0.5,1"``)."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from None
+
+
+def tool_parser(prog: str, doc: str | None) -> tuple[argparse.ArgumentParser, Any]:
+    """A parser for ``python -m tools.<name>`` with required sub-commands; returns (parser, sub)."""
+    parser = argparse.ArgumentParser(
+        prog=prog, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    return parser, sub
 
 
 def run_guarded(fn: Callable[[], int], prog: str) -> int:

@@ -22,16 +22,7 @@ from companion.core.energy import (
     m_s_to_kmh,
     min_energy_speed_m_s,
 )
-from tools._cli import ToolError, run_guarded
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
-        ) from None
+from tools._cli import ToolError, float_list, run_guarded, tool_parser
 
 
 def _curve(args: argparse.Namespace) -> int:
@@ -94,12 +85,7 @@ def _curve(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``tools.energy`` argument parser."""
-    parser = argparse.ArgumentParser(
-        prog="python -m tools.energy",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = tool_parser("python -m tools.energy", __doc__)
     c = sub.add_parser("curve", help="plot energy per metre against speed")
     c.add_argument("--profile", default="paper", help="drone profile: paper or phantom3")
     c.add_argument("--out", required=True, help="PNG file to write")
@@ -109,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--points", type=int, default=101)
     c.add_argument(
         "--payloads",
-        type=_floats,
+        type=float_list,
         default=[0.0, 0.5, 1.0, 1.5, 2.0, 2.5],
         help="comma-separated payloads in kg (default 0,0.5,1,1.5,2,2.5)",
     )

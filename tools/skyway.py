@@ -32,7 +32,7 @@ from companion.core.skyway import (
     network_or_default,
 )
 from companion.paths import data_dir
-from tools._cli import ToolError, run_guarded
+from tools._cli import ToolError, float_list, run_guarded, tool_parser
 
 # Karduni cities: file name and UTM zone of its coordinates.
 KARDUNI = {"surat": ("Surat_Edgelist.csv", 43), "quanzhou": ("Quanzhou_Edgelist.csv", 50)}
@@ -78,15 +78,6 @@ def _build(args: argparse.Namespace) -> int:
     out.write_text(text, encoding="utf-8")
     print(f"wrote {out}: {len(net.nodes)} nodes, {len(net.segments)} segments")
     return 0
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
-        ) from None
 
 
 def _fmt_stats(values: Sequence[float], unit: str) -> str:
@@ -143,12 +134,7 @@ def _route(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``tools.skyway`` argument parser."""
-    parser = argparse.ArgumentParser(
-        prog="python -m tools.skyway",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = tool_parser("python -m tools.skyway", __doc__)
     b = sub.add_parser("build", help="build a skyway network from a street network")
     b.add_argument("--out", required=True, help="network JSON file to write")
     b.add_argument("--source", choices=["manhattan", *KARDUNI], default="manhattan")
@@ -166,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
     r.add_argument("--from", dest="source", type=int, required=True, help="source node id")
     r.add_argument("--to", dest="destination", type=int, required=True, help="destination id")
-    r.add_argument("--packages", type=_floats, default=[0.5], help="package kg, comma-separated")
+    r.add_argument("--packages", type=float_list, default=[0.5], help="package kg, comma-separated")
     r.set_defaults(func=_route)
     return parser
 
