@@ -1,5 +1,7 @@
 """Reliability of the live companion swarm on loopback: the leader killed mid-flight is
-replaced and the delivery completes; a 5-second vehicle link loss mid-segment is survived."""
+replaced and the delivery completes (with the decisions the offline simulator makes from the
+failure measured in flight); a 5-second vehicle link loss mid-segment is survived; a one-pad stop
+hands its pad over."""
 
 from __future__ import annotations
 
@@ -8,6 +10,10 @@ from pathlib import Path
 
 from companion.app.pilot import Stage
 from companion.app.runtime import Companion
+from companion.core.compose import Degradation, make_composer
+from companion.core.energy import PAPER_PROFILE
+from companion.core.sim import FailureScenario, ScenarioPredictor, run_mission
+from companion.core.skyway import default_network
 from tests.companion._app_harness import Harness, run_live, swarm_toml
 
 SCENARIO_3 = """
@@ -27,6 +33,15 @@ payload_kg = 0.4
 """
 
 
+SCENARIO_KILL = (
+    SCENARIO_3
+    + """[drone.soft_failure]
+at_s = 100.0
+multiplier = 1.6
+"""
+)
+
+
 async def _wait_for(cond: object, timeout_s: float) -> None:
     loop = asyncio.get_running_loop()
     end = loop.time() + timeout_s
@@ -40,7 +55,7 @@ async def test_leader_killed_mid_flight_is_replaced_and_delivery_completes(
     tmp_path: Path,
 ) -> None:
     scenario = tmp_path / "scenario.toml"
-    scenario.write_text(SCENARIO_3)
+    scenario.write_text(SCENARIO_KILL)  # drone 3 soft-fails (1.6x) at t = 100 s
     cfg = swarm_toml(3, (0.3, 0.5, 0.4), 63, (150.0, 500.0), history_dir=tmp_path / "h",
                      predictor="model")  # fmt: skip
     events: dict[str, object] = {}
@@ -75,6 +90,23 @@ async def test_leader_killed_mid_flight_is_replaced_and_delivery_completes(
     assert all(code == 0 for code in run.codes.values()), run.codes
     assert any("resuming at leg" in ln or "resuming flight" in ln for ln in run.lines)
     assert all(d["hard_failure_s"] is None for d in run.truth["drones"])
+    # the default predictor (model + confirmation from energy): the offline simulator fed the
+    # failure as measured in flight makes the same decisions, across the change of leader
+    c = run.companions[3].watch.confirmed
+    assert c is not None and abs(c.multiplier - 1.6) < 0.05
+    t0 = plan["t0_vehicle_s"]
+    known = (None, None, Degradation(c.onset_vehicle_s - t0, c.multiplier))
+    net = default_network()
+    offline = run_mission(
+        make_composer("heuristic", net, PAPER_PROFILE), net, PAPER_PROFILE, run.cfg.request,
+        ScenarioPredictor(PAPER_PROFILE, FailureScenario(known, (None, None, None))), known,
+    )  # fmt: skip
+    live_legs = [(tuple(lg["path"]), lg["decision"], tuple(v for _, v in lg["phases"]))
+                 for lg in plan["legs"]]  # fmt: skip
+    off_legs = [(lg.path, lg.decision.value, tuple(p.speed_m_s for p in lg.phases))
+                for lg in offline.legs]  # fmt: skip
+    assert live_legs == off_legs
+    assert plan["state_time_s"] == offline.delivery_s
 
 
 SCENARIO_LINK = """
