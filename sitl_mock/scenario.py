@@ -53,6 +53,12 @@ class SoftFailureSpec:
     The signature imitates the ALFA flights after a fault: IMU noise × ``imu_noise_scale``,
     an airspeed error of ``airspeed_error_m_s`` and a cross-track error of ``xtrack_error_m``
     (both oscillating around those amplitudes).
+
+    Before the onset, a *precursor* (motor/bearing wear) grows linearly over the last
+    ``precursor_s`` seconds: while the motors run, the accelerometer shows a rectified vibration
+    offset rising to ``precursor_vibration_m_s2`` and accelerometer/gyro noise and a
+    motor-current ripple grow with it (see :mod:`sitl_mock.signature`). Consumption is not
+    changed by the precursor; only the onset multiplies it. ``precursor_s = 0`` turns it off.
     """
 
     at_s: float
@@ -60,6 +66,8 @@ class SoftFailureSpec:
     imu_noise_scale: float = 3.0
     airspeed_error_m_s: float = 1.5
     xtrack_error_m: float = 3.0
+    precursor_s: float = 240.0
+    precursor_vibration_m_s2: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -297,7 +305,15 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
 
             _unknown(
                 sf,
-                {"at_s", "multiplier", "imu_noise_scale", "airspeed_error_m_s", "xtrack_error_m"},
+                {
+                    "at_s",
+                    "multiplier",
+                    "imu_noise_scale",
+                    "airspeed_error_m_s",
+                    "xtrack_error_m",
+                    "precursor_s",
+                    "precursor_vibration_m_s2",
+                },
                 ferr,
             )
             soft = SoftFailureSpec(
@@ -306,6 +322,8 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
                 imu_noise_scale=_num(sf, "imu_noise_scale", 3.0, ferr, 0.0, 100.0),
                 airspeed_error_m_s=_num(sf, "airspeed_error_m_s", 1.5, ferr, 0.0, 50.0),
                 xtrack_error_m=_num(sf, "xtrack_error_m", 3.0, ferr, 0.0, 500.0),
+                precursor_s=_num(sf, "precursor_s", 240.0, ferr, 0.0, 86400.0),
+                precursor_vibration_m_s2=_num(sf, "precursor_vibration_m_s2", 0.8, ferr, 0.0, 20.0),
             )
         windows: list[LinkLoss] = []
         raw_ll = d.get("link_loss", [])

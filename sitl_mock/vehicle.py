@@ -40,6 +40,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.core.energy import G_M_S2, PROFILES, DroneProfile, power_w
 from companion.core.skyway import local_ne_m, offset_deg
+from sitl_mock import signature
 from sitl_mock.battery import Battery
 from sitl_mock.dynamics import Limits, PointMass, Wind
 from sitl_mock.modes import (
@@ -819,6 +820,10 @@ class Vehicle:
         remaining_s = 0
         if b.power_w > 0.0:
             remaining_s = _clamp_int(b.energy_j / b.power_w, 0, 2**31 - 1)
+        current_a = b.current_a
+        ripple = signature.current_ripple(self.spec.soft_failure, self._t) if self.in_air else 0.0
+        if ripple > 0.0:  # motor-current ripple of a wearing motor (the energy is not touched)
+            current_a *= 1.0 + self.rng.gauss(0.0, ripple)
         self._emit(
             M.MAVLink_battery_status_message(
                 0,
@@ -826,7 +831,7 @@ class Vehicle:
                 M.MAV_BATTERY_TYPE_LIPO,
                 2500,
                 voltages,
-                _clamp_int(b.current_a * 100.0, -32768, 32767),
+                _clamp_int(current_a * 100.0, -32768, 32767),
                 _clamp_int(b.consumed_mah, 0, 2**31 - 1),
                 _clamp_int(b.consumed_j / 100.0, 0, 2**31 - 1),
                 _clamp_int(b.remaining_pct, 0, 100),
@@ -925,6 +930,12 @@ class Vehicle:
         rr, pr, yr = self._att_rate
         press, temp = self._pressure_hpa()
         sa, sg, sm = 0.05 * k, 0.004 * k, 0.003 * k
+        if self.in_air:  # the precursor of a scenario soft failure: a worn motor vibrates
+            wear = self.spec.soft_failure
+            f = signature.noise_factor(wear, self._t)
+            sa, sg = sa * f, sg * f
+            off = signature.vibration_offset_m_s2(wear, self._t)
+            body = (body[0] + off[0], body[1] + off[1], body[2] + off[2])
         self._emit(
             M.MAVLink_highres_imu_message(
                 self._unix_us(),
