@@ -21,21 +21,31 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from companion.core.flight_phases import DEFAULT_PHASES
+
 G_M_S2 = 9.80665
+
+BRAKE_FRACTION = DEFAULT_PHASES.brake_fraction
+"""Braking onto a target uses this share of the acceleration limit (v = √(2·f·a·d))."""
 
 
 @dataclass(frozen=True)
 class Limits:
-    """Airframe limits of the point mass."""
+    """Airframe limits of the point mass.
+
+    The defaults are the planners' leg profile, :data:`companion.core.flight_phases.DEFAULT_PHASES`
+    (one source of truth: the mock flies exactly the take-off, climb, acceleration, braking and
+    descent the composers plan).
+    """
 
     max_speed_m_s: float = 33.0
-    max_accel_m_s2: float = 4.0
-    climb_rate_m_s: float = 3.0
-    descent_rate_m_s: float = 2.0
-    land_rate_m_s: float = 1.0
+    max_accel_m_s2: float = DEFAULT_PHASES.accel_m_s2
+    climb_rate_m_s: float = DEFAULT_PHASES.climb_rate_m_s
+    descent_rate_m_s: float = DEFAULT_PHASES.descent_rate_m_s
+    land_rate_m_s: float = DEFAULT_PHASES.land_rate_m_s
     """Final descent speed below :attr:`land_slow_alt_m`."""
-    land_slow_alt_m: float = 5.0
-    max_vert_accel_m_s2: float = 3.0
+    land_slow_alt_m: float = DEFAULT_PHASES.land_slow_alt_m
+    max_vert_accel_m_s2: float = DEFAULT_PHASES.vert_accel_m_s2
 
 
 @dataclass(frozen=True)
@@ -160,7 +170,9 @@ class PointMass:
             un, ue = dn / dist, de / dist
             cruise = self._ground_speed_for(un, ue)
             # Brake so the vehicle stops on the target: v = sqrt(2 a d).
-            v = min(cruise, math.sqrt(2.0 * lim.max_accel_m_s2 * 0.8 * dist), dist / dt_s)
+            v = min(
+                cruise, math.sqrt(2.0 * lim.max_accel_m_s2 * BRAKE_FRACTION * dist), dist / dt_s
+            )
             want_n, want_e = un * v, ue * v
         else:
             want_n = want_e = 0.0
@@ -180,7 +192,7 @@ class PointMass:
             rate = lim.climb_rate_m_s
         else:
             rate = lim.land_rate_m_s if self.up_m < lim.land_slow_alt_m else lim.descent_rate_m_s
-        brake = math.sqrt(2.0 * lim.max_vert_accel_m_s2 * 0.8 * abs(du))
+        brake = math.sqrt(2.0 * lim.max_vert_accel_m_s2 * BRAKE_FRACTION * abs(du))
         want_u = math.copysign(min(rate, brake, abs(du) / dt_s), du)
         if self.hold_vertical and du < 0.0:
             want_u = -rate  # keep descending at the final rate until touchdown

@@ -19,7 +19,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from companion.core.flight_phases import DEFAULT_PHASES
 from sitl_mock.modes import Autopilot
+
+_CLIMB_M_S = DEFAULT_PHASES.climb_rate_m_s
+"""Default climb rate (the planners' leg profile)."""
+_DESCENT_M_S = DEFAULT_PHASES.descent_rate_m_s
+"""Default descent rate (the planners' leg profile)."""
 
 
 @dataclass(frozen=True)
@@ -64,8 +70,8 @@ class ParamTable:
             values = {
                 "SYSID_THISMAV": sysid,
                 "WPNAV_SPEED": cruise_m_s * 100,
-                "WPNAV_SPEED_UP": 300,
-                "WPNAV_SPEED_DN": 200,
+                "WPNAV_SPEED_UP": _CLIMB_M_S * 100,
+                "WPNAV_SPEED_DN": _DESCENT_M_S * 100,
                 "RTL_ALT": 3000,
                 "BATT_CAPACITY": capacity_mah,
                 "DISARM_DELAY": 2,
@@ -84,8 +90,8 @@ class ParamTable:
             values = {
                 "MAV_SYS_ID": sysid,
                 "MPC_XY_CRUISE": cruise_m_s,
-                "MPC_Z_VEL_MAX_UP": 3.0,
-                "MPC_Z_VEL_MAX_DN": 2.0,
+                "MPC_Z_VEL_MAX_UP": _CLIMB_M_S,
+                "MPC_Z_VEL_MAX_DN": _DESCENT_M_S,
                 "MIS_TAKEOFF_ALT": 2.5,
                 "RTL_RETURN_ALT": 30.0,
                 "BAT1_CAPACITY": capacity_mah,

@@ -20,9 +20,6 @@ from dataclasses import dataclass
 
 from companion.core.energy import DroneProfile, charge_time_s
 
-STOP_OVERHEAD_S = 30.0
-"""Landing on and taking off from a rooftop pad, added to every intermediate stop."""
-
 
 class ChargingError(ValueError):
     """Impossible charging inputs (no pads, negative times)."""
@@ -86,7 +83,11 @@ def node_time_s(
     profile: DroneProfile,
     battery_pct: Sequence[float],
     pads: int,
-    overhead_s: float = STOP_OVERHEAD_S,
+    overhead_s: float = 0.0,
 ) -> float:
-    """Node time ``nt`` = landing/take-off overhead + charging makespan with pad batches."""
+    """Node time ``nt`` = charging makespan with pad batches (+ an optional fixed ``overhead_s``).
+
+    Landing on and taking off from the pads is not node time: those are phases of the legs
+    (:mod:`companion.core.flight_phases`), paid once per leg, so a stop costs its charging.
+    """
     return overhead_s + schedule_charging(recharge_times_s(profile, battery_pct), pads).makespan_s

@@ -18,8 +18,9 @@ import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from companion.core.charging import STOP_OVERHEAD_S, node_time_s
+from companion.core.charging import node_time_s
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases, leg_overhead_pct, overhead_s
 from companion.core.model import DeliveryWindow, Request
 from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayError, SkywayNetwork
@@ -76,18 +77,31 @@ def validate_request(
 
 
 def nominal_delivery_s(
-    net: SkywayNetwork, profile: DroneProfile, path: Sequence[int], packages_kg: Sequence[float]
+    net: SkywayNetwork,
+    profile: DroneProfile,
+    path: Sequence[int],
+    packages_kg: Sequence[float],
+    flight: FlightPhases | None = DEFAULT_PHASES,
 ) -> float:
-    """Delivery time along ``path`` with no failures at base speed, recharging at every node."""
+    """Delivery time along ``path`` with no failures at base speed, recharging at every node.
+
+    Each segment is one leg, pad to pad: take-off, climb and acceleration, the cruise, braking,
+    descent and landing of ``flight`` (the composers' arithmetic,
+    :func:`companion.core.compose.base.leg_travel_s`), then a full recharge with pad batches.
+    """
     v = profile.base_speed_m_s
     rates = [consumption_pct_per_s(profile, v, p) for p in packages_kg]
+    fixed_s = 0.0 if flight is None else overhead_s(v, v, flight)
+    fixed_pct = [
+        0.0 if flight is None else leg_overhead_pct(profile, p, v, v, flight) for p in packages_kg
+    ]
     total = 0.0
     for i, (a, b) in enumerate(itertools.pairwise(path)):
         t = net.segment_length_m(a, b) / v
-        total += t
+        total += t + fixed_s
         if i < len(path) - 2:
-            battery = [100.0 - r * t for r in rates]
-            total += node_time_s(profile, battery, net.node(b).pads, STOP_OVERHEAD_S)
+            battery = [100.0 - r * t - f for r, f in zip(rates, fixed_pct, strict=True)]
+            total += node_time_s(profile, battery, net.node(b).pads)
     return total
 
 

@@ -211,17 +211,18 @@ def fly_leg(
     leg: Leg,
     true: Sequence[Degradation | None],
 ) -> LegOutcome:
-    """Fly ``leg`` from ``state`` against the true degradations, land and (not at the
-    destination) recharge fully with pad batches."""
+    """Fly ``leg`` from ``state`` against the true degradations, pad to pad (take-off, climb,
+    acceleration, cruise phases, braking, descent and landing of ``leg.flight``), and (not at
+    the destination) recharge fully with pad batches."""
     depart = state.time_s + leg.wait_before_s
     arrival = depart + leg.travel_s
     battery: list[float] = []
     hard: tuple[int, float] | None = None
     for i, (p, b, d) in enumerate(zip(state.payloads_kg, state.battery_pct, true, strict=True)):
-        left = b - phases_consumption_pct(profile, p, leg.phases, depart, d)
+        left = b - phases_consumption_pct(profile, p, leg.phases, depart, d, leg.flight)
         battery.append(left)
         if left < 0.0:
-            t0 = depletion_time_s(profile, p, b, leg.phases, depart, d)
+            t0 = depletion_time_s(profile, p, b, leg.phases, depart, d, leg.flight)
             at = depart + (t0 if t0 is not None else leg.travel_s)
             if hard is None or at < hard[1]:
                 hard = (i, at)

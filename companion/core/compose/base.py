@@ -40,8 +40,16 @@ from typing import Protocol
 
 import networkx as nx
 
-from companion.core.charging import STOP_OVERHEAD_S, recharge_times_s, schedule_charging
+from companion.core.charging import recharge_times_s, schedule_charging
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile, kmh_to_m_s
+from companion.core.flight_phases import (
+    DEFAULT_PHASES,
+    FlightPhases,
+    after_cruise,
+    before_cruise,
+    leg_overhead_pct,
+    overhead_s,
+)
 from companion.core.model import Request
 from companion.core.severity import (
     FailurePrediction,
@@ -104,11 +112,16 @@ class Leg:
     """One composed flight: take off at ``from_node`` (after ``wait_before_s``), overfly the inner
     nodes of ``path`` without landing, land at ``to_node``.
 
+    ``phases`` are the cruise phases over the whole distance, timed from the start of the cruise
+    (the top of the climb); ``flight`` is the take-off/climb/acceleration and
+    braking/descent/landing profile around them (:mod:`companion.core.flight_phases`; ``None``:
+    cruise only), so :attr:`travel_s` is pad to pad.
+
     ``expected_*`` are the composer's expectations under its predictions: battery of each drone at
     arrival, charging makespan and pad waiting at ``to_node`` (0 at the destination), node time
-    (landing/take-off overhead + charging makespan) and arrival in mission time.
-    ``planned_route`` is the rest of the route the composer intends after ``to_node`` (a hint that
-    the next state carries; composers that follow a fixed route use it).
+    (the charging makespan; landing and take-off are part of the legs) and arrival in mission
+    time. ``planned_route`` is the rest of the route the composer intends after ``to_node`` (a
+    hint that the next state carries; composers that follow a fixed route use it).
     """
 
     from_node: int
@@ -126,10 +139,16 @@ class Leg:
     expected_arrival_s: float
     feasible: bool
     planned_route: tuple[int, ...] = ()
+    flight: FlightPhases | None = DEFAULT_PHASES
 
     @property
     def travel_s(self) -> float:
-        """Flight time of the leg (excluding the wait before it)."""
+        """Pad-to-pad flight time of the leg (excluding the wait before it)."""
+        return leg_travel_s(self.phases, self.flight)
+
+    @property
+    def cruise_s(self) -> float:
+        """Time of the cruise phases alone."""
         return sum(p.duration_s for p in self.phases)
 
     @property
@@ -293,22 +312,57 @@ def degradations_from_predictions(
 # --- flight arithmetic shared by composers and the simulator -----------------------------------
 
 
+def leg_travel_s(
+    phases: Sequence[SpeedPhase], flight: FlightPhases | None = DEFAULT_PHASES
+) -> float:
+    """Pad-to-pad time of a leg: the cruise ``phases`` plus the take-off/climb/acceleration and
+    braking/descent/landing of ``flight`` (``None``: the cruise alone)."""
+    cruise = sum(p.duration_s for p in phases)
+    if flight is None or not phases:
+        return cruise
+    return cruise + overhead_s(phases[0].speed_m_s, phases[-1].speed_m_s, flight)
+
+
+def leg_blocks(
+    profile: DroneProfile,
+    payload_kg: float,
+    phases: Sequence[SpeedPhase],
+    flight: FlightPhases | None = DEFAULT_PHASES,
+) -> tuple[tuple[float, float], ...]:
+    """The leg as consecutive ``(duration_s, consumption %/s)`` blocks from take-off: the phase
+    block before the cruise, the cruise phases, the phase block after it (without ``flight``:
+    the cruise phases only). Within the phase blocks the energy is spread evenly."""
+    cruise = tuple(
+        (ph.duration_s, consumption_pct_per_s(profile, ph.speed_m_s, payload_kg)) for ph in phases
+    )
+    if flight is None or not phases:
+        return cruise
+    pre = before_cruise(profile, payload_kg, phases[0].speed_m_s, flight)
+    post = after_cruise(profile, payload_kg, phases[-1].speed_m_s, flight)
+    return (
+        (pre.duration_s, pre.pct(profile) / pre.duration_s if pre.duration_s > 0 else 0.0),
+        *cruise,
+        (post.duration_s, post.pct(profile) / post.duration_s if post.duration_s > 0 else 0.0),
+    )
+
+
 def phases_consumption_pct(
     profile: DroneProfile,
     payload_kg: float,
     phases: Sequence[SpeedPhase],
     depart_s: float,
     degradation: Degradation | None,
+    flight: FlightPhases | None = None,
 ) -> float:
-    """Battery share one drone uses flying ``phases`` from mission time ``depart_s``."""
+    """Battery share one drone uses flying ``phases`` from mission time ``depart_s`` (with
+    ``flight``: the whole leg, take-off to touchdown; without: the cruise phases alone)."""
     f = math.inf if degradation is None else degradation.onset_s - depart_s
     k = 1.0 if degradation is None else degradation.multiplier
     total = 0.0
     t = 0.0
-    for ph in phases:
-        rate = consumption_pct_per_s(profile, ph.speed_m_s, payload_kg)
-        end = t + ph.duration_s
-        total += rate * ph.duration_s
+    for duration, rate in leg_blocks(profile, payload_kg, phases, flight):
+        end = t + duration
+        total += rate * duration
         if k != 1.0:
             total += (k - 1.0) * rate * max(0.0, end - max(t, f))
         t = end
@@ -322,15 +376,19 @@ def depletion_time_s(
     phases: Sequence[SpeedPhase],
     depart_s: float,
     degradation: Degradation | None,
+    flight: FlightPhases | None = None,
 ) -> float | None:
-    """Seconds after departure at which the battery reaches 0 during ``phases`` (None if never)."""
+    """Seconds after departure (take-off with ``flight``, cruise start without) at which the
+    battery reaches 0 (None if never)."""
     f = math.inf if degradation is None else degradation.onset_s - depart_s
     k = 1.0 if degradation is None else degradation.multiplier
     left = battery_pct
     t = 0.0
-    for ph in phases:
-        rate = consumption_pct_per_s(profile, ph.speed_m_s, payload_kg)
-        end = t + ph.duration_s
+    for duration, rate in leg_blocks(profile, payload_kg, phases, flight):
+        end = t + duration
+        if rate <= 0.0:
+            t = end
+            continue
         cut = min(max(f, t), end)  # healthy part [t, cut), degraded part [cut, end)
         healthy = rate * (cut - t)
         if healthy >= left:
@@ -346,7 +404,11 @@ def depletion_time_s(
 
 @dataclass(frozen=True)
 class NodeTime:
-    """Expected time at a node: overhead + charging makespan (with pad batches)."""
+    """Expected time at a node: the charging makespan (with pad batches).
+
+    Landing and take-off are not node time: they are phases of the legs
+    (:mod:`companion.core.flight_phases`), paid once per leg.
+    """
 
     charge_s: float
     pad_wait_s: float
@@ -354,9 +416,9 @@ class NodeTime:
 
 
 def node_time(profile: DroneProfile, battery_pct: Sequence[float], pads: int) -> NodeTime:
-    """Full recharge of every drone at a node with ``pads`` pads (FCFS batches) plus overhead."""
+    """Full recharge of every drone at a node with ``pads`` pads (FCFS batches)."""
     sched = schedule_charging(recharge_times_s(profile, [max(0.0, b) for b in battery_pct]), pads)
-    return NodeTime(sched.makespan_s, sched.swarm_wait_s, STOP_OVERHEAD_S + sched.makespan_s)
+    return NodeTime(sched.makespan_s, sched.swarm_wait_s, sched.makespan_s)
 
 
 def phases_for(
@@ -372,7 +434,9 @@ def phases_for(
 
 
 class FlightModel:
-    """Network, profile and speed set shared by the composers, with small per-request caches."""
+    """Network, profile, speed set and leg phase profile shared by the composers, with small
+    per-request caches. Every leg is flown pad to pad: ``flight``'s take-off, climb and
+    acceleration before its cruise phases, braking, descent and landing after them."""
 
     def __init__(
         self,
@@ -380,14 +444,18 @@ class FlightModel:
         profile: DroneProfile,
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
         self.net = net
         self.profile = profile
         self.speeds_m_s: tuple[float, ...] = tuple(sorted(kmh_to_m_s(v) for v in speeds_kmh))
         self.reserve_pct = reserve_pct
+        self.flight = flight
         self.base_m_s = profile.base_speed_m_s
         self.max_m_s = max(self.speeds_m_s)
         self.min_energy_m_s = profile.min_speed_m_s
+        self.overhead_min_s = min(self.overhead_s(v, v) for v in self.speeds_m_s)
+        """Least time the phases add to any leg (a lower bound per leg)."""
         self._graph = net.graph
         self._pads = {n.node_id: n.pads for n in net.nodes}
         self._ctg: dict[tuple[int, tuple[float, ...]], dict[int, float]] = {}
@@ -395,6 +463,20 @@ class FlightModel:
     def pads(self, node_id: int) -> int:
         """Charging pads at a node."""
         return self._pads[node_id]
+
+    def overhead_s(self, first_m_s: float, last_m_s: float) -> float:
+        """Time the phases add to a leg cruising from ``first_m_s`` to ``last_m_s``."""
+        return 0.0 if self.flight is None else overhead_s(first_m_s, last_m_s, self.flight)
+
+    def before_s(self, first_m_s: float) -> float:
+        """Time from take-off to the start of the cruise phases (as the composers plan it)."""
+        if self.flight is None:
+            return 0.0
+        return before_cruise(self.profile, 0.0, first_m_s, self.flight).duration_s
+
+    def leg_time_s(self, distance_m: float, speed_m_s: float) -> float:
+        """Pad-to-pad time of a leg of ``distance_m`` at one constant cruise speed."""
+        return distance_m / speed_m_s + self.overhead_s(speed_m_s, speed_m_s)
 
     def segment_m(self, a: int, b: int) -> float:
         """Segment length (the graph's edge attribute)."""
@@ -408,27 +490,32 @@ class FlightModel:
         """Admissible lower bound on the time still needed from ``node_id`` (fully charged) to
         ``dest``: the shortest graph distance ``d`` at top speed, plus the recharging the
         heaviest-consuming drone needs at its most economical speed beyond one battery
-        (``max(0, d·e_min − usable)`` at the charger power), plus the landing overhead of the
-        fewest stops that implies. Failures only add to it."""
+        (``max(0, d·e_min − usable)`` at the charger power), plus the least phase time of one
+        leg for each of the fewest legs that implies (one more than the stops). Failures only add
+        to it."""
         d = _dest_distances(self.net, dest).get(node_id, math.inf)
         if not math.isfinite(d):
             return math.inf
+        if d <= 0.0:
+            return 0.0
         usable = 100.0 - self.reserve_pct
         need = d * _min_pct_per_m(self.profile, tuple(payloads_kg), self.speeds_m_s)
         extra = max(0.0, need - usable)
         charge = extra / 100.0 * self.profile.battery_capacity_j / self.profile.charger_power_w
         stops = max(0, math.ceil(need / usable - 1e-9) - 1)
-        return d / self.max_m_s + charge + stops * STOP_OVERHEAD_S
+        return d / self.max_m_s + charge + (stops + 1) * self.overhead_min_s
 
     def remaining_estimate_s(self, node_id: int, dest: int, payloads_kg: Sequence[float]) -> float:
         """Estimate of the time still needed from ``node_id`` (fully charged) to ``dest``.
 
-        It is the exact remaining time of a *failure-free* swarm flying at base speed and
-        stopping (full recharge, pad batches, landing overhead) at every node of its best route:
-        a backward Dijkstra from ``dest`` whose edge ``x→y`` costs the travel time plus the node
-        time at ``y`` (none at ``dest``). Charging times are linear in the segment length, so
-        the makespan per metre for each pad count is computed once per swarm. The heuristics rank
-        candidate next nodes by ``tt + nt + estimate``.
+        It is the remaining time of a *failure-free* swarm flying at base speed and stopping
+        (full recharge, pad batches) at every node of its best route: a backward Dijkstra from
+        ``dest`` whose edge ``x→y`` costs the pad-to-pad leg time plus the node time at ``y``
+        (none at ``dest``). Charging times are linear in the segment length plus a constant per
+        leg (the phases' energy), so the makespans per metre and per leg for each pad count are
+        computed once per swarm and added (exact when the same drone charges longest in both,
+        as it does when one payload is the heaviest). The heuristics rank candidate next nodes
+        by ``tt + nt + estimate``.
         """
         return self._cost_to_go(dest, tuple(payloads_kg)).get(node_id, math.inf)
 
@@ -440,10 +527,13 @@ class FlightModel:
         vb = self.base_m_s
         kappa = self.profile.battery_capacity_j / self.profile.charger_power_w / 100.0
         per_m = [consumption_pct_per_s(self.profile, vb, p) / vb * kappa for p in payloads]
-        makespan_per_m = {
-            k: schedule_charging(per_m, k).makespan_s for k in sorted(set(self._pads.values()))
-        }
+        per_leg = [self._overhead_pct(p, vb) * kappa for p in payloads]
+        counts = sorted(set(self._pads.values()))
+        makespan_per_m = {k: schedule_charging(per_m, k).makespan_s for k in counts}
+        makespan_per_leg = {k: schedule_charging(per_leg, k).makespan_s for k in counts}
         node_per_m = {n: makespan_per_m[k] for n, k in self._pads.items()}
+        node_per_leg = {n: makespan_per_leg[k] for n, k in self._pads.items()}
+        leg_fixed = self.overhead_s(vb, vb)
         dist: dict[int, float] = {dest: 0.0}
         heap = [(0.0, dest)]
         done: set[int] = set()
@@ -454,7 +544,7 @@ class FlightModel:
                 continue
             done.add(y)
             stop_per_m = 0.0 if y == dest else node_per_m[y]
-            stop_fixed = 0.0 if y == dest else STOP_OVERHEAD_S
+            stop_fixed = leg_fixed + (0.0 if y == dest else node_per_leg[y])
             for x, data in adj[y].items():
                 length = data["length_m"]
                 cx = c + length / vb + stop_fixed + length * stop_per_m
@@ -475,11 +565,18 @@ class FlightModel:
         return _dest_distances(self.net, dest).get(node_id, math.inf)
 
     def max_range_m(self, payloads_kg: Sequence[float], battery_pct: float = 100.0) -> float:
-        """Longest nonstop healthy flight of the whole swarm at its best speed, keeping the reserve
-        (the heaviest drone limits it)."""
-        return _max_range_m(self.profile, tuple(payloads_kg), self.speeds_m_s, self.reserve_pct) * (
-            max(0.0, battery_pct - self.reserve_pct) / (100.0 - self.reserve_pct)
-        )
+        """Longest nonstop healthy leg of the whole swarm at its best speed, keeping the reserve
+        after the phases' energy (the heaviest drone limits it; an upper bound: the phases are
+        taken at their cheapest speed)."""
+        best = math.inf
+        for per_m, ov in _range_terms(
+            self.profile, tuple(payloads_kg), self.speeds_m_s, self.flight
+        ):
+            best = min(best, max(0.0, battery_pct - self.reserve_pct - ov) / per_m)
+        return best
+
+    def _overhead_pct(self, payload_kg: float, speed_m_s: float) -> float:
+        return _overhead_pct(self.profile, payload_kg, speed_m_s, speed_m_s, self.flight)
 
     def consumption(
         self,
@@ -490,7 +587,7 @@ class FlightModel:
     ) -> tuple[float, ...]:
         """Per-drone battery share used flying ``phases``."""
         return tuple(
-            phases_consumption_pct(self.profile, p, phases, depart_s, d)
+            phases_consumption_pct(self.profile, p, phases, depart_s, d, self.flight)
             for p, d in zip(payloads_kg, degradations, strict=True)
         )
 
@@ -511,7 +608,7 @@ class FlightModel:
         used = self.consumption(state.payloads_kg, phases, depart, degradations)
         battery = tuple(b - u for b, u in zip(state.battery_pct, used, strict=True))
         to = path[-1]
-        arrival = depart + sum(p.duration_s for p in phases)
+        arrival = depart + leg_travel_s(phases, self.flight)
         if to == state.request.destination_node:
             nt = NodeTime(0.0, 0.0, 0.0)
         else:
@@ -532,6 +629,7 @@ class FlightModel:
             expected_arrival_s=arrival,
             feasible=min(battery) >= self.reserve_pct - 1e-9,
             planned_route=planned_route,
+            flight=self.flight,
         )
 
     def with_wait_if_early(
@@ -573,7 +671,7 @@ class FlightModel:
             return waited
         for v in reversed(self.speeds_m_s):
             ph = phases_for(leg.distance_m, v)
-            wait = max(0.0, start - state.time_s - ph[0].duration_s + WAIT_MARGIN_S)
+            wait = max(0.0, start - state.time_s - leg_travel_s(ph, self.flight) + WAIT_MARGIN_S)
             cand = variant(ph, wait, f"{v * 3.6:.0f} km/h and wait {wait:.0f} s for the window")
             if cand.feasible and cand.expected_arrival_s >= start - 1e-6:
                 return cand
@@ -590,14 +688,32 @@ class FlightModel:
 
 
 @lru_cache(maxsize=256)
-def _max_range_m(
-    profile: DroneProfile, payloads_kg: tuple[float, ...], speeds: tuple[float, ...], reserve: float
+def _range_terms(
+    profile: DroneProfile,
+    payloads_kg: tuple[float, ...],
+    speeds: tuple[float, ...],
+    flight: FlightPhases | None,
+) -> tuple[tuple[float, float], ...]:
+    """Per drone: battery share per metre at its most economical speed, least phase share."""
+    return tuple(
+        (
+            min(consumption_pct_per_s(profile, v, p) / v for v in speeds),
+            min(_overhead_pct(profile, p, v, v, flight) for v in speeds),
+        )
+        for p in payloads_kg
+    )
+
+
+def _overhead_pct(
+    profile: DroneProfile,
+    payload_kg: float,
+    first_m_s: float,
+    last_m_s: float,
+    flight: FlightPhases | None,
 ) -> float:
-    best = math.inf
-    for p in payloads_kg:
-        per_m = min(consumption_pct_per_s(profile, v, p) / v for v in speeds)
-        best = min(best, (100.0 - reserve) / per_m)
-    return best
+    if flight is None:
+        return 0.0
+    return leg_overhead_pct(profile, payload_kg, first_m_s, last_m_s, flight)
 
 
 @lru_cache(maxsize=4096)

@@ -2,7 +2,8 @@
 
 Speed decision for a flight of distance ``D`` leaving at mission time ``t0``
 ---------------------------------------------------------------------------
-The flight is split into three equal time intervals at base speed (``T = D / v_base``). Drones
+The flight is split into three equal time intervals at base speed (``T``: pad to pad at
+``v_base``, take-off and landing included). Drones
 whose predicted failure begins before ``T`` are *failing on the flight*; each gets its DLS from
 :func:`companion.core.severity.drone_severity` at base speed. The *most severely degraded* drone
 (highest DLS) gives the x axis: the interval its failure falls in. The y axis is its DLS when one
@@ -32,9 +33,10 @@ Next node (documented choice)
 -----------------------------
 The paper picks "the neighbour that results in the least travel time and node time". On its own
 that rule wanders, so the cost of a candidate ``w`` is ``tt(u→w) + nt(w) + estimate(w)`` with
-``nt`` the full-recharge node time (charging makespan with pad batches + landing overhead; 0 at
-the destination) and ``estimate`` the exact remaining time of a failure-free swarm at base speed
-stopping at every node (:meth:`FlightModel.remaining_estimate_s`). Nodes already visited are
+``nt`` the full-recharge node time (charging makespan with pad batches; 0 at the destination;
+``tt`` is pad to pad, take-off and landing included) and ``estimate`` the remaining time of a
+failure-free swarm at base speed stopping at every node
+(:meth:`FlightModel.remaining_estimate_s`). Nodes already visited are
 excluded (fallback: all neighbours at a dead end). Feasible flights (every drone keeps the
 landing reserve) are preferred; ties go to fewer hops, then lower ids. With lookahead ``k`` the
 candidates are the shortest nonstop paths of 1..k+1 hops to each node (see
@@ -49,7 +51,6 @@ import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from companion.core.charging import STOP_OVERHEAD_S
 from companion.core.compose.base import (
     SPEEDS_KMH,
     CompositionError,
@@ -117,7 +118,8 @@ def heuristic_speed(
 ) -> SpeedChoice:
     """The paper's speed decision for a flight of ``distance_m`` leaving at ``depart_s``."""
     vb = fm.base_m_s
-    total_s = distance_m / vb
+    total_s = fm.leg_time_s(distance_m, vb)  # pad to pad, at base speed
+    lead_s = fm.before_s(vb)  # take-off to the start of the cruise phases
     payloads = state.payloads_kg
     battery = state.battery_pct
     floor = fm.reserve_pct - 1e-9
@@ -132,7 +134,7 @@ def heuristic_speed(
                 if v < vb:
                     ph = phases_for(distance_m, v, sw, vb)
                     if reaches(ph):
-                        at = f" from {sw:.0f} s" if sw else ""
+                        at = f" from {sw:.0f} s of cruise" if sw else ""
                         return SpeedChoice(
                             Decision.SLOW_DOWN, f"{why} -> slow down to {v * 3.6:.0f} km/h{at}", ph
                         )
@@ -170,13 +172,14 @@ def heuristic_speed(
             vb,
             distance_m,
             battery[i],
-            FailurePrediction(max(0.0, d.onset_s - depart_s), 1.0),
+            # severity is over the cruise distance: the failure time from the cruise start
+            FailurePrediction(max(0.0, d.onset_s - depart_s - lead_s), 1.0),
             multiplier_hint=d.multiplier,
         )
         for i, d in failing
     ]
     worst = max(range(len(sev)), key=lambda j: (sev[j].dls, -j))
-    ft = sev[worst].failure_after_s or 0.0
+    ft = max(0.0, failing[worst][1].onset_s - depart_s)  # from take-off
     if len(sev) == 1:
         score, what = sev[0].dls, "DLS"
     else:
@@ -188,13 +191,14 @@ def heuristic_speed(
         f"{cell.value}: drone {sev[worst].drone_id} fails at {ft:.0f} s ({_THIRDS[interval]} "
         f"third), {what} {score:.2f} ({level.value})"
     )
-    switch = ft if ft > 0.0 else None
+    # the phases are timed from the start of the cruise: switch at the failure time
+    switch = ft - lead_s if ft - lead_s > 0.0 else None
     if cell is Cell.SLOW_DOWN:
         return slower(switch, why)
     if cell in (Cell.SPEED_UP, Cell.GREY_UP):
         up = faster(switch)
         if up is not None:
-            at = f" from {ft:.0f} s" if switch else ""
+            at = f" from {switch:.0f} s of cruise" if switch else ""
             return SpeedChoice(
                 Decision.SPEED_UP, f"{why} -> speed up to {up[0] * 3.6:.0f} km/h{at}", up[1]
             )
@@ -244,8 +248,9 @@ class HeuristicComposer:
         scored = []
         for w, (path, dist) in self._candidates(state).items():
             est = fm.remaining_estimate_s(w, dest, payloads)
-            node_lb = 0.0 if w == dest else STOP_OVERHEAD_S + dist * e_min * kappa
-            scored.append((dist / fm.max_m_s + node_lb + est, len(path), path, dist, est))
+            node_lb = 0.0 if w == dest else dist * e_min * kappa
+            bound = dist / fm.max_m_s + fm.overhead_min_s + node_lb + est
+            scored.append((bound, len(path), path, dist, est))
         scored.sort()
         best: tuple[tuple[bool, float, int, tuple[int, ...]], Leg] | None = None
         for bound, _, path, dist, est in scored:

@@ -13,12 +13,16 @@ discrete set ``S`` (:data:`~companion.core.compose.base.SPEEDS_KMH`):
 
 A flight is feasible when every drone keeps the landing reserve under the predicted degradations
 (``Degradation`` onsets and multipliers; the battery only decreases, so checking the landing
-battery checks every hop). Its cost is travel time + node time at ``w`` (landing/take-off
-overhead + full-recharge makespan with pad batches; 0 at the destination).
+battery checks every hop). Its cost is the pad-to-pad travel time (take-off, climb and
+acceleration, the cruise, braking, descent and landing: one set per flight, which is what
+skipping a stop saves) + node time at ``w`` (full-recharge makespan with pad batches; 0 at the
+destination).
 
-The search is A* on the take-off time with the admissible, consistent bound
-``h(w) = dist(w, dest) / v_max``. Leaving a stop earlier never hurts: travel times do not depend
-on the take-off time, and a later take-off only lets a predicted failure bite longer, so
+The search is A* on the take-off time with the admissible, consistent bound of
+:meth:`~companion.core.compose.base.FlightModel.remaining_lb_s` (distance at top speed, the
+charging beyond one battery, the least phase time of each leg that implies). Leaving a stop
+earlier never hurts: travel times do not depend on the take-off time, and a later take-off only
+lets a predicted failure bite longer, so
 earliest-take-off labels dominate and label-setting is exact for this model. The option set
 contains every leg the exhaustive baseline can fly (a stop at every node, heuristic profiles),
 so under the same predictions its expected delivery is never later than exhaustive's.
@@ -38,7 +42,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.charging import STOP_OVERHEAD_S
 from companion.core.compose.base import (
     SPEEDS_KMH,
     WAIT_MARGIN_S,
@@ -53,6 +56,7 @@ from companion.core.compose.base import (
 )
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import after_cruise, before_cruise
 from companion.core.severity import FailurePrediction, consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
 
@@ -149,6 +153,8 @@ class OptimalComposer:
         rates = np.array(
             [[consumption_pct_per_s(profile, float(v), p) for p in payloads] for v in speeds]
         )  # (nS, nd)
+        blocks = self._phase_blocks(payloads)
+        lead_s = float(blocks[0][self._base_ix])  # take-off to cruise start at base speed
         window_start = state.request.window.start_s
         onset = np.array([math.inf if d is None else d.onset_s for d in degradations])
         km1 = np.array([0.0 if d is None else d.multiplier - 1.0 for d in degradations])
@@ -186,9 +192,10 @@ class OptimalComposer:
                 continue
             dw = du[cand]  # (m,)
             f = onset - t_dep  # (nd,) failure onset relative to take-off
-            switches = sorted({float(x) for x in f if 0.0 < x < math.inf})
+            # two-phase families switch at a predicted onset (phases timed from cruise start)
+            switches = sorted({float(x) - lead_s for x in f if lead_s < x < math.inf})
             options = [_Option(s, sw) for sw in (None, *switches) for s in range(len(speeds))]
-            tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1)
+            tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1, blocks)
             left = battery - used  # (m, nO, nd)
             ok = np.all(left >= reserve, axis=-1)
             dest_rows = np.nonzero(cand == dst)[0]
@@ -199,7 +206,7 @@ class OptimalComposer:
                 r = int(dest_rows[0])
                 wait = np.maximum(0.0, window_start - t_dep - tt_all[r] + WAIT_MARGIN_S)
                 _, used_w = self._flights(
-                    dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1
+                    dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1, blocks
                 )
                 ok_w = np.all(battery - used_w[0] >= reserve, axis=-1)
                 dest_cost = np.where(
@@ -214,7 +221,7 @@ class OptimalComposer:
                 fin = np.take_along_axis(free, k, -1)[..., 0] + ct[..., i]
                 np.put_along_axis(free, k, fin[..., None], -1)
                 makespan = np.maximum(makespan, fin)
-            node_s = np.where((cand == dst)[:, None], 0.0, STOP_OVERHEAD_S + makespan)
+            node_s = np.where((cand == dst)[:, None], 0.0, makespan)
             cost = np.where(ok, tt_all + node_s, np.inf)
             if dest_cost is not None:
                 cost[int(dest_rows[0])] = dest_cost
@@ -243,6 +250,24 @@ class OptimalComposer:
         out.reverse()
         return out
 
+    def _phase_blocks(
+        self, payloads: tuple[float, ...]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Per speed: the phases before the cruise (duration (nS,), battery % (nS, nd)) and after
+        it (same), as :func:`companion.core.compose.base.leg_blocks` has them."""
+        fm = self.fm
+        ns, nd = len(self._speeds), len(payloads)
+        pre_t, post_t = np.zeros(ns), np.zeros(ns)
+        pre_p, post_p = np.zeros((ns, nd)), np.zeros((ns, nd))
+        if fm.flight is not None:
+            for k, v in enumerate(fm.speeds_m_s):
+                for i, p in enumerate(payloads):
+                    b = before_cruise(fm.profile, p, v, fm.flight)
+                    a = after_cruise(fm.profile, p, v, fm.flight)
+                    pre_t[k], post_t[k] = b.duration_s, a.duration_s
+                    pre_p[k, i], post_p[k, i] = b.pct(fm.profile), a.pct(fm.profile)
+        return pre_t, pre_p, post_t, post_p
+
     def _flights(
         self,
         dw: FloatArray,
@@ -250,38 +275,73 @@ class OptimalComposer:
         switches: Sequence[float],
         rates: FloatArray,
         km1: FloatArray,
+        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     ) -> tuple[FloatArray, FloatArray]:
-        """Travel times (m, nO) and battery used (m, nO, nd) of every flight option.
+        """Pad-to-pad travel times (m, nO) and battery used (m, nO, nd) of every flight option.
 
         ``dw``: flight distances; ``f_on``: failure onsets relative to the actual take-off,
         broadcastable to (m, nO, nd); ``switches``: switch times of the two-phase families
-        (base speed before), relative to the take-off the phases are planned from.
+        (base speed before), relative to the start of the cruise the phases are planned from;
+        ``blocks``: :meth:`_phase_blocks`. The arithmetic is
+        :func:`~companion.core.compose.base.phases_consumption_pct` with the leg's phases.
         """
         speeds = self._speeds
         ns = len(speeds)
         nd = rates.shape[1]
+        pre_t, pre_p, post_t, post_p = blocks
         f_all = np.broadcast_to(f_on, (dw.size, ns * (1 + len(switches)), nd))
-        rb = rates[self._base_ix]
-        vb = float(speeds[self._base_ix])
-        tt = dw[:, None] / speeds[None, :]
+        b = self._base_ix
+        rb = rates[b]
+        vb = float(speeds[b])
+
+        def bite(t0: FloatArray | float, t1: FloatArray, f: FloatArray) -> FloatArray:
+            """Seconds of [t0, t1) after the onset f."""
+            return np.maximum(0.0, t1 - np.maximum(t0, f))
+
+        def block_rate(pct: FloatArray, dur: FloatArray) -> FloatArray:
+            return np.where(dur > 0.0, pct / np.where(dur > 0.0, dur, 1.0), 0.0)
+
+        # constant speed: [0, A) phases before, [A, A + tt) cruise, [A + tt, A + tt + B) after
+        tt = dw[:, None] / speeds[None, :]  # (m, nS)
         fc = f_all[:, :ns, :]
-        travel = [tt]
+        a_t = pre_t[None, :, None]
+        c_end = a_t + tt[..., None]
+        l_end = c_end + post_t[None, :, None]
+        travel = [pre_t[None, :] + tt + post_t[None, :]]
         used = [
-            rates[None] * tt[..., None]
-            + km1 * rates[None] * np.maximum(0.0, tt[..., None] - np.maximum(0.0, fc))
+            pre_p[None]
+            + rates[None] * tt[..., None]
+            + post_p[None]
+            + km1
+            * (
+                block_rate(pre_p, pre_t[:, None])[None] * bite(0.0, a_t, fc)
+                + rates[None] * bite(a_t, c_end, fc)
+                + block_rate(post_p, post_t[:, None])[None] * bite(c_end, l_end, fc)
+            )
         ]
+        a_b = float(pre_t[b])
         for q, j in enumerate(switches):
             fq = f_all[:, (q + 1) * ns : (q + 2) * ns, :]
             d1 = vb * j
-            t2 = np.maximum(dw - d1, 0.0)[:, None] / speeds[None, :]
-            end = j + t2
-            c1 = rb * j + km1 * rb * np.maximum(0.0, j - np.maximum(0.0, fq))
-            c2 = rates[None] * t2[..., None] + km1 * rates[None] * np.maximum(
-                0.0, end[..., None] - np.maximum(j, fq)
+            t2 = np.maximum(dw - d1, 0.0)[:, None] / speeds[None, :]  # (m, nS)
+            s_end = a_b + j
+            c_end = s_end + t2[..., None]
+            l_end = c_end + post_t[None, :, None]
+            c = (
+                pre_p[b]
+                + rb * j
+                + rates[None] * t2[..., None]
+                + post_p[None]
+                + km1
+                * (
+                    block_rate(pre_p[b], np.asarray(a_b)) * bite(0.0, np.asarray(a_b), fq)
+                    + rb * bite(a_b, np.asarray(s_end), fq)
+                    + rates[None] * bite(s_end, c_end, fq)
+                    + block_rate(post_p, post_t[:, None])[None] * bite(c_end, l_end, fq)
+                )
             )
-            c = c1 + c2
             c[dw <= d1] = np.inf  # the switch lies beyond the flight: same as constant base
-            travel.append(end)
+            travel.append(a_b + j + t2 + post_t[None, :])
             used.append(c)
         return np.concatenate(travel, axis=1), np.concatenate(used, axis=1)
 
@@ -295,7 +355,8 @@ class OptimalComposer:
         with np.errstate(invalid="ignore"):
             stops = np.maximum(0.0, np.ceil(need / usable - 1e-9) - 1.0)
         out: FloatArray = d / fm.max_m_s + np.maximum(0.0, need - usable) * kappa
-        return np.where(np.isfinite(d), out + stops * STOP_OVERHEAD_S, np.inf)
+        out = np.where(d > 0.0, out + (stops + 1.0) * fm.overhead_min_s, 0.0)
+        return np.where(np.isfinite(d), out, np.inf)
 
     def _path(self, a: int, b: int) -> tuple[int, ...]:
         t = self._t

@@ -7,7 +7,16 @@ import importlib
 
 import pytest
 
-MODULES = ["energy", "charging", "model", "taxonomy", "severity", "skyway", "requests"]
+MODULES = [
+    "energy",
+    "charging",
+    "model",
+    "taxonomy",
+    "severity",
+    "skyway",
+    "requests",
+    "flight_phases",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)

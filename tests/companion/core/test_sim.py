@@ -53,7 +53,7 @@ def test_missed_severe_failure_is_a_hard_failure() -> None:
 
 
 def test_predicted_failure_makes_the_swarm_slow_down_and_survive() -> None:
-    net = line_network((2500.0,))
+    net = line_network((1500.0,))  # 1.5 kg, failing from take-off: only the slow speeds reach
     req = request(0, 1, (1.5,))
     true = (Degradation(5.0, 1.9),)
     blind = run_mission(HeuristicComposer(net, P), net, P, req, NoFailurePredictor(), true)

@@ -21,7 +21,9 @@ from companion.core.severity import SeverityLevel
 from tests.companion.core.compose.nets import line_network, request
 
 SEG = 2000.0
-T_BASE = SEG / P.base_speed_m_s  # about 68.6 s
+FM0 = FlightModel(line_network((SEG,)), P)
+T_BASE = FM0.leg_time_s(SEG, P.base_speed_m_s)  # pad to pad: about 68.6 s cruise + the phases
+LEAD = FM0.before_s(P.base_speed_m_s)  # take-off to the start of the cruise
 
 
 def _decide(
@@ -34,7 +36,7 @@ def _decide(
     net = line_network((seg,))
     fm = FlightModel(net, P)
     state = MissionState.start(request(0, 1, payloads))
-    t_base = seg / P.base_speed_m_s
+    t_base = fm.leg_time_s(seg, P.base_speed_m_s)
     degr = (Degradation(onset_fraction * t_base, k), second)[: len(payloads)]
     ch = heuristic_speed(fm, state, seg, 0.0, degr)
     return (
@@ -63,22 +65,29 @@ def test_no_failure_maintains_base_speed() -> None:
 
 
 def test_early_failure_slows_down_from_the_failure_time() -> None:
-    decision, reason, speeds, durations = _decide(0.1, 1.2)  # DLS 1 - 1/1.2: low
+    decision, reason, speeds, durations = _decide(0.25, 1.2)  # DLS 1 - 1/1.2: low
     assert decision is Decision.SLOW_DOWN
     assert "first third" in reason and "DLS" in reason
     assert speeds[0] == pytest.approx(105.0) and speeds[1] < 105.0
-    assert durations[0] == pytest.approx(0.1 * T_BASE)
+    # the phases are timed from the start of the cruise: the switch is at the failure time
+    assert durations[0] == pytest.approx(0.25 * T_BASE - LEAD)
+
+
+def test_failure_during_the_take_off_slows_down_from_the_start() -> None:
+    decision, _, speeds, _ = _decide(0.05, 1.2)  # onset before the cruise begins
+    assert decision is Decision.SLOW_DOWN
+    assert len(speeds) == 1 and speeds[0] < 105.0
 
 
 def test_late_low_failure_speeds_up_to_the_fastest_feasible() -> None:
-    decision, reason, speeds, _ = _decide(0.8, 1.2)
+    decision, reason, speeds, _ = _decide(0.7, 1.2)
     assert decision is Decision.SPEED_UP
     assert "third third" in reason
     assert speeds[1] == pytest.approx(120.0)  # short segment: the top speed still reaches
 
 
 def test_late_high_failure_slows_down() -> None:
-    decision, reason, _, _ = _decide(0.8, 4.0)  # DLS 0.75: high
+    decision, reason, _, _ = _decide(0.7, 4.0)  # DLS 0.75: high
     assert decision is Decision.SLOW_DOWN and "(high)" in reason
 
 
@@ -91,21 +100,22 @@ def test_grey_areas() -> None:
 
 
 def test_slow_down_picks_the_fastest_speed_that_still_reaches() -> None:
-    # 2.5 kg cannot fly 2.7 km at base speed, healthy; the heuristic slows to what reaches
-    net = line_network((2700.0,))
+    # 2.5 kg cannot fly 1.65 km at base speed, healthy (take-off and landing included); the
+    # heuristic slows to what reaches
+    net = line_network((1650.0,))
     fm = FlightModel(net, P)
     state = MissionState.start(request(0, 1, (2.5,)))
-    ch = heuristic_speed(fm, state, 2700.0, 0.0, (None,))
+    ch = heuristic_speed(fm, state, 1650.0, 0.0, (None,))
     assert ch.decision is Decision.SLOW_DOWN
     v = ch.phases[-1].speed_m_s
     used = fm.consumption((2.5,), ch.phases, 0.0, (None,))[0]
     assert 100.0 - used >= fm.reserve_pct
-    faster = phases_for(2700.0, v + kmh_to_m_s(5.0))
+    faster = phases_for(1650.0, v + kmh_to_m_s(5.0))
     assert 100.0 - fm.consumption((2.5,), faster, 0.0, (None,))[0] < fm.reserve_pct
 
 
 def test_several_failures_use_sls() -> None:
-    _, reason, _, _ = _decide(0.8, 1.2, second=Degradation(0.9 * T_BASE, 4.0))
+    _, reason, _, _ = _decide(0.7, 1.2, second=Degradation(0.75 * T_BASE, 4.0))
     assert "SLS" in reason
 
 
