@@ -10,9 +10,9 @@ The wear level ``r(t)`` rises linearly from 0 at ``at_s - precursor_s`` to 1 at 
 air), a worn rotor shakes the airframe:
 
 * the accelerometer shows a *rectified* vibration offset (vibration rectification error: the
-  mean of a clipped/asymmetric vibration is not zero) of ``r * precursor_vibration_m_s2`` along
-  the body z axis, and ``0.4`` / ``-0.3`` of that along x / y (HIGHRES_IMU x/y/zacc, so the
-  1-s means of the feature pipeline's ``lin_acc_*`` move);
+  mean of a clipped/asymmetric vibration is not zero) of ``a = r * precursor_vibration_m_s2``,
+  ``(0.2, -1.0, 0.5) * a`` along the body x, y, z axes (mostly sideways, along the worn motor's
+  arm; HIGHRES_IMU x/y/zacc, so the 1-s means of the feature pipeline's ``lin_acc_*`` move);
 * accelerometer and gyro noise grow by a factor ``1 + 0.4 r``;
 * the motor current shows a zero-mean ripple of up to ``3 %`` (SYS_STATUS / BATTERY_STATUS
   current; the battery's energy is not touched).
@@ -26,7 +26,7 @@ Examples
 >>> wear_level(s, 60.0), wear_level(s, 180.0), wear_level(s, 400.0)
 (0.0, 0.5, 1.0)
 >>> [round(v, 3) for v in vibration_offset_m_s2(s, 180.0)]
-[0.16, -0.12, 0.4]
+[0.08, -0.4, 0.2]
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ NOISE_GROWTH = 0.4
 """Accelerometer/gyro noise factor at full wear is ``1 + NOISE_GROWTH``."""
 CURRENT_RIPPLE = 0.03
 """Standard deviation of the motor-current ripple at full wear (fraction of the current)."""
-_AXES = (0.4, -0.3, 1.0)
+_AXES = (0.2, -1.0, 0.5)
 
 
 def wear_level(spec: SoftFailureSpec | None, t_s: float) -> float:

@@ -76,10 +76,51 @@ def write_run_config(src: Path, dst: Path, offset: int, run_dir: Path, scenario:
     def port(m: re.Match[str]) -> str:
         return f"{m.group(1)}{int(m.group(2)) + offset}"
 
+    def predictor(m: re.Match[str]) -> str:
+        p = Path(m.group(1))
+        if p.suffix == ".npz" and not p.is_absolute():
+            p = (src.resolve().parent / p).resolve()
+        return f'predictor = "{p}"'
+
     text = re.sub(r"(127\.0\.0\.1:)(\d+)", port, text)
     text = re.sub(r"(?m)^history_dir\s*=.*$", f'history_dir = "{run_dir / "history"}"', text)
     text = re.sub(r"(?m)^scenario\s*=.*$", f'scenario = "{scenario}"', text)
+    text = re.sub(r'(?m)^predictor\s*=\s*"([^"]*)"', predictor, text)
     dst.write_text(text, encoding="utf-8")
+
+
+def seed_history(config: Path, run_dir: Path, flights: int, say: Any) -> dict[str, Any]:
+    """Each drone's earlier flights (old history) into ``run_dir/history``: flown offline once
+    into a cache under ``runs/earlier-flights/`` (keyed by the drones, the flights and the mock's
+    signature code), then copied; returns what was done for the report."""
+    import hashlib
+    import shutil
+
+    from companion.config import load_config
+    from tools import history
+
+    cfg = load_config(config)
+    key = hashlib.sha256()
+    key.update(repr([(d.drone_id, d.payload_kg) for d in cfg.drones]).encode())
+    key.update(repr((cfg.profile, cfg.telemetry_hz, flights, history.DEFAULT_SEED)).encode())
+    for mod in ("sitl_mock/signature.py", "tools/history.py"):
+        key.update((REPO / mod).read_bytes())
+    cache = REPO / "runs" / "earlier-flights" / key.hexdigest()[:16]
+    t0 = time.monotonic()
+    res = history.seed_folder(config, cache, flights=flights, jobs=2)
+    flown = sum(r[1] for r in res)
+    dst = run_dir / "history"
+    dst.mkdir(parents=True, exist_ok=True)
+    for d in cfg.drones:
+        shutil.copyfile(cache / f"drone{d.drone_id}.sqlite", dst / f"drone{d.drone_id}.sqlite")
+    wall = time.monotonic() - t0
+    say(
+        f"old history: {flights} earlier flights per drone "
+        + (f"flown offline in {wall:.1f} s" if flown else f"from the cache ({wall:.1f} s)")
+        + f" ({cache.relative_to(REPO) if cache.is_relative_to(REPO) else cache})"
+    )
+    return {"flights_per_drone": flights, "flown": flown, "wall_s": round(wall, 2),
+            "cache": str(cache)}  # fmt: skip
 
 
 class Proc:
@@ -200,6 +241,7 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
                 "max_rss_mb": c.get("max_rss_mb"),
             }
         )
+    _add_model_predictions(per_drone, comps, legs, t0)
     w0, w1 = req["window"]
     delivery = max(arrivals) if arrivals else None
     hard = [d["sysid"] for d in truth.get("drones", []) if d.get("hard_failure_s") is not None]
@@ -225,6 +267,65 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         "t0_vehicle_s": t0,
         "hard_failures": hard,
     }
+
+
+def _add_model_predictions(
+    per_drone: list[dict[str, Any]], comps: dict[int, dict[str, Any]], legs: list[Any], t0: Any
+) -> None:
+    """Per drone and composed leg: the failure onset (mission s) the federated model predicted,
+    as the leader that composed the leg had it (``"healthy"``: no precursor seen; ``None``: no
+    prediction, e.g. at the source before any flight)."""
+    from companion.app.learning import HEALTHY_TTF_S
+
+    by_leg: dict[int, dict[str, Any]] = {}
+    for c in comps.values():
+        for entry in c.get("model_predictions_used") or []:
+            by_leg.setdefault(int(entry["leg"]), entry)
+    for d in per_drone:
+        onsets: list[float | str | None] = []
+        for k in range(len(legs)):
+            m = by_leg.get(k, {}).get("model", {}).get(str(d["drone"]))
+            if m is None or t0 is None or m[0] < 0:
+                onsets.append(None)  # no prediction (no flight telemetry yet)
+            elif m[0] >= HEALTHY_TTF_S / 2:
+                onsets.append("healthy")
+            else:
+                onsets.append(round(m[2] + m[0] - t0, 1))
+        d["model_predicted_onset_at_each_node_mission_s"] = onsets
+
+
+def offline_replay(run_dir: Path, rep: dict[str, Any]) -> dict[str, Any]:
+    """The offline simulator fed the predictions the live leader composed each leg with (and the
+    failures confirmed in flight as its truth): does it compose the same legs?"""
+    from companion.app.mission import ReplayPredictor
+    from companion.config import load_config
+    from companion.core.compose import Degradation, make_composer
+    from companion.core.energy import PROFILES
+    from companion.core.sim import run_mission
+    from companion.core.skyway import network_or_default
+
+    cfg = load_config(run_dir / "swarm.toml")
+    net = network_or_default(None if cfg.network == "default" else Path(cfg.network))
+    prof = PROFILES[cfg.profile]
+    legs = rep["legs"]
+    recorded = [
+        [None if p is None else (float(p[0]), float(p[1])) for p in (leg.get("predictions") or [])]
+        for leg in legs
+    ]
+    true: list[Degradation | None] = []
+    for d in rep["drones"]:
+        cf = d["confirmed_from_energy_mission_s"]
+        true.append(None if cf is None else Degradation(cf, max(1.0, d["confirmed_multiplier"])))
+    res = run_mission(
+        make_composer(rep["composer"], net, prof), net, prof, cfg.request,
+        ReplayPredictor(recorded), true,
+    )  # fmt: skip
+    live = [(tuple(x["path"]), x["decision"], tuple(round(v, 6) for _, v in x["phases"]))
+            for x in legs]  # fmt: skip
+    off = [(leg.path, leg.decision.value, tuple(round(p.speed_m_s, 6) for p in leg.phases))
+           for leg in res.legs]  # fmt: skip
+    return {"same_legs": live == off, "offline_delivery_s": res.delivery_s,
+            "offline_legs": [[list(a), b, list(c)] for a, b, c in off]}  # fmt: skip
 
 
 def print_report(rep: dict[str, Any], out: IO[str]) -> None:
@@ -257,7 +358,7 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
         p(f"     reason: {leg['reason']}")
         for note in leg.get("corrections", []):
             p(f"     correction: {note}")
-    p("failures (mission seconds; predicted = what the composer used at each node):")
+    p("failures (mission seconds; model-predicted onset and the ttf the composer used, per node):")
     for d in rep["drones"]:
         tf = d["true_soft_failure_mission_s"]
         true = "none" if tf is None else f"{tf:.0f} s (x{d['true_multiplier']:g})"
@@ -267,9 +368,14 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
             "none" if x is None else f"{x:.0f}" for x in d["composer_ttf_at_each_node_s"]
         )
         model = "-" if d["model_last_ttf_s"] is None else f"{d['model_last_ttf_s']:.0f} s"
+        onsets = ", ".join(
+            "-" if x is None else x if isinstance(x, str) else f"{x:.0f} s"
+            for x in d.get("model_predicted_onset_at_each_node_mission_s", [])
+        )
         arr = "-" if d["arrival_mission_s"] is None else f"{d['arrival_mission_s']:.0f} s"
-        p(f"  drone {d['drone']}: actual {true}; confirmed from energy {conf}; predicted at nodes "
-          f"[{preds}]; model ttf {model}; landed at destination {arr}")  # fmt: skip
+        p(f"  drone {d['drone']}: actual {true}; model-predicted onset at nodes [{onsets}]; "
+          f"confirmed from energy {conf}; composer ttf at nodes [{preds}]; model ttf {model}; "
+          f"landed at destination {arr}")  # fmt: skip
     planned = rep["planned_delivery_s"]
     dl = rep["delivery_s"]
     p(
@@ -277,6 +383,10 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
         f" ({('-' if planned is None else f'{planned:.0f} s')} planned), window "
         f"{rep['window_s'][0]:.0f}-{rep['window_s'][1]:.0f} s"
     )
+    rp = rep.get("offline_replay")
+    if rp is not None:
+        same = "yes" if rp.get("same_legs") else "NO"
+        p(f"offline simulator fed the same predictions: same route and decisions: {same}")
     ok = sum(1 for r in rep["rounds"] if r["ok"])
     p(f"federated rounds: {ok} completed, {len(rep['rounds']) - ok} failed")
     yes = {True: "yes", False: "no"}
@@ -334,6 +444,8 @@ def _run(args: argparse.Namespace) -> int:
             relay=False,
         )
         procs.append(monitor)
+        if args.earlier_flights > 0:
+            meta["old_history"] = seed_history(cfg_path, run_dir, args.earlier_flights, say)
         comps = []
         for i in range(1, n + 1):
             argv = [_py(), "-m", "companion.cli", "run", "--config", str(cfg_path), "--drone",
@@ -401,6 +513,11 @@ def _run(args: argparse.Namespace) -> int:
             p.stop()
         meta["wall_s"] = time.monotonic() - started
         rep = build_report(run_dir, n, meta)
+        if rep.get("legs") and rep.get("success"):
+            try:
+                rep["offline_replay"] = offline_replay(run_dir, rep)
+            except Exception as exc:  # the report must still be written
+                rep["offline_replay"] = {"same_legs": False, "error": repr(exc)}
         (run_dir / "report.json").write_text(json.dumps(rep, indent=1, default=str))
         print_report(rep, sys.stdout)
         mon = [ln for ln in (procs[0].lines if procs else []) if ln.strip()]
@@ -423,6 +540,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="mock scenario")
     p.add_argument("--run-dir", type=Path, help="run folder (default runs/<timestamp>)")
     p.add_argument("--port-offset", type=int, help="add this to every port (default: first free)")
+    p.add_argument(
+        "--earlier-flights",
+        type=int,
+        default=4,
+        help="earlier flights per drone flown offline as old history (4; 0 = none)",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="relay every companion line")
     return p
 

@@ -13,7 +13,11 @@ scenario gives the same decisions live and offline.
 
 Predictions at a node (``predictor = "model"``): a confirmed failure is known exactly; else the
 federated model's prediction counts when its time to failure is within ``horizon_s`` (0 = the
-model's predictions are reported but not acted upon); a predicted failure whose time passed
+model's predictions are reported but not acted upon; a companion reports a drone without a
+visible precursor as healthy, :data:`companion.app.learning.HEALTHY_TTF_S`): the composer gets
+the failure at ``now + ttf`` with the consumption multiplier implied by the model's uptime (the
+uptime of a full battery with the failure, :func:`companion.app.learning.failure_prediction`);
+a predicted failure whose time passed
 without being confirmed is withdrawn, noted as a correction, and that drone's model predictions
 are not acted upon again in this mission (the paper's "failures not occurring as predicted").
 With ``predictor = "oracle"`` the predictions are the scenario's truth
@@ -25,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
+from companion.app.learning import failure_prediction
 from companion.app.protocol import Plan, PlannedLeg, Status
 from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
 from companion.core.compose.base import prediction_from_degradation
@@ -174,7 +179,16 @@ class MissionLeader:
                 continue
             ttf = max(0.0, m.ttf_s - max(0.0, now_vehicle - m.vehicle_s))
             if ttf <= self.horizon_s and m.uptime_s > 0.0:
-                out.append(FailurePrediction(ttf, m.uptime_s))
+                out.append(
+                    failure_prediction(
+                        self.profile,
+                        state.payloads_kg[i],
+                        state.battery_pct[i],
+                        state.time_s,
+                        ttf,
+                        m.uptime_s,
+                    )
+                )
             else:
                 out.append(None)
         return tuple(out), tuple(notes)
@@ -220,3 +234,28 @@ class MissionLeader:
         pairs = tuple(None if p is None else (p.time_to_failure_s, p.uptime_s) for p in preds)
         planned = PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes)
         return replace(plan, legs=(*plan.legs, planned), t0_vehicle_s=t0)
+
+
+class ReplayPredictor:
+    """The predictions a live leader composed each leg with, replayed into
+    :func:`companion.core.sim.run_mission` (its predictor protocol): call ``k`` returns leg
+    ``k``'s recorded ``(time_to_failure_s, uptime_s)`` per drone (``None`` = no failure), so the
+    offline simulator composes from exactly what the live leader knew."""
+
+    def __init__(self, legs: Sequence[Sequence[tuple[float, float] | None]]) -> None:
+        self.legs = [tuple(leg) for leg in legs]
+        self.calls = 0
+
+    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
+        """The next recorded leg's predictions (none beyond the recording)."""
+        k = self.calls
+        self.calls += 1
+        n = len(state.payloads_kg)
+        if k >= len(self.legs):
+            return (None,) * n
+        rec = self.legs[k]
+        out: list[FailurePrediction | None] = []
+        for i in range(n):
+            p = rec[i] if i < len(rec) else None
+            out.append(None if p is None else FailurePrediction(p[0], p[1]))
+        return tuple(out)

@@ -38,10 +38,10 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np
-import numpy.typing as npt
 import torch
 from pymavlink.dialects.v20 import common as mavlink2
 
+from companion.app.learning import HEALTHY_TTF_S, FlightLabel, labelled, predict_latest
 from companion.app.mission import MissionLeader, ModelPrediction
 from companion.app.pilot import Pilot, Stage
 from companion.app.protocol import (
@@ -56,11 +56,11 @@ from companion.app.protocol import (
     encode_status,
     request_to_dict,
 )
-from companion.app.vehicle import EnergyWatch, VehicleView
+from companion.app.vehicle import EnergyWatch, VehicleView, telemetry_requests
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.base import degradation_from_prediction
-from companion.core.energy import PROFILES
+from companion.core.energy import PROFILES, DroneProfile
 from companion.core.severity import (
     FailurePrediction,
     consumption_pct_per_s,
@@ -70,9 +70,7 @@ from companion.core.severity import (
 from companion.core.skyway import SkywayNetwork, network_or_default
 from companion.features.pipeline import (
     FEATURES,
-    LABEL_EXACT,
     LABEL_LOWER,
-    LABEL_UNKNOWN,
     FeatureVector,
     FeatureWindow,
     stack,
@@ -144,31 +142,28 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-def old_history(store: FlightHistory) -> History:
-    """Earlier flights' vectors from the store, labelled: time to the flight's recorded soft
-    failure (exact), else a lower bound (the flight ended without one)."""
+def old_history(store: FlightHistory, profile: DroneProfile, payload_kg: float) -> History:
+    """Earlier flights' cruise vectors from the store, labelled (:func:`learning.labelled`):
+    time to the flight's recorded soft failure (exact) and the uptime of a full battery with its
+    multiplier, else a lower bound (the flight ended without one)."""
     table = store.old_history(FEATURES)
     if len(table) == 0:
         return History.empty()
-    onset: dict[str, float] = {}
+    known: dict[str, FlightLabel] = {}
     for lab in store.labels("old", kind="soft_failure"):
-        onset.setdefault(lab.flight_id, lab.t_s)
-    flights = sorted(set(table.flight_id))
-    seg = np.asarray([flights.index(f) for f in table.flight_id], dtype=np.int64)
-    n = len(table)
-    y = np.zeros((n, 2))
-    kind = np.full((n, 2), LABEL_UNKNOWN, dtype=np.int64)
-    for k, f in enumerate(flights):
-        rows = seg == k
-        t = table.t_s[rows]
-        if f in onset:
-            y[rows, 0] = np.maximum(0.0, onset[f] - t)
-            kind[rows, 0] = LABEL_EXACT
-        else:
-            y[rows, 0] = np.maximum(0.0, t.max() - t)
-            kind[rows, 0] = LABEL_LOWER
-    keep = slice(max(0, n - MAX_OLD_ROWS), n)  # bound the training time
-    return History(table.x[keep], table.t_s[keep], seg[keep], y[keep], kind[keep])
+        if lab.flight_id not in known:
+            known[lab.flight_id] = FlightLabel(math.inf, lab.t_s, lab.value)
+    rows = np.asarray(table.flight_id)
+    flights = {}
+    for f in set(table.flight_id):
+        end = float(table.t_s[rows == f].max())
+        k = known.get(f)
+        flights[f] = (
+            FlightLabel(end, None, None) if k is None else FlightLabel(end, k.onset_s, k.multiplier)
+        )
+    h = labelled(table.x, table.t_s, table.flight_id, flights, profile, payload_kg)
+    keep = slice(max(0, h.n - MAX_OLD_ROWS), h.n)  # bound the training time
+    return History(h.x[keep], h.t_s[keep], h.segment[keep], h.y[keep], h.kind[keep])
 
 
 class _GcsProto(asyncio.DatagramProtocol):
@@ -247,6 +242,8 @@ class Companion:
         self.statuses: dict[int, Status] = {}
         self.status_wall: dict[int, float] = {}
         self.model_predictions: dict[int, ModelPrediction] = {}
+        self.prediction_log: list[dict[str, Any]] = []
+        """Per composed leg (as the leader): the model predictions it had (for the report)."""
         self.legs_done = 0
         self.leg_times: list[dict[str, Any]] = []
         self.rounds: list[RoundRecord] = []
@@ -287,22 +284,12 @@ class Companion:
             cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id
         )
         resumed = not self.history.begin_flight(self.flight_id, time.time())
-        self.old = old_history(self.history)
+        self.old = old_history(self.history, self.profile, self.me.payload_kg)
         if self.old.n:
             self.say(f"drone {self.drone_id}: {self.old.n} feature vectors of old history")
         if resumed:
             self.say(f"drone {self.drone_id}: resuming flight {self.flight_id} from history")
-        rate = cfg.telemetry_hz
-        telemetry = (
-            (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, rate),
-            (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, rate),
-            (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, rate * 2),
-            (mavlink2.MAVLINK_MSG_ID_VFR_HUD, rate * 2),
-            (mavlink2.MAVLINK_MSG_ID_ATTITUDE, rate * 2),
-            (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, rate * 2),
-            (mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, rate),
-            (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, rate),
-        )
+        telemetry = telemetry_requests(cfg.telemetry_hz)
         ecfg = EndpointConfig(
             vehicle_sysid=self.drone_id, sign_key_hex=cfg.sign_key_hex, telemetry=telemetry
         )
@@ -382,9 +369,10 @@ class Companion:
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
             used = self.view.on_message(ev.message, ev.compid)
+            if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
+                self._features(ev.message)
             if used is None:
                 return
-            self._features(ev.message)
             if used == "SYS_STATUS":
                 self._energy_sample()
         elif isinstance(ev, LinkLost):
@@ -419,11 +407,20 @@ class Companion:
             self.vectors.append(v)
             if self.history is not None:
                 self.history.add_features(v.t_s, v.values, names=FEATURES)
+        self._predict(self.predictor)
+
+    def _predict(self, model: Predictor) -> tuple[float, float, float] | None:
+        """``model``'s prediction from the latest cruise vectors: (time to failure from the
+        newest one, uptime, that vector's vehicle time); kept as ``last_prediction``."""
+        origin = self.window.origin_s if self.window is not None else None
         try:
-            p = self.predictor.predict(self.vectors[-1:])
+            p = predict_latest(model, self.vectors)
         except ValueError:
-            return
-        self.last_prediction = (p.ttf_s, p.uptime_s, self.view.vehicle_s)
+            return None
+        if p is None or origin is None:
+            return None
+        self.last_prediction = (p.ttf_s, p.uptime_s, origin + p.t_s)
+        return self.last_prediction
 
     def _energy_sample(self) -> None:
         v = self.view
@@ -535,46 +532,56 @@ class Companion:
         n = len(self.vectors)
         h = self._labelled_history() if n >= 2 else None
 
-        def train() -> list[npt.NDArray[np.float32]]:
+        def train() -> Predictor:
             model = self.predictor.clone()
             with contextlib.suppress(ValueError):
                 model.set_weights([w.astype(np.float64) for w in ev.weights])
-            if h is not None:
+            if h is not None and (h.n or self.old.n):
                 with contextlib.suppress(ValueError):
                     model.train(self.old, h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
-            return [w.astype(np.float32) for w in model.get_weights()]
+            return model
 
         try:
-            weights = await asyncio.get_running_loop().run_in_executor(None, train)
+            model = await asyncio.get_running_loop().run_in_executor(None, train)
         except Exception:
             log.exception("drone %d: local training failed", self.drone_id)
             return
+        weights = [w.astype(np.float32) for w in model.get_weights()]
         if self.peer is None:
             return
-        ttf, up = (-1.0, -1.0)
-        if self.last_prediction is not None:
-            ttf, up = self.last_prediction[0], self.last_prediction[1]
+        ttf, up = self.round_prediction(self._predict(model))
         try:
             self.peer.submit_update(weights, max(1, n), ttf, up, round_no=ev.round_no)
         except RuntimeError as exc:  # the round moved on meanwhile
             log.info("drone %d: update not submitted: %s", self.drone_id, exc)
 
+    def round_prediction(self, p: tuple[float, float, float] | None) -> tuple[float, float]:
+        """What this companion answers a round with: (-1, -1) without a prediction; the model's
+        time to failure moved to now when it saw a precursor (time to failure at the
+        observation within ``predict_horizon_s``); else :data:`HEALTHY_TTF_S` (no failure
+        predicted), so a healthy drone's censored estimate never counts down into the horizon
+        while it charges."""
+        if p is None:
+            return -1.0, -1.0
+        ttf, up, at_vehicle_s = p
+        if up <= 0.0:
+            return -1.0, -1.0
+        if self.cfg.predict_horizon_s <= 0.0 or ttf > self.cfg.predict_horizon_s:
+            return HEALTHY_TTF_S, up
+        now = self.view.vehicle_s if self.view.vehicle_s is not None else at_vehicle_s
+        return max(0.0, ttf - max(0.0, now - at_vehicle_s)), up
+
     def _labelled_history(self) -> History:
-        """This flight's vectors labelled with what is known now: the time to the confirmed
-        failure (exact), else a lower bound (the drone has not failed so far)."""
+        """This flight's cruise vectors labelled with what is known now (:func:`labelled`): the
+        time to the confirmed failure (exact) and the uptime of a full battery with its measured
+        multiplier, else a lower bound (the drone has not failed so far)."""
         t, x = stack(self.vectors)
-        n = t.size
-        y = np.zeros((n, 2))
-        kind = np.full((n, 2), LABEL_UNKNOWN, dtype=np.int64)
         c = self.watch.confirmed
+        lab = FlightLabel(float(t[-1]))
         if c is not None and self.window is not None and self.window.origin_s is not None:
-            onset = c.onset_vehicle_s - self.window.origin_s
-            y[:, 0] = np.maximum(0.0, onset - t)
-            kind[:, 0] = LABEL_EXACT
-        else:
-            y[:, 0] = np.maximum(0.0, t[-1] - t)
-            kind[:, 0] = LABEL_LOWER
-        return History(x, t, np.zeros(n, dtype=np.int64), y, kind)
+            lab = FlightLabel(float(t[-1]), c.onset_vehicle_s - self.window.origin_s, c.multiplier)
+        ids = ("new",) * t.size
+        return labelled(x, t, ids, {"new": lab}, self.profile, self.me.payload_kg)
 
     def _on_app(self, ev: AppMessage) -> None:
         try:
@@ -732,6 +739,18 @@ class Companion:
                 self._statustext(f"D{self.drone_id} no plan: {exc}"[:50])
             return
         self._compose_error = ""
+        if len(nxt.legs) > len(plan.legs):
+            self.prediction_log.append(
+                {
+                    "leg": len(plan.legs),
+                    "node": nxt.legs[-1].path[0],
+                    "vehicle_s": v_now,
+                    "model": {
+                        str(d): [m.ttf_s, m.uptime_s, m.vehicle_s]
+                        for d, m in sorted(self.model_predictions.items())
+                    },
+                }
+            )
         self.plan = nxt
         self._last_plan = -1e9
         if nxt.done:
@@ -916,6 +935,7 @@ class Companion:
             "legs_done": self.legs_done,
             "confirmed_failure": None if c is None else asdict(c),
             "last_prediction": self.last_prediction,
+            "model_predictions_used": self.prediction_log,
             "rounds": [asdict(r) for r in self.rounds],
             "counters": {
                 k: v for k, v in asdict(self.counters).items() if k != "feature_latency_s"

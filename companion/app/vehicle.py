@@ -165,3 +165,19 @@ class EnergyWatch:
             self.confirmed = Confirmation(self._run[0][0], max(1.0, k), len(self._run))
             return self.confirmed
         return None
+
+
+def telemetry_requests(rate_hz: float) -> tuple[tuple[int, float], ...]:
+    """(message id, rate in Hz) the companion asks its vehicle for with SET_MESSAGE_INTERVAL
+    (also used by ``python -m tools.history`` to fly earlier flights the same way)."""
+    rate = rate_hz
+    return (
+        (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, rate),
+        (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, rate),
+        (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, rate * 2),
+        (mavlink2.MAVLINK_MSG_ID_VFR_HUD, rate * 2),
+        (mavlink2.MAVLINK_MSG_ID_ATTITUDE, rate * 2),
+        (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, rate * 2),
+        (mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, rate),
+        (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, rate),
+    )

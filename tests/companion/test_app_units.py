@@ -200,26 +200,70 @@ def test_plan_dataclass_state() -> None:
 
 
 def test_old_history_is_labelled_from_the_store(tmp_path: Path) -> None:
+    from companion.app.learning import uptime_full_s
     from companion.app.runtime import old_history
-    from companion.features.pipeline import FEATURES, LABEL_EXACT, LABEL_LOWER
+    from companion.features.pipeline import FEATURES, IDX, LABEL_EXACT, LABEL_LOWER, LABEL_UNKNOWN
     from companion.store.history import FlightHistory
+
+    def vec(t: float, speed: float = 10.0) -> list[float]:
+        v = [float(t)] * len(FEATURES)
+        v[IDX["vel_n_m_s"]], v[IDX["vel_e_m_s"]], v[IDX["vel_d_m_s"]] = speed, 0.0, 0.0
+        return v
 
     with FlightHistory.open(tmp_path / "d.sqlite", 1) as h:
         for flight, fail in (("a", 5.0), ("b", None)):
             h.begin_flight(flight, 0.0)
             for t in range(1, 11):
-                h.add_features(float(t), [float(t)] * len(FEATURES), names=FEATURES)
+                h.add_features(float(t), vec(t), names=FEATURES)
+            h.add_features(11.0, vec(11, speed=0.0), names=FEATURES)  # landed: not cruise
             if fail is not None:
                 h.set_label(fail, "soft_failure", 1.5)
         h.begin_flight("now", 0.0)
         h.add_features(1.0, [0.0] * len(FEATURES), names=FEATURES)
-        old = old_history(h)
+        old = old_history(h, PAPER_PROFILE, 0.4)
     assert old.n == 20 and set(old.segment.tolist()) == {0, 1}
     a = old.segment == 0
     assert old.kind[a, 0].tolist() == [LABEL_EXACT] * 10
     assert old.y[a, 0].tolist() == [4.0, 3.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert old.kind[a, 1].tolist() == [LABEL_EXACT] * 10
+    assert old.y[a, 1][0] == pytest.approx(uptime_full_s(PAPER_PROFILE, 0.4, 1.5))
     b = old.segment == 1
-    assert old.kind[b, 0].tolist() == [LABEL_LOWER] * 10 and old.y[b, 0][0] == 9.0
+    assert old.kind[b, 0].tolist() == [LABEL_LOWER] * 10 and old.y[b, 0][0] == 10.0
+    assert old.kind[b, 1].tolist() == [LABEL_UNKNOWN] * 10
+
+
+def test_model_predictions_reach_the_composer_and_the_offline_replay_agrees() -> None:
+    from companion.app.learning import failure_prediction, multiplier_from_uptime, uptime_full_s
+    from companion.app.mission import ReplayPredictor
+    from companion.core.compose import Degradation
+    from companion.core.sim import run_mission
+
+    composer = make_composer("heuristic", NET, PAPER_PROFILE)
+    leader = MissionLeader(NET, PAPER_PROFILE, composer, REQ, (1, 2, 3), horizon_s=150.0)
+    t0 = 10.0
+    up = uptime_full_s(PAPER_PROFILE, REQ.packages_kg[1], 1.8)
+    assert multiplier_from_uptime(PAPER_PROFILE, REQ.packages_kg[1], up) == pytest.approx(1.8)
+    # drone 2 predicted to fail 30 s after the source round; drone 3 healthy (the sentinel)
+    model = {2: ModelPrediction(30.0, up, t0), 3: ModelPrediction(1.0e6, up, t0)}
+    plan = leader.next_plan(leader.initial_plan(1), 1, {}, model, t0)
+    first = plan.legs[0]
+    assert first.predictions[0] is None and first.predictions[2] is None
+    assert first.predictions[1] is not None and first.predictions[1][0] == pytest.approx(30.0)
+    assert "drone 2" in first.reason
+    want = failure_prediction(PAPER_PROFILE, REQ.packages_kg[1], 100.0, 0.0, 30.0, up)
+    assert want is not None and first.predictions[1][1] == pytest.approx(want.uptime_s)
+    # confirmed in flight at mission 35 s, x1.8: the next leg composes from the confirmation
+    st2 = Status(2, 1, "landed", 40.0, True, 200.0, (t0 + 35.0, 1.8))
+    plan2 = leader.next_plan(plan, 1, {2: st2}, model, t0 + 300.0)
+    while not plan2.done:
+        plan2 = leader.next_plan(plan2, 1, {2: st2}, model, t0 + 600.0)
+    recorded = [list(leg.predictions) for leg in plan2.legs]
+    true = (None, Degradation(35.0, 1.8), None)
+    off = run_mission(composer, NET, PAPER_PROFILE, REQ, ReplayPredictor(recorded), true)
+    assert [(leg.path, leg.decision.value, leg.phases) for leg in off.legs] == [
+        (lp.path, lp.decision, lp.speed_phases) for lp in plan2.legs
+    ]
+    assert off.delivery_s == pytest.approx(plan2.state_time_s)
 
 
 def test_pilot_pad_hop_lifts_off_and_lands_without_a_new_leg() -> None:
