@@ -536,7 +536,7 @@ class Companion:
             model = self.predictor.clone()
             with contextlib.suppress(ValueError):
                 model.set_weights([w.astype(np.float64) for w in ev.weights])
-            if h is not None and (h.n or self.old.n):
+            if self.old.n or (h is not None and h.n):  # at the source: old history only
                 with contextlib.suppress(ValueError):
                     model.train(self.old, h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
             return model

@@ -40,7 +40,8 @@ peer = "127.0.0.1:15540"
 def test_demo_config_loads() -> None:
     cfg = load_config(DEMO)
     assert cfg.drone_ids == (1, 2, 3, 4, 5)
-    assert cfg.composer == "lookahead1" and cfg.predictor == "model"
+    assert cfg.composer == "lookahead1" and cfg.predictor.endswith("predictor_mock.npz")
+    assert Path(cfg.predictor).is_file() and cfg.predict_horizon_s == 150.0
     assert cfg.request.destination_node == 85
     assert sum(cfg.request.packages_kg) <= 2.5
     assert cfg.drone(3).vehicle == "udpin:127.0.0.1:14542"
