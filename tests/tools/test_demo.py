@@ -78,6 +78,9 @@ def test_demo_runs_end_to_end_and_writes_the_report(tmp_path: Path) -> None:
     out = p.stdout
     assert "DELIVERY REPORT" in out and "route: 0 - 2" in out
     assert "success: yes" in out
+    # old history was seeded, and the offline simulator fed the leader's predictions agrees
+    assert "old history: 4 earlier flights per drone" in out
+    assert "offline simulator fed the same predictions: same route and decisions: yes" in out
     rep = json.loads((run_dir / "report.json").read_text())
     assert rep["success"] and rep["route"] == [0, 2] and rep["stops"] == 0
     assert rep["legs"][0]["decision"] in ("maintain", "slow_down", "speed_up")
