@@ -3,12 +3,14 @@
 Speed decision for a flight of distance ``D`` leaving at mission time ``t0``
 ---------------------------------------------------------------------------
 The flight is split into three equal time intervals at base speed (``T``: pad to pad at
-``v_base``, take-off and landing included). Drones
-whose predicted failure begins before ``T`` are *failing on the flight*; each gets its DLS from
-:func:`companion.core.severity.drone_severity` at base speed. The *most severely degraded* drone
-(highest DLS) gives the x axis: the interval its failure falls in. The y axis is its DLS when one
-drone fails, the SLS of all failing drones when several do; low / mid / high by thirds. The
-figure of the paper is not available, so the table is reconstructed from its text:
+``v_base``, take-off and landing included). Drones whose predicted failure begins before the
+braking for the landing starts are *failing on the flight*; each gets its DLS from
+:func:`companion.core.severity.drone_severity` at base speed (failure time counted from the
+start of the cruise, which is where the speed phases are timed from). The *most severely
+degraded* drone (highest DLS) gives the x axis: the interval its failure falls in (from
+take-off). The y axis is its DLS when one drone fails, the SLS of all failing drones when
+several do; low / mid / high by thirds. The figure of the paper is not available, so the table
+is reconstructed from its text:
 
 ============  ===========  ===========  ==========
 interval      low          mid          high
@@ -157,7 +159,9 @@ def heuristic_speed(
     failing = [
         (i, d)
         for i, d in enumerate(degradations)
-        if d is not None and d.onset_s - depart_s < total_s
+        # a failure that begins once the braking has started cannot be flown differently (its
+        # energy is still in the feasibility checks)
+        if d is not None and d.onset_s - depart_s < lead_s + distance_m / vb
     ]
     if not failing:
         if reaches(base):
