@@ -59,6 +59,7 @@ from typing import Any
 
 from companion.core.compose import make_composer
 from companion.core.energy import PROFILES
+from companion.core.flight_phases import DEFAULT_PHASES
 from companion.core.model import DeliveryWindow, Request
 from companion.link.endpoints import EndpointError, parse_endpoint
 
@@ -310,7 +311,9 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         scenario=scenario,
         gcs=gcs,
         sign_key_hex=sign,
-        cruise_alt_m=r.num(sw, "cruise_alt_m", "swarm.cruise_alt_m", 30.0, 2.0, 500.0),
+        cruise_alt_m=r.num(
+            sw, "cruise_alt_m", "swarm.cruise_alt_m", DEFAULT_PHASES.cruise_alt_m, 2.0, 500.0
+        ),
         energy_epsilon=r.num(sw, "energy_epsilon", "swarm.energy_epsilon", 0.2, 0.01, 5.0),
         history_dir=hist if hist.is_absolute() else base / hist,
         request=request,

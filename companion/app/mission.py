@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 from companion.app.learning import failure_prediction
 from companion.app.protocol import Plan, PlannedLeg, Status
 from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
-from companion.core.compose.base import prediction_from_degradation
+from companion.core.compose.base import leg_travel_s, prediction_from_degradation
 from companion.core.energy import DroneProfile
 from companion.core.model import Request
 from companion.core.severity import FailurePrediction
@@ -164,7 +164,7 @@ class MissionLeader:
                 continue
             if previous is not None and i < len(previous.predictions):
                 before = previous.predictions[i]
-                depart = previous.expected_arrival_s - sum(t for t, _ in previous.phases)
+                depart = previous.expected_arrival_s - leg_travel_s(previous.speed_phases)
                 made_at = depart - previous.wait_before_s
                 passed = before is not None and made_at + before[0] <= state.time_s
                 if before is not None and passed and d not in self.distrusted:

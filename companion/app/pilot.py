@@ -22,6 +22,7 @@ import enum
 
 from companion.app.protocol import PlannedLeg
 from companion.app.vehicle import VehicleView
+from companion.core.flight_phases import DEFAULT_PHASES, brake_distance_m
 from companion.core.skyway import SkywayNetwork, haversine_m
 from companion.link import commands as cmds
 
@@ -48,7 +49,7 @@ class Pilot:
     def __init__(
         self,
         net: SkywayNetwork,
-        cruise_alt_m: float = 30.0,
+        cruise_alt_m: float = DEFAULT_PHASES.cruise_alt_m,
         overfly_m: float = 40.0,
         resend_wall_s: float = 2.0,
     ) -> None:
@@ -198,7 +199,13 @@ class Pilot:
             # overfly radius: at least overfly_m, more when the steps are far apart in vehicle
             # time (a sped-up vehicle), so an inner node is not missed between two steps
             dt = 0.0 if self._last_step_s is None else max(0.0, vehicle_s - self._last_step_s)
-            radius = max(self.overfly_m, 1.5 * view.groundspeed_m_s * dt)
+            # and never shorter than the braking distance (a drone overflying an inner node
+            # must not brake for it)
+            radius = max(
+                self.overfly_m,
+                1.5 * view.groundspeed_m_s * dt,
+                brake_distance_m(view.groundspeed_m_s),
+            )
             self._last_step_s = vehicle_s
             if self.waypoint < last and d < radius:
                 self.waypoint += 1
