@@ -2,6 +2,7 @@
 
 Values are floats on the wire (``MAV_PARAM_TYPE_REAL32``); setting one outside its range or a
 read-only one is rejected (the vehicle answers with the unchanged value, as autopilots do).
+The ``on_param_*`` functions are the vehicle's parameter-protocol handlers.
 
 Examples
 --------
@@ -18,9 +19,14 @@ False
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from companion.core.flight_phases import DEFAULT_PHASES
+from sitl_mock.common import M, finite
 from sitl_mock.modes import Autopilot
+
+if TYPE_CHECKING:
+    from sitl_mock.vehicle import Vehicle
 
 _CLIMB_M_S = DEFAULT_PHASES.climb_rate_m_s
 """Default climb rate (the planners' leg profile)."""
@@ -158,3 +164,54 @@ class ParamTable:
     def disarm_delay_s(self) -> float:
         """Auto-disarm delay after landing (negative or 0: never)."""
         return self.values.get("DISARM_DELAY", self.values.get("COM_DISARM_LAND", 2.0))
+
+
+# === the parameter protocol ===
+
+
+def param_value(v: Vehicle, name: str) -> None:
+    """Emit PARAM_VALUE for ``name``."""
+    i = v.params.index(name)
+    assert i is not None
+    v._emit(
+        M.MAVLink_param_value_message(
+            name.encode("ascii"),
+            v.params.get(name),
+            M.MAV_PARAM_TYPE_REAL32,
+            len(v.params),
+            i,
+        )
+    )
+
+
+def on_param_request_list(v: Vehicle, m: Any) -> None:
+    for spec in v.params.specs:
+        param_value(v, spec.name)
+
+
+def param_name(raw: Any) -> str:
+    """A PARAM_* message's ``param_id`` as text (trailing NULs removed)."""
+    if isinstance(raw, bytes):
+        return raw.decode("ascii", "replace").rstrip("\x00")
+    return str(raw).rstrip("\x00")
+
+
+def on_param_request_read(v: Vehicle, m: Any) -> None:
+    name: str | None
+    name = v.params.name_at(m.param_index) if m.param_index >= 0 else param_name(m.param_id)
+    if name is None or v.params.index(name) is None:
+        v._count("malformed", f"unknown parameter {m.param_id!r}/{m.param_index}")
+        return
+    param_value(v, name)
+
+
+def on_param_set(v: Vehicle, m: Any) -> None:
+    name = param_name(m.param_id)
+    if v.params.index(name) is None:
+        v._count("malformed", f"unknown parameter {name!r}")
+        return
+    if finite(m.param_value) and v.params.set(name, float(m.param_value)):
+        if name in ("WPNAV_SPEED", "MPC_XY_CRUISE"):
+            v.pm.set_speed(v.params.cruise_m_s())
+        v._apply_rate_params()
+    param_value(v, name)
