@@ -26,14 +26,13 @@ recorded) when heartbeats return.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
 import logging
 import time
 from collections.abc import Callable
-from types import TracebackType
 from typing import Any
 
+from companion.io._edge import Addr, DatagramForwarder, LoopEdge, deliver
 from companion.io._timer import LoopTimer
 from companion.link.codec import EndpointConfig, LinkEvent, MavlinkEndpoint
 from companion.link.commands import (
@@ -47,21 +46,6 @@ from companion.link.endpoints import Endpoint, EndpointError, Transport, parse_e
 __all__ = ["MavlinkLink"]
 
 log = logging.getLogger(__name__)
-Addr = tuple[str, int]
-
-
-class _Udp(asyncio.DatagramProtocol):
-    def __init__(self, owner: MavlinkLink) -> None:
-        self.owner = owner
-
-    def datagram_received(self, data: bytes, addr: Any) -> None:
-        self.owner._on_bytes(data, (str(addr[0]), int(addr[1])), datagram=True)
-
-    def error_received(self, exc: Exception) -> None:
-        self.owner.socket_errors += 1  # e.g. ICMP port unreachable on udpout: keep going
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        self.owner._on_transport_lost()
 
 
 class _Tcp(asyncio.Protocol):
@@ -72,10 +56,10 @@ class _Tcp(asyncio.Protocol):
         self.owner._on_bytes(data, None, datagram=False)
 
     def connection_lost(self, exc: Exception | None) -> None:
-        self.owner._on_transport_lost()
+        self.owner._on_lost()
 
 
-class MavlinkLink:
+class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     """The vehicle link edge.
 
     Parameters
@@ -90,6 +74,8 @@ class MavlinkLink:
         Delay between reconnection attempts.
     """
 
+    _log = log
+
     def __init__(
         self,
         config: EndpointConfig,
@@ -98,6 +84,7 @@ class MavlinkLink:
         *,
         reconnect_s: float = 1.0,
     ) -> None:
+        super().__init__()
         self.where = parse_endpoint(where) if isinstance(where, str) else where
         if self.where.transport is Transport.SERIAL:
             raise EndpointError("serial links are not supported by this edge (use udp or tcp)")
@@ -105,14 +92,8 @@ class MavlinkLink:
         self.endpoint = MavlinkEndpoint(config)
         self.on_event = on_event
         self.reconnect_s = reconnect_s
-        self.socket_errors = 0
         self.reconnects = 0
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._timer: LoopTimer | None = None
-        self._transport: asyncio.BaseTransport | None = None
         self._remote: Addr | None = None
-        self._closing = False
-        self._reconnect_task: asyncio.Task[None] | None = None
         self._waiters: dict[int, asyncio.Future[CommandAccepted]] = {}
         self.local_address: Addr | None = None
 
@@ -131,7 +112,7 @@ class MavlinkLink:
         except OSError:
             if self.where.transport is not Transport.TCP:
                 raise
-            self._schedule_reconnect()
+            self._schedule_reopen()
         self._pump()
 
     async def _open(self) -> None:
@@ -141,11 +122,11 @@ class MavlinkLink:
         transport: asyncio.BaseTransport
         if w.transport is Transport.UDP_IN:
             transport, _ = await loop.create_datagram_endpoint(
-                lambda: _Udp(self), local_addr=(w.host, w.port)
+                self._udp_protocol, local_addr=(w.host, w.port)
             )
         elif w.transport is Transport.UDP_OUT:
             transport, _ = await loop.create_datagram_endpoint(
-                lambda: _Udp(self), remote_addr=(w.host, w.port)
+                self._udp_protocol, remote_addr=(w.host, w.port)
             )
             self._remote = (w.host, w.port)
         else:
@@ -156,61 +137,34 @@ class MavlinkLink:
         if sock is not None:
             self.local_address = (str(sock[0]), int(sock[1]))
 
+    def _udp_protocol(self) -> DatagramForwarder:
+        return DatagramForwarder(
+            lambda data, addr: self._on_bytes(data, addr, datagram=True),
+            self._on_error,
+            self._on_lost,
+        )
+
     async def close(self) -> None:
         """Stop timers and close the socket."""
-        self._closing = True
-        if self._timer is not None:
-            self._timer.cancel()
-        if self._reconnect_task is not None:
-            self._reconnect_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._reconnect_task
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        await self._close_io()
         for fut in self._waiters.values():
             if not fut.done():
                 fut.set_exception(CommandFailedError("link closed"))
         self._waiters.clear()
 
-    async def __aenter__(self) -> MavlinkLink:
-        await self.start()
-        return self
+    @property
+    def reopen_delay_s(self) -> float:
+        """Delay between reconnection attempts (``reconnect_s``)."""
+        return self.reconnect_s
 
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        await self.close()
+    def _label(self) -> str:
+        return f"vehicle link {self.where}"
 
-    def _on_transport_lost(self) -> None:
-        self._transport = None
-        if not self._closing:
-            self._schedule_reconnect()
-
-    def _schedule_reconnect(self) -> None:
-        if self._closing or self._loop is None:
-            return
-        if self._reconnect_task is None or self._reconnect_task.done():
-            self._reconnect_task = self._loop.create_task(self._reconnect())
-
-    async def _reconnect(self) -> None:
-        while not self._closing and self._transport is None:
-            await asyncio.sleep(self.reconnect_s)
-            try:
-                await self._open()
-                self.reconnects += 1
-                log.info("vehicle link %s re-opened", self.where)
-            except OSError as exc:
-                log.debug("vehicle link %s: %s; retrying", self.where, exc)
+    def _reopened(self) -> None:
+        self.reconnects += 1
+        log.info("vehicle link %s re-opened", self.where)
 
     # ------------------------------------------------------------------ plumbing
-    def _now(self) -> float:
-        assert self._loop is not None
-        return self._loop.time()
-
     def _dispatch(self, events: list[LinkEvent]) -> None:
         for ev in events:
             if isinstance(ev, CommandAccepted | CommandFailed):
@@ -220,10 +174,7 @@ class MavlinkLink:
                         fut.set_result(ev)
                     else:
                         fut.set_exception(ev.as_error())
-            try:
-                self.on_event(ev)
-            except Exception:  # an application bug must not kill the link
-                log.exception("link event handler failed on %r", ev)
+            deliver(self.on_event, ev, log, "link event")
 
     def _transmit(self) -> None:
         data = self.endpoint.datagrams_to_send(self._now())

@@ -25,23 +25,20 @@ and duplicates received datagrams (seeded) before the node sees them; counts are
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import random
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from types import TracebackType
-from typing import Any
 
 import numpy.typing as npt
 
 from companion.fl.round import RoundEvent, RoundNode
+from companion.io._edge import Addr, DatagramForwarder, LoopEdge, deliver
 from companion.io._timer import LoopTimer
 
 __all__ = ["Impairment", "PeerLink"]
 
 log = logging.getLogger(__name__)
-Addr = tuple[str, int]
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,21 +54,7 @@ class Impairment:
             raise ValueError("loss must be in [0, 1) and dup in [0, 1]")
 
 
-class _Proto(asyncio.DatagramProtocol):
-    def __init__(self, owner: PeerLink) -> None:
-        self.owner = owner
-
-    def datagram_received(self, data: bytes, addr: Any) -> None:
-        self.owner._on_datagram(data)
-
-    def error_received(self, exc: Exception) -> None:
-        self.owner.socket_errors += 1
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        self.owner._on_lost()
-
-
-class PeerLink:
+class PeerLink(LoopEdge[asyncio.DatagramTransport]):
     """UDP transport for one federated node.
 
     Parameters
@@ -86,6 +69,8 @@ class PeerLink:
         Receives every round event.
     """
 
+    _log = log
+
     def __init__(
         self,
         node: RoundNode,
@@ -96,6 +81,7 @@ class PeerLink:
         reopen_s: float = 1.0,
         impair: Impairment | None = None,
     ) -> None:
+        super().__init__()
         self.node = node
         self.impair = impair
         self._rng = random.Random(impair.seed if impair is not None else 0)
@@ -105,14 +91,8 @@ class PeerLink:
         self.peers: dict[int, Addr] = dict(peers)
         self.on_event = on_event
         self.reopen_s = reopen_s
-        self.socket_errors = 0
         self.unroutable = 0
         self.local_address: Addr | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._transport: asyncio.DatagramTransport | None = None
-        self._timer: LoopTimer | None = None
-        self._closing = False
-        self._reopen_task: asyncio.Task[None] | None = None
 
     async def start(self) -> None:
         """Bind the socket and start the node's timers."""
@@ -124,67 +104,34 @@ class PeerLink:
     async def _open(self) -> None:
         assert self._loop is not None
         transport, _ = await self._loop.create_datagram_endpoint(
-            lambda: _Proto(self), local_addr=self.bind
+            lambda: DatagramForwarder(
+                lambda data, addr: self._on_datagram(data),
+                self._on_error,
+                self._on_lost,
+            ),
+            local_addr=self.bind,
         )
         self._transport = transport
         sock = transport.get_extra_info("sockname")
         self.local_address = (str(sock[0]), int(sock[1]))
         self.bind = self.local_address  # re-open on the same port
 
-    async def close(self) -> None:
-        """Stop timers and close the socket."""
-        self._closing = True
-        if self._timer is not None:
-            self._timer.cancel()
-        if self._reopen_task is not None:
-            self._reopen_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._reopen_task
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+    @property
+    def reopen_delay_s(self) -> float:
+        """Delay between re-open attempts (``reopen_s``)."""
+        return self.reopen_s
 
-    async def __aenter__(self) -> PeerLink:
-        await self.start()
-        return self
-
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        await self.close()
-
-    def _on_lost(self) -> None:
-        self._transport = None
-        idle = self._reopen_task is None or self._reopen_task.done()
-        if not self._closing and self._loop is not None and idle:
-            self._reopen_task = self._loop.create_task(self._reopen())
-
-    async def _reopen(self) -> None:
-        while not self._closing and self._transport is None:
-            await asyncio.sleep(self.reopen_s)
-            try:
-                await self._open()
-            except OSError as exc:
-                log.debug("peer socket %s: %s; retrying", self.bind, exc)
+    def _label(self) -> str:
+        return f"peer socket {self.bind}"
 
     def set_peer_address(self, node_id: int, addr: Addr) -> None:
         """Set where ``node_id`` listens."""
         self.peers[node_id] = addr
 
     # ------------------------------------------------------------------ plumbing
-    def _now(self) -> float:
-        assert self._loop is not None
-        return self._loop.time()
-
     def _dispatch(self, events: Sequence[RoundEvent]) -> None:
         for ev in events:
-            try:
-                self.on_event(ev)
-            except Exception:  # an application bug must not stop the rounds
-                log.exception("round event handler failed on %r", ev)
+            deliver(self.on_event, ev, log, "round event")
 
     def _pump(self) -> None:
         if self._closing or self._loop is None:
