@@ -17,6 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_errors import run_reporting_errors
+
 PROG = "companion"
 
 
@@ -100,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if getattr(args, "verbose", False) else logging.WARNING,
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
     )
-    try:
+
+    def command() -> int:
         if args.command == "check":
             cfg = load_config(args.config)
             print(
@@ -110,14 +113,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             return 0
         return asyncio.run(_run(args))
-    except (ConfigError, EndpointError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"{PROG}: error: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+
+    return run_reporting_errors(PROG, command, (ConfigError, EndpointError))
 
 
 if __name__ == "__main__":

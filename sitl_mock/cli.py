@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_errors import run_reporting_errors
 from companion.core.skyway import SkywayError, network_or_default
 from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario, ScenarioError, load_scenario
@@ -165,17 +166,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
     )
-    try:
+
+    def command() -> int:
         config = make_config(args)
         return asyncio.run(_run(config, args.duration, args.status_every))
-    except (CliError, ScenarioError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"{PROG}: error: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+
+    return run_reporting_errors(PROG, command, (CliError, ScenarioError))
 
 
 if __name__ == "__main__":

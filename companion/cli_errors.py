@@ -1,0 +1,46 @@
+"""One-line error handling shared by the console scripts (``companion``, ``sitl-mock``).
+
+Examples
+--------
+>>> def boom() -> int:
+...     raise ValueError("bad input")
+>>> run_reporting_errors("demo", boom, (ValueError,))  # prints "demo: error: bad input"
+2
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+
+def run_reporting_errors(
+    prog: str, fn: Callable[[], int], user_errors: tuple[type[Exception], ...]
+) -> int:
+    """Run ``fn`` and return its exit code, turning expected errors into one line on stderr.
+
+    Parameters
+    ----------
+    prog : str
+        The command's name, the prefix of the message (``prog: error: ...``).
+    fn : callable
+        The command; returns the exit code.
+    user_errors : tuple of exception classes
+        Errors in the user's input, reported with their message (exit code 2).
+
+    Returns
+    -------
+    int
+        ``fn()``'s exit code; 2 after a user error or an ``OSError`` (its ``strerror``); 130 after
+        Ctrl-C.
+    """
+    try:
+        return fn()
+    except user_errors as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{prog}: error: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
