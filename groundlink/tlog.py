@@ -156,7 +156,6 @@ def iter_tlog(data: bytes, counts: TlogCounts | None = None) -> Iterator[Frame]:
         Each valid message, in file order.
     """
     c = counts if counts is not None else TlogCounts()
-    by_type = c.by_type
     n = len(data)
     pos = 0
     buf = b""  # pymavlink's parser buffer (MAVLink.buf[buf_index:])
@@ -211,28 +210,11 @@ def iter_tlog(data: bytes, counts: TlogCounts | None = None) -> Iterator[Frame]:
                         expected = reset
                         if frame_status(frame) is None:
                             good_bytes += ts_read + length
-                            if magic == MAGIC_V2:
-                                msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
-                                sysid, compid, seq, version = frame[5], frame[6], frame[4], 2
-                                c.v2_frames += 1
-                            else:
-                                msgid, sysid, compid, seq, version = (
-                                    frame[5],
-                                    frame[3],
-                                    frame[4],
-                                    frame[2],
-                                    1,
-                                )
-                                c.v1_frames += 1
-                            name = message_name(msgid)
-                            by_type[name] = by_type.get(name, 0) + 1
-                            c.total += 1
-                            if prev_ts is not None and ts_us < prev_ts:
-                                c.timestamp_backsteps += 1
+                            msgid, sysid, compid, seq, version = _header(frame)
+                            _count_frame(c, msgid, version, ts_us, prev_ts)
                             prev_ts = ts_us
                             last_good_ts_s = ts_s
                             last_was_bad = False
-                            _note_ts(c, ts_us)
                             yield Frame(ts_us, msgid, sysid, compid, seq, version, frame)
                         else:
                             c.bad_chunks += 1
@@ -255,19 +237,10 @@ def iter_tlog(data: bytes, counts: TlogCounts | None = None) -> Iterator[Frame]:
                 if isinstance(result, bytes):
                     good_bytes += ts_read + len(result)
                     msgid, sysid, compid, seq, version = _header(result)
-                    if version == 2:
-                        c.v2_frames += 1
-                    else:
-                        c.v1_frames += 1
-                    name = message_name(msgid)
-                    by_type[name] = by_type.get(name, 0) + 1
-                    c.total += 1
-                    if prev_ts is not None and ts_us < prev_ts:
-                        c.timestamp_backsteps += 1
+                    _count_frame(c, msgid, version, ts_us, prev_ts)
                     prev_ts = ts_us
                     last_good_ts_s = ts_s
                     last_was_bad = False
-                    _note_ts(c, ts_us)
                     yield Frame(ts_us, msgid, sysid, compid, seq, version, result)
                 else:
                     c.bad_chunks += 1
@@ -313,6 +286,20 @@ def _parse_step(buf: bytes, expected: int) -> tuple[bytes | _Bad | None, bytes, 
             return frame, rest, new_expected
         return _BAD, rest, new_expected
     return None, buf, expected
+
+
+def _count_frame(c: TlogCounts, msgid: int, version: int, ts_us: int, prev_ts: int | None) -> None:
+    """Count one valid frame read at ``ts_us`` (``prev_ts``: the previous valid one's)."""
+    if version == 2:
+        c.v2_frames += 1
+    else:
+        c.v1_frames += 1
+    name = message_name(msgid)
+    c.by_type[name] = c.by_type.get(name, 0) + 1
+    c.total += 1
+    if prev_ts is not None and ts_us < prev_ts:
+        c.timestamp_backsteps += 1
+    _note_ts(c, ts_us)
 
 
 def _note_ts(c: TlogCounts, ts_us: int) -> None:
