@@ -3,19 +3,34 @@
 Set-up (the paper's section IV.A, made concrete)
 ------------------------------------------------
 * ``K`` drones own disjoint training flights, non-IID by fault type: the flights are sorted by
-  (fault, start time) and cut into ``K`` contiguous blocks (:func:`assign_drones`).
-* Each drone's latest flight is its *current flight*; its earlier flights are its *old history*.
-* The current flight is revealed node by node: at stage ``s = 0..nodes`` the first
-  ``s / nodes`` of it is the *new history*, labelled only with what is known at that moment
-  (before the failure has happened its time to failure is a lower bound, its uptime unknown;
-  see :func:`companion.features.pipeline.flight_labels`).
-* At every stage the leader runs ``rounds_per_stage`` FedAvg rounds
-  (:class:`companion.fl.strategy.FedAvgStrategy`); each drone trains ``local_epochs`` on
-  old + ``w`` x new history and the leader averages weighted by effective samples.
-* WCFL: ``w >= 1`` and the global model carries over from node to node (continual).
-  NCFL: the same rounds and epochs on the old history only (no new history, no weighting).
+  (fault, start time) and cut into ``K`` contiguous blocks (:func:`assign_drones`). These are
+  the drones' *old history*.
+* **NCFL** (one shot on old history): the leader runs FedAvg rounds
+  (:class:`companion.fl.strategy.FedAvgStrategy`) on the old history only, ``pretrain_rounds``
+  x ``local_epochs`` epochs on the paper's stepped learning rate (:func:`pretrain`). Its model
+  predicts the whole of every held-out flight.
+* **WCFL**: the held-out flights are the drones' *current flights* (:func:`missions`: flown
+  ``K`` at a time, one per drone, in name order). Starting from the same pre-trained model, the
+  current flight is revealed node by node: at node ``s = 1..nodes-1`` its first ``s / nodes``
+  is the *new history*, labelled only with what is known at that moment (before the failure has
+  happened its time to failure is a lower bound, its uptime unknown; see
+  :func:`companion.features.pipeline.flight_labels`). At every node the drones retrain
+  ``node_rounds`` FedAvg rounds on old + ``w`` x new history (FedAvg weights each drone by its
+  effective samples ``n_old + w n_new``), continuing from the previous node's model
+  (continual), and the new global model predicts the rest of the current flight until the next
+  node (:func:`simulate_wcfl`).
+* **What is scored**: the rows of each held-out flight *after node 1* (``t > duration / nodes``),
+  each predicted by the model of the latest node before it and before those rows are revealed.
+  Before node 1 no new history exists and WCFL is NCFL, so those rows are left out of both.
+  The exact labels used for scoring come from the whole flight, never from training.
+* Learning rate of the continual step: the pre-training ends on the schedule's last step
+  (1e-4), where a few hundred Adam epochs move a z-scored linear weight by at most ~0.03, i.e.
+  the new history could not change the model. Each node's retraining therefore runs at the
+  schedule's middle step, 1e-3 (``node_epoch_offset`` = 1000 global epochs), a fine-tuning rate
+  fixed a priori (not chosen on the test flights).
 * The standardiser and target scaling are fitted on the drones' old history only (federated
-  moments), the test flights are never used for anything but the evaluation after each round.
+  moments); the held-out flights enter training only through their revealed part, at the node
+  where a real drone would have flown it.
 """
 
 from __future__ import annotations
@@ -29,6 +44,7 @@ import numpy.typing as npt
 
 from companion.features.pipeline import LABEL_EXACT, Flight
 from companion.fl.strategy import FedAvgStrategy, FitResult
+from companion.predict.model import LR_STEP_EPOCHS
 from companion.predict.predictor import (
     History,
     MeanBaseline,
@@ -38,35 +54,68 @@ from companion.predict.predictor import (
 )
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
 class WcflConfig:
-    """Simulation parameters; total epochs = (nodes + 1) x rounds_per_stage x local_epochs."""
+    """Simulation parameters.
+
+    ``pretrain_rounds`` x ``local_epochs`` epochs of FedAvg on the old history (NCFL), then
+    ``node_rounds`` x ``local_epochs`` epochs at each of the nodes ``1..nodes-1`` (WCFL), on
+    the learning-rate step that global epoch ``node_epoch_offset`` has.
+    """
 
     drones: int = 5
     nodes: int = 3
-    rounds_per_stage: int = 15
+    pretrain_rounds: int = 60
+    node_rounds: int = 5
     local_epochs: int = 50
+    node_epoch_offset: int = LR_STEP_EPOCHS
     kind: str = "linear"
     seed: int = 0
+    new_history: str = "all"
+    """``"all"``: every revealed row, censored ones as lower bounds (what a drone knows);
+    ``"exact"``: only the revealed rows with an exact time to failure (a diagnostic)."""
 
     @property
-    def total_epochs(self) -> int:
-        """Global epochs one simulation runs."""
-        return (self.nodes + 1) * self.rounds_per_stage * self.local_epochs
+    def pretrain_epochs(self) -> int:
+        """Global epochs of the NCFL (old-history) training."""
+        return self.pretrain_rounds * self.local_epochs
+
+    @property
+    def node_epochs(self) -> int:
+        """Epochs of the continual retraining at one node."""
+        return self.node_rounds * self.local_epochs
 
 
 @dataclass
 class SimResult:
-    """One simulation: the test-loss curve, final test predictions and timing."""
+    """One simulation over a set of held-out flights.
+
+    ``predictions`` (rows of ``History.from_flights(test_flights)``) are the online predictions;
+    ``scored`` marks the rows after node 1 (the ones the WCFL/NCFL comparison uses).
+    """
 
     curve: list[tuple[int, float]]
     train_curve: list[tuple[int, float]]
     predictions: FloatArray
+    scored: BoolArray
+    local_predictions: FloatArray | None = None
     local_round_cpu_s: list[float] = field(default_factory=list)
     rounds: int = 0
     skipped_clients: int = 0
+
+
+@dataclass
+class Pretrained:
+    """The NCFL model and what WCFL continues from."""
+
+    model: Predictor
+    olds: list[History]
+    curve: list[tuple[int, float]]
+    train_curve: list[tuple[int, float]]
+    local_round_cpu_s: list[float]
 
 
 def assign_drones(flights: Sequence[Flight], k: int) -> list[list[Flight]]:
@@ -76,6 +125,29 @@ def assign_drones(flights: Sequence[Flight], k: int) -> list[list[Flight]]:
     order = sorted(flights, key=lambda f: (f.fault, f.start_utc, f.name))
     blocks = [list(b) for b in np.array_split(np.array(order, dtype=object), k)]
     return [sorted(b, key=lambda f: (f.start_utc, f.name)) for b in blocks]
+
+
+def missions(test_flights: Sequence[Flight], k: int) -> list[list[Flight]]:
+    """Held-out flights as current flights: ``k`` at a time (drone ``i`` flies the ``i``-th),
+    in name order, so the pairing uses no label."""
+    order = sorted(test_flights, key=lambda f: f.name)
+    return [order[i : i + k] for i in range(0, len(order), k)]
+
+
+def reveal_times(flight: Flight, nodes: int) -> list[float]:
+    """Seconds into ``flight`` at which nodes ``0..nodes`` are reached (0, D/nodes, ..., D)."""
+    return [flight.duration_s * s / nodes for s in range(nodes + 1)]
+
+
+def scored_rows(flight: Flight, nodes: int) -> BoolArray:
+    """Rows of ``flight`` after node 1 (what the comparison scores)."""
+    return np.asarray(flight.t_s > reveal_times(flight, nodes)[1], dtype=bool)
+
+
+def scored_history(test_flights: Sequence[Flight], nodes: int) -> History:
+    """The scored rows of the held-out flights (for :func:`pretrain`'s loss curve)."""
+    test = History.from_flights(test_flights)
+    return _subset(test, np.concatenate([scored_rows(f, nodes) for f in test_flights]))
 
 
 def test_loss(pred: FloatArray, h: History) -> float:
@@ -88,76 +160,153 @@ def test_loss(pred: FloatArray, h: History) -> float:
     return float(np.mean(maes)) if maes else float("nan")
 
 
-def simulate(
-    train: Sequence[Flight],
-    test: History,
+def _subset(h: History, rows: BoolArray) -> History:
+    return History(h.x[rows], h.t_s[rows], h.segment[rows], h.y[rows], h.kind[rows])
+
+
+def _round(
+    strategy: FedAvgStrategy,
+    locals_: Sequence[Predictor],
+    olds: Sequence[History],
+    news: Sequence[History | None],
+    *,
+    epoch_offset: int | None,
+    cpu: list[float],
+) -> tuple[float, int]:
+    """One FedAvg round; returns the mean local loss and the number of skipped clients."""
+    ids = [f"drone{i}" for i in range(len(locals_))]
+    instructions = strategy.configure_round(ids)
+    results: list[FitResult] = []
+    skipped = 0
+    for ins, local, old, new in zip(instructions, locals_, olds, news, strict=True):
+        n_eff = old.n + (ins.new_history_weight * new.n if new is not None else 0.0)
+        if n_eff <= 0:
+            skipped += 1
+            continue
+        local.set_weights(ins.weights)
+        tr = local.train(
+            old,
+            new,
+            ins.new_history_weight,
+            epochs=ins.epochs,
+            epoch_offset=ins.epoch_offset if epoch_offset is None else epoch_offset,
+            record_every=ins.epochs,
+        )
+        cpu.append(tr.cpu_s)
+        last = tr.curve[-1][1] if tr.curve else float("nan")
+        results.append(
+            FitResult(ins.round_id, ins.client_id, local.get_weights(), tr.n_samples, last)
+        )
+    outcome = strategy.aggregate(results)
+    return outcome.mean_loss, skipped
+
+
+def pretrain(train: Sequence[Flight], cfg: WcflConfig, test: History | None = None) -> Pretrained:
+    """NCFL: FedAvg over the drones' old history (all training flights), one shot.
+
+    ``test`` (optional) is only evaluated after every round, for the loss curve.
+    """
+    blocks = [b for b in assign_drones(train, cfg.drones) if b]
+    olds = [History.from_flights(b) for b in blocks]
+    model = Predictor.from_moments(cfg.kind, [history_moments(h) for h in olds], seed=cfg.seed)
+    strategy = FedAvgStrategy(
+        model.get_weights(), local_epochs=cfg.local_epochs, new_history_weight=0.0
+    )
+    locals_ = [model.clone() for _ in blocks]
+    out = Pretrained(model, olds, [], [], [])
+    if test is not None:
+        out.curve.append((0, test_loss(model.predict_history(test), test)))
+    for _ in range(cfg.pretrain_rounds):
+        loss, _ = _round(
+            strategy,
+            locals_,
+            olds,
+            [None] * len(olds),
+            epoch_offset=None,
+            cpu=out.local_round_cpu_s,
+        )
+        model.set_weights(strategy.weights)
+        out.train_curve.append((strategy.epochs_done, loss))
+        if test is not None:
+            out.curve.append((strategy.epochs_done, test_loss(model.predict_history(test), test)))
+    return out
+
+
+def ncfl_result(pre: Pretrained, test_flights: Sequence[Flight], cfg: WcflConfig) -> SimResult:
+    """NCFL's predictions of the held-out flights (the pre-trained model, all rows)."""
+    test = History.from_flights(test_flights)
+    scored = np.concatenate([scored_rows(f, cfg.nodes) for f in test_flights])
+    pred = pre.model.predict_history(test)
+    curve = list(pre.curve)  # on the scored rows if pretrain() was given scored_history()
+    last = test_loss(pred[scored], _subset(test, scored))
+    end = cfg.pretrain_epochs
+    curve += [(end + s * cfg.node_epochs, last) for s in range(1, cfg.nodes)]
+    return SimResult(curve, list(pre.train_curve), pred, scored, pred.copy())
+
+
+def simulate_wcfl(
+    pre: Pretrained,
+    test_flights: Sequence[Flight],
     *,
     weight: float,
-    continual: bool,
     cfg: WcflConfig,
 ) -> SimResult:
-    """Run one WCFL (``continual=True``, new history x ``weight``) or NCFL simulation.
+    """WCFL over the held-out flights as current flights (see the module docstring).
 
     Parameters
     ----------
-    train : the training flights (split over ``cfg.drones`` drones).
-    test : held-out history to evaluate on after every round.
+    pre : the NCFL pre-training (shared by all weights, so only the continual step differs).
+    test_flights : held-out flights, flown as current flights ``cfg.drones`` at a time.
+    weight : ``w``, how many times a row of new history counts (sample weight).
     """
-    blocks = [b for b in assign_drones(train, cfg.drones) if b]
-    olds = [History.from_flights(b[:-1]) for b in blocks]
-    currents = [b[-1] for b in blocks]
-    stats_parts = [history_moments(h) for h in olds if h.n]
-    if not stats_parts:  # every drone owns a single flight: fall back to the current flights
-        stats_parts = [history_moments(History.from_flight(c, reveal_s=0.0)) for c in currents]
-    global_model = Predictor.from_moments(cfg.kind, stats_parts, seed=cfg.seed)
-    strategy = FedAvgStrategy(
-        global_model.get_weights(),
-        local_epochs=cfg.local_epochs,
-        new_history_weight=weight if continual else 0.0,
-    )
-    locals_ = [global_model.clone() for _ in blocks]
-    ids = [f"drone{i}" for i in range(len(blocks))]
-    result = SimResult([], [], np.zeros((test.n, 2)))
-    result.curve.append((0, test_loss(global_model.predict_history(test), test)))
-    for stage in range(cfg.nodes + 1):
-        news: list[History | None] = []
-        for c in currents:
-            if continual and stage > 0:
-                news.append(History.from_flight(c, reveal_s=c.duration_s * stage / cfg.nodes))
-            else:
-                news.append(None)
-        for _ in range(cfg.rounds_per_stage):
-            instructions = strategy.configure_round(ids)
-            results: list[FitResult] = []
-            losses = []
-            for ins, local, old, new in zip(instructions, locals_, olds, news, strict=True):
-                n_eff = old.n + (ins.new_history_weight * new.n if new is not None else 0.0)
-                if n_eff <= 0:
-                    result.skipped_clients += 1
-                    continue
-                local.set_weights(ins.weights)
-                tr = local.train(
-                    old,
-                    new,
-                    ins.new_history_weight,
-                    epochs=ins.epochs,
-                    epoch_offset=ins.epoch_offset,
-                    record_every=ins.epochs,
+    test = History.from_flights(test_flights)
+    scored = np.concatenate([scored_rows(f, cfg.nodes) for f in test_flights])
+    scored_h = _subset(test, scored)
+    pred = pre.model.predict_history(test)
+    local_pred = pred.copy()
+    res = SimResult(list(pre.curve), list(pre.train_curve), pred, scored, local_pred)
+    starts = np.cumsum([0] + [f.t_s.size for f in test_flights])
+    index = {f.name: i for i, f in enumerate(test_flights)}
+    k = len(pre.olds)
+    flown = missions(test_flights, k)
+    strategies = [
+        FedAvgStrategy(
+            pre.model.get_weights(), local_epochs=cfg.local_epochs, new_history_weight=weight
+        )
+        for _ in flown
+    ]
+    locals_ = [[pre.model.clone() for _ in range(k)] for _ in flown]
+    glob = pre.model.clone()
+    for s in range(1, cfg.nodes):
+        for mission, strategy, locs in zip(flown, strategies, locals_, strict=True):
+            news: list[History | None] = [None] * k
+            for d, f in enumerate(mission):
+                new = History.from_flight(f, reveal_s=reveal_times(f, cfg.nodes)[s])
+                if cfg.new_history == "exact":
+                    new = _subset(new, new.kind[:, 0] == LABEL_EXACT)
+                news[d] = new
+            for r in range(cfg.node_rounds):
+                offset = cfg.node_epoch_offset + ((s - 1) * cfg.node_rounds + r) * cfg.local_epochs
+                loss, skipped = _round(
+                    strategy, locs, pre.olds, news, epoch_offset=offset, cpu=res.local_round_cpu_s
                 )
-                result.local_round_cpu_s.append(tr.cpu_s)
-                last = tr.curve[-1][1] if tr.curve else float("nan")
-                losses.append(last)
-                results.append(
-                    FitResult(ins.round_id, ins.client_id, local.get_weights(), tr.n_samples, last)
-                )
-            outcome = strategy.aggregate(results)
-            result.rounds += 1
-            global_model.set_weights(strategy.weights)
-            pred = global_model.predict_history(test)
-            result.curve.append((strategy.epochs_done, test_loss(pred, test)))
-            result.train_curve.append((strategy.epochs_done, outcome.mean_loss))
-    result.predictions = global_model.predict_history(test)
-    return result
+                res.train_curve.append((cfg.pretrain_epochs + s * cfg.node_epochs, loss))
+                res.skipped_clients += skipped
+                res.rounds += 1
+            glob.set_weights(strategy.weights)
+            for d, f in enumerate(mission):
+                i = index[f.name]
+                rows = np.arange(int(starts[i]), int(starts[i + 1]))
+                part = _subset(test, np.isin(np.arange(test.n), rows))
+                later = rows[f.t_s > reveal_times(f, cfg.nodes)[s]]  # not revealed yet
+                after = f.t_s > reveal_times(f, cfg.nodes)[s]
+                pred[later] = glob.predict_history(part)[after]
+                local_pred[later] = locs[d].predict_history(part)[after]
+        # loss of the online predictions if no later node retrained (final after the last)
+        res.curve.append(
+            (cfg.pretrain_epochs + s * cfg.node_epochs, test_loss(pred[scored], scored_h))
+        )
+    return res
 
 
 def central_training(

@@ -41,7 +41,10 @@ def _subset(dest: Path, picks: dict[str, int], offset: int = 0, broken: bool = F
     return dest
 
 
-FAST = ["--epochs", "40", "--local-epochs", "10", "--nodes", "1", "--drones", "2"]
+FAST = [
+    *("--epochs", "40", "--local-epochs", "10", "--nodes", "2", "--node-rounds", "1"),
+    *("--drones", "2", "--seeds", "0,1"),
+]
 
 
 def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
@@ -55,9 +58,18 @@ def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
     for key in ("wcfl", "ncfl", "weights", "mean_baseline", "better_model", "per_fault"):
         assert key in r
     assert set(r["weights"]) == {"1", "2"} and r["wcfl"]["weight"] == 2.0
-    assert r["wcfl"]["curve"][0][0] == 0 and r["wcfl"]["curve"][-1][0] == 40
-    for block in (r["wcfl"], r["ncfl"], r["mean_baseline"], r["better_model"]):
+    assert r["wcfl"]["curve"][0][0] == 0 and r["wcfl"]["curve"][-1][0] == 50
+    assert [e for e, _ in r["ncfl"]["curve"]] == [e for e, _ in r["wcfl"]["curve"]]
+    blocks = (r["wcfl"], r["ncfl"], r["continual_w0"], r["wcfl_local"])
+    for block in (*blocks, r["mean_baseline"], r["better_model"]):
         assert np.isfinite(block["ttf_mae_s"]) and np.isfinite(block["uptime_mae_s"])
+    for block in blocks:  # mean and spread over the two seeds
+        assert len(block["ttf_mae_s_per_seed"]) == 2 and block["ttf_mae_std_s"] >= 0
+        assert block["ttf_mae_s"] == pytest.approx(np.mean(block["ttf_mae_s_per_seed"]), abs=1e-3)
+    # WCFL/NCFL are scored on the held-out flights after node 1 only, the same rows for both
+    assert 0 < r["scoring"]["scored_rows"] < r["scoring"]["all_rows"]
+    assert r["wcfl"]["n_ttf"] == r["ncfl"]["n_ttf"] < r["mean_baseline"]["n_ttf"]
+    assert set(r["per_fault"]["engine"]["weights_ttf_mae_s"]) == {"1", "2"}
     assert r["per_fault"]["no_failure"]["n_rows"] == 0  # censored, reported, not scored
     assert r["data"]["train"]["skipped"][0]["file"].endswith("broken.csv.gz")
     assert r["flights"] == {"train_folder": 6, "held_out": 2}
@@ -85,6 +97,10 @@ def test_bad_input_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "is in both --train and --test" in capsys.readouterr().err
     assert dispatch("x", "", SUB, [*argv, "--weights", "0,a"]) == 2
     assert "--weights" in capsys.readouterr().err
+    assert dispatch("x", "", SUB, [*argv, "--seeds", "1,1"]) == 2
+    assert "--seeds" in capsys.readouterr().err
+    assert dispatch("x", "", SUB, [*argv, "--nodes", "1"]) == 2
+    assert "--nodes" in capsys.readouterr().err
 
 
 def test_train_tool_is_deterministic(tmp_path: Path) -> None:

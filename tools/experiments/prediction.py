@@ -39,11 +39,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drones", type=int, default=5, help="simulated drones K (5)")
     parser.add_argument("--weights", default="1,2,3,4,5", help="WCFL weights to compare")
     parser.add_argument("--wcfl-weight", type=float, default=2.0, help="weight of 'wcfl' (2)")
-    parser.add_argument("--epochs", type=int, default=3000, help="total epochs per model (3000)")
+    parser.add_argument(
+        "--epochs", type=int, default=3000, help="epochs of NCFL / the central models (3000)"
+    )
     parser.add_argument("--local-epochs", type=int, default=50, help="epochs per FL round (50)")
     parser.add_argument("--nodes", type=int, default=3, help="nodes revealing the flight (3)")
+    parser.add_argument(
+        "--node-rounds", type=int, default=5, help="WCFL FedAvg rounds at every node (5)"
+    )
+    parser.add_argument(
+        "--new-history",
+        choices=("all", "exact"),
+        default="all",
+        help="WCFL new history: all revealed rows (censored as lower bounds; default) or only "
+        "those with an exact time to failure (diagnostic)",
+    )
+    parser.add_argument(
+        "--seeds", default="0,1,2", help="model seeds of NCFL/WCFL; figures are mean +- std"
+    )
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (2)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the central models (0)")
     parser.add_argument("--out", default="out/prediction", help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
@@ -62,6 +77,16 @@ def _weights(text: str) -> list[float]:
     if not ws or any(w < 1 or not np.isfinite(w) for w in ws):
         raise ToolError("--weights: need one or more weights >= 1")
     return ws
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ToolError(f"--seeds: not a comma-separated list of integers: {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ToolError("--seeds: need one or more distinct integers")
+    return seeds
 
 
 def _fmt_w(w: float) -> str:
@@ -127,10 +152,14 @@ def run(args: argparse.Namespace) -> int:
     )
     from companion.predict.predictor import History, concat, evaluate_predictions
     from companion.predict.wcfl import (
+        SimResult,
         WcflConfig,
         central_training,
         mean_baseline,
-        simulate,
+        ncfl_result,
+        pretrain,
+        scored_history,
+        simulate_wcfl,
         test_loss,
     )
 
@@ -144,14 +173,29 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
     weights = _weights(args.weights)
+    seeds = _seeds(args.seeds)
     if args.wcfl_weight < 1:
         raise ToolError("--wcfl-weight must be >= 1")
-    for name in ("drones", "epochs", "local_epochs", "nodes"):
+    for name in ("drones", "epochs", "local_epochs", "node_rounds"):
         if getattr(args, name) < 1:
             raise ToolError(f"--{name.replace('_', '-')} must be >= 1")
-    stage_epochs = (args.nodes + 1) * args.local_epochs
-    rounds = max(1, round(args.epochs / stage_epochs))
-    cfg = WcflConfig(args.drones, args.nodes, rounds, args.local_epochs, "linear", args.seed)
+    if args.nodes < 2:
+        raise ToolError("--nodes must be >= 2 (node 1 reveals the first part of the flight)")
+    rounds = max(1, round(args.epochs / args.local_epochs))
+
+    def config(seed: int) -> WcflConfig:
+        return WcflConfig(
+            drones=args.drones,
+            nodes=args.nodes,
+            pretrain_rounds=rounds,
+            node_rounds=args.node_rounds,
+            local_epochs=args.local_epochs,
+            kind="linear",
+            seed=seed,
+            new_history=args.new_history,
+        )
+
+    cfg = config(seeds[0])
 
     def log(msg: str) -> None:
         print(f"[prediction {time.perf_counter() - t_wall:6.1f}s] {msg}", file=sys.stderr)
@@ -179,50 +223,95 @@ def run(args: argparse.Namespace) -> int:
     for f, why in rep_train.skipped + rep_test.skipped:
         log(f"skipped {f}: {why}")
 
-    sims: dict[str, list[Any]] = {"ncfl": []}
     wkeys = [_fmt_w(w) for w in weights]
     wcfl_key = _fmt_w(args.wcfl_weight)
     all_w = dict(zip(wkeys, weights, strict=True))
     all_w.setdefault(wcfl_key, args.wcfl_weight)
+    # sims[key][seed index][fold index]
+    sims: dict[str, list[list[SimResult]]] = {
+        "ncfl": [[] for _ in seeds],
+        "c0": [[] for _ in seeds],
+    }
     for k in all_w:
-        sims[f"w{k}"] = []
+        sims[f"w{k}"] = [[] for _ in seeds]
     tests: list[History] = []
+    scored_parts: list[np.ndarray] = []
     faults: list[np.ndarray] = []
     central: dict[str, list[np.ndarray]] = {"mean": [], "linear": [], "mlp": []}
     base_curves: list[float] = []
     round_cpu: list[float] = []
     central_cpu: dict[str, float] = {"linear": 0.0, "mlp": 0.0}
     for i, (tr, te) in enumerate(splits):
+        te = sorted(te, key=lambda f: f.name)
         if not any(f.onset_s is not None for f in te):
             log(f"fold {i + 1}: no failure flight among the test flights (only censored rows)")
-        test_h = concat([History.from_flight(f, segment=j) for j, f in enumerate(te)])
+        test_h = History.from_flights(te)
         tests.append(test_h)
         faults.append(np.concatenate([np.full(f.t_s.size, f.fault, dtype=object) for f in te]))
+        score_h = scored_history(te, args.nodes)
         mb = mean_baseline(tr)
         central["mean"].append(mb.predict_history(test_h))
-        base_curves.append(test_loss(mb.predict_history(test_h), test_h))
+        base_curves.append(test_loss(mb.predict_history(score_h), score_h))
         for kind in ("linear", "mlp"):
             model, cpu = central_training(tr, kind, epochs=args.epochs, seed=args.seed)
             central[kind].append(model.predict_history(test_h))
             central_cpu[kind] += cpu
         log(f"fold {i + 1}/{len(splits)}: {len(tr)} train / {len(te)} test flights, central done")
-        res = simulate(tr, test_h, weight=1.0, continual=False, cfg=cfg)
-        sims["ncfl"].append(res)
-        round_cpu += res.local_round_cpu_s
-        for k, w in all_w.items():
-            res = simulate(tr, test_h, weight=w, continual=True, cfg=cfg)
-            sims[f"w{k}"].append(res)
+        for si, seed in enumerate(seeds):
+            c = config(seed)
+            pre = pretrain(tr, c, score_h)
+            round_cpu += pre.local_round_cpu_s
+            nc = ncfl_result(pre, te, c)
+            sims["ncfl"][si].append(nc)
+            if si == 0:
+                scored_parts.append(nc.scored)
+            # control: the same continual rounds with the new history counted 0 times
+            res = simulate_wcfl(pre, te, weight=0.0, cfg=c)
+            sims["c0"][si].append(res)
             round_cpu += res.local_round_cpu_s
-        log(f"fold {i + 1}/{len(splits)}: NCFL + WCFL weights {', '.join(all_w)} done")
+            for k, w in all_w.items():
+                res = simulate_wcfl(pre, te, weight=w, cfg=c)
+                sims[f"w{k}"][si].append(res)
+                round_cpu += res.local_round_cpu_s
+        log(
+            f"fold {i + 1}/{len(splits)}: NCFL + WCFL weights {', '.join(all_w)} done "
+            f"(seeds {', '.join(map(str, seeds))})"
+        )
 
     pooled = concat(tests)
+    scored = np.concatenate(scored_parts)
+    pooled_s = _rows(pooled, scored)
     fault_rows = np.concatenate(faults)
 
     def metrics(preds: list[np.ndarray]) -> dict[str, float]:
         m = evaluate_predictions(np.vstack(preds), pooled)
         return {k: round(v, 4) for k, v in m.items()}
 
-    def curve(runs: list[Any]) -> list[list[float]]:
+    def sim_preds(key: str, si: int, local: bool = False) -> np.ndarray:
+        runs = sims[key][si]
+        parts = [
+            r.local_predictions if local and r.local_predictions is not None else r.predictions
+            for r in runs
+        ]
+        return np.vstack(parts)
+
+    def seed_metrics(key: str, local: bool = False) -> dict[str, Any]:
+        per = [
+            evaluate_predictions(sim_preds(key, si, local)[scored], pooled_s)
+            for si in range(len(seeds))
+        ]
+        out: dict[str, Any] = {}
+        for name in ("ttf_mae_s", "uptime_mae_s", "ttf_censored_violation_s"):
+            vals = np.array([p[name] for p in per])
+            out[name] = round(float(vals.mean()), 4)
+            out[f"{name.removesuffix('_s')}_std_s"] = round(float(vals.std()), 4)
+            out[f"{name}_per_seed"] = [round(float(v), 4) for v in vals]
+        out["n_ttf"] = per[0]["n_ttf"]
+        out["n_uptime"] = per[0]["n_uptime"]
+        return out
+
+    def curve(key: str) -> list[list[float]]:
+        runs = [r for per_seed in sims[key] for r in per_seed]
         epochs = [e for e, _ in runs[0].curve]
         losses = np.mean([[loss for _, loss in r.curve] for r in runs], axis=0)
         return [[int(e), round(float(v), 4)] for e, v in zip(epochs, losses, strict=True)]
@@ -230,9 +319,8 @@ def run(args: argparse.Namespace) -> int:
     base_loss = float(np.mean(base_curves))
 
     def sim_block(key: str) -> dict[str, Any]:
-        runs = sims[key]
-        block: dict[str, Any] = metrics([r.predictions for r in runs])
-        block["curve"] = curve(runs)
+        block: dict[str, Any] = seed_metrics(key)
+        block["curve"] = curve(key)
         block["accuracy_curve"] = [
             [e, round(100.0 * (1.0 - v / base_loss), 3)] for e, v in block["curve"]
         ]
@@ -244,23 +332,42 @@ def run(args: argparse.Namespace) -> int:
         "config": {
             "drones": cfg.drones,
             "nodes": cfg.nodes,
-            "rounds_per_stage": cfg.rounds_per_stage,
+            "pretrain_rounds": cfg.pretrain_rounds,
+            "node_rounds": cfg.node_rounds,
             "local_epochs": cfg.local_epochs,
-            "total_epochs": cfg.total_epochs,
+            "ncfl_epochs": cfg.pretrain_epochs,
+            "wcfl_epochs_per_node": cfg.node_epochs,
+            "wcfl_node_learning_rate_epoch_offset": cfg.node_epoch_offset,
             "central_epochs": args.epochs,
             "model": "linear",
-            "seed": args.seed,
+            "seeds": seeds,
+            "central_seed": args.seed,
             "threads": args.threads,
+            "fedavg_samples": "n_old + w * n_new (effective)",
+            "new_history": cfg.new_history,
         },
         "flights": {
             "train_folder": len(train_flights),
             "held_out": sum(len(te) for _, te in splits),
         },
+        "scoring": {
+            "wcfl_ncfl_rows": "held-out flights after node 1 (t > duration / nodes), each "
+            "predicted before it is revealed; mean over seeds, *_std_s = spread over seeds",
+            "central_rows": "all rows of the held-out flights",
+            "scored_rows": int(scored.sum()),
+            "all_rows": int(scored.size),
+        },
     }
     results["wcfl"] = {"weight": all_w[wcfl_key], **sim_block(f"w{wcfl_key}")}
     results["ncfl"] = sim_block("ncfl")
+    results["continual_w0"] = sim_block("c0")
+    results["wcfl_local"] = {"weight": all_w[wcfl_key], **seed_metrics(f"w{wcfl_key}", True)}
     results["weights"] = {k: sim_block(f"w{k}") for k in wkeys}
     results["mean_baseline"] = metrics(central["mean"])
+    results["mean_baseline_scored_rows"] = {
+        k: round(v, 4)
+        for k, v in evaluate_predictions(np.vstack(central["mean"])[scored], pooled_s).items()
+    }
     results["linear_regression"] = metrics(central["linear"])
     better: dict[str, Any] = dict(metrics(central["mlp"]))
     lr_ttf = results["linear_regression"]["ttf_mae_s"]
@@ -273,34 +380,53 @@ def run(args: argparse.Namespace) -> int:
     results["better_model"] = better
 
     per_fault: dict[str, Any] = {}
-    wc = np.vstack([r.predictions for r in sims[f"w{wcfl_key}"]])
-    nc = np.vstack([r.predictions for r in sims["ncfl"]])
     for fault in sorted(set(fault_rows.tolist())):
-        rows = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_EXACT)
+        rows = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_EXACT) & scored
         n_flights = sum(
             int(np.unique(t.segment[f == fault]).size) for t, f in zip(tests, faults, strict=True)
         )
         entry: dict[str, Any] = {"n_flights": n_flights, "n_rows": int(rows.sum())}
         if rows.any():
             y = pooled.y[rows, 0]
-            w_mae = float(np.mean(np.abs(wc[rows, 0] - y)))
-            n_mae = float(np.mean(np.abs(nc[rows, 0] - y)))
+
+            def ttf(key: str, si: int, rows: np.ndarray = rows, y: np.ndarray = y) -> float:
+                return float(np.mean(np.abs(sim_preds(key, si)[rows, 0] - y)))
+
+            w_m = np.array([ttf(f"w{wcfl_key}", si) for si in range(len(seeds))])
+            n_m = np.array([ttf("ncfl", si) for si in range(len(seeds))])
+            gain = 100.0 * (1.0 - w_m / n_m)
             entry.update(
-                wcfl_ttf_mae_s=round(w_mae, 4),
-                ncfl_ttf_mae_s=round(n_mae, 4),
-                wcfl_improvement_pct=round(100.0 * (1.0 - w_mae / n_mae), 2) if n_mae else None,
+                wcfl_ttf_mae_s=round(float(w_m.mean()), 4),
+                wcfl_ttf_mae_std_s=round(float(w_m.std()), 4),
+                ncfl_ttf_mae_s=round(float(n_m.mean()), 4),
+                ncfl_ttf_mae_std_s=round(float(n_m.std()), 4),
+                wcfl_improvement_pct=round(float(gain.mean()), 2),
+                wcfl_improvement_pct_std=round(float(gain.std()), 2),
+                continual_w0_ttf_mae_s=round(
+                    float(np.mean([ttf("c0", si) for si in range(len(seeds))])), 4
+                ),
+                weights_ttf_mae_s={
+                    k: round(float(np.mean([ttf(f"w{k}", si) for si in range(len(seeds))])), 4)
+                    for k in wkeys
+                },
             )
         else:
             entry["note"] = "no failure in these flights: time to failure is censored"
-        cens = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_LOWER)
+        cens = (fault_rows == fault) & (pooled.kind[:, 0] == LABEL_LOWER) & scored
         if cens.any():
             bound = pooled.y[cens, 0]
-            entry["wcfl_ttf_censored_violation_s"] = round(
-                float(np.mean(np.maximum(bound - wc[cens, 0], 0.0))), 4
-            )
-            entry["ncfl_ttf_censored_violation_s"] = round(
-                float(np.mean(np.maximum(bound - nc[cens, 0], 0.0))), 4
-            )
+            for key, name in ((f"w{wcfl_key}", "wcfl"), ("ncfl", "ncfl")):
+                entry[f"{name}_ttf_censored_violation_s"] = round(
+                    float(
+                        np.mean(
+                            [
+                                np.mean(np.maximum(bound - sim_preds(key, si)[cens, 0], 0.0))
+                                for si in range(len(seeds))
+                            ]
+                        )
+                    ),
+                    4,
+                )
         per_fault[fault] = entry
     results["per_fault"] = per_fault
     per_fold = []
@@ -310,13 +436,22 @@ def run(args: argparse.Namespace) -> int:
             ("mean_baseline", central["mean"][i]),
             ("linear_regression", central["linear"][i]),
             ("better_model", central["mlp"][i]),
-            ("ncfl", sims["ncfl"][i].predictions),
-            ("wcfl", sims[f"w{wcfl_key}"][i].predictions),
         ):
             m = evaluate_predictions(preds, t)
             fold[key] = {
                 "ttf_mae_s": round(m["ttf_mae_s"], 4),
                 "uptime_mae_s": round(m["uptime_mae_s"], 4),
+            }
+        sc = sims["ncfl"][0][i].scored
+        t_s = _rows(t, sc)
+        for key, name in (("ncfl", "ncfl"), (f"w{wcfl_key}", "wcfl")):
+            ms = [
+                evaluate_predictions(sims[key][si][i].predictions[sc], t_s)
+                for si in range(len(seeds))
+            ]
+            fold[name] = {
+                "ttf_mae_s": round(float(np.mean([m["ttf_mae_s"] for m in ms])), 4),
+                "uptime_mae_s": round(float(np.mean([m["uptime_mae_s"] for m in ms])), 4),
             }
         per_fold.append(fold)
     results["per_fold"] = per_fold
@@ -337,11 +472,20 @@ def run(args: argparse.Namespace) -> int:
         _plots(out, results, wkeys)
     log(
         f"wrote {out / 'results.json'}: WCFL(w={wcfl_key}) TTF MAE "
-        f"{results['wcfl']['ttf_mae_s']:.2f} s vs NCFL {results['ncfl']['ttf_mae_s']:.2f} s; "
+        f"{results['wcfl']['ttf_mae_s']:.2f} +- {results['wcfl']['ttf_mae_std_s']:.2f} s vs "
+        f"NCFL {results['ncfl']['ttf_mae_s']:.2f} +- {results['ncfl']['ttf_mae_std_s']:.2f} s "
+        f"(after node 1); "
         f"LR {lr_ttf:.2f} s, better {better['ttf_mae_s']:.2f} s "
         f"({better['ttf_improvement_over_lr_pct']:+.1f} %), mean {mb['ttf_mae_s']:.2f} s"
     )
     return 0
+
+
+def _rows(h: Any, rows: np.ndarray) -> Any:
+    """The rows ``rows`` (bool mask) of a History."""
+    from companion.predict.predictor import History
+
+    return History(h.x[rows], h.t_s[rows], h.segment[rows], h.y[rows], h.kind[rows])
 
 
 def _zoom(ax: Any, series: list[np.ndarray]) -> None:
