@@ -24,7 +24,9 @@ from typing import Any, Final
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+# ``all``: the dialect pymavlink's ``mavutil`` loads by default (2.4.x), so frame validity and
+# message counts are exactly what pymavlink's own readers find.
+from pymavlink.dialects.v20 import all as mavlink2
 
 MAGIC_V1: Final = 0xFE
 MAGIC_V2: Final = 0xFD
@@ -40,8 +42,8 @@ MessageType = Any
 """A pymavlink generated message class (untyped upstream)."""
 
 MESSAGE_TYPES: Final[dict[int, MessageType]] = dict(mavlink2.mavlink_map)
-"""Message id -> pymavlink message class, for the ``ardupilotmega`` dialect (a superset of
-``common``), the dialect ``mavutil`` uses by default."""
+"""Message id -> pymavlink message class, for the ``all`` dialect (every dialect pymavlink ships,
+``ardupilotmega`` and ``common`` included), the dialect ``mavutil`` uses by default."""
 
 CRC_EXTRA: Final[dict[int, int]] = {mid: int(t.crc_extra) for mid, t in MESSAGE_TYPES.items()}
 MESSAGE_NAMES: Final[dict[int, str]] = {mid: str(t.msgname) for mid, t in MESSAGE_TYPES.items()}
@@ -164,7 +166,7 @@ def decode_frame(frame: bytes) -> Any:
 
     Returns
     -------
-    pymavlink.dialects.v20.ardupilotmega.MAVLink_message
+    pymavlink.dialects.v20.all.MAVLink_message
         The message (``MAVLink_unknown`` for ids not in the dialect).
 
     Raises

@@ -254,3 +254,20 @@ def test_decode_frame_equals_pymavlink_for_any_valid_frame(
     theirs = mavlink2.MAVLink(None).decode(bytearray(frame))
     assert repr(sorted(ours.to_dict().items())) == repr(sorted(theirs.to_dict().items()))
     assert StreamParser().feed(frame, 0)[0].raw == frame
+
+
+def test_ids_of_other_dialects_are_checked_like_mavutil(tmp_path: Path) -> None:
+    # Regression (found by the fuzz test): a v2 ATTITUDE frame whose id byte became 223. The id
+    # is not in ``ardupilotmega`` but is in ``all``, mavutil's default dialect, which rejects
+    # the frame's CRC; we must count it exactly as pymavlink does.
+    frames, _ = read_tlog(_BASE)
+    v2 = next(f for f in frames if f.raw[0] == 0xFD and f.msgid == 30)
+    bad = bytearray(v2.raw)
+    bad[7] = 223
+    data = _BASE + encode_record(1_600_000_000_000_000, bytes(bad))
+    path = tmp_path / "other-dialect.tlog"
+    path.write_bytes(data)
+    ours, summary = read_tlog(data)
+    theirs, order = pymavlink_counts(path, streaming=True)
+    assert dict(summary.by_type) == theirs
+    assert [message_name(f.msgid) for f in ours] == order
