@@ -17,6 +17,14 @@
     in it. Deterministic (one torch thread, fixed seed, full batch): byte-identical output.
 ``show``
     Counts per drone of a seeded folder.
+``wcfl``
+    WCFL against NCFL in the mock domain (where a failure has a precursor): ``--drones`` drones,
+    each with its own seeded non-IID failure parameters (:func:`plan_flights`), fly
+    ``--flights`` earlier flights (old history) and ``--current`` later ones (the held-out
+    current flights) offline; then :mod:`companion.predict.wcfl`'s protocol (NCFL one shot on the
+    old history; WCFL reveals each current flight node by node and every scored row is predicted
+    before it is revealed) for ``w = 0`` (control) and each ``--weights``, one fleet and model
+    seed per ``--seeds``; writes ``OUT/results.json`` (TTF/uptime MAE, mean +- std over seeds).
 
 Examples::
 
@@ -24,6 +32,7 @@ Examples::
     python -m tools.history train --config companion/configs/demo_swarm.toml \\
         --out companion/data/predictor_mock.npz
     python -m tools.history show --out DIR
+    python -m tools.history wcfl --drones 5 --flights 6 --current 2 --out out/wcfl_mock
 """
 
 from __future__ import annotations
@@ -386,6 +395,176 @@ def train_model(config: Path, out: Path, work: Path, *, flights: int, epochs: in
     )
 
 
+def _fly_as_flights(flights: list[EarlierFlight], name: str) -> list[Any]:
+    """Fly ``flights`` and return them as :class:`~companion.features.pipeline.Flight` objects
+    (``t_s`` since take-off, features outside the mock model's inputs switched off)."""
+    import numpy as np
+
+    from companion.app.learning import model_inputs_only
+    from companion.features.pipeline import Flight
+
+    out = []
+    for f in flights:
+        rec = fly(f)
+        t = np.array([v[0] for v in rec.vectors], dtype=np.float64) - f.clock_offset_s
+        x = model_inputs_only(np.array([v[1] for v in rec.vectors], dtype=np.float64))
+        out.append(
+            Flight(
+                name=f"{name}{f.index + 1:02d}-drone{f.drone_id:03d}",
+                fault=f"drone{f.drone_id:03d}",
+                t_s=t,
+                x=x,
+                duration_s=float(t.max()),
+                onset_s=f.onset_s,
+                start_utc=f"{f.index:04d}",
+            )
+        )
+    return out
+
+
+def mock_fleet(
+    drones: int, flights: int, current: int, seed: int, duration_s: float, jobs: int = 2
+) -> tuple[list[Any], list[Any]]:
+    """The old-history flights and the held-out current flights of ``drones`` mock drones.
+
+    Drone ``d`` (1..``drones``) flies :func:`plan_flights`' ``flights + current`` flights with its
+    own failure parameters; the first ``flights`` are its old history (fault ``drone<d>``, so
+    :func:`companion.predict.wcfl.assign_drones` gives every simulated drone exactly its own
+    flights), the last ``current`` its current flights (named ``current<j>-drone<d>``, so
+    :func:`companion.predict.wcfl.missions` flies the ``j``-th of every drone together, drone
+    ``d`` on client ``d``).
+    """
+    payloads = (0.5, 0.4, 0.6, 0.3)
+    plans = [
+        plan_flights(d, payloads[(d - 1) % len(payloads)], flights + current, seed, duration_s)
+        for d in range(1, drones + 1)
+    ]
+    work = [(p[:flights], "earlier") for p in plans] + [(p[flights:], "current") for p in plans]
+    if jobs <= 1:
+        done = [_fly_as_flights(fl, name) for fl, name in work]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            done = list(ex.map(_fly_as_flights, *zip(*work, strict=True)))
+    old = [f for part in done[:drones] for f in part]
+    cur = [f for part in done[drones:] for f in part]
+    return old, cur
+
+
+def wcfl_mock(
+    *,
+    drones: int,
+    flights: int,
+    current: int,
+    weights: Sequence[float],
+    seeds: Sequence[int],
+    duration_s: float = DEFAULT_FLIGHT_S,
+    nodes: int = 3,
+    pretrain_rounds: int = 60,
+    node_rounds: int = 5,
+    local_epochs: int = 50,
+    new_history: str = "all",
+    jobs: int = 2,
+    say: Any = None,
+) -> dict[str, Any]:
+    """WCFL (``w`` = 0 control and each of ``weights``) against NCFL on mock fleets.
+
+    Seed ``s`` flies fleet ``DEFAULT_SEED + s`` and initialises the models with seed ``s``; the
+    figures are the mean and spread over the seeds of the MAE over the scored rows (after node 1,
+    each predicted before it is revealed), pooled over the current flights.
+    """
+    import numpy as np
+
+    from companion.predict.predictor import History, MeanBaseline, evaluate_predictions
+    from companion.predict.wcfl import (
+        WcflConfig,
+        ncfl_result,
+        pretrain,
+        scored_history,
+        simulate_wcfl,
+    )
+
+    keys = {"ncfl": None, "w0": 0.0, **{f"w{_fmt_w(w)}": float(w) for w in weights}}
+    per: dict[str, list[dict[str, float]]] = {k: [] for k in [*keys, "mean_baseline"]}
+    rows: dict[str, list[int]] = {"scored_rows": [], "all_rows": [], "n_ttf": [], "failed": []}
+    for s in seeds:
+        old, cur = mock_fleet(drones, flights, current, DEFAULT_SEED + s, duration_s, jobs)
+        cfg = WcflConfig(
+            drones=drones, nodes=nodes, pretrain_rounds=pretrain_rounds, node_rounds=node_rounds,
+            local_epochs=local_epochs, kind="linear", seed=s, new_history=new_history,
+        )  # fmt: skip
+        test = History.from_flights(cur)
+        pre = pretrain(old, cfg, scored_history(cur, nodes))
+        for key, w in keys.items():
+            res = (
+                ncfl_result(pre, cur, cfg)
+                if w is None
+                else simulate_wcfl(pre, cur, weight=w, cfg=cfg)
+            )
+            sc = res.scored
+            part = History(test.x[sc], test.t_s[sc], test.segment[sc], test.y[sc], test.kind[sc])
+            m = evaluate_predictions(res.predictions[sc], part)
+            per[key].append(m)
+        mean = MeanBaseline(History.from_flights(old)).predict_history(part)
+        per["mean_baseline"].append(evaluate_predictions(mean, part))
+        rows["scored_rows"].append(int(sc.sum()))
+        rows["all_rows"].append(int(test.n))
+        rows["n_ttf"].append(int(m["n_ttf"]))
+        rows["failed"].append(sum(f.onset_s is not None for f in cur))
+        if say:
+            say(
+                f"seed {s}: NCFL TTF MAE {per['ncfl'][-1]['ttf_mae_s']:.2f} s, "
+                + ", ".join(f"{k} {per[k][-1]['ttf_mae_s']:.2f}" for k in keys if k != "ncfl")
+            )
+    out: dict[str, Any] = {
+        "source": "mock",
+        "config": {
+            "drones": drones,
+            "old_flights_per_drone": flights,
+            "current_flights_per_drone": current,
+            "flight_s": duration_s,
+            "precursor_s": PRECURSOR_S,
+            "nodes": nodes,
+            "pretrain_rounds": pretrain_rounds,
+            "node_rounds": node_rounds,
+            "local_epochs": local_epochs,
+            "model": "linear",
+            "seeds": list(seeds),
+            "fleet_seeds": [DEFAULT_SEED + s for s in seeds],
+            "new_history": new_history,
+        },
+        "scoring": {
+            "rows": "current flights after node 1 (t > duration / nodes), each predicted "
+            "before it is revealed; mean over seeds, *_std_s = spread over seeds",
+            "scored_rows_per_seed": rows["scored_rows"],
+            "all_rows_per_seed": rows["all_rows"],
+            "exact_ttf_rows_per_seed": rows["n_ttf"],
+            "failed_current_flights_per_seed": rows["failed"],
+            "current_flights": drones * current,
+        },
+    }
+    for key in [*keys, "mean_baseline"]:
+        w = keys.get(key)
+        block: dict[str, Any] = {} if w is None else {"weight": w}
+        for name in ("ttf_mae_s", "uptime_mae_s", "ttf_censored_violation_s"):
+            vals = np.array([m[name] for m in per[key]], dtype=np.float64)
+            block[name] = round(float(vals.mean()), 4)
+            block[f"{name.removesuffix('_s')}_std_s"] = round(float(vals.std()), 4)
+            block[f"{name}_per_seed"] = [round(float(v), 4) for v in vals]
+        if w is not None:  # paired with NCFL on the same fleet and seed
+            gain = np.array(
+                [100.0 * (1.0 - m["ttf_mae_s"] / n["ttf_mae_s"]) for m, n in zip(
+                    per[key], per["ncfl"], strict=True)], dtype=np.float64,
+            )  # fmt: skip
+            block["ttf_gain_over_ncfl_pct"] = round(float(gain.mean()), 2)
+            block["ttf_gain_over_ncfl_pct_std"] = round(float(gain.std()), 2)
+        out[key] = block
+    return out
+
+
+def _fmt_w(w: float) -> str:
+    return str(int(w)) if float(w).is_integer() else str(w)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line."""
     p = argparse.ArgumentParser(prog="python -m tools.history", description=__doc__.split("\n")[0])
@@ -405,6 +584,25 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--epochs", type=int, default=2000, help="full-batch epochs (2000)")
     w = sub.add_parser("show", help="what a seeded folder holds")
     w.add_argument("--out", type=Path, required=True, help="history folder")
+    c = sub.add_parser("wcfl", help="WCFL vs NCFL on mock fleets (failures with a precursor)")
+    c.add_argument("--drones", type=int, default=5, help="drones K (5)")
+    c.add_argument("--flights", type=int, default=6, help="old-history flights per drone (6)")
+    c.add_argument("--current", type=int, default=2, help="current flights per drone (2)")
+    c.add_argument("--duration", type=float, default=DEFAULT_FLIGHT_S, help="flight time s (240)")
+    c.add_argument("--weights", default="1,2,3,5", help="WCFL weights besides w=0 (1,2,3,5)")
+    c.add_argument("--seeds", default="0,1,2", help="fleet + model seeds (0,1,2)")
+    c.add_argument("--nodes", type=int, default=3, help="nodes revealing a flight (3)")
+    c.add_argument("--pretrain-rounds", type=int, default=60, help="NCFL FedAvg rounds (60)")
+    c.add_argument("--node-rounds", type=int, default=5, help="WCFL rounds at every node (5)")
+    c.add_argument("--local-epochs", type=int, default=50, help="epochs per round (50)")
+    c.add_argument(
+        "--new-history",
+        choices=("all", "exact"),
+        default="all",
+        help="WCFL new history: every revealed row (default) or only exact-label rows",
+    )
+    c.add_argument("--jobs", type=int, default=2, help="worker processes for flying (2)")
+    c.add_argument("--out", type=Path, required=True, help="output folder (results.json)")
     return p
 
 
@@ -437,6 +635,8 @@ def _run(args: argparse.Namespace) -> int:
                 train_model(args.config, args.out, work, flights=args.flights, epochs=args.epochs)
             )
         return 0
+    if args.cmd == "wcfl":
+        return _run_wcfl(args, say)
     from companion.store.history import FlightHistory
 
     files = sorted(args.out.glob("drone*.sqlite"))
@@ -448,6 +648,55 @@ def _run(args: argparse.Namespace) -> int:
             fl = store.flights()
             fails = len(store.labels("all", kind="soft_failure"))
             print(f"drone {did}: {len(fl)} flights, {fails} soft failures, {store.counts()}")
+    return 0
+
+
+def _run_wcfl(args: argparse.Namespace, say: Any) -> int:
+    import json
+
+    import torch
+
+    try:
+        weights = [float(w) for w in args.weights.split(",") if w.strip()]
+        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
+    except ValueError:
+        raise ToolError("--weights / --seeds: comma-separated numbers") from None
+    if not weights or any(not 0 < w < 1e6 for w in weights):
+        raise ToolError("--weights: need one or more weights > 0")
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ToolError("--seeds: need one or more distinct integers")
+    for name in ("drones", "flights", "current", "pretrain_rounds", "node_rounds", "local_epochs"):
+        if getattr(args, name) < 1:
+            raise ToolError(f"--{name.replace('_', '-')} must be >= 1")
+    if args.nodes < 2:
+        raise ToolError("--nodes must be >= 2")
+    if not 60.0 <= args.duration <= 3600.0:
+        raise ToolError("--duration must be within 60..3600 s")
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    t0 = time.monotonic()
+    res = wcfl_mock(
+        drones=args.drones, flights=args.flights, current=args.current, weights=weights,
+        seeds=seeds, duration_s=args.duration, nodes=args.nodes,
+        pretrain_rounds=args.pretrain_rounds, node_rounds=args.node_rounds,
+        local_epochs=args.local_epochs, new_history=args.new_history, jobs=args.jobs, say=say,
+    )  # fmt: skip
+    res["wall_s"] = round(time.monotonic() - t0, 1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
+    for key in ["mean_baseline", "ncfl", "w0", *(f"w{_fmt_w(w)}" for w in weights)]:
+        b = res[key]
+        gain = (
+            f", vs NCFL {b['ttf_gain_over_ncfl_pct']:+.2f} "
+            f"+- {b['ttf_gain_over_ncfl_pct_std']:.2f} %"
+            if "ttf_gain_over_ncfl_pct" in b
+            else ""
+        )
+        print(
+            f"{key:>13}: TTF MAE {b['ttf_mae_s']:.2f} +- {b['ttf_mae_std_s']:.2f} s, "
+            f"uptime MAE {b['uptime_mae_s']:.2f} +- {b['uptime_mae_std_s']:.2f} s{gain}"
+        )
+    print(f"wrote {args.out / 'results.json'} ({res['wall_s']} s wall)")
     return 0
 
 
