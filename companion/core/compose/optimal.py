@@ -23,9 +23,32 @@ The search is A* on the take-off time with the admissible, consistent bound of
 charging beyond one battery, the least phase time of each leg that implies). Leaving a stop
 earlier never hurts: travel times do not depend on the take-off time, and a later take-off only
 lets a predicted failure bite longer, so
-earliest-take-off labels dominate and label-setting is exact for this model. The option set
-contains every leg the exhaustive baseline can fly (a stop at every node, heuristic profiles),
-so under the same predictions its expected delivery is never later than exhaustive's.
+earliest-take-off labels dominate and label-setting is exact for this model.
+
+Flights below the landing reserve
+---------------------------------
+The heuristic and exhaustive fly a leg predicted to land below the reserve when no speed keeps
+it (their 70 km/h fallback, flagged infeasible), and exhaustive keeps a route with such legs when
+none of its top-100 routes keeps the reserve everywhere. So that the option set contains every
+leg exhaustive can fly in every state, the search also has *below-reserve* options, under the
+same rule as the heuristic's fallback: a flight over **one segment** ``u-w``, only when **no
+option** (no speed, no profile, no nonstop path) from this state keeps the reserve to ``w``, and
+only if every drone is still predicted to reach ``w`` (landing battery >= ``REACH_FLOOR_PCT``).
+Such a flight costs the same (travel + the longer recharge it implies). ``below_reserve`` says
+when they are used:
+
+* ``"earlier"`` (default): in the same search; a plan with them is kept only when it delivers
+  strictly earlier than every plan keeping the reserve (ties: fewer such flights). The option set
+  then contains every leg of exhaustive (a stop at every node, the heuristic's profiles and its
+  below-reserve fallback), so under the same predictions its expected delivery is never later
+  than exhaustive's (exhaustive's fallback is the slowest speed: any reserve-keeping option to
+  the same node lands no later and with more battery, so earliest labels still dominate; with
+  several drones a faster reserve-keeping flight could leave another drone emptier, which is
+  the only gap in that argument).
+* ``"late"``: only when no plan keeps the reserve, or the best one misses the window's end (a
+  second search).
+* ``"never"``: the reserve always (the old behaviour); nothing feasible -> the heuristic's
+  best-effort leg.
 
 All candidate flights of one expansion are evaluated at once with numpy (nodes × options ×
 drones). The composer re-plans at every call; it returns the first flight of the plan and the
@@ -65,6 +88,12 @@ FloatArray = npt.NDArray[np.float64]
 EARLY_PENALTY_S = 1e6
 """Added to a plan that can only arrive before the window opens (kept as a last resort)."""
 
+BELOW_RESERVE_RULES = ("never", "late", "earlier")
+"""When the optimal may plan flights below the reserve (see the module docstring)."""
+
+REACH_FLOOR_PCT = 1e-6
+"""Least predicted landing battery of a flight below the reserve (it must still reach)."""
+
 
 @dataclass(frozen=True)
 class _NetTables:
@@ -73,6 +102,7 @@ class _NetTables:
     dist: FloatArray  # all-pairs shortest distances (m)
     nxt: npt.NDArray[np.int64]  # next hop on the shortest path
     pads: npt.NDArray[np.int64]
+    adj: npt.NDArray[np.bool_]  # a segment joins the two nodes
 
 
 _TABLES: dict[int, tuple[SkywayNetwork, _NetTables]] = {}
@@ -88,8 +118,10 @@ def _tables(net: SkywayNetwork) -> _NetTables:
     dist = np.full((n, n), np.inf)
     np.fill_diagonal(dist, 0.0)
     nxt = np.tile(np.arange(n, dtype=np.int64), (n, 1))
+    adj = np.zeros((n, n), dtype=bool)
     for a, b, length in net.segments:
         i, j = index[a], index[b]
+        adj[i, j] = adj[j, i] = True
         if length < dist[i, j]:
             dist[i, j] = dist[j, i] = length
     for k in range(n):  # Floyd-Warshall with next hops
@@ -98,7 +130,7 @@ def _tables(net: SkywayNetwork) -> _NetTables:
         dist = np.where(better, via, dist)
         nxt = np.where(better, nxt[:, k : k + 1], nxt)
     pads = np.array([net.node(v).pads for v in ids], dtype=np.int64)
-    tables = _NetTables(ids, index, dist, nxt, pads)
+    tables = _NetTables(ids, index, dist, nxt, pads, adj)
     if len(_TABLES) > 16:
         _TABLES.clear()
     _TABLES[id(net)] = (net, tables)
@@ -109,6 +141,7 @@ def _tables(net: SkywayNetwork) -> _NetTables:
 class _Option:
     speed_ix: int
     switch_s: float | None  # None: constant speed
+    below_reserve: bool = False  # a reaching flight below the landing reserve (see the rule)
 
 
 class OptimalComposer:
@@ -120,10 +153,16 @@ class OptimalComposer:
         profile: DroneProfile,
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
+        below_reserve: str = "earlier",
     ) -> None:
+        if below_reserve not in BELOW_RESERVE_RULES:
+            raise ValueError(f"below_reserve must be one of {BELOW_RESERVE_RULES}")
+        self.below_reserve = below_reserve
         self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct)
         self.fm = self._fallback.fm
         self.name = "optimal"
+        self.last_arrival_s = math.inf
+        """Planned delivery of the last :meth:`plan` (inf without a plan)."""
         self._t = _tables(net)
         self._speeds = np.array(self.fm.speeds_m_s)
         self._base_ix = int(np.argmin(np.abs(self._speeds - self.fm.base_m_s)))
@@ -133,7 +172,14 @@ class OptimalComposer:
         if state.at_destination:
             raise CompositionError("the swarm is already at its destination")
         degr = degradations_from_predictions(self.fm.profile, state, predictions)
-        plan = self.plan(state, degr)
+        plan = self.plan(state, degr, relax=self.below_reserve == "earlier")
+        if self.below_reserve == "late" and (
+            plan is None or self.last_arrival_s > state.request.window.end_s
+        ):
+            safe, safe_s = plan, self.last_arrival_s
+            plan = self.plan(state, degr, relax=True)
+            if safe is not None and not self.last_arrival_s < safe_s - 1e-9:
+                plan = safe
         if plan is None:  # nothing feasible under the predictions: best effort
             leg = self._fallback.next_leg(state, predictions)
             return leg
@@ -141,7 +187,10 @@ class OptimalComposer:
         return self._leg(state, w, opt, degr, rest)
 
     def plan(
-        self, state: MissionState, degradations: Sequence[Degradation | None]
+        self,
+        state: MissionState,
+        degradations: Sequence[Degradation | None],
+        relax: bool = True,
     ) -> list[tuple[int, _Option]] | None:
         """The stops (node id, flight option) of an optimal plan, or None if none is feasible."""
         t = self._t
@@ -160,16 +209,18 @@ class OptimalComposer:
         km1 = np.array([0.0 if d is None else d.multiplier - 1.0 for d in degradations])
         src = t.index[state.node_id]
         dst = t.index[state.request.destination_node]
-        h = self._lower_bounds(dst, payloads)
+        h = self._lower_bounds(dst, payloads, 0.0 if relax else fm.reserve_pct)
         if not math.isfinite(h[src]):
             return None
         reserve = fm.reserve_pct - 1e-9
+        reach_floor = REACH_FLOOR_PCT
         cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
         max_pads = int(t.pads.max())
         pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
 
         label = {src: state.time_s}
+        risky = {src: 0}  # flights below the reserve on the way (tie-break: fewer)
         parent: dict[int, tuple[int, _Option]] = {}
         settled: set[int] = set()
         heap = [(state.time_s + h[src], src)]
@@ -186,7 +237,7 @@ class OptimalComposer:
             reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
             first = False
             du = t.dist[u]
-            cand = np.nonzero((du > 0.0) & (du <= reach + 1e-6))[0]
+            cand = np.nonzero((du > 0.0) & ((du <= reach + 1e-6) | t.adj[u]))[0]
             cand = np.array([c for c in cand if c not in settled], dtype=np.int64)
             if cand.size == 0:
                 continue
@@ -198,6 +249,10 @@ class OptimalComposer:
             tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1, blocks)
             left = battery - used  # (m, nO, nd)
             ok = np.all(left >= reserve, axis=-1)
+            # the rule for flights below the reserve: only over one segment, only when no option
+            # keeps the reserve to that node, and only if every drone still reaches it
+            relax_rows = t.adj[u, cand] & ~ok.any(axis=1) & relax  # (m,)
+            low = relax_rows[:, None] & np.all(left >= reach_floor, axis=-1)
             dest_rows = np.nonzero(cand == dst)[0]
             dest_cost: FloatArray | None = None
             if dest_rows.size:
@@ -208,9 +263,11 @@ class OptimalComposer:
                 _, used_w = self._flights(
                     dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1, blocks
                 )
-                ok_w = np.all(battery - used_w[0] >= reserve, axis=-1)
+                floor = reach_floor if relax_rows[r] else reserve
+                ok_r = low[r] if relax_rows[r] else ok[r]
+                ok_w = np.all(battery - used_w[0] >= floor, axis=-1)
                 dest_cost = np.where(
-                    ok_w, wait + tt_all[r], np.where(ok[r], tt_all[r] + EARLY_PENALTY_S, np.inf)
+                    ok_w, wait + tt_all[r], np.where(ok_r, tt_all[r] + EARLY_PENALTY_S, np.inf)
                 )
             ct = np.maximum(0.0, 100.0 - left) * cap_over_p
             free = np.where(pad_ix[None, None, :] < t.pads[cand][:, None, None], 0.0, np.inf)
@@ -222,23 +279,31 @@ class OptimalComposer:
                 np.put_along_axis(free, k, fin[..., None], -1)
                 makespan = np.maximum(makespan, fin)
             node_s = np.where((cand == dst)[:, None], 0.0, makespan)
-            cost = np.where(ok, tt_all + node_s, np.inf)
+            cost = np.where(ok | low, tt_all + node_s, np.inf)
             if dest_cost is not None:
                 cost[int(dest_rows[0])] = dest_cost
             best = np.argmin(cost, axis=1)
             best_cost = cost[np.arange(cand.size), best]
-            for w, o, c in zip(cand.tolist(), best.tolist(), best_cost.tolist(), strict=True):
+            rows = zip(
+                cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), strict=True
+            )
+            for w, o, c, below in rows:
                 if not math.isfinite(c):
                     continue
                 tw = t_dep + c
-                if tw < label.get(w, math.inf) - 1e-9:
+                nr = risky[u] + int(below)
+                old = label.get(w, math.inf)
+                if tw < old - 1e-9 or (tw <= old + 1e-9 and nr < risky.get(w, 0)):
                     label[w] = tw
-                    parent[w] = (u, options[o])
+                    risky[w] = nr
+                    opt = options[o]
+                    parent[w] = (u, _Option(opt.speed_ix, opt.switch_s, True) if below else opt)
                     heapq.heappush(heap, (tw + h[w], w))
                     if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
                         settled.add(dst)  # delivers when the window opens: nothing is earlier
                         heap.clear()
                         break
+        self.last_arrival_s = label.get(dst, math.inf)
         if dst not in settled:
             return None
         out: list[tuple[int, _Option]] = []
@@ -345,11 +410,15 @@ class OptimalComposer:
             used.append(c)
         return np.concatenate(travel, axis=1), np.concatenate(used, axis=1)
 
-    def _lower_bounds(self, dst: int, payloads: tuple[float, ...]) -> FloatArray:
-        """:meth:`FlightModel.remaining_lb_s` for every node at once (consistent for A*)."""
+    def _lower_bounds(
+        self, dst: int, payloads: tuple[float, ...], reserve_pct: float
+    ) -> FloatArray:
+        """:meth:`FlightModel.remaining_lb_s` for every node at once (consistent for A*), with
+        ``reserve_pct`` the least landing battery a plan may use (0 with below-reserve flights,
+        so that the bound stays admissible for them)."""
         fm = self.fm
         d = self._t.dist[:, dst]
-        usable = 100.0 - fm.reserve_pct
+        usable = 100.0 - reserve_pct
         need = d * fm.min_pct_per_m(payloads)
         kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
         with np.errstate(invalid="ignore"):
@@ -387,7 +456,27 @@ class OptimalComposer:
             f"optimal plan: nonstop over {len(path) - 1} segment(s) at {how}; "
             f"{len(rest)} more stop(s)"
         )
+        if opt.below_reserve:
+            reason += "; below the landing reserve (no flight to that node keeps it)"
         leg = fm.build_leg(
             state, path, dist, phases, degradations, Decision.OPTIMAL, reason, planned_route=rest
         )
+        start = state.request.window.start_s
+        if opt.below_reserve and to == state.request.destination_node:
+            early = start - leg.expected_arrival_s
+            if early > 0.0:  # wait for the window as the plan did, if it still reaches
+                waited = fm.build_leg(
+                    state,
+                    path,
+                    dist,
+                    phases,
+                    degradations,
+                    Decision.OPTIMAL,
+                    f"{reason}; wait {early:.0f} s for the window",
+                    wait_before_s=early + WAIT_MARGIN_S,
+                    planned_route=rest,
+                )
+                if min(waited.expected_battery_pct) >= REACH_FLOOR_PCT:
+                    return waited
+            return leg
         return fm.with_wait_if_early(state, leg, degradations)

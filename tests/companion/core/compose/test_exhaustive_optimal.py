@@ -105,3 +105,37 @@ def test_optimal_never_later_than_exhaustive_with_exact_predictions() -> None:
         if rx.success:
             assert ro.success, (req, ro.reason)
     assert compared >= 10
+
+
+def test_optimal_not_later_where_exhaustive_flies_below_the_reserve() -> None:
+    """Requests of the full experiment (seed 1700) where exhaustive flies legs predicted to land
+    below the reserve and the optimal used to refuse them (436: 4159 s against 1955 s), plus
+    neighbours; exact predictions, so each plan is flown as expected."""
+    net = default_network()
+    reqs = generate_requests(net, P, RequestParams(n_requests=700, seed=1700))
+    model = FailureModel().exact()
+    opt, ex = OptimalComposer(net, P), ExhaustiveComposer(net, P)
+    safe_only = OptimalComposer(net, P, below_reserve="never")
+    risky = 0
+    for req in (r for r in reqs if r.request_id in (436, 437, 575, 576, 693, 694)):
+        path = net.shortest_path(req.source_node, req.destination_node)
+        scen = draw_scenario(model, req, nominal_delivery_s(net, P, path, req.packages_kg), 1700)
+        ro = run_mission(opt, net, P, req, ScenarioPredictor(P, scen), scen.true)
+        rx = run_mission(ex, net, P, req, ScenarioPredictor(P, scen), scen.true)
+        rs = run_mission(safe_only, net, P, req, ScenarioPredictor(P, scen), scen.true)
+        assert rx.success and ro.success and rs.success, req
+        assert ro.delivery_s is not None and rx.delivery_s is not None
+        assert ro.delivery_s <= rx.delivery_s + 0.5, req
+        assert rs.delivery_s is not None and ro.delivery_s <= rs.delivery_s + 0.5, req
+        # below the reserve only over one segment, and only where nothing keeps the reserve
+        for leg in ro.legs:
+            if not leg.feasible:
+                risky += 1
+                assert len(leg.path) == 2 and min(leg.expected_battery_pct) >= 0.0
+        assert all(leg.feasible for leg in rs.legs)
+    assert risky >= 1
+
+
+def test_optimal_rejects_an_unknown_below_reserve_rule() -> None:
+    with pytest.raises(ValueError):
+        OptimalComposer(line_network(), P, below_reserve="sometimes")
