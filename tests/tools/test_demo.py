@@ -162,8 +162,9 @@ def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
     cfg.write_text(CONFIG)
     run_dir = tmp_path / "interrupted"
     argv = [sys.executable, "-m", "tools.demo", "--config", str(cfg), "--scenario",
-            str(tmp_path / "scenario.toml"), "--speedup", "5", "--timeout", "90",
+            str(tmp_path / "scenario.toml"), "--speedup", "1", "--timeout", "90",
             "--run-dir", str(run_dir)]  # fmt: skip
+    # real time (x1): the delivery cannot finish before the interrupt, even on a loaded machine
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          cwd=REPO)  # fmt: skip
     assert p.stdout is not None
