@@ -111,7 +111,8 @@ def _info(args: argparse.Namespace) -> int:
         print(f"  via at least one intermediate node {100.0 * via / len(reqs):.1f} %")
         print(
             f"  need at least one recharge stop    {100.0 * recharge / len(reqs):.1f} % "
-            "(shortest path at base speed needs more than one charge, less the "
+            "(shortest path at base speed as one leg, take-off and landing included, "
+            "needs more than one charge, less the "
             f"{LANDING_RESERVE_PCT:.0f} % landing reserve, for the most loaded drone)"
         )
     return 0

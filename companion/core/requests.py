@@ -110,17 +110,20 @@ def needs_recharge(
     profile: DroneProfile,
     request: Request,
     reserve_pct: float = LANDING_RESERVE_PCT,
+    flight: FlightPhases | None = DEFAULT_PHASES,
 ) -> bool:
-    """True when the swarm cannot fly the shortest path nonstop at base speed on one charge
-
-    (keeping ``reserve_pct`` for arrival).
+    """True when the swarm cannot fly the shortest path as one nonstop leg at base speed on one
+    charge (its take-off and landing phases included), keeping ``reserve_pct`` for arrival.
     """
     path = net.shortest_path(request.source_node, request.destination_node)
-    t = net.path_length_m(path) / profile.base_speed_m_s
+    v = profile.base_speed_m_s
+    t = net.path_length_m(path) / v
     worst = max(
-        consumption_pct_per_s(profile, profile.base_speed_m_s, p) for p in request.packages_kg
+        consumption_pct_per_s(profile, v, p) * t
+        + (0.0 if flight is None else leg_overhead_pct(profile, p, v, v, flight))
+        for p in request.packages_kg
     )
-    return worst * t > 100.0 - reserve_pct
+    return worst > 100.0 - reserve_pct
 
 
 def _draw_packages(rng: random.Random, params: RequestParams) -> tuple[float, ...]:
