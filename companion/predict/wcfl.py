@@ -9,19 +9,27 @@ Set-up (the paper's section IV.A, made concrete)
   (:class:`companion.fl.strategy.FedAvgStrategy`) on the old history only, ``pretrain_rounds``
   x ``local_epochs`` epochs on the paper's stepped learning rate (:func:`pretrain`). Its model
   predicts the whole of every held-out flight.
-* **WCFL**: the held-out flights are the drones' *current flights* (:func:`missions`: flown
-  ``K`` at a time, one per drone, in name order). Starting from the same pre-trained model, the
-  current flight is revealed node by node: at node ``s = 1..nodes-1`` its first ``s / nodes``
-  is the *new history*, labelled only with what is known at that moment (before the failure has
-  happened its time to failure is a lower bound, its uptime unknown; see
-  :func:`companion.features.pipeline.flight_labels`). At every node the drones retrain
-  ``node_rounds`` FedAvg rounds on old + ``w`` x new history (FedAvg weights each drone by its
-  effective samples ``n_old + w n_new``), continuing from the previous node's model
-  (continual), and the new global model predicts the rest of the current flight until the next
-  node (:func:`simulate_wcfl`).
-* **What is scored**: the rows of each held-out flight *after node 1* (``t > duration / nodes``),
-  each predicted by the model of the latest node before it and before those rows are revealed.
-  Before node 1 no new history exists and WCFL is NCFL, so those rows are left out of both.
+* **WCFL**: the held-out flights are the drones' *current missions* (:func:`mission_plan`,
+  flown ``K`` at a time, one per drone). A mission has ``nodes`` legs; after each leg the drone
+  is at a node and what it flew so far is its *new history*, labelled only with what is known
+  at that moment (:func:`new_history`; a flight that has not failed yet has a time to failure
+  that is a lower bound and an unknown uptime, see
+  :func:`companion.features.pipeline.flight_labels`). Two ways to cut missions out of the
+  held-out flights (``WcflConfig.protocol``):
+
+  - ``"legs"`` (the live companion's case): a mission is ``nodes`` consecutive held-out
+    sorties in start-time order, one per leg, the drone landing (and charging) at a node
+    after each; the new history at node ``s`` is the ``s`` sorties already flown, complete.
+  - ``"within"``: a mission is one held-out flight cut into ``nodes`` equal-time parts (the
+    new history at node ``s`` is its first ``s / nodes``), as if it had landed mid-flight.
+
+  At every node the drones retrain ``node_rounds`` FedAvg rounds on old + ``w`` x new history
+  (FedAvg weights each drone by its effective samples ``n_old + w n_new``), continuing from
+  the previous node's model (continual), and the new global model predicts the next leg
+  (:func:`simulate_wcfl`).
+* **What is scored** (:func:`scored_mask`): the rows of every leg after the first, each
+  predicted by the model of the node before it and before those rows are revealed. Before
+  node 1 no new history exists and WCFL is NCFL, so the first legs are left out of both.
   The exact labels used for scoring come from the whole flight, never from training.
 * Learning rate of the continual step: the pre-training ends on the schedule's last step
   (1e-4), where a few hundred Adam epochs move a z-scored linear weight by at most ~0.03, i.e.
@@ -74,6 +82,10 @@ class WcflConfig:
     node_epoch_offset: int = LR_STEP_EPOCHS
     kind: str = "linear"
     seed: int = 0
+    protocol: str = "within"
+    """``"within"``: a current flight is one held-out flight, its thirds are the legs between
+    nodes; ``"legs"``: a current mission is ``nodes`` consecutive held-out flights (sorties),
+    one leg each, the drone landing at a node after every leg (:func:`mission_plan`)."""
     new_history: str = "all"
     """``"all"``: every revealed row, censored ones as lower bounds (what a drone knows);
     ``"exact"``: only the revealed rows with an exact time to failure (a diagnostic)."""
@@ -144,10 +156,90 @@ def scored_rows(flight: Flight, nodes: int) -> BoolArray:
     return np.asarray(flight.t_s > reveal_times(flight, nodes)[1], dtype=bool)
 
 
-def scored_history(test_flights: Sequence[Flight], nodes: int) -> History:
+@dataclass(frozen=True)
+class Leg:
+    """One leg of a drone's current mission, flown between two nodes.
+
+    The leg's rows are those of ``flight`` after ``after_s`` (``-inf``: the whole flight); once
+    it is flown, ``flight`` is known up to ``until_s`` (``None``: the flight has ended, so its
+    labels are complete).
+    """
+
+    flight: Flight
+    after_s: float
+    until_s: float | None
+
+
+def mission_plan(
+    test_flights: Sequence[Flight], k: int, nodes: int, protocol: str = "within"
+) -> list[list[list[Leg]]]:
+    """Held-out flights as current missions: batches of up to ``k`` missions flown together
+    (drone ``i`` flies the ``i``-th), each a list of legs. No label is used.
+
+    ``"within"``: every held-out flight (in name order) is one mission whose ``nodes`` legs are
+    its equal-time parts (node ``s`` reached at ``s / nodes`` of its duration). ``"legs"``:
+    the held-out flights in start-time order, cut into missions of ``nodes`` consecutive
+    sorties, each sortie one leg ending with a landing at a node (a last, shorter mission takes
+    the rest).
+
+    Examples
+    --------
+    >>> from companion.features.pipeline import Flight
+    >>> fl = [Flight(f"f{i}", "engine", np.arange(1.0, 5.0), np.zeros((4, 22)), 4.0, 3.0,
+    ...              start_utc=f"2018-07-18 10:0{i}") for i in range(4)]
+    >>> [[len(m) for m in b] for b in mission_plan(fl, 5, 3, "legs")]
+    [[3, 1]]
+    >>> [[len(m) for m in b] for b in mission_plan(fl, 2, 3, "within")]
+    [[3, 3], [3, 3]]
+    """
+    if protocol == "within":
+        return [
+            [
+                [
+                    Leg(
+                        f,
+                        reveal_times(f, nodes)[s] if s else -np.inf,
+                        reveal_times(f, nodes)[s + 1] if s + 1 < nodes else None,
+                    )
+                    for s in range(nodes)
+                ]
+                for f in batch
+            ]
+            for batch in missions(test_flights, k)
+        ]
+    if protocol != "legs":
+        raise ValueError(f"unknown protocol {protocol!r} (within or legs)")
+    order = sorted(test_flights, key=lambda f: (f.start_utc, f.name))
+    flown = [
+        [Leg(f, -np.inf, None) for f in order[i : i + nodes]] for i in range(0, len(order), nodes)
+    ]
+    return [flown[i : i + k] for i in range(0, len(flown), k)]
+
+
+def scored_mask(test_flights: Sequence[Flight], nodes: int, protocol: str = "within") -> BoolArray:
+    """Rows of ``History.from_flights(test_flights)`` that the comparison scores: those of the
+    legs after the first (before node 1 no new history exists and WCFL is NCFL)."""
+    masks = {f.name: np.zeros(f.t_s.size, dtype=bool) for f in test_flights}
+    for batch in mission_plan(test_flights, 1, nodes, protocol):
+        for mission in batch:
+            for leg in mission[1:]:
+                masks[leg.flight.name] |= leg.flight.t_s > leg.after_s
+    return np.concatenate([masks[f.name] for f in test_flights])
+
+
+def scored_history(test_flights: Sequence[Flight], nodes: int, protocol: str = "within") -> History:
     """The scored rows of the held-out flights (for :func:`pretrain`'s loss curve)."""
     test = History.from_flights(test_flights)
-    return _subset(test, np.concatenate([scored_rows(f, nodes) for f in test_flights]))
+    return _subset(test, scored_mask(test_flights, nodes, protocol))
+
+
+def new_history(legs: Sequence[Leg]) -> History:
+    """What a drone knows of its mission after flying ``legs``: each flight up to the end of
+    its last flown leg, labelled as known then (``flight_labels`` in the feature pipeline)."""
+    known: dict[str, Leg] = {}
+    for leg in legs:
+        known[leg.flight.name] = leg
+    return concat([History.from_flight(leg.flight, reveal_s=leg.until_s) for leg in known.values()])
 
 
 def test_loss(pred: FloatArray, h: History) -> float:
@@ -235,7 +327,7 @@ def pretrain(train: Sequence[Flight], cfg: WcflConfig, test: History | None = No
 def ncfl_result(pre: Pretrained, test_flights: Sequence[Flight], cfg: WcflConfig) -> SimResult:
     """NCFL's predictions of the held-out flights (the pre-trained model, all rows)."""
     test = History.from_flights(test_flights)
-    scored = np.concatenate([scored_rows(f, cfg.nodes) for f in test_flights])
+    scored = scored_mask(test_flights, cfg.nodes, cfg.protocol)
     pred = pre.model.predict_history(test)
     curve = list(pre.curve)  # on the scored rows if pretrain() was given scored_history()
     last = test_loss(pred[scored], _subset(test, scored))
@@ -251,16 +343,17 @@ def simulate_wcfl(
     weight: float,
     cfg: WcflConfig,
 ) -> SimResult:
-    """WCFL over the held-out flights as current flights (see the module docstring).
+    """WCFL over the held-out flights as current missions (see the module docstring).
 
     Parameters
     ----------
     pre : the NCFL pre-training (shared by all weights, so only the continual step differs).
-    test_flights : held-out flights, flown as current flights ``cfg.drones`` at a time.
+    test_flights : held-out flights, flown as current missions (:func:`mission_plan`), up to
+        ``cfg.drones`` at a time.
     weight : ``w``, how many times a row of new history counts (sample weight).
     """
     test = History.from_flights(test_flights)
-    scored = np.concatenate([scored_rows(f, cfg.nodes) for f in test_flights])
+    scored = scored_mask(test_flights, cfg.nodes, cfg.protocol)
     scored_h = _subset(test, scored)
     pred = pre.model.predict_history(test)
     local_pred = pred.copy()
@@ -268,20 +361,20 @@ def simulate_wcfl(
     starts = np.cumsum([0] + [f.t_s.size for f in test_flights])
     index = {f.name: i for i, f in enumerate(test_flights)}
     k = len(pre.olds)
-    flown = missions(test_flights, k)
+    plan = mission_plan(test_flights, k, cfg.nodes, cfg.protocol)
     strategies = [
         FedAvgStrategy(
             pre.model.get_weights(), local_epochs=cfg.local_epochs, new_history_weight=weight
         )
-        for _ in flown
+        for _ in plan
     ]
-    locals_ = [[pre.model.clone() for _ in range(k)] for _ in flown]
+    locals_ = [[pre.model.clone() for _ in range(k)] for _ in plan]
     glob = pre.model.clone()
     for s in range(1, cfg.nodes):
-        for mission, strategy, locs in zip(flown, strategies, locals_, strict=True):
+        for batch, strategy, locs in zip(plan, strategies, locals_, strict=True):
             news: list[History | None] = [None] * k
-            for d, f in enumerate(mission):
-                new = History.from_flight(f, reveal_s=reveal_times(f, cfg.nodes)[s])
+            for d, mission in enumerate(batch):
+                new = new_history(mission[:s])
                 if cfg.new_history == "exact":
                     new = _subset(new, new.kind[:, 0] == LABEL_EXACT)
                 news[d] = new
@@ -294,14 +387,17 @@ def simulate_wcfl(
                 res.skipped_clients += skipped
                 res.rounds += 1
             glob.set_weights(strategy.weights)
-            for d, f in enumerate(mission):
+            for d, mission in enumerate(batch):
+                if s >= len(mission):
+                    continue  # this drone's mission has ended
+                leg = mission[s]
+                f = leg.flight
                 i = index[f.name]
-                rows = np.arange(int(starts[i]), int(starts[i + 1]))
-                part = _subset(test, np.isin(np.arange(test.n), rows))
-                later = rows[f.t_s > reveal_times(f, cfg.nodes)[s]]  # not revealed yet
-                after = f.t_s > reveal_times(f, cfg.nodes)[s]
-                pred[later] = glob.predict_history(part)[after]
-                local_pred[later] = locs[d].predict_history(part)[after]
+                later = f.t_s > leg.after_s  # this leg and after: not revealed yet
+                rows = np.arange(int(starts[i]), int(starts[i + 1]))[later]
+                part = History.from_flight(f)
+                pred[rows] = glob.predict_history(part)[later]
+                local_pred[rows] = locs[d].predict_history(part)[later]
         # loss of the online predictions if no later node retrained (final after the last)
         res.curve.append(
             (cfg.pretrain_epochs + s * cfg.node_epochs, test_loss(pred[scored], scored_h))

@@ -1,22 +1,27 @@
-"""WCFL simulation: drone assignment, current flights revealed node by node, what is scored."""
+"""WCFL simulation: drone assignment, current missions revealed node by node, what is scored."""
 
 from __future__ import annotations
 
 import dataclasses
+import doctest
 
 import numpy as np
 import torch
 
-from companion.features.pipeline import Flight
+from companion.features.pipeline import LABEL_EXACT, LABEL_LOWER, Flight
+from companion.predict import wcfl
 from companion.predict.predictor import History
 from companion.predict.wcfl import (
     WcflConfig,
     assign_drones,
+    mission_plan,
     missions,
     ncfl_result,
+    new_history,
     pretrain,
     reveal_times,
     scored_history,
+    scored_mask,
     scored_rows,
     simulate_wcfl,
 )
@@ -113,3 +118,87 @@ def test_weight_zero_ignores_the_current_flights() -> None:
     np.testing.assert_allclose(a.predictions[:n], b.predictions[:n], rtol=0, atol=1e-12)
     c = simulate_wcfl(pre, other, weight=2.0, cfg=CFG)
     assert not np.allclose(a.predictions[:n][a.scored[:n]], c.predictions[:n][c.scored[:n]])
+
+
+LEGS = dataclasses.replace(CFG, protocol="legs")
+
+
+def _sorties() -> list[Flight]:
+    """Seven held-out sorties, listed out of start-time order."""
+    return [synthetic_flight(s) for s in (56, 51, 55, 50, 53, 52, 54)]
+
+
+def test_legs_missions_are_consecutive_sorties_in_start_time_order() -> None:
+    plan = mission_plan(_sorties(), 2, 3, "legs")
+    names = [[[leg.flight.name for leg in m] for m in batch] for batch in plan]
+    assert names == [[["f50", "f51", "f52"], ["f53", "f54", "f55"]], [["f56"]]]
+    assert all(leg.after_s == -np.inf and leg.until_s is None for b in plan for m in b for leg in m)
+
+
+def test_within_missions_cut_one_flight_at_the_node_times() -> None:
+    f = synthetic_flight(3)
+    [[legs]] = mission_plan([f], 1, 3, "within")
+    t = reveal_times(f, 3)
+    assert [(leg.after_s, leg.until_s) for leg in legs] == [
+        (-np.inf, t[1]),
+        (t[1], t[2]),
+        (t[2], None),
+    ]
+    np.testing.assert_array_equal(scored_mask([f], 3, "within"), scored_rows(f, 3))
+
+
+def test_legs_scores_every_sortie_but_the_first_of_each_mission() -> None:
+    tests = _sorties()
+    mask = scored_mask(tests, 3, "legs")
+    first = {"f50", "f53", "f56"}
+    expect = np.concatenate([np.full(f.t_s.size, f.name not in first) for f in tests])
+    np.testing.assert_array_equal(mask, expect)
+
+
+def test_new_history_of_flown_sorties_is_complete_and_within_a_flight_is_censored() -> None:
+    a, b = synthetic_flight(50), synthetic_flight(51)
+    plan = mission_plan([a, b], 1, 3, "legs")[0][0]
+    h = new_history(plan[:2])
+    assert h.n == a.t_s.size + b.t_s.size
+    assert a.onset_s is not None and b.onset_s is not None
+    assert (h.kind[:, 0] == LABEL_EXACT).all()  # both ended with a known onset
+    [[legs]] = mission_plan([a], 1, 3, "within")
+    part = new_history(legs[:1])
+    assert part.n == int((a.t_s <= reveal_times(a, 3)[1]).sum())
+    if a.onset_s > reveal_times(a, 3)[1]:
+        assert (part.kind[:, 0] == LABEL_LOWER).all()  # not failed yet: only a lower bound
+
+
+def test_legs_wcfl_predicts_each_sortie_before_flying_it() -> None:
+    """The model that predicts sortie 2 of a mission has seen sortie 1 only: changing
+    sortie 3 (features and failure) changes nothing before it; changing sortie 1 changes the
+    predictions of sorties 2 and 3 (the new history), and the first sorties are NCFL's."""
+    tests = _sorties()
+    pre = pretrain(_flights(), LEGS, None)
+    by = {f.name: i for i, f in enumerate(tests)}
+    base = simulate_wcfl(pre, tests, weight=3.0, cfg=LEGS)
+    nc = ncfl_result(pre, tests, LEGS)
+    np.testing.assert_array_equal(base.scored, nc.scored)
+    np.testing.assert_array_equal(base.predictions[~base.scored], nc.predictions[~nc.scored])
+
+    def rows(name: str) -> slice:
+        i = by[name]
+        start = sum(f.t_s.size for f in tests[:i])
+        return slice(start, start + tests[i].t_s.size)
+
+    f52 = tests[by["f52"]]
+    changed = list(tests)
+    changed[by["f52"]] = dataclasses.replace(f52, x=f52.x + 5.0, onset_s=3.0)
+    c = simulate_wcfl(pre, changed, weight=3.0, cfg=LEGS)
+    for name in ("f50", "f51", "f53", "f54", "f55", "f56"):
+        np.testing.assert_array_equal(c.predictions[rows(name)], base.predictions[rows(name)])
+    assert not np.array_equal(c.predictions[rows("f52")], base.predictions[rows("f52")])
+    f50 = tests[by["f50"]]
+    changed = list(tests)
+    changed[by["f50"]] = dataclasses.replace(f50, onset_s=5.0)
+    d = simulate_wcfl(pre, changed, weight=3.0, cfg=LEGS)
+    assert not np.array_equal(d.predictions[rows("f51")], base.predictions[rows("f51")])
+
+
+def test_doctests() -> None:
+    assert doctest.testmod(wcfl).failed == 0
