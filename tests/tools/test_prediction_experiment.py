@@ -49,7 +49,9 @@ FAST = [
 
 def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
     train = _subset(tmp_path / "train", {"engine": 4, "rudder": 1, "no_failure": 1}, broken=True)
-    test = _subset(tmp_path / "test", {"engine": 1, "no_failure": 1}, offset=6)
+    # three sorties, in start-time order engine, engine, no_failure: one mission of two legs
+    # (the second, an engine failure, is scored) and one of one leg
+    test = _subset(tmp_path / "test", {"engine": 2, "no_failure": 1}, offset=5)
     out = tmp_path / "out"
     argv = ["prediction", "--train", str(train), "--test", str(test), "--out", str(out)]
     rc = dispatch("x", "", SUB, [*argv, *FAST, "--weights", "1,2", "--threads", "1"])
@@ -66,13 +68,14 @@ def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
     for block in blocks:  # mean and spread over the two seeds
         assert len(block["ttf_mae_s_per_seed"]) == 2 and block["ttf_mae_std_s"] >= 0
         assert block["ttf_mae_s"] == pytest.approx(np.mean(block["ttf_mae_s_per_seed"]), abs=1e-3)
-    # WCFL/NCFL are scored on the held-out flights after node 1 only, the same rows for both
+    # WCFL/NCFL are scored on the held-out legs after node 1 only, the same rows for both
+    assert r["config"]["protocol"] == "legs" and r["config"]["model"] == "mlp"
     assert 0 < r["scoring"]["scored_rows"] < r["scoring"]["all_rows"]
     assert r["wcfl"]["n_ttf"] == r["ncfl"]["n_ttf"] < r["mean_baseline"]["n_ttf"]
     assert set(r["per_fault"]["engine"]["weights_ttf_mae_s"]) == {"1", "2"}
     assert r["per_fault"]["no_failure"]["n_rows"] == 0  # censored, reported, not scored
     assert r["data"]["train"]["skipped"][0]["file"].endswith("broken.csv.gz")
-    assert r["flights"] == {"train_folder": 6, "held_out": 2}
+    assert r["flights"] == {"train_folder": 6, "held_out": 3}
     assert (out / "loss.png").stat().st_size > 0 and (out / "weights.png").stat().st_size > 0
 
 
@@ -80,9 +83,13 @@ def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> No
     train = _subset(tmp_path / "all", {"engine": 4, "ailerons": 2})
     out = tmp_path / "cv"
     argv = ["prediction", "--train", str(train), "--folds", "2", "--out", str(out), "--no-plots"]
-    assert dispatch("x", "", SUB, [*argv, *FAST, "--weights", "2"]) == 0
+    extra = ["--weights", "2", "--protocol", "within", "--model", "linear"]
+    assert dispatch("x", "", SUB, [*argv, *FAST, *extra]) == 0
     r = json.loads((out / "results.json").read_text())
     assert r["mode"] == "cross-validation" and r["flights"]["held_out"] == 6
+    assert r["config"]["protocol"] == "within" and r["config"]["model"] == "linear"
+    # 'within': every held-out flight is scored after its node 1
+    assert r["scoring"]["scored_rows"] > r["scoring"]["all_rows"] / 2
     assert r["per_fault"]["engine"]["n_flights"] == 4
 
 

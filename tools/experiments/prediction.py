@@ -1,7 +1,10 @@
 """``python -m tools.experiments prediction``: the paper's prediction experiments on ALFA.
 
 Experiment 1 (paper Fig. "Loss using WCFL Prediction"): WCFL with weight 2 against NCFL, test
-loss (mean of time-to-failure and uptime MAE, seconds) against epoch. Experiment 2 (Fig.
+loss (mean of time-to-failure and uptime MAE, seconds) against epoch. The held-out flights are
+flown as the drones' current missions (``--protocol legs``: consecutive sorties, one per leg
+between two nodes; ``within``: one flight cut at the node times) by ``--model`` (``mlp``, the
+model the companion ships, or ``linear``, the paper's). Experiment 2 (Fig.
 "Accuracy with Different Weights"): WCFL accuracy against epoch for each weight. Also: the
 paper's linear regression and the better model trained centrally, the mean baseline, and WCFL
 vs NCFL per fault type. Accuracy is the skill over the mean baseline,
@@ -43,7 +46,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--epochs", type=int, default=3000, help="epochs of NCFL / the central models (3000)"
     )
     parser.add_argument("--local-epochs", type=int, default=50, help="epochs per FL round (50)")
-    parser.add_argument("--nodes", type=int, default=3, help="nodes revealing the flight (3)")
+    parser.add_argument(
+        "--nodes", type=int, default=3, help="legs of a current mission / nodes (3)"
+    )
+    parser.add_argument(
+        "--protocol",
+        choices=("legs", "within"),
+        default="legs",
+        help="current missions: 'legs' = NODES consecutive held-out sorties, landing at a node "
+        "after each (default; what the companion does); 'within' = one held-out flight cut "
+        "into NODES equal-time parts",
+    )
+    parser.add_argument(
+        "--model",
+        choices=("mlp", "linear"),
+        default="mlp",
+        help="model of NCFL/WCFL: 'mlp' = the better model the companion ships (default), "
+        "'linear' = the paper's linear regression",
+    )
     parser.add_argument(
         "--node-rounds", type=int, default=5, help="WCFL FedAvg rounds at every node (5)"
     )
@@ -180,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
         if getattr(args, name) < 1:
             raise ToolError(f"--{name.replace('_', '-')} must be >= 1")
     if args.nodes < 2:
-        raise ToolError("--nodes must be >= 2 (node 1 reveals the first part of the flight)")
+        raise ToolError("--nodes must be >= 2 (node 1 reveals the first leg of a mission)")
     rounds = max(1, round(args.epochs / args.local_epochs))
 
     def config(seed: int) -> WcflConfig:
@@ -190,8 +210,9 @@ def run(args: argparse.Namespace) -> int:
             pretrain_rounds=rounds,
             node_rounds=args.node_rounds,
             local_epochs=args.local_epochs,
-            kind="linear",
+            kind=args.model,
             seed=seed,
+            protocol=args.protocol,
             new_history=args.new_history,
         )
 
@@ -248,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
         test_h = History.from_flights(te)
         tests.append(test_h)
         faults.append(np.concatenate([np.full(f.t_s.size, f.fault, dtype=object) for f in te]))
-        score_h = scored_history(te, args.nodes)
+        score_h = scored_history(te, args.nodes, args.protocol)
         mb = mean_baseline(tr)
         central["mean"].append(mb.predict_history(test_h))
         base_curves.append(test_loss(mb.predict_history(score_h), score_h))
@@ -339,7 +360,8 @@ def run(args: argparse.Namespace) -> int:
             "wcfl_epochs_per_node": cfg.node_epochs,
             "wcfl_node_learning_rate_epoch_offset": cfg.node_epoch_offset,
             "central_epochs": args.epochs,
-            "model": "linear",
+            "model": cfg.kind,
+            "protocol": cfg.protocol,
             "seeds": seeds,
             "central_seed": args.seed,
             "threads": args.threads,
@@ -351,8 +373,9 @@ def run(args: argparse.Namespace) -> int:
             "held_out": sum(len(te) for _, te in splits),
         },
         "scoring": {
-            "wcfl_ncfl_rows": "held-out flights after node 1 (t > duration / nodes), each "
-            "predicted before it is revealed; mean over seeds, *_std_s = spread over seeds",
+            "wcfl_ncfl_rows": "every leg of a current mission after the first (protocol "
+            "'legs': the 2nd, 3rd, ... sortie; 'within': t > duration / nodes), each predicted "
+            "before it is flown; mean over seeds, *_std_s = spread over seeds",
             "central_rows": "all rows of the held-out flights",
             "scored_rows": int(scored.sum()),
             "all_rows": int(scored.size),
@@ -513,7 +536,8 @@ def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
     _zoom(ax, [np.array(results[k]["curve"])[1:, 1] for k in ("wcfl", "ncfl")])
     ax.set_xlabel("epoch")
     ax.set_ylabel("test loss: MAE (s), mean of TTF and uptime")
-    ax.set_title("Loss using WCFL prediction (ALFA, held-out flights)")
+    cfg = results["config"]
+    ax.set_title(f"Loss using WCFL prediction ({cfg['model']}, '{cfg['protocol']}' missions, ALFA)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "loss.png", dpi=120)
@@ -526,7 +550,7 @@ def _plots(out: Path, results: dict[str, Any], wkeys: list[str]) -> None:
     _zoom(ax, [np.array(results["weights"][k]["accuracy_curve"])[1:, 1] for k in wkeys])
     ax.set_xlabel("epoch")
     ax.set_ylabel("accuracy: skill over mean baseline (%)")
-    ax.set_title("Accuracy with different weights in WCFL prediction")
+    ax.set_title(f"Accuracy with different weights in WCFL ({cfg['model']}, '{cfg['protocol']}')")
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "weights.png", dpi=120)
