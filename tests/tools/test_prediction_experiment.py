@@ -93,6 +93,19 @@ def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> No
     assert r["per_fault"]["engine"]["n_flights"] == 4
 
 
+def test_leave_one_day_out_folds_are_the_flying_days(tmp_path: Path) -> None:
+    from companion.features.pipeline import load_processed_folder
+    from tools.experiments.prediction import _day_folds
+
+    flights = load_processed_folder(_subset(tmp_path / "all", {"engine": 10}))
+    folds = _day_folds(flights)
+    days = [{f.start_utc[:10] for f in te} for _, te in folds]
+    assert all(len(d) == 1 for d in days) and len(folds) == len({f.start_utc[:10] for f in flights})
+    for tr, te in folds:
+        assert not {f.name for f in tr} & {f.name for f in te}
+        assert len(tr) + len(te) == len(flights)
+
+
 def test_bad_input_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     train = _subset(tmp_path / "train", {"engine": 2})
     (tmp_path / "empty").mkdir()

@@ -12,8 +12,8 @@ vs NCFL per fault type. Accuracy is the skill over the mean baseline,
 
 ``--train DIR --test DIR``: one split (the folders are laid out like ALFA ``processed``, each
 with its ``flights.csv``; a flight present in both is an error). ``--train DIR`` alone:
-``--folds``-fold cross-validation stratified by fault type, every flight held out exactly once,
-errors pooled over the folds. Test flights are never used for training or for the
+``--folds``-fold cross-validation stratified by fault type (``--cv day``: leave one flying day
+out), every flight held out exactly once, errors pooled over the folds. Test flights are never used for training or for the
 standardisation statistics.
 """
 
@@ -39,6 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--train", required=True, help="training flights folder (flights.csv)")
     parser.add_argument("--test", help="held-out flights folder; omitted: cross-validation")
     parser.add_argument("--folds", type=int, default=4, help="CV folds without --test (4)")
+    parser.add_argument(
+        "--cv",
+        choices=("fault", "day"),
+        default="fault",
+        help="cross-validation without --test: 'fault' = --folds folds stratified by fault "
+        "type (default); 'day' = leave one flying day out (its sorties are the current "
+        "missions, the other days the old history)",
+    )
     parser.add_argument("--drones", type=int, default=5, help="simulated drones K (5)")
     parser.add_argument("--weights", default="1,2,3,4,5", help="WCFL weights to compare")
     parser.add_argument("--wcfl-weight", type=float, default=2.0, help="weight of 'wcfl' (2)")
@@ -127,6 +135,18 @@ def _folds(flights: Sequence[Any], k: int) -> list[tuple[list[Any], list[Any]]]:
                 (te if i % k == r else tr).append(f)
         out.append((tr, te))
     return out
+
+
+def _day_folds(flights: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
+    """Leave one day out: one fold per UTC start date (``start_utc[:10]``), in date order."""
+    days = sorted({str(f.start_utc)[:10] for f in flights})
+    return [
+        (
+            [f for f in flights if str(f.start_utc)[:10] != d],
+            [f for f in flights if str(f.start_utc)[:10] == d],
+        )
+        for d in days
+    ]
 
 
 def make_split(source: Path, dest: Path, folds: int) -> tuple[int, int]:
@@ -235,9 +255,14 @@ def run(args: argparse.Namespace) -> int:
         splits = [(train_flights, test_flights)]
         mode = "split"
     else:
-        if args.folds < 2:
-            raise ToolError("--folds must be >= 2")
-        splits = _folds(train_flights, args.folds)
+        if args.cv == "day":
+            splits = _day_folds(train_flights)
+            if len(splits) < 2:
+                raise ToolError(f"{args.train}: --cv day needs flights from two or more days")
+        else:
+            if args.folds < 2:
+                raise ToolError("--folds must be >= 2")
+            splits = _folds(train_flights, args.folds)
         mode = "cross-validation"
     for warning in rep_train.warnings + rep_test.warnings:
         log(f"warning: {warning}")
@@ -350,6 +375,7 @@ def run(args: argparse.Namespace) -> int:
     results: dict[str, Any] = {
         "mode": mode,
         "folds": len(splits),
+        "cv": None if args.test else args.cv,
         "config": {
             "drones": cfg.drones,
             "nodes": cfg.nodes,
