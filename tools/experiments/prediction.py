@@ -13,8 +13,8 @@ vs NCFL per fault type. Accuracy is the skill over the mean baseline,
 ``--train DIR --test DIR``: one split (the folders are laid out like ALFA ``processed``, each
 with its ``flights.csv``; a flight present in both is an error). ``--train DIR`` alone:
 ``--folds``-fold cross-validation stratified by fault type (``--cv day``: leave one flying day
-out), every flight held out exactly once, errors pooled over the folds. Test flights are never used for training or for the
-standardisation statistics.
+out), every flight held out exactly once, errors pooled over the folds. Test flights are never
+used for training (before they are flown) or for the standardisation statistics.
 """
 
 from __future__ import annotations
