@@ -417,6 +417,7 @@ def _fly_as_flights(flights: list[EarlierFlight], name: str) -> list[Any]:
                 duration_s=float(t.max()),
                 onset_s=f.onset_s,
                 start_utc=f"{f.index:04d}",
+                aircraft=f"drone{f.drone_id:03d}",
             )
         )
     return out
@@ -463,6 +464,8 @@ def wcfl_mock(
     node_rounds: int = 5,
     local_epochs: int = 50,
     new_history: str = "all",
+    protocol: str = "within",
+    model: str = "linear",
     jobs: int = 2,
     say: Any = None,
 ) -> dict[str, Any]:
@@ -490,10 +493,11 @@ def wcfl_mock(
         old, cur = mock_fleet(drones, flights, current, DEFAULT_SEED + s, duration_s, jobs)
         cfg = WcflConfig(
             drones=drones, nodes=nodes, pretrain_rounds=pretrain_rounds, node_rounds=node_rounds,
-            local_epochs=local_epochs, kind="linear", seed=s, new_history=new_history,
+            local_epochs=local_epochs, kind=model, seed=s, new_history=new_history,
+            protocol=protocol,
         )  # fmt: skip
         test = History.from_flights(cur)
-        pre = pretrain(old, cfg, scored_history(cur, nodes))
+        pre = pretrain(old, cfg, scored_history(cur, nodes, protocol))
         for key, w in keys.items():
             res = (
                 ncfl_result(pre, cur, cfg)
@@ -527,14 +531,16 @@ def wcfl_mock(
             "pretrain_rounds": pretrain_rounds,
             "node_rounds": node_rounds,
             "local_epochs": local_epochs,
-            "model": "linear",
+            "model": model,
+            "protocol": protocol,
             "seeds": list(seeds),
             "fleet_seeds": [DEFAULT_SEED + s for s in seeds],
             "new_history": new_history,
         },
         "scoring": {
-            "rows": "current flights after node 1 (t > duration / nodes), each predicted "
-            "before it is revealed; mean over seeds, *_std_s = spread over seeds",
+            "rows": "legs after the first ('within': current flights after node 1, t > "
+            "duration / nodes; 'legs': each drone's 2nd, 3rd, ... current flight), each "
+            "predicted before it is flown; mean over seeds, *_std_s = spread over seeds",
             "scored_rows_per_seed": rows["scored_rows"],
             "all_rows_per_seed": rows["all_rows"],
             "exact_ttf_rows_per_seed": rows["n_ttf"],
@@ -591,7 +597,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=float, default=DEFAULT_FLIGHT_S, help="flight time s (240)")
     c.add_argument("--weights", default="1,2,3,5", help="WCFL weights besides w=0 (1,2,3,5)")
     c.add_argument("--seeds", default="0,1,2", help="fleet + model seeds (0,1,2)")
-    c.add_argument("--nodes", type=int, default=3, help="nodes revealing a flight (3)")
+    c.add_argument("--nodes", type=int, default=3, help="legs of a current mission (3)")
+    c.add_argument(
+        "--protocol",
+        choices=("within", "legs"),
+        default="within",
+        help="'within' = each current flight cut at the node times (default); 'legs' = each "
+        "drone's current flights flown as the legs of one delivery, NODES at a time",
+    )
+    c.add_argument(
+        "--model", choices=("linear", "mlp"), default="linear", help="NCFL/WCFL model (linear)"
+    )
     c.add_argument("--pretrain-rounds", type=int, default=60, help="NCFL FedAvg rounds (60)")
     c.add_argument("--node-rounds", type=int, default=5, help="WCFL rounds at every node (5)")
     c.add_argument("--local-epochs", type=int, default=50, help="epochs per round (50)")
@@ -670,6 +686,11 @@ def _run_wcfl(args: argparse.Namespace, say: Any) -> int:
             raise ToolError(f"--{name.replace('_', '-')} must be >= 1")
     if args.nodes < 2:
         raise ToolError("--nodes must be >= 2")
+    if args.protocol == "legs" and not 2 <= args.current <= args.nodes:
+        raise ToolError(
+            "--protocol legs flies each drone's current flights as one delivery: needs "
+            "2 <= --current <= --nodes (the first leg is never scored)"
+        )
     if not 60.0 <= args.duration <= 3600.0:
         raise ToolError("--duration must be within 60..3600 s")
     torch.set_num_threads(1)
@@ -679,7 +700,8 @@ def _run_wcfl(args: argparse.Namespace, say: Any) -> int:
         drones=args.drones, flights=args.flights, current=args.current, weights=weights,
         seeds=seeds, duration_s=args.duration, nodes=args.nodes,
         pretrain_rounds=args.pretrain_rounds, node_rounds=args.node_rounds,
-        local_epochs=args.local_epochs, new_history=args.new_history, jobs=args.jobs, say=say,
+        local_epochs=args.local_epochs, new_history=args.new_history, protocol=args.protocol,
+        model=args.model, jobs=args.jobs, say=say,
     )  # fmt: skip
     res["wall_s"] = round(time.monotonic() - t0, 1)
     args.out.mkdir(parents=True, exist_ok=True)

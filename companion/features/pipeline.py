@@ -257,6 +257,9 @@ class Flight:
         Failure onset in seconds since the start, ``None`` for a flight without a failure.
     start_utc : str
         Start time (sorts flights chronologically).
+    aircraft : str
+        Which airframe flew it (``""``: the same one as every other flight, as in ALFA); the
+        WCFL simulation never puts two aircraft's flights in one mission.
     """
 
     name: str
@@ -266,6 +269,7 @@ class Flight:
     duration_s: float
     onset_s: float | None
     start_utc: str = ""
+    aircraft: str = ""
 
     def vectors(self) -> list[FeatureVector]:
         """The flight as :class:`FeatureVector` objects."""

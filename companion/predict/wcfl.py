@@ -178,9 +178,9 @@ def mission_plan(
 
     ``"within"``: every held-out flight (in name order) is one mission whose ``nodes`` legs are
     its equal-time parts (node ``s`` reached at ``s / nodes`` of its duration). ``"legs"``:
-    the held-out flights in start-time order, cut into missions of ``nodes`` consecutive
-    sorties, each sortie one leg ending with a landing at a node (a last, shorter mission takes
-    the rest).
+    each aircraft's held-out flights (``Flight.aircraft``; ALFA has one) in start-time order,
+    cut into missions of ``nodes`` consecutive sorties, each sortie one leg ending with a
+    landing at a node (a last, shorter mission takes the rest); missions in aircraft order.
 
     Examples
     --------
@@ -209,10 +209,15 @@ def mission_plan(
         ]
     if protocol != "legs":
         raise ValueError(f"unknown protocol {protocol!r} (within or legs)")
-    order = sorted(test_flights, key=lambda f: (f.start_utc, f.name))
-    flown = [
-        [Leg(f, -np.inf, None) for f in order[i : i + nodes]] for i in range(0, len(order), nodes)
-    ]
+    flown: list[list[Leg]] = []
+    for craft in sorted({f.aircraft for f in test_flights}):
+        order = sorted(
+            (f for f in test_flights if f.aircraft == craft), key=lambda f: (f.start_utc, f.name)
+        )
+        flown += [
+            [Leg(f, -np.inf, None) for f in order[i : i + nodes]]
+            for i in range(0, len(order), nodes)
+        ]
     return [flown[i : i + k] for i in range(0, len(flown), k)]
 
 

@@ -135,6 +135,16 @@ def test_legs_missions_are_consecutive_sorties_in_start_time_order() -> None:
     assert all(leg.after_s == -np.inf and leg.until_s is None for b in plan for m in b for leg in m)
 
 
+def test_legs_missions_never_mix_aircraft() -> None:
+    fl = [dataclasses.replace(f, aircraft=f"d{i % 2}") for i, f in enumerate(_sorties())]
+    plan = mission_plan(fl, 5, 3, "legs")
+    crafts = [[leg.flight.aircraft for leg in m] for b in plan for m in b]
+    assert crafts == [["d0"] * 3, ["d0"], ["d1"] * 3]
+    for m in (m for b in plan for m in b):
+        starts = [leg.flight.start_utc for leg in m]
+        assert starts == sorted(starts)
+
+
 def test_within_missions_cut_one_flight_at_the_node_times() -> None:
     f = synthetic_flight(3)
     [[legs]] = mission_plan([f], 1, 3, "within")
