@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -21,6 +22,26 @@ class SubcommandModule(Protocol):
     def add_arguments(self, parser: argparse.ArgumentParser) -> None: ...
 
     def run(self, args: argparse.Namespace) -> int: ...
+
+
+def request_progress(label: str, every_s: float = 2.0) -> Callable[[int, int], None]:
+    """A ``progress(done, total)`` callback that prints ``label: done/total requests (pct%)
+    elapsed s`` to stderr at most every ``every_s`` seconds, and always at the end."""
+    start = time.monotonic()
+    last = [0.0]
+
+    def progress(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done == total or now - last[0] >= every_s:
+            last[0] = now
+            print(
+                f"{label}: {done}/{total} requests ({100 * done // max(total, 1)}%) "
+                f"{now - start:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return progress
 
 
 def float_list(text: str) -> list[float]:

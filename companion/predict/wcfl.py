@@ -151,11 +151,6 @@ def reveal_times(flight: Flight, nodes: int) -> list[float]:
     return [flight.duration_s * s / nodes for s in range(nodes + 1)]
 
 
-def scored_rows(flight: Flight, nodes: int) -> BoolArray:
-    """Rows of ``flight`` after node 1 (what the comparison scores)."""
-    return np.asarray(flight.t_s > reveal_times(flight, nodes)[1], dtype=bool)
-
-
 @dataclass(frozen=True)
 class Leg:
     """One leg of a drone's current mission, flown between two nodes.
@@ -168,6 +163,15 @@ class Leg:
     flight: Flight
     after_s: float
     until_s: float | None
+
+
+def _within_legs(flight: Flight, nodes: int) -> list[Leg]:
+    """``flight`` cut into ``nodes`` equal-time legs (the ``"within"`` protocol)."""
+    t = reveal_times(flight, nodes)
+    return [
+        Leg(flight, t[s] if s else -np.inf, t[s + 1] if s + 1 < nodes else None)
+        for s in range(nodes)
+    ]
 
 
 def mission_plan(
@@ -193,20 +197,7 @@ def mission_plan(
     [[3, 3], [3, 3]]
     """
     if protocol == "within":
-        return [
-            [
-                [
-                    Leg(
-                        f,
-                        reveal_times(f, nodes)[s] if s else -np.inf,
-                        reveal_times(f, nodes)[s + 1] if s + 1 < nodes else None,
-                    )
-                    for s in range(nodes)
-                ]
-                for f in batch
-            ]
-            for batch in missions(test_flights, k)
-        ]
+        return [[_within_legs(f, nodes) for f in batch] for batch in missions(test_flights, k)]
     if protocol != "legs":
         raise ValueError(f"unknown protocol {protocol!r} (within or legs)")
     flown: list[list[Leg]] = []

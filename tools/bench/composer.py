@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 from companion.core.compose import APPROACHES
-from tools._cli import ToolError
+from tools._cli import ToolError, request_progress
 from tools.experiments.composition import (
     ExperimentConfig,
     percentile,
@@ -39,15 +38,7 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError(f"--requests must be >= 1, got {args.requests}")
     cfg = ExperimentConfig(n_requests=args.requests, seed=args.seed, network=args.network)
     start = time.monotonic()
-    last = [0.0]
-
-    def progress(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done == total or now - last[0] >= 2.0:
-            last[0] = now
-            print(f"bench composer: {done}/{total} requests", file=sys.stderr, flush=True)
-
-    rows = run_experiment(cfg, workers=1, progress=progress)
+    rows = run_experiment(cfg, workers=1, progress=request_progress("bench composer"))
     figures: dict[str, dict[str, float]] = {}
     for a in APPROACHES:
         xs = [r["exec_ms"] for r in rows if r["approach"] == a and r["outcome"] != "rejected"]

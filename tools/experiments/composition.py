@@ -39,7 +39,7 @@ from companion.core.sim import (
     run_mission,
 )
 from companion.core.skyway import SkywayError, SkywayNetwork, network_or_default
-from tools._cli import ToolError
+from tools._cli import ToolError, request_progress
 
 HELP = "run all composition approaches on the same requests and failures; write results + figures"
 
@@ -363,20 +363,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
-    last = [0.0]
-
-    def progress(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done == total or now - last[0] >= 2.0:
-            last[0] = now
-            print(
-                f"composition: {done}/{total} requests ({100 * done // total}%) "
-                f"{now - start:.0f} s",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    rows = run_experiment(cfg, args.workers, progress)
+    rows = run_experiment(cfg, args.workers, request_progress("composition"))
     wall = time.monotonic() - start
     summary = summarise(rows, cfg)
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")

@@ -22,7 +22,6 @@ from companion.predict.wcfl import (
     reveal_times,
     scored_history,
     scored_mask,
-    scored_rows,
     simulate_wcfl,
 )
 from tests.companion.predict.test_predictor import synthetic_flight
@@ -64,7 +63,7 @@ def test_scored_rows_are_after_node_1() -> None:
     f = synthetic_flight(3)
     t = reveal_times(f, 3)
     assert t[0] == 0.0 and t[-1] == f.duration_s
-    np.testing.assert_array_equal(scored_rows(f, 3), f.t_s > f.duration_s / 3)
+    np.testing.assert_array_equal(scored_mask([f], 3), f.t_s > f.duration_s / 3)
     assert scored_history([f], 3).n == int((f.t_s > f.duration_s / 3).sum())
 
 
@@ -154,7 +153,7 @@ def test_within_missions_cut_one_flight_at_the_node_times() -> None:
         (t[1], t[2]),
         (t[2], None),
     ]
-    np.testing.assert_array_equal(scored_mask([f], 3, "within"), scored_rows(f, 3))
+    np.testing.assert_array_equal(scored_mask([f], 3, "within"), f.t_s > t[1])
 
 
 def test_legs_scores_every_sortie_but_the_first_of_each_mission() -> None:
