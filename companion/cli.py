@@ -3,7 +3,8 @@
 ``companion run --config swarm.toml --drone ID`` runs one drone's companion: it links to the
 vehicle, records the flight history, takes part in the federated rounds, follows (or, as the
 leader, composes) the delivery plan and flies its vehicle. ``companion check --config FILE``
-validates a configuration. See ``docs/companion.md``.
+validates a configuration; ``companion init-config`` writes a commented one to start from. See
+``docs/companion.md``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_common import add_common_options, output, setup_logging
 from companion.cli_errors import run_reporting_errors
 
 PROG = "companion"
@@ -41,11 +43,47 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--run-dir", type=Path, metavar="DIR",
                      help="write companion<ID>.json (this companion's report) here")  # fmt: skip
     run.add_argument("--timeout", type=float, metavar="S", help="give up after S wall seconds")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    run.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     chk = sub.add_parser("check", help="validate a configuration file")
     chk.add_argument("--config", required=True, type=Path, metavar="FILE.toml")
+    ini = sub.add_parser(
+        "init-config",
+        help="write a commented swarm configuration to start from",
+        description="Write a commented swarm configuration (every key, loopback ports, a fresh "
+        "random swarm key) that `companion check` accepts.",
+    )
+    ini.add_argument("--out", type=Path, default=Path("swarm.toml"), metavar="FILE",
+                     help="where to write it (swarm.toml); '-' = stdout")  # fmt: skip
+    ini.add_argument("--drones", type=int, default=5, metavar="N", help="number of drones (5)")
+    ini.add_argument("--force", action="store_true", help="overwrite an existing file")
+    add_common_options(p)
     return p
+
+
+class InitConfigError(ValueError):
+    """A one-line error of ``companion init-config``."""
+
+
+def init_config(out: Path, drones: int, force: bool) -> int:
+    """Write the commented configuration (``companion init-config``); returns the exit code."""
+    from companion.config import loads_config
+    from companion.config_example import new_key_hex, render_swarm_config
+
+    try:
+        text = render_swarm_config(drones, new_key_hex())
+    except ValueError as exc:
+        raise InitConfigError(str(exc)) from None
+    loads_config(text, str(out))  # what we write must be what `check` accepts
+    if str(out) == "-":
+        sys.stdout.write(text)
+        return 0
+    if out.exists() and not force:
+        raise InitConfigError(f"{out} exists (pass --force to overwrite it)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text, encoding="utf-8")
+    logging.getLogger("companion").info(
+        "wrote %s (%d drones); check it with: companion check --config %s", out, drones, out
+    )
+    return 0
 
 
 async def _run(args: argparse.Namespace) -> int:
@@ -73,9 +111,10 @@ async def _run(args: argparse.Namespace) -> int:
 
         parse_endpoint(args.vehicle)
 
+    say_log = logging.getLogger(f"companion.d{args.drone}")
+
     def say(text: str) -> None:
-        if not args.quiet:
-            print(f"{PROG}: {text}", file=sys.stderr, flush=True)
+        say_log.info("%s", text)
 
     app = Companion(
         cfg,
@@ -98,15 +137,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from companion.config import ConfigError, load_config
     from companion.link.endpoints import EndpointError
 
-    logging.basicConfig(
-        level=logging.DEBUG if getattr(args, "verbose", False) else logging.WARNING,
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-    )
+    setup_logging(args)
 
     def command() -> int:
+        if args.command == "init-config":
+            return init_config(args.out, args.drones, args.force)
         if args.command == "check":
             cfg = load_config(args.config)
-            print(
+            output(
                 f"{args.config}: ok: {len(cfg.drones)} drones, request "
                 f"{cfg.request.source_node}->{cfg.request.destination_node}, composer "
                 f"{cfg.composer}, predictor {cfg.predictor}"
@@ -114,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         return asyncio.run(_run(args))
 
-    return run_reporting_errors(PROG, command, (ConfigError, EndpointError))
+    return run_reporting_errors(PROG, command, (ConfigError, EndpointError, InitConfigError))
 
 
 if __name__ == "__main__":

@@ -10,8 +10,9 @@ Examples
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
+
+from companion.cli_common import error_line
 
 
 def run_reporting_errors(
@@ -37,10 +38,10 @@ def run_reporting_errors(
     try:
         return fn()
     except user_errors as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        error_line(prog, exc)
         return 2
     except OSError as exc:
-        print(f"{prog}: error: {exc.strerror or exc}", file=sys.stderr)
+        error_line(prog, exc.strerror or exc)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -12,7 +12,11 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 """The checkout (or site-packages parent) this package was imported from."""
 
-DEFAULT_DATA_DIR = REPO_ROOT.parent / "shared" / "data"
+IN_CHECKOUT = (REPO_ROOT / "pyproject.toml").is_file()
+"""True when running from a source checkout (also an editable install), False from a wheel."""
+
+DEFAULT_DATA_DIR = REPO_ROOT.parent / "shared" / "data" if IN_CHECKOUT else Path("../shared/data")
+"""``../shared/data`` beside the checkout; installed from a wheel: from the current folder."""
 
 
 class DataNotFoundError(FileNotFoundError):
@@ -25,6 +29,12 @@ def data_dir(override: str | os.PathLike[str] | None = None) -> Path:
         return Path(override)
     env = os.environ.get("FAILSENTIENT_DATA")
     return Path(env) if env else DEFAULT_DATA_DIR
+
+
+def runs_dir() -> Path:
+    """Where commands write their run folders: ``runs/`` of the checkout, else ``./runs``
+    (never inside site-packages)."""
+    return REPO_ROOT / "runs" if IN_CHECKOUT else Path.cwd() / "runs"
 
 
 def require(path: Path, what: str) -> Path:

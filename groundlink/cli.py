@@ -10,6 +10,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_common import add_common_options, error_line, setup_logging
 from groundlink.fleet import FleetReducer, FleetState
 from groundlink.link import EndpointError, parse_endpoint
 
@@ -91,6 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--show", action="store_true", help="show the monitor view even with --report/--plot"
     )
     rep.add_argument("--plain", action="store_true", help="show the view as plain text")
+    add_common_options(parser)
     return parser
 
 
@@ -161,8 +163,12 @@ def _run_monitor(args: argparse.Namespace) -> int:
 
 
 def _run_record(args: argparse.Namespace) -> int:
-    from groundlink.record import print_ready, record
+    import logging
 
+    from companion.cli_common import progress_enabled
+    from groundlink.record import log_ready, record
+
+    log = logging.getLogger("groundlink.record")
     endpoint = parse_endpoint(args.listen)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result = asyncio.run(
@@ -170,15 +176,14 @@ def _run_record(args: argparse.Namespace) -> int:
             endpoint,
             args.out,
             duration_s=args.duration,
-            on_ready=print_ready("groundlink record: listening"),
-            progress=sys.stderr,
+            on_ready=log_ready("listening"),
+            progress=log.info if progress_enabled() else None,
         )
     )
-    print(
-        f"groundlink record: {result.frames} frames ({result.bytes_written} bytes, "
-        f"{result.bad_bytes} bad bytes dropped) in {result.duration_s:.1f} s -> {result.path}",
-        file=sys.stderr,
-    )
+    log.info(
+        "%d frames (%d bytes, %d bad bytes dropped) in %.1f s -> %s",
+        result.frames, result.bytes_written, result.bad_bytes, result.duration_s, result.path,
+    )  # fmt: skip
     return 0
 
 
@@ -255,6 +260,7 @@ def _run_replay(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
+    setup_logging(args)
     handlers = {"monitor": _run_monitor, "record": _run_record, "replay": _run_replay}
     prog = f"groundlink {args.command}"
     from groundlink.predict import PredictUnavailableError
@@ -265,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except (CliError, EndpointError, PredictUnavailableError, OSError, ValueError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        error_line(prog, exc)
         return 2
 
 

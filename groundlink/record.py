@@ -8,12 +8,11 @@ of a valid frame are dropped and counted.
 from __future__ import annotations
 
 import asyncio
-import sys
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
 
 from groundlink.link import Endpoint, open_link
 from groundlink.tlog import StreamParser, encode_record
@@ -38,7 +37,7 @@ async def record(
     clock: Callable[[], float] = time.time,
     on_ready: Callable[[tuple[str, int]], None] | None = None,
     stop: asyncio.Event | None = None,
-    progress: TextIO | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> RecordResult:
     """Record ``endpoint`` into ``out`` until ``duration_s`` elapses or ``stop`` is set.
 
@@ -57,7 +56,7 @@ async def record(
     stop
         Set it to end the recording.
     progress
-        Where to print a status line every 5 s (``None``: quiet).
+        Called with a status line every 5 s (``None``: quiet).
     """
     link = await open_link(endpoint)
     if on_ready is not None:
@@ -84,11 +83,7 @@ async def record(
                         written += len(record_bytes)
                 if progress is not None and loop.time() >= next_progress:
                     next_progress += 5.0
-                    print(
-                        f"recording: {parser.frames} frames, {written} bytes -> {out}",
-                        file=progress,
-                        flush=True,
-                    )
+                    progress(f"recording: {parser.frames} frames, {written} bytes -> {out}")
                     fh.flush()
     finally:
         await link.close()
@@ -101,10 +96,10 @@ async def record(
     )
 
 
-def print_ready(what: str) -> Callable[[tuple[str, int]], None]:
-    """An ``on_ready`` callback printing ``<what> on HOST:PORT`` to stderr."""
+def log_ready(what: str) -> Callable[[tuple[str, int]], None]:
+    """An ``on_ready`` callback logging ``<what> on HOST:PORT`` (INFO, ``groundlink.record``)."""
 
     def ready(addr: tuple[str, int]) -> None:
-        print(f"{what} on {addr[0]}:{addr[1]}", file=sys.stderr, flush=True)
+        logging.getLogger("groundlink.record").info("%s on %s:%d", what, addr[0], addr[1])
 
     return ready

@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_common import add_common_options, setup_logging
 from companion.cli_errors import run_reporting_errors
 from companion.core.skyway import SkywayError, network_or_default
 from sitl_mock.modes import Autopilot
@@ -22,6 +23,7 @@ from sitl_mock.scenario import Scenario, ScenarioError, load_scenario
 from sitl_mock.server import Swarm, SwarmConfig
 
 PROG = "sitl-mock"
+log = logging.getLogger("sitl_mock")
 
 
 class CliError(Exception):
@@ -59,8 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which autopilot to imitate (ardupilot)")  # fmt: skip
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--status-every", type=float, default=5.0, metavar="S",
-                   help="print a status line every S wall seconds (5; 0 = never)")  # fmt: skip
-    p.add_argument("-v", "--verbose", action="store_true", help="log every dropped datagram")
+                   help="log a status line every S wall seconds (5; 0 = never)")  # fmt: skip
+    add_common_options(p)  # -v also logs dropped datagrams and each vehicle's socket
     return p
 
 
@@ -130,16 +132,14 @@ async def _run(config: SwarmConfig, duration: float | None, status_every: float)
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, swarm.stop)
     ports = ", ".join(f"#{ep.vehicle.sysid}:{ep.local_port}" for ep in swarm.endpoints)
-    print(
-        f"{PROG}: {len(swarm.vehicles)} vehicle(s) ({config.autopilot.value}) "
-        f"at x{config.speedup:g};"
-        f" sockets {ports}; companions on {config.companion_host}:{config.base_port}+",
-        file=sys.stderr,
-        flush=True,
-    )
+    log.info(
+        "%d vehicle(s) (%s) at x%g; sockets %s; companions on %s:%d+",
+        len(swarm.vehicles), config.autopilot.value, config.speedup, ports,
+        config.companion_host, config.base_port,
+    )  # fmt: skip
 
     def status(s: Swarm) -> None:
-        print(f"{PROG}: {s.status_line()}", file=sys.stderr, flush=True)
+        log.info("%s", s.status_line())
 
     await swarm.run(duration, status if status_every > 0 else None, status_every or 5.0)
     dropped = {
@@ -149,23 +149,19 @@ async def _run(config: SwarmConfig, duration: float | None, status_every: float)
     }  # fmt: skip
     sent = sum(v.stats.messages_out for v in swarm.vehicles)
     bad = ", ".join(f"{k} {n}" for k, n in dropped.items() if n) or "none"
-    print(
-        f"{PROG}: stopped at t={max(v.now_s for v in swarm.vehicles):.1f}s; {sent} messages sent; "
-        f"dropped input: {bad}",
-        file=sys.stderr,
-    )
+    log.info(
+        "stopped at t=%.1fs; %d messages sent; dropped input: %s",
+        max(v.now_s for v in swarm.vehicles), sent, bad,
+    )  # fmt: skip
     if config.truth_path is not None:
-        print(f"{PROG}: ground truth in {config.truth_path}", file=sys.stderr)
+        log.info("ground truth in %s", config.truth_path)
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-    )
+    setup_logging(args)
 
     def command() -> int:
         config = make_config(args)

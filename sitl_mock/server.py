@@ -229,7 +229,7 @@ class Swarm:
 
             await loop.create_datagram_endpoint(factory, local_addr=(cfg.bind_host, 0))
             self.endpoints.append(ep)
-            log.info(
+            log.debug(
                 "vehicle %d (%s) on udp %s:%d -> %s",
                 v.sysid,
                 cfg.autopilot.value,

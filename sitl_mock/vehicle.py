@@ -337,7 +337,7 @@ class Vehicle:
         n = self._warned.get(what, 0) + 1
         self._warned[what] = n
         if n <= 5 or n % 1000 == 0:
-            log.info("vehicle %d: dropped (%s, #%d): %s", self.sysid, what, n, detail)
+            log.debug("vehicle %d: dropped (%s, #%d): %s", self.sysid, what, n, detail)
 
     def _latlon(self) -> tuple[float, float]:
         on, oe = self._xtrack_offset

@@ -9,6 +9,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+from companion.cli_common import add_common_options, error_line, setup_logging
+
 
 class ToolError(Exception):
     """An error to report as one line on stderr with a non-zero exit (no traceback)."""
@@ -68,11 +70,11 @@ def run_guarded(fn: Callable[[], int], prog: str) -> int:
     try:
         return fn()
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
+        error_line(prog, "interrupted")
         return 130
     except (ToolError, OSError, ValueError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"{prog}: error: {msg}", file=sys.stderr)
+        error_line(prog, msg)
         return 2
 
 
@@ -98,6 +100,8 @@ def dispatch(
             module.add_arguments(p)
         else:
             sub.add_parser(name, help=f"see `{prog} {name} --help`")
+    add_common_options(parser)
     args = parser.parse_args(argv_list)
+    setup_logging(args)
     mod = modules[args.command]
     return run_guarded(lambda: mod.run(args), f"{prog} {args.command}")

@@ -31,6 +31,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from companion.cli_common import add_common_options, error_line, setup_logging
+from companion.paths import runs_dir
 from tools._cli import ToolError, run_guarded
 
 REPO = Path(__file__).resolve().parent.parent
@@ -105,7 +107,7 @@ def seed_history(config: Path, run_dir: Path, flights: int, say: Any) -> dict[st
     key.update(repr((cfg.profile, cfg.telemetry_hz, flights, history.DEFAULT_SEED)).encode())
     for mod in ("sitl_mock/signature.py", "tools/history.py"):
         key.update((REPO / mod).read_bytes())
-    cache = REPO / "runs" / "earlier-flights" / key.hexdigest()[:16]
+    cache = runs_dir() / "earlier-flights" / key.hexdigest()[:16]
     t0 = time.monotonic()
     res = history.seed_folder(config, cache, flights=flights, jobs=2)
     flown = sum(r[1] for r in res)
@@ -406,7 +408,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ToolError(str(exc)) from None
     started = time.monotonic()
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = (args.run_dir or (REPO / "runs" / stamp)).resolve()
+    run_dir = (args.run_dir or (runs_dir() / stamp)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     offset = choose_offset(n, args.port_offset)
     cfg_path = run_dir / "swarm.toml"
@@ -452,7 +454,9 @@ def _run(args: argparse.Namespace) -> int:
                     str(i), "--run-dir", str(run_dir), "--timeout", str(args.timeout)]  # fmt: skip
             if args.composer:
                 argv += ["--composer", args.composer]
-            c = Proc(f"companion {i}", argv, run_dir / f"companion{i}.log", relay=args.verbose)
+            c = Proc(
+                f"companion {i}", argv, run_dir / f"companion{i}.log", relay=bool(args.verbose)
+            )
             comps.append(c)
             procs.append(c)
         say(f"starting {n} companions and the ground monitor")
@@ -529,9 +533,12 @@ def _run(args: argparse.Namespace) -> int:
     return code if rep.get("success") else 1
 
 
-def build_parser() -> argparse.ArgumentParser:
+PROG = "python -m tools.demo"
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The argument parser."""
-    p = argparse.ArgumentParser(prog="python -m tools.demo", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=None, help="shared data folder (not needed by the live demo)")
     p.add_argument("--speedup", type=float, default=15.0, help="mock speed-up (15)")
     p.add_argument("--timeout", type=float, default=170.0, help="wall-time bound in s (170)")
@@ -546,15 +553,16 @@ def build_parser() -> argparse.ArgumentParser:
         default=4,
         help="earlier flights per drone flown offline as old history (4; 0 = none)",
     )
-    p.add_argument("-v", "--verbose", action="store_true", help="relay every companion line")
+    add_common_options(p)  # -v also relays every companion line
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser().parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
+    setup_logging(args)
     if not 0.0 < args.speedup <= 100.0:
-        print("python -m tools.demo: error: --speedup must be in (0, 100]", file=sys.stderr)
+        error_line(prog, "--speedup must be in (0, 100]")
         return 2
     return run_guarded(lambda: _run(args), "tools.demo")
 

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from companion.cli_common import add_common_options, output, setup_logging
 from companion.core.energy import (
     energy_per_metre_j_m,
     get_profile,
@@ -23,6 +25,8 @@ from companion.core.energy import (
     min_energy_speed_m_s,
 )
 from tools._cli import ToolError, float_list, run_guarded, tool_parser
+
+log = logging.getLogger("tools.energy")
 
 
 def _curve(args: argparse.Namespace) -> int:
@@ -69,23 +73,26 @@ def _curve(args: argparse.Namespace) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=120)
     plt.close(fig)
-    print(f"wrote {args.out}")
+    log.info("wrote %s", args.out)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-        print(f"wrote {args.json}")
+        log.info("wrote %s", args.json)
     for key, d in payload_docs.items():
         assert isinstance(d, dict)
-        print(
+        output(
             f"  payload {key:>4} kg: minimum {d['min_energy_j_m']:.2f} J/m at "
             f"{d['min_energy_speed_kmh']:.1f} km/h"
         )
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+PROG = "python -m tools.energy"
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The ``tools.energy`` argument parser."""
-    parser, sub = tool_parser("python -m tools.energy", __doc__)
+    parser, sub = tool_parser(prog, __doc__)
     c = sub.add_parser("curve", help="plot energy per metre against speed")
     c.add_argument("--profile", default="paper", help="drone profile: paper or phantom3")
     c.add_argument("--out", required=True, help="PNG file to write")
@@ -100,12 +107,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated payloads in kg (default 0,0.5,1,1.5,2,2.5)",
     )
     c.set_defaults(func=_curve)
+    add_common_options(parser)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser().parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
+    setup_logging(args)
     return run_guarded(lambda: int(args.func(args)), f"tools.energy {args.command}")
 
 

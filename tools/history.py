@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import logging
 import math
 import os
 import random
@@ -54,6 +55,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from companion.cli_common import add_common_options, output, setup_logging
 from tools._cli import ToolError, run_guarded
 
 M = mavlink2
@@ -571,9 +573,12 @@ def _fmt_w(w: float) -> str:
     return str(int(w)) if float(w).is_integer() else str(w)
 
 
-def build_parser() -> argparse.ArgumentParser:
+PROG = "python -m tools.history"
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The command line."""
-    p = argparse.ArgumentParser(prog="python -m tools.history", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("seed", help="fly each drone's earlier flights into its history store")
     s.add_argument("--config", type=Path, required=True, help="swarm configuration (TOML)")
@@ -619,12 +624,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--jobs", type=int, default=2, help="worker processes for flying (2)")
     c.add_argument("--out", type=Path, required=True, help="output folder (results.json)")
+    add_common_options(p)
     return p
 
 
 def _run(args: argparse.Namespace) -> int:
+    log = logging.getLogger("tools.history")
+
     def say(text: str) -> None:
-        print(f"tools.history: {text}", file=sys.stderr, flush=True)
+        log.info("%s", text)
 
     if args.cmd == "seed":
         if not args.config.is_file():
@@ -635,7 +643,7 @@ def _run(args: argparse.Namespace) -> int:
             duration_s=args.duration, jobs=args.jobs, say=say,
         )  # fmt: skip
         flown = sum(r[1] for r in res)
-        print(
+        output(
             f"seeded {args.out}: {flown} flights flown, {sum(r[2] for r in res)} already there, "
             f"{sum(r[3] for r in res):.1f} s CPU, {time.monotonic() - t0:.1f} s wall"
         )
@@ -647,7 +655,7 @@ def _run(args: argparse.Namespace) -> int:
 
         with tempfile.TemporaryDirectory() as tmp:
             work = args.work or Path(tmp)
-            print(
+            output(
                 train_model(args.config, args.out, work, flights=args.flights, epochs=args.epochs)
             )
         return 0
@@ -663,7 +671,7 @@ def _run(args: argparse.Namespace) -> int:
         with FlightHistory.open(fp, did) as store:
             fl = store.flights()
             fails = len(store.labels("all", kind="soft_failure"))
-            print(f"drone {did}: {len(fl)} flights, {fails} soft failures, {store.counts()}")
+            output(f"drone {did}: {len(fl)} flights, {fails} soft failures, {store.counts()}")
     return 0
 
 
@@ -714,18 +722,21 @@ def _run_wcfl(args: argparse.Namespace, say: Any) -> int:
             if "ttf_gain_over_ncfl_pct" in b
             else ""
         )
-        print(
+        output(
             f"{key:>13}: TTF MAE {b['ttf_mae_s']:.2f} +- {b['ttf_mae_std_s']:.2f} s, "
             f"uptime MAE {b['uptime_mae_s']:.2f} +- {b['uptime_mae_std_s']:.2f} s{gain}"
         )
-    print(f"wrote {args.out / 'results.json'} ({res['wall_s']} s wall)")
+    logging.getLogger("tools.history").info(
+        "wrote %s (%s s wall)", args.out / "results.json", res["wall_s"]
+    )
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser().parse_args(argv)
-    return run_guarded(lambda: _run(args), "tools.history")
+    args = build_parser(prog).parse_args(argv)
+    setup_logging(args)
+    return run_guarded(lambda: _run(args), prog)
 
 
 if __name__ == "__main__":

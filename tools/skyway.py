@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_common import add_common_options, setup_logging
 from companion.core.energy import LANDING_RESERVE_PCT, get_profile
 from companion.core.model import DeliveryWindow, Request
 from companion.core.requests import (
@@ -133,9 +134,12 @@ def _route(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+PROG = "python -m tools.skyway"
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The ``tools.skyway`` argument parser."""
-    parser, sub = tool_parser("python -m tools.skyway", __doc__)
+    parser, sub = tool_parser(prog, __doc__)
     b = sub.add_parser("build", help="build a skyway network from a street network")
     b.add_argument("--out", required=True, help="network JSON file to write")
     b.add_argument("--source", choices=["manhattan", *KARDUNI], default="manhattan")
@@ -155,12 +159,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--to", dest="destination", type=int, required=True, help="destination id")
     r.add_argument("--packages", type=float_list, default=[0.5], help="package kg, comma-separated")
     r.set_defaults(func=_route)
+    add_common_options(parser)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser().parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
+    setup_logging(args)
     return run_guarded(lambda: int(args.func(args)), f"tools.skyway {args.command}")
 
 

@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import logging
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion.cli_common import add_common_options, output, setup_logging
 from tools._cli import ToolError, run_guarded
 
 
@@ -32,9 +34,13 @@ def _resolve(data: str | None) -> Path:
     return root
 
 
-def build_parser() -> argparse.ArgumentParser:
+PROG = "python -m tools.train"
+log = logging.getLogger("tools.train")
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The command line."""
-    p = argparse.ArgumentParser(prog="python -m tools.train", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     p.add_argument(
         "--data", help="flights folder with flights.csv (default ../shared/data/alfa/processed)"
     )
@@ -42,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=("mlp", "linear"), default="mlp", help="model kind (mlp)")
     p.add_argument("--epochs", type=int, default=3000, help="full-batch epochs (3000)")
     p.add_argument("--seed", type=int, default=0)
+    add_common_options(p)
     return p
 
 
@@ -59,7 +66,7 @@ def train(data: Path, out: Path, kind: str, epochs: int, seed: int) -> str:
     report = LoadReport()
     flights = load_processed_folder(data, report=report)
     for path, why in report.skipped:
-        print(f"warning: skipped {path}: {why}", file=sys.stderr)
+        log.warning("skipped %s: %s", path, why)
     if not flights:
         raise ToolError(f"{data}: no usable flights")
     h = History.from_flights(flights)
@@ -67,7 +74,7 @@ def train(data: Path, out: Path, kind: str, epochs: int, seed: int) -> str:
     t0 = time.process_time()
     res = model.train(h, epochs=epochs, record_every=max(1, epochs // 10))
     for epoch, loss in res.curve:
-        print(f"epoch {epoch:5d}  training loss {loss:.4f}", file=sys.stderr)
+        log.info("epoch %5d  training loss %.4f", epoch, loss)
     fit = evaluate(model, h)
     faults: dict[str, int] = {}
     for f in flights:
@@ -95,15 +102,16 @@ def train(data: Path, out: Path, kind: str, epochs: int, seed: int) -> str:
     )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser().parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
+    setup_logging(args)
 
     def go() -> int:
-        print(train(_resolve(args.data), Path(args.out), args.model, args.epochs, args.seed))
+        output(train(_resolve(args.data), Path(args.out), args.model, args.epochs, args.seed))
         return 0
 
-    return run_guarded(go, "python -m tools.train")
+    return run_guarded(go, prog)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,14 @@
-"""``python -m tools.bench composer|mock|companion|replay ...``: print measured figures."""
+"""``python -m tools.bench composer|mock|companion|replay ...`` (installed: ``failsentient bench
+...``): print measured figures."""
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 
 from tools._cli import dispatch
 
+PROG = "python -m tools.bench"
 SUBCOMMANDS = {
     "composer": "tools.bench.composer",
     "mock": "tools.bench.mock",
@@ -13,5 +16,11 @@ SUBCOMMANDS = {
     "replay": "tools.bench.replay",
 }
 
+
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
+    """Entry point."""
+    return dispatch(prog, __doc__ or "", SUBCOMMANDS, argv)
+
+
 if __name__ == "__main__":
-    sys.exit(dispatch("python -m tools.bench", __doc__ or "", SUBCOMMANDS))
+    sys.exit(main())

@@ -32,6 +32,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np
 
+from companion.cli_common import output
+from companion.paths import runs_dir
 from tools._cli import ToolError
 
 HELP = "companion: telemetry-to-feature latency, federated round time (0/30 % loss), CPU/memory"
@@ -295,29 +297,31 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError("--loss values must be in [0, 1)")
     if args.drones < 2 or args.rounds < 1 or args.sim_seconds < 10:
         raise ToolError("--drones must be >= 2, --rounds >= 1, --sim-seconds >= 10")
-    print("1. telemetry -> feature latency (receive path: decode, view, 1-s window, predictor)")
+    output("1. telemetry -> feature latency (receive path: decode, view, 1-s window, predictor)")
     lat = latency_bench(args.sim_seconds)
-    print(f"   {lat['datagrams']:.0f} datagrams, {lat['vectors']:.0f} feature vectors")
-    print(f"   datagram -> feature vector + prediction: p50 {lat['emit_p50_ms']:.3f} ms, "
-          f"p99 {lat['emit_p99_ms']:.3f} ms")  # fmt: skip
-    print(f"   other datagrams: p50 {lat['other_p50_ms']:.3f} ms, p99 {lat['other_p99_ms']:.3f} ms")
-    print(f"2. federated round time, {args.drones} drones on loopback UDP "
-          f"(shipped predictor weights)")  # fmt: skip
+    output(f"   {lat['datagrams']:.0f} datagrams, {lat['vectors']:.0f} feature vectors")
+    output(f"   datagram -> feature vector + prediction: p50 {lat['emit_p50_ms']:.3f} ms, "
+           f"p99 {lat['emit_p99_ms']:.3f} ms")  # fmt: skip
+    output(
+        f"   other datagrams: p50 {lat['other_p50_ms']:.3f} ms, p99 {lat['other_p99_ms']:.3f} ms"
+    )
+    output(f"2. federated round time, {args.drones} drones on loopback UDP "
+           f"(shipped predictor weights)")  # fmt: skip
     for loss in losses:
         r = asyncio.run(round_bench(args.drones, args.rounds, loss))
         extra = " (+10 % duplicated, reordered <= 20 ms)" if loss > 0 else ""
         p50 = "-" if r["p50_ms"] is None else f"{r['p50_ms']:.1f}"
         p90 = "-" if r["p90_ms"] is None else f"{r['p90_ms']:.1f}"
         mx = "-" if r["max_ms"] is None else f"{r['max_ms']:.1f}"
-        print(f"   loss {loss:.0%}{extra}: {r['completed']}/{args.rounds} rounds completed "
-              f"({r['full_participation']} with every drone, {r['correct_aggregate']} with the "
-              f"exact FedAvg of what arrived); p50 {p50} ms, p90 {p90} ms, max {mx} ms; "
-              f"{r['dropped']}/{r['datagrams']} datagrams dropped")  # fmt: skip
-    print("3. one companion's CPU and memory during the live demo")
+        output(f"   loss {loss:.0%}{extra}: {r['completed']}/{args.rounds} rounds completed "
+               f"({r['full_participation']} with every drone, {r['correct_aggregate']} with the "
+               f"exact FedAvg of what arrived); p50 {p50} ms, p90 {p90} ms, max {mx} ms; "
+               f"{r['dropped']}/{r['datagrams']} datagrams dropped")  # fmt: skip
+    output("3. one companion's CPU and memory during the live demo")
     run_dir = args.demo_run
     if run_dir is None and not args.skip_demo:
-        run_dir = REPO / "runs" / time.strftime("bench-%Y%m%d-%H%M%S")
-        print(f"   running python -m tools.demo --run-dir {run_dir} ...", flush=True)
+        run_dir = runs_dir() / time.strftime("bench-%Y%m%d-%H%M%S")
+        output(f"   running python -m tools.demo --run-dir {run_dir} ...")
         p = subprocess.run(
             [sys.executable, "-m", "tools.demo", "--run-dir", str(run_dir)],
             capture_output=True, text=True, cwd=REPO, timeout=400,
@@ -326,7 +330,7 @@ def run(args: argparse.Namespace) -> int:
             tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or ["?"]
             raise ToolError(f"the demo failed: {tail[0]}")
     if run_dir is None:
-        print("   skipped (--skip-demo)")
+        output("   skipped (--skip-demo)")
         return 0
     u = demo_usage(run_dir)
     wall = u["wall_s"]
@@ -334,5 +338,5 @@ def run(args: argparse.Namespace) -> int:
         share = (
             f", {100.0 * cpu / wall:.0f} % of one core over the {wall:.0f} s run" if wall else ""
         )
-        print(f"   companion {drone}: CPU {cpu:.1f} s{share}; peak RSS {rss:.0f} MB")
+        output(f"   companion {drone}: CPU {cpu:.1f} s{share}; peak RSS {rss:.0f} MB")
     return 0

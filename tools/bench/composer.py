@@ -13,6 +13,7 @@ import json
 import time
 from pathlib import Path
 
+from companion.cli_common import output
 from companion.core.compose import APPROACHES
 from tools._cli import ToolError, request_progress
 from tools.experiments.composition import (
@@ -44,15 +45,15 @@ def run(args: argparse.Namespace) -> int:
         xs = [r["exec_ms"] for r in rows if r["approach"] == a and r["outcome"] != "rejected"]
         figures[a] = {"p50_ms": percentile(xs, 50), "p99_ms": percentile(xs, 99)}
     ref = figures["exhaustive"]["p50_ms"]
-    print(
+    output(
         f"composition time per request, {args.requests} requests, one serial run "
         f"({time.monotonic() - start:.0f} s)"
     )
-    print(f"{'approach':<11} {'p50_ms':>9} {'p99_ms':>9} {'p50/exh':>9} {'exh/p50':>9}")
+    output(f"{'approach':<11} {'p50_ms':>9} {'p99_ms':>9} {'p50/exh':>9} {'exh/p50':>9}")
     for a, f in figures.items():
         f["ratio_to_exhaustive"] = f["p50_ms"] / ref if ref > 0 else 0.0
         speedup = ref / f["p50_ms"] if f["p50_ms"] > 0 else 0.0
-        print(
+        output(
             f"{a:<11} {f['p50_ms']:>9.3f} {f['p99_ms']:>9.3f} "
             f"{f['ratio_to_exhaustive']:>9.4f} {speedup:>8.0f}x"
         )

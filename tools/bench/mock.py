@@ -19,6 +19,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from companion.cli_common import output
 from companion.core.skyway import default_network, offset_deg
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm, SwarmConfig
@@ -134,18 +135,17 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError("--sizes must list swarm sizes in 1..255")
     if not 0 < args.speedup <= 1000 or not args.wall_seconds > 0 or not args.sim_seconds > 0:
         raise ToolError("--speedup, --wall-seconds and --sim-seconds must be positive")
-    print(f"sans-IO vehicle core, {args.sim_seconds:g} simulated s in cruise (physics at 20 Hz), "
-          f"best of {max(1, args.repeat)}:")  # fmt: skip
+    output(f"sans-IO vehicle core, {args.sim_seconds:g} simulated s in cruise (physics at 20 Hz), "
+           f"best of {max(1, args.repeat)}:")  # fmt: skip
     for n in sizes:
         steps, msgs = max(bench_core(n, args.sim_seconds) for _ in range(max(1, args.repeat)))
-        print(
+        output(
             f"  {n:3d} vehicle(s): {steps:10.0f} simulated steps/s  {msgs:10.0f} MAVLink messages/s"
-            f"  (the {n} run x{steps / (20.0 * n):.0f} faster than real time)",
-            flush=True,
+            f"  (the {n} run x{steps / (20.0 * n):.0f} faster than real time)"
         )
-    print(f"UDP swarm, {args.swarm} vehicles flying at --speedup {args.speedup:g}, "
-          f"{args.wall_seconds:g} wall s:", flush=True)  # fmt: skip
+    output(f"UDP swarm, {args.swarm} vehicles flying at --speedup {args.speedup:g}, "
+           f"{args.wall_seconds:g} wall s:")  # fmt: skip
     share, achieved, sent = asyncio.run(bench_swarm(args.swarm, args.speedup, args.wall_seconds))
-    print(f"  CPU share: {100.0 * share:.1f} % of one core; achieved speed-up x{achieved:.1f}; "
-          f"{sent} messages sent")  # fmt: skip
+    output(f"  CPU share: {100.0 * share:.1f} % of one core; achieved speed-up x{achieved:.1f}; "
+           f"{sent} messages sent")  # fmt: skip
     return 0

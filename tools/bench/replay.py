@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from companion.cli_common import output
 from tools._cli import ToolError
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         asyncio.run(replay(session, data, rate=None))
         return session.counts.total
 
-    print(f"file: {path} ({len(data)} bytes, {summary.total} messages, {summary.bad_bytes} bad)")
+    output(f"file: {path} ({len(data)} bytes, {summary.total} messages, {summary.bad_bytes} bad)")
     results: dict[str, float] = {}
     for name, fn in (
         ("pymavlink mavutil recv_match", mavutil_decode),
@@ -104,12 +105,12 @@ def run(args: argparse.Namespace) -> int:
         n, dt = _best(fn, args.repeat)
         rate = n / dt if dt > 0 else float("inf")
         results[name] = rate
-        print(f"{name:42s} {n:8d} msgs  {dt * 1e3:9.1f} ms  {rate:12,.0f} msgs/s", flush=True)
+        output(f"{name:42s} {n:8d} msgs  {dt * 1e3:9.1f} ms  {rate:12,.0f} msgs/s")
     baseline = max(
         results["pymavlink mavutil recv_match"], results["pymavlink MAVLink.parse_buffer"]
     )
     for name in ("groundlink replay --rate max (core)", "groundlink replay --rate max (asyncio)"):
-        print(f"{name} / fastest pymavlink baseline: {results[name] / baseline:.2f}x")
+        output(f"{name} / fastest pymavlink baseline: {results[name] / baseline:.2f}x")
     if args.vehicles > 0:
         from groundlink.fleet import FleetReducer
         from groundlink.synth import SwarmSpec, swarm_frames
@@ -132,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
 
         n, dt = _best(reduce_all, args.repeat)
         offered = n / args.seconds
-        print(
+        output(
             f"monitor ingest (parse + reducer), {args.vehicles} vehicles x {args.seconds:g} s "
             f"synthetic traffic: {n} msgs ({offered:,.0f} msgs/s offered) handled at "
             f"{n / dt:,.0f} msgs/s = {n / dt / offered:.0f}x real time"

@@ -1,15 +1,24 @@
-"""``python -m tools.experiments composition|prediction ...``."""
+"""``python -m tools.experiments composition|prediction ...`` (installed: ``failsentient
+experiments ...``)."""
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 
 from tools._cli import dispatch
 
+PROG = "python -m tools.experiments"
 SUBCOMMANDS = {
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
 }
 
+
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
+    """Entry point."""
+    return dispatch(prog, __doc__ or "", SUBCOMMANDS, argv)
+
+
 if __name__ == "__main__":
-    sys.exit(dispatch("python -m tools.experiments", __doc__ or "", SUBCOMMANDS))
+    sys.exit(main())

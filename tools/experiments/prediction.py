@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+import logging
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -31,6 +31,7 @@ import numpy as np
 
 from tools._cli import ToolError
 
+_log = logging.getLogger("tools.experiments.prediction")
 HELP = "WCFL vs NCFL, weights, LR vs better model on ALFA flights; writes OUT/results.json + PNGs"
 
 
@@ -208,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
         if args.folds < 2:
             raise ToolError("--folds must be >= 2")
         n_tr, n_te = make_split(Path(args.train), Path(args.make_split), args.folds)
-        print(f"wrote {args.make_split}/train ({n_tr} flights) and /test ({n_te} flights)")
+        _log.info("wrote %s/train (%d flights) and /test (%d flights)", args.make_split, n_tr, n_te)
         return 0
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
@@ -239,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = config(seeds[0])
 
     def log(msg: str) -> None:
-        print(f"[prediction {time.perf_counter() - t_wall:6.1f}s] {msg}", file=sys.stderr)
+        _log.info("[%6.1fs] %s", time.perf_counter() - t_wall, msg)
 
     rep_train, rep_test = LoadReport(), LoadReport()
     train_flights = load_processed_folder(args.train, report=rep_train)

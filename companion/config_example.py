@@ -1,0 +1,101 @@
+"""A commented swarm configuration to start from (``companion init-config``).
+
+:func:`render_swarm_config` writes every key :mod:`companion.config` knows, each with a comment,
+for N drones on loopback with the usual ports (vehicle *i* → companion on UDP 14540+*i*−1,
+federated peers on 15540+*i*−1, ground station on 14550). The result is accepted by
+``companion check``; ``companion/data/examples/swarm.toml`` is its 5-drone rendering.
+
+Examples
+--------
+>>> from companion.config import loads_config
+>>> cfg = loads_config(render_swarm_config(3, "00" * 16), "x.toml")
+>>> cfg.drone_ids, cfg.drone(3).vehicle, cfg.drone(3).peer
+((1, 2, 3), 'udpin:127.0.0.1:14542', ('127.0.0.1', 15542))
+"""
+
+from __future__ import annotations
+
+import secrets
+from importlib import resources
+from pathlib import Path
+
+__all__ = ["EXAMPLE_KEY_HEX", "MAX_DRONES", "example_path", "new_key_hex", "render_swarm_config"]
+
+MAX_DRONES = 255
+EXAMPLE_KEY_HEX = "0123456789abcdef0123456789abcdef"
+"""The placeholder key of the shipped example (``init-config`` draws a fresh one)."""
+
+VEHICLE_BASE_PORT = 14540
+PEER_BASE_PORT = 15540
+
+_HEADER = """\
+# Swarm configuration for `companion run --config THIS_FILE --drone ID` (one companion per
+# drone, all reading the same file). Check it with `companion check --config THIS_FILE`.
+# Written by `companion init-config`; every key is described in docs/companion.md.
+# Relative paths are relative to this file.
+
+[swarm]
+id = 1                         # swarm id (0..4294967295), in every federated datagram
+key = "{key}"   # shared secret of the federated rounds (HMAC-SHA256), hex, >= 16 bytes;
+                               # keep it private: anyone with it can join the rounds
+network = "default"            # skyway network: "default" (the shipped 208-node Manhattan
+                               # network) or a network JSON (python -m tools.skyway build)
+profile = "paper"              # energy profile: "paper" or "phantom3"
+composer = "lookahead1"        # baseline, greedy, heuristic, lookaheadK, exhaustive, optimal
+predictor = "model"            # "model" (the shipped ALFA predictor), a .npz predictor file,
+                               # or "oracle" (reads the failures from `scenario`: tests only)
+predict_horizon_s = 150        # act on a model prediction only if its time to failure is
+                               # <= this many seconds (0 = never act on the model)
+# scenario = "scenario.toml"   # a sitl-mock scenario; required with predictor = "oracle"
+gcs = "udpout:127.0.0.1:14550" # ground station to send status to (udpout:HOST:PORT or "none")
+# sign_key = "..."             # MAVLink 2 signing key of the vehicle links, 64 hex digits
+cruise_alt_m = 30              # cruise altitude above the pads, m (2..500)
+energy_epsilon = 0.2           # a failure is confirmed when consumption >= (1 + this) x model
+history_dir = "history"        # where each drone keeps its SQLite flight history
+telemetry_hz = 2               # telemetry rate asked of the vehicle, Hz (0.1..50)
+
+# The delivery: from node `source` to node `destination` of the network, delivered inside
+# [window_start_s, window_end_s] seconds after take-off. Each drone carries one package.
+[request]
+id = 1
+source = 0
+destination = 85
+window_start_s = 420
+window_end_s = 720
+"""
+
+_DRONE = """
+[[drone]]
+id = {i}                         # MAVLink system id of the vehicle (1..255), unique
+payload_kg = 0.5               # the package this drone carries, kg
+vehicle = "udpin:127.0.0.1:{vport}"  # how to reach the autopilot: udpin:H:P, udpout:H:P, tcp:H:P
+peer = "127.0.0.1:{pport}"           # this companion's federated UDP address (HOST:PORT)
+"""
+
+
+def new_key_hex() -> str:
+    """A fresh random swarm key (16 bytes, 32 hex digits)."""
+    return secrets.token_hex(16)
+
+
+def render_swarm_config(drones: int, key_hex: str) -> str:
+    """The commented configuration text for ``drones`` drones (ids 1..N) with this swarm key.
+
+    Raises
+    ------
+    ValueError
+        If ``drones`` is not in 1..255.
+    """
+    if not 1 <= drones <= MAX_DRONES:
+        raise ValueError(f"--drones must be 1..{MAX_DRONES}, got {drones}")
+    parts = [_HEADER.format(key=key_hex)]
+    for i in range(1, drones + 1):
+        parts.append(
+            _DRONE.format(i=i, vport=VEHICLE_BASE_PORT + i - 1, pport=PEER_BASE_PORT + i - 1)
+        )
+    return "".join(parts)
+
+
+def example_path(name: str) -> Path:
+    """Path of a shipped example (``swarm.toml``, ``scenario.toml``) in ``companion/data``."""
+    return Path(str(resources.files("companion.data").joinpath("examples", name)))
