@@ -178,7 +178,7 @@ def begin_soft_failure(v: Vehicle, spec: SoftFailureSpec, source: str) -> None:
     v.multiplier = spec.multiplier
     if v.truth is not None:
         v.truth.soft_failure(v.sysid, v._t, spec.multiplier, source)
-    log.info("vehicle %d: soft failure (x%.2f, %s)", v.sysid, spec.multiplier, source)
+    log.debug("vehicle %d: soft failure (x%.2f, %s)", v.sysid, spec.multiplier, source)
 
 
 def hard_failure(v: Vehicle, cause: str) -> None:
@@ -186,7 +186,7 @@ def hard_failure(v: Vehicle, cause: str) -> None:
         return
     if v.truth is not None:
         v.truth.hard_failure(v.sysid, v._t, cause)
-    log.info("vehicle %d: hard failure (%s)", v.sysid, cause)
+    log.debug("vehicle %d: hard failure (%s)", v.sysid, cause)
     v._status_text(M.MAV_SEVERITY_EMERGENCY, f"Hard failure: {cause}")
     if v.in_air:
         v.phase = Phase.FALLING

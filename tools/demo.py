@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from companion.cli_common import add_common_options, error_line, setup_logging
+from companion.cli_common import add_common_options, error_line, log_message, setup_logging
 from companion.paths import runs_dir
 from tools._cli import ToolError, run_guarded
 
@@ -158,7 +158,7 @@ class Proc:
             self._fh.flush()
             self.lines.append(line.rstrip("\n"))
             if self.relay:
-                print(f"  [{self.name}] {line.rstrip()}", file=self.echo, flush=True)
+                print(f"  [{self.name}] {log_message(line.rstrip())}", file=self.echo, flush=True)
 
     def seen(self, text: str) -> bool:
         """Some output line contains ``text``."""
@@ -503,7 +503,7 @@ def _run(args: argparse.Namespace) -> int:
             for c in comps:  # relay the companions' decisions and events (not every line)
                 for ln in c.lines[progress[c.name] :]:
                     if any(k in ln for k in RELAYED):
-                        print(f"  {ln.removeprefix('companion: ')}", flush=True)
+                        print(f"  {log_message(ln)}", flush=True)
                 progress[c.name] = len(c.lines)
             if mock.p.poll() is not None:
                 raise ToolError(f"sitl-mock exited early: {'; '.join(mock.lines[-2:])}")
