@@ -103,6 +103,7 @@ def test_v_and_q_set_one_convention(
     if code == 2:  # the user error of the invocation: one line, prefixed by the command
         lines = err.strip().splitlines()
         assert len(lines) == 1 and re.match(r"^[\w. -]+: error: ", lines[0]), err
+        assert re.match(rf"^{prog.split()[0]}[ :]", lines[0]), err  # named for what the user typed
     for name in ("companion", "groundlink", "sitl_mock", "tools"):
         assert logging.getLogger(name).level == level
 

@@ -564,7 +564,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     if not 0.0 < args.speedup <= 100.0:
         error_line(prog, "--speedup must be in (0, 100]")
         return 2
-    return run_guarded(lambda: _run(args), "tools.demo")
+    return run_guarded(lambda: _run(args), prog)
 
 
 if __name__ == "__main__":

@@ -167,7 +167,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
     args = build_parser(prog).parse_args(argv)
     setup_logging(args)
-    return run_guarded(lambda: int(args.func(args)), f"tools.skyway {args.command}")
+    return run_guarded(lambda: int(args.func(args)), f"{prog} {args.command}")
 
 
 if __name__ == "__main__":
