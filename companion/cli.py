@@ -54,7 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     ini.add_argument("--out", type=Path, default=Path("swarm.toml"), metavar="FILE",
                      help="where to write it (swarm.toml); '-' = stdout")  # fmt: skip
     ini.add_argument("--drones", type=int, default=5, metavar="N", help="number of drones (5)")
-    ini.add_argument("--force", action="store_true", help="overwrite an existing file")
+    ini.add_argument("--scenario", type=Path, metavar="FILE",
+                     help="also write a matching sitl-mock scenario here")  # fmt: skip
+    ini.add_argument("--force", action="store_true", help="overwrite existing files")
     add_common_options(p)
     return p
 
@@ -63,26 +65,36 @@ class InitConfigError(ValueError):
     """A one-line error of ``companion init-config``."""
 
 
-def init_config(out: Path, drones: int, force: bool) -> int:
-    """Write the commented configuration (``companion init-config``); returns the exit code."""
+def init_config(out: Path, drones: int, force: bool, scenario: Path | None = None) -> int:
+    """Write the commented configuration (``companion init-config``); returns the exit code.
+
+    With ``scenario``, also the matching ``sitl-mock`` scenario. Nothing is written if a file
+    exists (without ``force``) or the drone count is out of range.
+    """
     from companion.config import loads_config
-    from companion.config_example import new_key_hex, render_swarm_config
+    from companion.config_example import new_key_hex, render_scenario, render_swarm_config
 
     try:
         text = render_swarm_config(drones, new_key_hex())
+        scenario_text = render_scenario(drones)
     except ValueError as exc:
         raise InitConfigError(str(exc)) from None
     loads_config(text, str(out))  # what we write must be what `check` accepts
+    files = [(out, text)] if str(out) != "-" else []
+    if scenario is not None:
+        files.append((scenario, scenario_text))
+    for path, _ in files:
+        if path.exists() and not force:
+            raise InitConfigError(f"{path} exists (pass --force to overwrite it)")
     if str(out) == "-":
         sys.stdout.write(text)
-        return 0
-    if out.exists() and not force:
-        raise InitConfigError(f"{out} exists (pass --force to overwrite it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
-    logging.getLogger("companion").info(
-        "wrote %s (%d drones); check it with: companion check --config %s", out, drones, out
-    )
+    log = logging.getLogger("companion")
+    for path, body in files:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(body, encoding="utf-8")
+        log.info("wrote %s (%d drones)", path, drones)
+    if str(out) != "-":
+        log.info("check it with: companion check --config %s", out)
     return 0
 
 
@@ -141,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def command() -> int:
         if args.command == "init-config":
-            return init_config(args.out, args.drones, args.force)
+            return init_config(args.out, args.drones, args.force, args.scenario)
         if args.command == "check":
             cfg = load_config(args.config)
             output(

@@ -1,9 +1,11 @@
-"""A commented swarm configuration to start from (``companion init-config``).
+"""A commented swarm configuration and mock scenario to start from (``companion init-config``).
 
 :func:`render_swarm_config` writes every key :mod:`companion.config` knows, each with a comment,
 for N drones on loopback with the usual ports (vehicle *i* → companion on UDP 14540+*i*−1,
 federated peers on 15540+*i*−1, ground station on 14550). The result is accepted by
 ``companion check``; ``companion/data/examples/swarm.toml`` is its 5-drone rendering.
+:func:`render_scenario` writes the matching ``sitl-mock`` scenario (same drones and payloads, one
+soft failure); ``companion/data/examples/scenario.toml`` is its 5-drone rendering.
 
 Examples
 --------
@@ -19,7 +21,14 @@ import secrets
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["EXAMPLE_KEY_HEX", "MAX_DRONES", "example_path", "new_key_hex", "render_swarm_config"]
+__all__ = [
+    "EXAMPLE_KEY_HEX",
+    "MAX_DRONES",
+    "example_path",
+    "new_key_hex",
+    "render_scenario",
+    "render_swarm_config",
+]
 
 MAX_DRONES = 255
 EXAMPLE_KEY_HEX = "0123456789abcdef0123456789abcdef"
@@ -66,11 +75,75 @@ window_end_s = 720
 
 _DRONE = """
 [[drone]]
-id = {i}                         # MAVLink system id of the vehicle (1..255), unique
+{id_line:<31}# MAVLink system id of the vehicle (1..255), unique
 payload_kg = 0.5               # the package this drone carries, kg
 vehicle = "udpin:127.0.0.1:{vport}"  # how to reach the autopilot: udpin:H:P, udpout:H:P, tcp:H:P
 peer = "127.0.0.1:{pport}"           # this companion's federated UDP address (HOST:PORT)
 """
+
+
+_SCENARIO_HEADER = """\
+# A sitl-mock scenario to start from: `sitl-mock --swarm {n} --scenario THIS_FILE`. It matches the
+# swarm configuration written with it (`companion init-config`): {n} drone(s) at node 0 of the
+# default skyway network with 0.5 kg each; drone {failing} develops a soft failure. Every key is
+# optional except each drone's `id`; docs/sitl_mock.md lists them all. Times are simulated
+# seconds from the mock's start.
+format = "sitl-mock-scenario/1"
+
+[swarm]
+seed = 1                  # noise seed: same seed, same flight
+profile = "paper"         # energy profile: "paper" or "phantom3" (match swarm.profile)
+start_node = 0            # node where every drone starts unless it says otherwise
+wind_north_m_s = 0.0      # steady wind, m/s
+wind_east_m_s = 0.0
+"""
+
+_SCENARIO_DRONE = """
+[[drone]]
+{id_line:<26}# system id; one table per vehicle of `--swarm N`
+payload_kg = 0.5          # must match the drone's payload_kg in the swarm configuration
+"""
+
+_SCENARIO_FAILURE = """\
+[drone.soft_failure]      # from at_s on the drone consumes `multiplier` x the model's energy
+at_s = 260.0
+multiplier = 1.8          # 1..20
+precursor_s = 240.0       # the wear precursor shows in the IMU this long before (0 = none)
+imu_noise_scale = 3.0     # the ALFA-like telemetry signature after the onset
+airspeed_error_m_s = 1.5
+xtrack_error_m = 4.0
+"""
+
+_SCENARIO_MORE = """\
+# battery_pct = 95.0      # state of charge at the start, % (100)
+# [[drone.link_loss]]     # nothing in or out of this vehicle between start_s and end_s
+# start_s = 120.0
+# end_s = 140.0
+"""
+
+
+def render_scenario(drones: int) -> str:
+    """The commented ``sitl-mock`` scenario for ``drones`` drones (ids 1..N, 0.5 kg each).
+
+    Drone 3 (or the last one, with fewer drones) has a soft failure; the first drone shows the
+    other keys, commented out.
+
+    Raises
+    ------
+    ValueError
+        If ``drones`` is not in 1..255.
+    """
+    if not 1 <= drones <= MAX_DRONES:
+        raise ValueError(f"--drones must be 1..{MAX_DRONES}, got {drones}")
+    failing = min(3, drones)
+    parts = [_SCENARIO_HEADER.format(n=drones, failing=failing)]
+    for i in range(1, drones + 1):
+        parts.append(_SCENARIO_DRONE.format(id_line=f"id = {i}"))
+        if i == 1:
+            parts.append(_SCENARIO_MORE)
+        if i == failing:
+            parts.append(_SCENARIO_FAILURE)
+    return "".join(parts)
 
 
 def new_key_hex() -> str:
@@ -91,7 +164,9 @@ def render_swarm_config(drones: int, key_hex: str) -> str:
     parts = [_HEADER.format(key=key_hex)]
     for i in range(1, drones + 1):
         parts.append(
-            _DRONE.format(i=i, vport=VEHICLE_BASE_PORT + i - 1, pport=PEER_BASE_PORT + i - 1)
+            _DRONE.format(
+                id_line=f"id = {i}", vport=VEHICLE_BASE_PORT + i - 1, pport=PEER_BASE_PORT + i - 1
+            )
         )
     return "".join(parts)
 

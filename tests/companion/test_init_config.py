@@ -8,7 +8,12 @@ import pytest
 
 from companion.cli import main
 from companion.config import load_config
-from companion.config_example import EXAMPLE_KEY_HEX, example_path, render_swarm_config
+from companion.config_example import (
+    EXAMPLE_KEY_HEX,
+    example_path,
+    render_scenario,
+    render_swarm_config,
+)
 from sitl_mock.scenario import load_scenario
 
 
@@ -44,6 +49,19 @@ def test_drone_count_is_checked(n: str, tmp_path: Path, capsys: pytest.CaptureFi
     assert not (tmp_path / "s.toml").exists()
 
 
+def test_with_a_matching_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, scen = tmp_path / "swarm.toml", tmp_path / "scenario.toml"
+    assert main(["init-config", "--out", str(out), "--drones", "2", "--scenario", str(scen)]) == 0
+    cfg, scenario = load_config(out), load_scenario(scen)
+    assert sorted(scenario.drones) == [1, 2]
+    assert scenario.drones[2].soft_failure is not None  # the last one, with fewer than 3
+    out.unlink()
+    assert main(["init-config", "--out", str(out), "--scenario", str(scen)]) == 2
+    assert f"{scen} exists" in capsys.readouterr().err
+    assert not out.exists()  # nothing written when one of the files is refused
+    assert cfg.drone_ids == (1, 2)
+
+
 def test_stdout(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["init-config", "--out", "-", "--drones", "1"]) == 0
     assert "[[drone]]" in capsys.readouterr().out
@@ -52,6 +70,7 @@ def test_stdout(capsys: pytest.CaptureFixture[str]) -> None:
 def test_shipped_examples_are_valid_and_match() -> None:
     swarm = example_path("swarm.toml")
     assert swarm.read_text(encoding="utf-8") == render_swarm_config(5, EXAMPLE_KEY_HEX)
+    assert example_path("scenario.toml").read_text(encoding="utf-8") == render_scenario(5)
     cfg = load_config(swarm)
     scenario = load_scenario(example_path("scenario.toml"))
     assert sorted(scenario.drones) == list(cfg.drone_ids)
