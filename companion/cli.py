@@ -55,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="where to write it (swarm.toml); '-' = stdout")  # fmt: skip
     ini.add_argument("--drones", type=int, default=5, metavar="N", help="number of drones (5)")
     ini.add_argument("--scenario", type=Path, metavar="FILE",
-                     help="also write a matching sitl-mock scenario here")  # fmt: skip
+                     help="also write a matching sitl-mock scenario here (and use the "
+                     "mock-domain predictor)")  # fmt: skip
     ini.add_argument("--force", action="store_true", help="overwrite existing files")
     add_common_options(p)
     return p
@@ -68,14 +69,15 @@ class InitConfigError(ValueError):
 def init_config(out: Path, drones: int, force: bool, scenario: Path | None = None) -> int:
     """Write the commented configuration (``companion init-config``); returns the exit code.
 
-    With ``scenario``, also the matching ``sitl-mock`` scenario. Nothing is written if a file
+    With ``scenario``, also the matching ``sitl-mock`` scenario, and the configuration uses the
+    mock-domain predictor (``predictor = "mock"``). Nothing is written if a file
     exists (without ``force``) or the drone count is out of range.
     """
     from companion.config import loads_config
     from companion.config_example import new_key_hex, render_scenario, render_swarm_config
 
     try:
-        text = render_swarm_config(drones, new_key_hex())
+        text = render_swarm_config(drones, new_key_hex(), "mock" if scenario else "model")
         scenario_text = render_scenario(drones)
     except ValueError as exc:
         raise InitConfigError(str(exc)) from None

@@ -12,7 +12,7 @@ Example (``companion/configs/demo_swarm.toml`` is a complete one)::
     key = "00112233445566778899aabbccddeeff"      # hex, >= 16 bytes (HMAC-SHA256)
     network = "default"                           # or a skyway network JSON path
     composer = "lookahead1"
-    predictor = "model"                           # "model", "oracle" or a .npz path
+    predictor = "model"                           # "model", "mock", "oracle" or a .npz path
     gcs = "udpout:127.0.0.1:14550"
 
     [request]
@@ -66,6 +66,8 @@ from companion.link.endpoints import EndpointError, parse_endpoint
 __all__ = ["ConfigError", "DroneConfig", "SwarmConfig", "load_config", "loads_config"]
 
 PREDICTORS = ("model", "oracle")
+MOCK_PREDICTOR = Path(__file__).resolve().parent / "data" / "predictor_mock.npz"
+"""``predictor = "mock"``: the shipped mock-domain initial model (``tools.history train``)."""
 
 
 class ConfigError(ValueError):
@@ -224,11 +226,15 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
     composer = r.text(sw, "composer", "swarm.composer", "lookahead1")
     check_composer(composer, lambda msg: r.fail("swarm.composer", msg))
     predictor = r.text(sw, "predictor", "swarm.predictor", "model")
-    if predictor not in PREDICTORS:
+    if predictor == "mock":
+        predictor = str(MOCK_PREDICTOR)
+    elif predictor not in PREDICTORS:
         p = Path(predictor)
         p = p if p.is_absolute() else base / p
         if p.suffix != ".npz" or not p.is_file():
-            raise r.fail("swarm.predictor", f"must be model, oracle or a .npz file: {predictor!r}")
+            raise r.fail(
+                "swarm.predictor", f"must be model, mock, oracle or a .npz file: {predictor!r}"
+            )
         predictor = str(p)
     scenario: Path | None = None
     if "scenario" in sw:

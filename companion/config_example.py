@@ -51,8 +51,10 @@ network = "default"            # skyway network: "default" (the shipped 208-node
                                # network) or a network JSON (python -m tools.skyway build)
 profile = "paper"              # energy profile: "paper" or "phantom3"
 composer = "lookahead1"        # baseline, greedy, heuristic, lookaheadK, exhaustive, optimal
-predictor = "model"            # "model" (the shipped ALFA predictor), a .npz predictor file,
-                               # or "oracle" (reads the failures from `scenario`: tests only)
+{predictor_line}# "model" (the shipped ALFA-trained predictor, for real
+                               # vehicles), "mock" (the shipped model trained on sitl-mock
+                               # flights), a .npz predictor file, or "oracle" (reads the
+                               # failures from `scenario`: tests only)
 predict_horizon_s = 150        # act on a model prediction only if its time to failure is
                                # <= this many seconds (0 = never act on the model)
 # scenario = "scenario.toml"   # a sitl-mock scenario; required with predictor = "oracle"
@@ -151,8 +153,9 @@ def new_key_hex() -> str:
     return secrets.token_hex(16)
 
 
-def render_swarm_config(drones: int, key_hex: str) -> str:
-    """The commented configuration text for ``drones`` drones (ids 1..N) with this swarm key.
+def render_swarm_config(drones: int, key_hex: str, predictor: str = "model") -> str:
+    """The commented configuration text for ``drones`` drones (ids 1..N) with this swarm key
+    (``predictor``: ``model`` for real vehicles, ``mock`` to fly ``sitl-mock``).
 
     Raises
     ------
@@ -161,7 +164,7 @@ def render_swarm_config(drones: int, key_hex: str) -> str:
     """
     if not 1 <= drones <= MAX_DRONES:
         raise ValueError(f"--drones must be 1..{MAX_DRONES}, got {drones}")
-    parts = [_HEADER.format(key=key_hex)]
+    parts = [_HEADER.format(key=key_hex, predictor_line=f'predictor = "{predictor}"'.ljust(31))]
     for i in range(1, drones + 1):
         parts.append(
             _DRONE.format(

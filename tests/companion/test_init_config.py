@@ -27,6 +27,7 @@ def test_round_trip_through_check(tmp_path: Path, capsys: pytest.CaptureFixture[
     cfg = load_config(out)
     assert cfg.drone_ids == (1, 2, 3)
     assert cfg.key.hex() != EXAMPLE_KEY_HEX  # a fresh key, not the example's
+    assert cfg.predictor == "model"
 
 
 def test_refuses_to_overwrite_without_force(
@@ -55,6 +56,7 @@ def test_with_a_matching_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[
     cfg, scenario = load_config(out), load_scenario(scen)
     assert sorted(scenario.drones) == [1, 2]
     assert scenario.drones[2].soft_failure is not None  # the last one, with fewer than 3
+    assert cfg.predictor.endswith("predictor_mock.npz")  # flying the mock: the mock-domain model
     out.unlink()
     assert main(["init-config", "--out", str(out), "--scenario", str(scen)]) == 2
     assert f"{scen} exists" in capsys.readouterr().err
