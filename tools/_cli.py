@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-from companion.cli_common import add_common_options, error_line, setup_logging
+from companion.cli_common import add_common_options, error_line, progress_enabled, setup_logging
 
 
 class ToolError(Exception):
@@ -28,7 +28,10 @@ class SubcommandModule(Protocol):
 
 def request_progress(label: str, every_s: float = 2.0) -> Callable[[int, int], None]:
     """A ``progress(done, total)`` callback that prints ``label: done/total requests (pct%)
-    elapsed s`` to stderr at most every ``every_s`` seconds, and always at the end."""
+    elapsed s`` to stderr at most every ``every_s`` seconds, and always at the end (nothing with
+    ``-q``)."""
+    if not progress_enabled():
+        return lambda done, total: None
     start = time.monotonic()
     last = [0.0]
 

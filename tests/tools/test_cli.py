@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -46,3 +47,11 @@ def test_python_m_tools_cli_runs() -> None:
     p = subprocess.run([sys.executable, "-m", "tools.cli", "--version"], capture_output=True,
                        text=True, timeout=60)  # fmt: skip
     assert p.returncode == 0 and p.stdout.startswith("failsentient ")
+
+
+def test_quiet_silences_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["experiments", "composition", "--requests", "3", "--out", str(tmp_path)]
+    assert main(["-q", *argv]) == 0
+    assert "requests (" not in capsys.readouterr().err
+    assert main(argv) == 0
+    assert "composition: 3/3 requests (100%)" in capsys.readouterr().err
