@@ -40,11 +40,13 @@ import time
 from importlib import metadata
 
 __all__ = [
+    "BROKEN_PIPE_EXIT",
     "DATE_FORMAT",
     "DISTRIBUTION",
     "LOG_FORMAT",
     "OUR_LOGGERS",
     "add_common_options",
+    "after_broken_pipe",
     "error_line",
     "log_message",
     "output",
@@ -198,6 +200,23 @@ def error_line(prog: str, message: object) -> None:
     """Write a user error as one line ``PROG: error: MESSAGE`` on stderr."""
     text = " ".join(str(message).split("\n"))
     print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
+
+
+BROKEN_PIPE_EXIT = 141
+"""Exit code after the reader of our stdout went away (``| head``), as a shell reports SIGPIPE."""
+
+
+def after_broken_pipe() -> int:
+    """Quietly end a command whose stdout reader went away: no error line, no second error when
+    Python flushes stdout at exit. Returns :data:`BROKEN_PIPE_EXIT`."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout is not a real file (tests)
+        pass
+    return BROKEN_PIPE_EXIT
 
 
 def log_message(line: str) -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from companion.cli_common import error_line
+from companion.cli_common import after_broken_pipe, error_line
 
 
 def run_reporting_errors(
@@ -33,10 +33,12 @@ def run_reporting_errors(
     -------
     int
         ``fn()``'s exit code; 2 after a user error or an ``OSError`` (its ``strerror``); 130 after
-        Ctrl-C.
+        Ctrl-C; 141, quietly, when the reader of stdout went away (``| head``).
     """
     try:
         return fn()
+    except BrokenPipeError:
+        return after_broken_pipe()
     except user_errors as exc:
         error_line(prog, exc)
         return 2

@@ -9,7 +9,13 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-from companion.cli_common import add_common_options, error_line, progress_enabled, setup_logging
+from companion.cli_common import (
+    add_common_options,
+    after_broken_pipe,
+    error_line,
+    progress_enabled,
+    setup_logging,
+)
 
 
 class ToolError(Exception):
@@ -75,6 +81,8 @@ def run_guarded(fn: Callable[[], int], prog: str) -> int:
     except KeyboardInterrupt:
         error_line(prog, "interrupted")
         return 130
+    except BrokenPipeError:
+        return after_broken_pipe()
     except (ToolError, OSError, ValueError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         error_line(prog, msg)

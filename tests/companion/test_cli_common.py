@@ -67,3 +67,15 @@ def test_errors_are_one_line_and_output_goes_to_stdout(capsys: pytest.CaptureFix
     cap = capsys.readouterr()
     assert cap.err == "companion: error: bad value\n"
     assert cap.out == "table row\n"
+
+
+def test_a_closed_pipe_ends_quietly(capsys: pytest.CaptureFixture[str]) -> None:
+    from companion.cli_errors import run_reporting_errors
+    from tools._cli import run_guarded
+
+    def boom() -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    assert run_guarded(boom, "tool") == 141
+    assert run_reporting_errors("companion", boom, ()) == 141
+    assert capsys.readouterr().err == ""
