@@ -10,7 +10,12 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from companion.cli_common import add_common_options, error_line, setup_logging
+from companion.cli_common import (
+    add_common_options,
+    after_broken_pipe,
+    error_line,
+    setup_logging,
+)
 from groundlink.fleet import FleetReducer, FleetState
 from groundlink.link import EndpointError, parse_endpoint
 
@@ -270,6 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return after_broken_pipe()
     except (CliError, EndpointError, PredictUnavailableError, OSError, ValueError) as exc:
         error_line(prog, exc)
         return 2
