@@ -52,6 +52,7 @@ __all__ = [
     "output",
     "package_version",
     "progress_enabled",
+    "reset_logging",
     "setup_logging",
     "verbosity",
 ]
@@ -184,6 +185,20 @@ def setup_logging(args: argparse.Namespace | int) -> int:
         logging.getLogger(name).setLevel(ours)
     logging.captureWarnings(True)
     return v
+
+
+def reset_logging() -> None:
+    """Undo :func:`setup_logging` (our handler removed, levels back to unset; for tests and for
+    programs that embed a command's ``main``)."""
+    root = logging.getLogger()
+    for h in _handler:
+        root.removeHandler(h)
+    _handler.clear()
+    root.setLevel(logging.WARNING)
+    for name in OUR_LOGGERS:
+        logging.getLogger(name).setLevel(logging.NOTSET)
+    logging.captureWarnings(False)
+    _state["verbosity"] = 0
 
 
 def progress_enabled() -> bool:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.cli_common import package_version, setup_logging
+from companion.cli_common import package_version
 from companion.config_example import example_path
 
 EXAMPLE = str(example_path("swarm.toml"))
@@ -61,12 +61,6 @@ COMMANDS: list[tuple[str, str, list[str], list[str]]] = [
     ("python -m tools.bench mock", "tools.bench.__main__", ["mock"], ["--sizes", "0"]),
 ]  # fmt: skip
 IDS = [row[0] for row in COMMANDS]
-
-
-@pytest.fixture(autouse=True)
-def _restore_levels() -> object:
-    yield
-    setup_logging(0)
 
 
 @pytest.mark.parametrize(("prog", "module", "before", "after"), COMMANDS, ids=IDS)

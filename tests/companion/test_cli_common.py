@@ -13,16 +13,11 @@ from companion.cli_common import (
     log_message,
     output,
     progress_enabled,
+    reset_logging,
     setup_logging,
 )
 
 LINE = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)\.\d{3}Z INFO companion\.d3: link up$")
-
-
-@pytest.fixture(autouse=True)
-def _restore() -> object:
-    yield
-    setup_logging(0)
 
 
 def test_log_lines_carry_a_utc_timestamp(capsys: pytest.CaptureFixture[str]) -> None:
@@ -78,4 +73,12 @@ def test_a_closed_pipe_ends_quietly(capsys: pytest.CaptureFixture[str]) -> None:
 
     assert run_guarded(boom, "tool") == 141
     assert run_reporting_errors("companion", boom, ()) == 141
+    assert capsys.readouterr().err == ""
+
+
+def test_reset_undoes_the_setup(capsys: pytest.CaptureFixture[str]) -> None:
+    setup_logging(-1)
+    reset_logging()
+    assert progress_enabled()
+    logging.getLogger("companion").info("not configured: dropped")
     assert capsys.readouterr().err == ""
