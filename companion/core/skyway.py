@@ -105,6 +105,8 @@ class SkywayNetwork:
     nodes: tuple[SkywayNode, ...]
     segments: tuple[tuple[int, int, float], ...]
     provenance: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    name: str = field(default="", compare=False)
+    """A human name for figures and reports (optional; the file's ``name`` field)."""
 
     @cached_property
     def graph(self) -> nx.Graph:
@@ -303,8 +305,12 @@ def load_karduni(path: Path, utm_zone: int, northern: bool = True) -> nx.Graph:
 class BuildParams:
     """How a skyway network is cut from a street network.
 
-    Segments join each node to its ``neighbours`` nearest nodes whose straight-line distance lies
-    in ``[min_segment_m, max_segment_m]``: drones hop between rooftops a few kilometres apart, so
+    Nodes are street nodes at least ``min_spacing_m`` apart, drawn at random from the largest
+    connected part of the street graph (``sampling="uniform"``, the paper's way) or grown so that
+    each new node lies within ``max_segment_m`` of one already chosen (``sampling="connected"``,
+    for sparse cities whose uniform sample falls apart into islands). Segments join each node to
+    its ``neighbours`` nearest nodes whose straight-line distance lies in
+    ``[min_segment_m, max_segment_m]``: drones hop between rooftops a few kilometres apart, so
     that a typical delivery crosses several segments and the battery range matters. Components are
     then joined by their closest pair of nodes so the network is connected.
     """
@@ -316,6 +322,27 @@ class BuildParams:
     neighbours: int = 5
     max_pads: int = 5
     seed: int = 208
+    sampling: str = "uniform"
+
+    def check(self) -> None:
+        """:class:`SkywayError` naming the first unusable parameter."""
+        if self.n_nodes < 2:
+            raise SkywayError("a skyway network needs at least 2 nodes")
+        if not (math.isfinite(self.min_spacing_m) and self.min_spacing_m >= 0.0):
+            raise SkywayError(f"node spacing must be >= 0 m, got {self.min_spacing_m}")
+        if not (
+            0.0 <= self.min_segment_m < self.max_segment_m and math.isfinite(self.max_segment_m)
+        ):
+            raise SkywayError(
+                f"segment band must satisfy 0 <= min < max, got {self.min_segment_m:g}-"
+                f"{self.max_segment_m:g} m"
+            )
+        if self.neighbours < 1:
+            raise SkywayError(f"neighbours per node must be >= 1, got {self.neighbours}")
+        if self.max_pads < 1:
+            raise SkywayError(f"pads per node must be >= 1, got {self.max_pads}")
+        if self.sampling not in ("uniform", "connected"):
+            raise SkywayError(f"sampling must be uniform or connected, got {self.sampling!r}")
 
 
 def _sample_nodes(street: nx.Graph, params: BuildParams, rng: random.Random) -> list[str]:
@@ -323,13 +350,24 @@ def _sample_nodes(street: nx.Graph, params: BuildParams, rng: random.Random) -> 
     rng.shuffle(candidates)
     chosen: list[str] = []
     pos: list[tuple[float, float]] = []
-    for c in candidates:
-        lat, lon = street.nodes[c]["lat_deg"], street.nodes[c]["lon_deg"]
-        if all(haversine_m(lat, lon, p[0], p[1]) >= params.min_spacing_m for p in pos):
+    connected = params.sampling == "connected"
+    while True:
+        left: list[str] = []
+        for c in candidates:
+            lat, lon = street.nodes[c]["lat_deg"], street.nodes[c]["lon_deg"]
+            d = [haversine_m(lat, lon, p[0], p[1]) for p in pos]
+            if any(x < params.min_spacing_m for x in d):
+                continue
+            if connected and pos and min(d) > params.max_segment_m:
+                left.append(c)  # may come within reach of a later node: next pass
+                continue
             chosen.append(c)
             pos.append((lat, lon))
             if len(chosen) == params.n_nodes:
                 return chosen
+        if not connected or len(left) == len(candidates):
+            break
+        candidates = left
     raise SkywayError(
         f"street network too small for {params.n_nodes} nodes {params.min_spacing_m:.0f} m apart "
         f"(found {len(chosen)})"
@@ -341,8 +379,7 @@ def build_skyway(street: nx.Graph, params: BuildParams = BuildParams()) -> Skywa
 
     Deterministic for a given street graph and ``params.seed``.
     """
-    if params.n_nodes < 2:
-        raise SkywayError("a skyway network needs at least 2 nodes")
+    params.check()
     if street.number_of_nodes() == 0:
         raise SkywayError("empty street network")
     largest = max(nx.connected_components(street), key=lambda c: (len(c), min(map(str, c))))
@@ -408,7 +445,132 @@ def dumps_network(net: SkywayNetwork, provenance: dict[str, Any] | None = None) 
         ],
         "segments": [[a, b, length] for a, b, length in net.segments],
     }
+    if net.name:
+        doc["name"] = net.name
     return json.dumps(doc, sort_keys=True, indent=1) + "\n"
+
+
+MIN_LENGTH_RATIO = 0.99
+"""A segment may not be shorter than this share of the great-circle distance of its nodes."""
+
+
+def validate_network(
+    nodes: Sequence[SkywayNode],
+    segments: Sequence[tuple[int, int, float]],
+    source: str = "<network>",
+) -> None:
+    """:class:`NetworkFileError` ``"<source>: <problem>"`` for the first problem found.
+
+    Checks: at least one node; unique node ids; latitudes in -90..90 and longitudes in
+    -180..180 (finite); at least one pad per node; segments between two known, distinct nodes,
+    each pair once (either direction); lengths finite, positive and not below
+    :data:`MIN_LENGTH_RATIO` of the great-circle distance between their nodes.
+    """
+    if not nodes:
+        raise NetworkFileError(f"{source}: no nodes")
+    by_id: dict[int, SkywayNode] = {}
+    for n in nodes:
+        if n.node_id in by_id:
+            raise NetworkFileError(f"{source}: duplicate node id {n.node_id}")
+        by_id[n.node_id] = n
+        if not (math.isfinite(n.lat_deg) and -90.0 <= n.lat_deg <= 90.0):
+            raise NetworkFileError(
+                f"{source}: node {n.node_id} latitude {n.lat_deg} outside -90..90"
+            )
+        if not (math.isfinite(n.lon_deg) and -180.0 <= n.lon_deg <= 180.0):
+            raise NetworkFileError(
+                f"{source}: node {n.node_id} longitude {n.lon_deg} outside -180..180"
+            )
+        if n.pads < 1:
+            raise NetworkFileError(f"{source}: node {n.node_id} has {n.pads} pads (need >= 1)")
+    seen: set[tuple[int, int]] = set()
+    for a, b, length in segments:
+        if a not in by_id or b not in by_id:
+            unknown = a if a not in by_id else b
+            raise NetworkFileError(f"{source}: segment {a}-{b} names unknown node {unknown}")
+        if a == b:
+            raise NetworkFileError(f"{source}: segment {a}-{b} is a self-loop")
+        key = (min(a, b), max(a, b))
+        if key in seen:
+            raise NetworkFileError(f"{source}: duplicate segment {a}-{b}")
+        seen.add(key)
+        if not (math.isfinite(length) and length > 0.0):
+            raise NetworkFileError(f"{source}: segment {a}-{b} has bad length {length!r}")
+        na, nb = by_id[a], by_id[b]
+        line = haversine_m(na.lat_deg, na.lon_deg, nb.lat_deg, nb.lon_deg)
+        if length < MIN_LENGTH_RATIO * line:
+            raise NetworkFileError(
+                f"{source}: segment {a}-{b} is {length:.1f} m, shorter than the {line:.1f} m "
+                "straight line between its nodes"
+            )
+
+
+def make_network(
+    nodes: Iterable[Sequence[float]],
+    segments: Iterable[Sequence[float]],
+    name: str = "",
+    pads: int = 1,
+) -> SkywayNetwork:
+    """A skyway network from your own rooftops and flight segments.
+
+    Parameters
+    ----------
+    nodes
+        ``(id, lat_deg, lon_deg)`` or ``(id, lat_deg, lon_deg, pads)`` per rooftop; ids are
+        integers.
+    segments
+        ``(a, b)`` (length: the great-circle distance) or ``(a, b, length_m)`` per undirected
+        flight segment.
+    name
+        Shown in figures and written to the network file.
+    pads
+        Charging pads of nodes given without their own count.
+
+    Raises
+    ------
+    NetworkFileError
+        Whatever :func:`validate_network` finds (unknown nodes, duplicates, ranges, lengths).
+
+    Examples
+    --------
+    >>> net = make_network(
+    ...     [(0, 60.1699, 24.9384, 2), (1, 60.1841, 24.9501), (2, 60.1920, 24.9680, 3)],
+    ...     [(0, 1), (1, 2)],
+    ...     name="Helsinki rooftops",
+    ... )
+    >>> net.shortest_path(0, 2), round(net.path_length_m([0, 1, 2]))
+    ([0, 1, 2], 3030)
+    >>> text = dumps_network(net)
+    >>> loads_network(text).segments == net.segments
+    True
+    >>> make_network([(0, 60.17, 24.94)], [(0, 7)])
+    Traceback (most recent call last):
+    ...
+    companion.core.skyway.NetworkFileError: <network>: segment 0-7 names unknown node 7
+    """
+    made: list[SkywayNode] = []
+    for row in nodes:
+        if len(row) not in (3, 4):
+            raise NetworkFileError(f"<network>: node {tuple(row)!r} is not (id, lat, lon[, pads])")
+        node_pads = int(row[3]) if len(row) == 4 else pads
+        made.append(SkywayNode(int(row[0]), float(row[1]), float(row[2]), node_pads))
+    by_id = {n.node_id: n for n in made}
+    segs: list[tuple[int, int, float]] = []
+    for seg in segments:
+        if len(seg) not in (2, 3):
+            raise NetworkFileError(f"<network>: segment {tuple(seg)!r} is not (a, b[, length_m])")
+        a, b = int(seg[0]), int(seg[1])
+        if len(seg) == 3:
+            length = float(seg[2])
+        elif a in by_id and b in by_id:
+            na, nb = by_id[a], by_id[b]
+            length = round(haversine_m(na.lat_deg, na.lon_deg, nb.lat_deg, nb.lon_deg), 1)
+            length = max(length, 0.1)
+        else:
+            length = 1.0  # validate_network names the unknown node
+        segs.append((a, b, length))
+    validate_network(made, segs)
+    return SkywayNetwork(nodes=tuple(made), segments=tuple(segs), name=name)
 
 
 def loads_network(text: str, source: str = "<string>") -> SkywayNetwork:
@@ -433,20 +595,14 @@ def loads_network(text: str, source: str = "<string>") -> SkywayNetwork:
         segments = tuple((int(s[0]), int(s[1]), float(s[2])) for s in doc["segments"])
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise NetworkFileError(f"{source}: malformed node or segment ({exc!r})") from None
-    ids = {n.node_id for n in nodes}
-    if len(ids) != len(nodes):
-        raise NetworkFileError(f"{source}: duplicate node ids")
-    for n in nodes:
-        if n.pads < 1:
-            raise NetworkFileError(f"{source}: node {n.node_id} has {n.pads} pads (need >= 1)")
-    for a, b, length in segments:
-        if a not in ids or b not in ids:
-            raise NetworkFileError(f"{source}: segment {a}-{b} names an unknown node")
-        if not (math.isfinite(length) and length > 0.0):
-            raise NetworkFileError(f"{source}: segment {a}-{b} has bad length {length!r}")
+    validate_network(nodes, segments, source)
     prov = doc.get("provenance", {})
+    name = doc.get("name", "")
     return SkywayNetwork(
-        nodes=nodes, segments=segments, provenance=prov if isinstance(prov, dict) else {}
+        nodes=nodes,
+        segments=segments,
+        provenance=prov if isinstance(prov, dict) else {},
+        name=name if isinstance(name, str) else "",
     )
 
 

@@ -14,6 +14,8 @@ MODULES = [
     "taxonomy",
     "severity",
     "skyway",
+    "skyway_quality",
+    "street_graph",
     "requests",
     "flight_phases",
 ]
