@@ -66,7 +66,7 @@ class ExperimentConfig:
     charger_power_w: float | None = None
 
 
-def _row(r: MissionResult) -> dict[str, Any]:
+def _row(r: MissionResult, req: Request) -> dict[str, Any]:
     return {
         "request_id": r.request_id,
         "approach": r.approach,
@@ -81,6 +81,8 @@ def _row(r: MissionResult) -> dict[str, Any]:
         "infeasible_legs": sum(1 for leg in r.legs if not leg.feasible),
         "decisions": " ".join(leg.decision.value for leg in r.legs),
         "route": " ".join(map(str, r.route)),
+        "window_start_s": req.window.start_s,
+        "window_end_s": req.window.end_s,
     }
 
 
@@ -130,7 +132,7 @@ class _Worker:
                 self.cfg.rho_s,
                 clock=time.process_time,
             )
-            rows.append(_row(res))
+            rows.append(_row(res, req))
         return rows
 
 
@@ -188,19 +190,52 @@ def percentile(values: Sequence[float], q: float) -> float:
     return s[lo] + (s[hi] - s[lo]) * (k - lo)
 
 
-def summarise(rows: Sequence[dict[str, Any]], cfg: ExperimentConfig) -> dict[str, Any]:
-    """The ``results.json`` document."""
+def _mean(xs: Sequence[float], digits: int = 3) -> float | None:
+    return round(sum(xs) / len(xs), digits) if xs else None
+
+
+def summarise(
+    rows: Sequence[dict[str, Any]], cfg: ExperimentConfig, network: str | None = None
+) -> dict[str, Any]:
+    """The ``results.json`` document.
+
+    Per approach: ``successful``, ``on_time``, ``mean_delivery_s`` (over successful requests,
+    0.0 when none), ``mean_exec_ms``, ``p99_exec_ms`` (the paper's figures, kept as they were),
+    and the delivery categories: ``early`` / ``late`` / ``non_simultaneous`` (successful but
+    outside the window or not together), ``failed`` (hard failure or no route), ``rejected``
+    (no route can carry the payload), ``mean_on_time_delivery_s`` (over on-time requests only),
+    ``mean_delivery_held_s`` (over successful requests, an early arrival counted when the window
+    opens, which is when the package can be handed over), ``mean_early_by_s`` /
+    ``mean_late_by_s`` (how far outside the window). Means are ``null`` when there is nothing
+    to average. ``network`` names the network when given.
+    """
     out: dict[str, Any] = {"requests": cfg.n_requests, "approaches": {}}
+    if network is not None:
+        out["network"] = network
     for a in cfg.approaches:
         mine = [r for r in rows if r["approach"] == a]
-        delivered = [r["delivery_s"] for r in mine if r["success"]]
+        ok = [r for r in mine if r["success"]]
+        delivered = [r["delivery_s"] for r in ok]
         composed = [r["exec_ms"] for r in mine if r["outcome"] != "rejected"]
+        early = [r for r in ok if r["outcome"] == "early"]
+        late = [r for r in ok if r["outcome"] == "late"]
+        on_time = [r["delivery_s"] for r in mine if r["on_time"]]
+        held = [max(r["delivery_s"], r.get("window_start_s", 0.0)) for r in ok]
         out["approaches"][a] = {
-            "successful": sum(1 for r in mine if r["success"]),
+            "successful": len(ok),
             "on_time": sum(1 for r in mine if r["on_time"]),
             "mean_delivery_s": round(sum(delivered) / len(delivered), 3) if delivered else 0.0,
             "mean_exec_ms": round(sum(composed) / len(composed), 4) if composed else 0.0,
             "p99_exec_ms": round(percentile(composed, 99.0), 4),
+            "early": len(early),
+            "late": len(late),
+            "non_simultaneous": sum(1 for r in ok if r["outcome"] == "non_simultaneous"),
+            "failed": sum(1 for r in mine if not r["success"] and r["outcome"] != "rejected"),
+            "rejected": sum(1 for r in mine if r["outcome"] == "rejected"),
+            "mean_on_time_delivery_s": _mean(on_time),
+            "mean_delivery_held_s": _mean(held),
+            "mean_early_by_s": _mean([r["window_start_s"] - r["delivery_s"] for r in early]),
+            "mean_late_by_s": _mean([r["delivery_s"] - r["window_end_s"] for r in late]),
         }
     return out
 
@@ -252,6 +287,8 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
         "infeasible_legs",
         "decisions",
         "route",
+        "window_start_s",
+        "window_end_s",
     ]
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
@@ -260,23 +297,93 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
             w.writerow({k: ("" if r[k] is None else r[k]) for k in cols})
 
 
+def network_label(path: str | None, net: SkywayNetwork) -> str:
+    """How figures name a network: its ``name`` field, else the file stem, else the default."""
+    if net.name:
+        return net.name
+    if path is not None:
+        return Path(path).stem
+    return f"default Manhattan {len(net.nodes)}"
+
+
+OUTCOME_BARS = (
+    ("on_time", "on time", "#228833"),
+    ("early", "early", "#66ccee"),
+    ("late", "late", "#ccbb44"),
+    ("non_simultaneous", "not together", "#aa3377"),
+    ("failed", "failed", "#ee6677"),
+    ("rejected", "rejected", "#bbbbbb"),
+)
+
+
 def write_figures(summary: dict[str, Any], out: Path) -> list[Path]:
-    """The paper's four bar charts."""
+    """The paper's four bar charts and ``delivery_outcomes.png`` (on time / early / late ...).
+
+    Titles name the network. A mean with nothing to average (no deliveries, every request
+    rejected) is not drawn as a 0 bar: the approach's slot says "no deliveries" / "none composed".
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = list(summary["approaches"])
+    rows = summary["approaches"]
+    where = f"{summary['requests']} requests, network {summary.get('network', 'default')}"
     paths = []
     for fname, (key, title, unit) in FIGURES.items():
-        vals = [summary["approaches"][a][key] for a in names]
         fig, ax = plt.subplots(figsize=(7.5, 4.0))
-        bars = ax.bar(names, vals, color="#4477aa")
-        ax.bar_label(bars, fmt="%.4g" if key == "mean_exec_ms" else "%.0f", fontsize=8)
-        ax.set_title(f"{title} ({summary['requests']} requests)")
+        if key == "mean_delivery_s":
+            has = [rows[a]["successful"] > 0 for a in names]
+        elif key == "mean_exec_ms":
+            has = [rows[a].get("rejected", 0) < summary["requests"] for a in names]
+        else:
+            has = [True] * len(names)
+        xs = [i for i, h in enumerate(has) if h]
+        vals = [float(rows[names[i]][key]) for i in xs]
+        fmt = "%.4g" if key == "mean_exec_ms" else "%.0f"
+        if key == "mean_delivery_s":
+            bars = ax.bar([i - 0.2 for i in xs], vals, 0.4, color="#4477aa", label="successful")
+            ax.bar_label(bars, fmt=fmt, fontsize=7)
+            ot = [(i, rows[names[i]].get("mean_on_time_delivery_s")) for i in xs]
+            shown = [(i, float(v)) for i, v in ot if v is not None]
+            b2 = ax.bar(
+                [i + 0.2 for i, _ in shown],
+                [v for _, v in shown],
+                0.4,
+                color="#228833",
+                label="on time only",
+            )
+            ax.bar_label(b2, fmt=fmt, fontsize=7)
+            if xs:
+                ax.legend(fontsize=8, loc="lower right")
+        else:
+            bars = ax.bar(xs, vals, color="#4477aa")
+            ax.bar_label(bars, fmt=fmt, fontsize=8)
+        top = max(vals, default=1.0) or 1.0
+        ax.set_ylim(0, top * 1.12)
+        if not xs:
+            rejected = min(rows[a].get("rejected", 0) for a in names)
+            ax.text(
+                0.5,
+                0.5,
+                f"no deliveries by any approach ({rejected} of {summary['requests']} requests "
+                "rejected by every approach)",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+                fontsize=9,
+            )
+            ax.set_yticks([])
+        for i, h in enumerate(has):
+            if xs and not h:
+                note = "no deliveries" if key == "mean_delivery_s" else "none composed"
+                ax.text(i, top * 0.05, note, ha="center", va="bottom", rotation=90, fontsize=8)
+        ax.set_xticks(range(len(names)), names)
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        ax.set_title(f"{title}\n({where})", fontsize=10)
         ax.set_ylabel(unit)
-        if key == "mean_exec_ms" and min(vals) > 0:
+        if key == "mean_exec_ms" and vals and min(vals) > 0:
             ax.set_yscale("log")
         ax.tick_params(axis="x", rotation=20)
         fig.tight_layout()
@@ -284,7 +391,32 @@ def write_figures(summary: dict[str, Any], out: Path) -> list[Path]:
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)
+    paths.append(_outcome_figure(summary, where, out, plt))
     return paths
+
+
+def _outcome_figure(summary: dict[str, Any], where: str, out: Path, plt: Any) -> Path:
+    names = list(summary["approaches"])
+    rows = summary["approaches"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    bottom = [0.0] * len(names)
+    for key, label, colour in OUTCOME_BARS:
+        vals = [float(rows[a].get(key, 0)) for a in names]
+        ax.bar(range(len(names)), vals, bottom=bottom, color=colour, label=label)
+        bottom = [b + v for b, v in zip(bottom, vals, strict=True)]
+    for i, a in enumerate(names):
+        ax.text(i, bottom[i], f"{rows[a]['on_time']}", ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(range(len(names)), names)
+    ax.set_ylim(0, max(bottom, default=1.0) * 1.12 or 1.0)
+    ax.set_ylabel("requests")
+    ax.set_title(f"Delivery against the window (label: on time)\n({where})", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.tick_params(axis="x", rotation=20)
+    fig.tight_layout()
+    p = out / "delivery_outcomes.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -365,7 +497,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.monotonic()
     rows = run_experiment(cfg, args.workers, request_progress("composition"))
     wall = time.monotonic() - start
-    summary = summarise(rows, cfg)
+    summary = summarise(rows, cfg, network_label(cfg.network, network_or_default(cfg.network)))
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     write_csv(rows, out / "results.csv")
     extra: dict[str, Any] = {
@@ -382,7 +514,7 @@ def run(args: argparse.Namespace) -> int:
     write_figures(summary, out)
     _print_table(summary, extra["exec_percentiles"])
     print(
-        f"wrote {out}/results.json, results.csv, run.json and 4 figures in {wall:.0f} s",
+        f"wrote {out}/results.json, results.csv, run.json and 5 figures in {wall:.0f} s",
         file=sys.stderr,
     )
     return 0
@@ -396,12 +528,17 @@ def _count(xs: Iterator[str]) -> dict[str, int]:
 
 
 def _print_table(summary: dict[str, Any], pct: dict[str, Any]) -> None:
+    print(f"network {summary.get('network', 'default')}, {summary['requests']} requests")
     print(
-        f"{'approach':<11} {'successful':>10} {'on_time':>8} {'delivery_s':>11} "
-        f"{'mean_ms':>9} {'p50_ms':>9} {'p99_ms':>9}"
+        f"{'approach':<11} {'successful':>10} {'on_time':>8} {'early':>6} {'late':>5} "
+        f"{'delivery_s':>11} {'on_time_s':>10} {'mean_ms':>9} {'p50_ms':>9} {'p99_ms':>9}"
     )
     for a, s in summary["approaches"].items():
+        delivery = f"{s['mean_delivery_s']:.1f}" if s["successful"] else "-"
+        on_time_s = s.get("mean_on_time_delivery_s")
         print(
-            f"{a:<11} {s['successful']:>10} {s['on_time']:>8} {s['mean_delivery_s']:>11.1f} "
+            f"{a:<11} {s['successful']:>10} {s['on_time']:>8} {s.get('early', 0):>6} "
+            f"{s.get('late', 0):>5} {delivery:>11} "
+            f"{'-' if on_time_s is None else f'{on_time_s:.1f}':>10} "
             f"{s['mean_exec_ms']:>9.3f} {pct[a]['p50_ms']:>9.3f} {s['p99_exec_ms']:>9.3f}"
         )
