@@ -218,6 +218,12 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         network = str(p if p.is_absolute() else base / p)
         if not Path(network).is_file():
             raise r.fail("swarm.network", f"no such file {network}")
+        from companion.core.skyway import SkywayError, load_network
+
+        try:
+            load_network(network)  # fully validated: one line naming the file and the problem
+        except SkywayError as exc:
+            raise r.fail("swarm.network", str(exc)) from None
     profile = r.text(sw, "profile", "swarm.profile", "paper")
     if profile not in PROFILES:
         raise r.fail("swarm.profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
