@@ -181,8 +181,23 @@ def _build(args: argparse.Namespace) -> int:
     for step in steps:
         print(f"adapted: {step}")
     _print_quality(quality)
+    joins = [x for _, _, x in net.segments if not used.min_segment_m <= x <= used.max_segment_m]
+    if joins:
+        print(
+            f"joins          {len(joins)} segments outside the band join parts the band left "
+            f"apart (up to {max(joins):.0f} m)"
+        )
     for w in degeneracy_warnings(quality):
         log.warning("warning: %s", w)
+    long_joins = [x for x in joins if x > used.max_segment_m]
+    if long_joins:
+        log.warning(
+            "warning: %d disconnected parts joined by links longer than the band's %.0f m "
+            "(up to %.0f m)",
+            len(long_joins),
+            used.max_segment_m,
+            max(long_joins),
+        )
     return 0
 
 
@@ -248,8 +263,9 @@ def _info(args: argparse.Namespace) -> int:
             "the most loaded drone's healthy range at the landing reserve)"
         )
         print(
-            f"segments beyond range {quality.segments_beyond_range} (range {quality.range_m:.0f} m "
-            f"at {quality.range_payload_kg:g} kg, longest segment {quality.segment_max_m:.0f} m)"
+            f"beyond range   {quality.segments_beyond_range} segments (drone range "
+            f"{quality.range_m:.0f} m at {quality.range_payload_kg:g} kg, healthy, landing reserve "
+            f"and take-off/landing included; longest segment {quality.segment_max_m:.0f} m)"
         )
         for w in degeneracy_warnings(quality):
             log.warning("warning: %s", w)

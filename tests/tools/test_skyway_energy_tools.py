@@ -33,7 +33,7 @@ def test_info_reports_stop_share(capsys: pytest.CaptureFixture[str]) -> None:
     share = float(line.split("stop")[1].split("%")[0])
     assert share >= 50.0
     assert "unservable                         0.0 % (0 requests" in out
-    assert "segments beyond range 0 (range 3639 m at 1.5 kg" in out
+    assert "beyond range   0 segments (drone range 3639 m at 1.5 kg" in out
 
 
 def test_info_reports_unservable_and_warns(
@@ -46,7 +46,7 @@ def test_info_reports_unservable_and_warns(
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if x.startswith("  unservable"))
     assert 0.0 < float(line.split()[1]) < 100.0
-    assert "segments beyond range 1 " in out
+    assert "beyond range   1 segments" in out
     assert any("beyond the drone's" in r.getMessage() for r in caplog.records)
 
 
@@ -183,3 +183,24 @@ def test_energy_curve(tmp_path: Path) -> None:
 def test_energy_bad_profile(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert energy.main(["curve", "--profile", "nope", "--out", str(tmp_path / "x.png")]) == 2
     assert "unknown drone profile" in capsys.readouterr().err
+
+
+@needs_data
+def test_quanzhou_fixed_band_is_degenerate_and_auto_fixes_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    fixed, auto = tmp_path / "fixed.json", tmp_path / "auto.json"
+    assert (
+        skyway.main(["build", "--source", "quanzhou", "--band", "fixed", "--out", str(fixed)]) == 0
+    )
+    warned = " | ".join(r.getMessage() for r in caplog.records)
+    assert "disconnected parts joined by links longer" in warned and "cannot be served" in warned
+    caplog.clear()
+    assert skyway.main(["build", "--source", "quanzhou", "--out", str(auto)]) == 0
+    out = capsys.readouterr().out
+    assert "adapted: uniform sample had" in out
+    net = load_network(auto)
+    assert max(s[2] for s in net.segments) <= 3500.0
+    assert net.provenance["params"]["sampling"] == "connected"
+    line = next(x for x in out.splitlines() if x.startswith("unservable") and "of 1700" in x)
+    assert int(line.split()[1]) < 0.02 * 1700
