@@ -196,6 +196,7 @@ def test_quanzhou_fixed_band_is_degenerate_and_auto_fixes_it(
     warned = " | ".join(r.getMessage() for r in caplog.records)
     assert "disconnected parts joined by links longer" in warned and "cannot be served" in warned
     caplog.clear()
+    capsys.readouterr()
     assert skyway.main(["build", "--source", "quanzhou", "--out", str(auto)]) == 0
     out = capsys.readouterr().out
     assert "adapted: uniform sample had" in out
