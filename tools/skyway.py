@@ -237,6 +237,8 @@ def _info(args: argparse.Namespace) -> int:
     recharge = sum(needs_recharge(net, profile, r) for r in reqs)
     via = sum(h > 1 for h in hops)
     print(f"network        {args.network or 'default (embedded Manhattan 208)'}")
+    if net.name:
+        print(f"name           {net.name}")
     print(f"nodes          {len(net.nodes)}")
     print(f"segments       {len(net.segments)} (undirected)")
     print(f"segment length {_fmt_stats(lengths, ' m')}")

@@ -368,9 +368,10 @@ def _sample_nodes(street: nx.Graph, params: BuildParams, rng: random.Random) -> 
         if not connected or len(left) == len(candidates):
             break
         candidates = left
+    within = f", each within {params.max_segment_m:.0f} m of another" if connected else ""
     raise SkywayError(
-        f"street network too small for {params.n_nodes} nodes {params.min_spacing_m:.0f} m apart "
-        f"(found {len(chosen)})"
+        f"street network too small for {params.n_nodes} nodes {params.min_spacing_m:.0f} m apart"
+        f"{within} (found {len(chosen)}; try fewer --nodes or a smaller --min-spacing-m)"
     )
 
 

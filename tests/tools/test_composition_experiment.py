@@ -194,7 +194,10 @@ def test_an_approach_without_deliveries_gets_a_note_not_a_bar(tmp_path: Path) ->
     none = {**ok, "successful": 0, "on_time": 0, "early": 0, "failed": 2}
     none.update(mean_delivery_s=0.0, mean_on_time_delivery_s=None)
     doc = {"requests": 2, "network": "Test city", "approaches": {"heuristic": ok, "greedy": none}}
-    delivery = _figures(doc, tmp_path)["delivery_time.png"]
+    axes = _figures(doc, tmp_path)
+    delivery = axes["delivery_time.png"]
+    execution = axes["execution_time.png"]
+    assert execution.get_yscale() == "log" and 0 < execution.get_ylim()[0] < 1.0
     heights = sorted(round(p.get_height()) for p in delivery.patches if isinstance(p, Rectangle))
     assert heights == [95, 150]  # heuristic's two bars (all, on time); nothing for greedy
     assert "no deliveries" in " ".join(t.get_text() for t in delivery.texts)

@@ -361,7 +361,6 @@ def write_figures(summary: dict[str, Any], out: Path) -> list[Path]:
             bars = ax.bar(xs, vals, color="#4477aa")
             ax.bar_label(bars, fmt=fmt, fontsize=8)
         top = max(vals, default=1.0) or 1.0
-        ax.set_ylim(0, top * 1.12)
         if not xs:
             rejected = min(rows[a].get("rejected", 0) for a in names)
             ax.text(
@@ -385,6 +384,9 @@ def write_figures(summary: dict[str, Any], out: Path) -> list[Path]:
         ax.set_ylabel(unit)
         if key == "mean_exec_ms" and vals and min(vals) > 0:
             ax.set_yscale("log")
+            ax.set_ylim(min(vals) / 2.0, top * 2.5)
+        else:
+            ax.set_ylim(0, top * 1.12)
         ax.tick_params(axis="x", rotation=20)
         fig.tight_layout()
         p = out / fname
