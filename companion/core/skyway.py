@@ -2,7 +2,11 @@
 
 A skyway network is built from a real street network (road intersections stand in for the
 buildings whose rooftops carry charging pads), stored as a small deterministic JSON file, and
-loaded as an immutable :class:`SkywayNetwork` with a cached ``networkx.Graph`` view.
+loaded as an immutable :class:`SkywayNetwork` with a cached ``networkx.Graph`` view. Every file
+is validated when loaded (:func:`validate_network`). Your own rooftops and segments:
+:func:`make_network`; your own city's streets: :mod:`companion.core.street_graph` then
+:func:`build_skyway` (or :func:`companion.core.skyway_quality.auto_build`, which adapts the
+segment band to the city and the drone's range).
 
 Examples
 --------
