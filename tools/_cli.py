@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -25,21 +24,24 @@ class SubcommandModule(Protocol):
 
 
 def request_progress(label: str, every_s: float = 2.0) -> Callable[[int, int], None]:
-    """A ``progress(done, total)`` callback that prints ``label: done/total requests (pct%)
-    elapsed s`` to stderr at most every ``every_s`` seconds, and always at the end."""
-    start = time.monotonic()
-    last = [0.0]
+    """A ``progress(done, total)`` callback drawing ``companion.cli_progress``'s bar on stderr
+    (``label``, done/total requests, elapsed, ETA; on a non-terminal a plain line at most every
+    ``every_s`` seconds). The bar is created on the first call and closed when ``done`` reaches
+    ``total``."""
+    from companion.cli_progress import Progress
+
+    bar: dict[int, Progress] = {}
 
     def progress(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done == total or now - last[0] >= every_s:
-            last[0] = now
-            print(
-                f"{label}: {done}/{total} requests ({100 * done // max(total, 1)}%) "
-                f"{now - start:.0f} s",
-                file=sys.stderr,
-                flush=True,
-            )
+        p = bar.get(total)
+        if p is None:
+            for old in bar.values():
+                old.close()
+            bar.clear()
+            p = bar[total] = Progress(total, label, unit="requests", every_s=every_s)
+        p.update(done)
+        if done >= total:
+            p.close()
 
     return progress
 
