@@ -157,19 +157,26 @@ class LatestPrediction:
     t_s: float
 
 
-def predict_latest(
-    predictor: Predictor, vectors: Sequence[FeatureVector]
-) -> LatestPrediction | None:
-    """Prediction from the last :data:`PREDICT_WINDOW` cruise vectors (None without any)."""
+def cruise_window(vectors: Sequence[FeatureVector]) -> list[FeatureVector]:
+    """The last :data:`PREDICT_WINDOW` cruise vectors of ``vectors``, oldest first (the window
+    :func:`predict_latest` predicts from)."""
     picked: list[FeatureVector] = []
     for v in reversed(vectors):
         if bool(cruise_mask(np.asarray(v.values, dtype=np.float64)[None, :])[0]):
             picked.append(v)
             if len(picked) == PREDICT_WINDOW:
                 break
+    picked.reverse()
+    return picked
+
+
+def predict_latest(
+    predictor: Predictor, vectors: Sequence[FeatureVector]
+) -> LatestPrediction | None:
+    """Prediction from the last :data:`PREDICT_WINDOW` cruise vectors (None without any)."""
+    picked = cruise_window(vectors)
     if not picked:
         return None
-    picked.reverse()
     out = predictor.predict_history(History.unlabelled(picked))
     last = picked[-1].t_s
     ttf = [float(out[i, 0]) - (last - v.t_s) for i, v in enumerate(picked)]

@@ -41,7 +41,13 @@ import numpy as np
 import torch
 from pymavlink.dialects.v20 import common as mavlink2
 
-from companion.app.learning import HEALTHY_TTF_S, FlightLabel, labelled, predict_latest
+from companion.app.learning import (
+    HEALTHY_TTF_S,
+    FlightLabel,
+    cruise_window,
+    labelled,
+    predict_latest,
+)
 from companion.app.mission import MissionLeader, ModelPrediction
 from companion.app.pilot import Pilot, Stage
 from companion.app.protocol import (
@@ -88,6 +94,7 @@ from companion.fl.round import (
 )
 from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import PeerLink
+from companion.link import gcs_names
 from companion.link.codec import EndpointConfig, MessageReceived
 from companion.link.commands import CommandFailed
 from companion.link.endpoints import parse_endpoint
@@ -238,6 +245,8 @@ class Companion:
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
         self.last_prediction: tuple[float, float, float] | None = None
+        self.last_ood_z: float | None = None
+        """RMS z-score of the last prediction's window against the model's training data."""
         self.plan: Plan = self.mission.initial_plan(0)
         self.statuses: dict[int, Status] = {}
         self.status_wall: dict[int, float] = {}
@@ -420,6 +429,8 @@ class Companion:
         if p is None or origin is None:
             return None
         self.last_prediction = (p.ttf_s, p.uptime_s, origin + p.t_s)
+        with contextlib.suppress(ValueError):  # distance from the training data, same window
+            self.last_ood_z = model.feature_distance_z(cruise_window(self.vectors))
         return self.last_prediction
 
     def _energy_sample(self) -> None:
@@ -893,6 +904,8 @@ class Companion:
         values["DLS"] = dls_v
         values["SLS"] = sls_v
         values["SPEED_CMD"] = self.pilot.commanded_m_s or 0.0
+        if self.last_ood_z is not None:  # inf (nothing the model knows measured) -> 999
+            values[gcs_names.KEY_OOD] = min(self.last_ood_z, 999.0)
         self._send_gcs(
             mavlink2.MAVLink_heartbeat_message(
                 mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3

@@ -14,6 +14,9 @@ Interface (units: seconds)
 ``predictor.train(old, new=None, weight=1.0, epochs=..., epoch_offset=0) -> TrainResult``
     Weighted continual training: the rows of ``new`` count ``weight`` times (a sample weight,
     exactly equivalent to the paper's repetition; ``duplicate=True`` repeats rows instead).
+``predictor.feature_distance_z(window) -> float``
+    RMS z-score of the window's measured features against the training statistics (how far
+    the telemetry is from the training data; see ``gcs_names.OOD_WARN_Z``).
 ``predictor.predict(window) -> Prediction``
     ``window``: the latest :class:`~companion.features.pipeline.FeatureVector` objects of the
     current flight, oldest first; the prediction is for the last one ("now").
@@ -357,6 +360,29 @@ class Predictor:
         h = History.unlabelled(list(window)[-1:])
         row = self.predict_history(h)[-1]
         return Prediction(float(row[0]), float(row[1]))
+
+    def feature_distance_z(self, window: Sequence[FeatureVector]) -> float:
+        """Distance of ``window`` from the training distribution, in training standard deviations.
+
+        The root mean square of the z-scores (this predictor's stored standardiser) over every
+        *measured* value of the window: features present in a vector and observed in training;
+        missing values and features the model never saw do not count. Around 1 for telemetry like
+        the training data; above :data:`companion.link.gcs_names.OOD_WARN_Z` the prediction is
+        outside the model's domain. ``inf`` when none of the model's features is measured.
+
+        Raises
+        ------
+        PredictorError
+            ``window`` is empty.
+        """
+        if not window:
+            raise PredictorError("feature_distance_z needs at least one feature vector")
+        _, x = stack(list(window))
+        z, mask = self.standardiser.transform(x)
+        n = float(mask.sum())
+        if n == 0:
+            return math.inf
+        return float(np.sqrt(float((z * z * mask).sum()) / n))
 
     # -- weights ------------------------------------------------------------------------------
     def get_weights(self) -> list[FloatArray]:
