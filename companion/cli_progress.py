@@ -101,7 +101,8 @@ class Progress:
         self.clock = clock
         self.done = 0.0
         self._start = clock()
-        self._last_draw: float | None = None
+        self._last_draw: float | None = None if enabled and _isatty(self.stream) else self._start
+        """Plain lines start ``every_s`` after the start: a quick job prints only its last."""
         self._drawn_done: float | None = None
         self._rich: RichProgress | None = None
         self._task: TaskID | None = None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -30,14 +31,18 @@ def _positive(text: str) -> float:
     return value
 
 
-def _rate(text: str) -> float | None:
-    if text.lower() == "max":
+def parse_rate(text: str) -> float | None:
+    """``--rate``: ``max`` (``None``: as fast as possible) or a positive, finite multiple of real
+    time; raises :class:`CliError` (one line) otherwise."""
+    if text.strip().lower() == "max":
         return None
     try:
-        return _positive(text)
-    except argparse.ArgumentTypeError:
-        msg = f"rate must be 1, 10, max or a positive number: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise CliError(f"--rate must be max or a positive number (x real time), got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,12 +79,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="replay a recorded tlog through the monitor's state, report and plot it",
         description=(
             "Replay a tlog (QGroundControl, MAVProxy, Mission Planner or our own) through the "
-            "same reducer as the monitor; optionally forward it, predict, report and plot."
+            "same reducer as the monitor; optionally forward it, predict, report and plot. "
+            "With only --report/--plot it runs as fast as possible with a progress bar on "
+            "stderr; with --forward or the view shown it plays in real time unless --rate says "
+            "otherwise."
         ),
     )
     rep.add_argument("file", type=Path, metavar="FILE.tlog")
     rep.add_argument(
-        "--rate", type=_rate, default=1.0, help="1, 10 (x real time) or max (default 1)"
+        "--rate",
+        metavar="X|max",
+        help=(
+            "playback speed: a positive multiple of real time (1, 10, 0.5 ...) or max (as fast "
+            "as possible); default max, or 1 with --forward or when the view is shown"
+        ),
     )
     rep.add_argument("--forward", metavar="URL", help="re-send the frames, e.g. udpout:HOST:PORT")
     rep.add_argument(
@@ -91,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--show", action="store_true", help="show the monitor view even with --report/--plot"
     )
     rep.add_argument("--plain", action="store_true", help="show the view as plain text")
+    rep.add_argument(
+        "--no-progress", action="store_true", help="no progress bar on stderr (also with -q)"
+    )
     return parser
 
 
@@ -183,8 +199,10 @@ def _run_record(args: argparse.Namespace) -> int:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
+    from companion.cli_progress import progress
     from groundlink.replay import ReplaySession, replay, write_plot, write_report
 
+    rate_given = parse_rate(args.rate) if args.rate is not None else None
     path: Path = args.file
     if not path.is_file():
         raise CliError(f"no such tlog: {path}")
@@ -200,21 +218,15 @@ def _run_replay(args: argparse.Namespace) -> int:
         predictor = load_companion_predictor()
     session = ReplaySession(predictor=predictor)
     show = args.show or (args.report is None and args.plot is None)
+    # Real time only when someone watches (the view) or listens (--forward); else max.
+    rate = rate_given if args.rate is not None else (1.0 if show or forward else None)
     started = time.monotonic()
-
-    def progress(state: FleetState) -> None:
-        print(
-            f"groundlink replay: {state.summary.messages} messages, "
-            f"log t={session.timeline_s:.0f} s",
-            file=sys.stderr,
-            flush=True,
-        )
 
     if show and _use_tui(args.plain):
         from groundlink.monitor.app import MonitorApp
 
         async def source() -> None:
-            await replay(session, data, rate=args.rate, forward=forward)
+            await replay(session, data, rate=rate, forward=forward)
 
         app = MonitorApp(session.reducer, source=source, state_fn=session.state)
         app.run()
@@ -222,19 +234,33 @@ def _run_replay(args: argparse.Namespace) -> int:
             raise CliError(str(app.source_error))
         wall_s = time.monotonic() - started
     else:
-        display = _print_state if show else progress
-        period = 1.0 if show else 5.0
-        wall_s = asyncio.run(
-            replay(
-                session,
-                data,
-                rate=args.rate,
-                forward=forward,
-                display=display,
-                display_period_s=period,
+        quiet = args.no_progress or bool(getattr(args, "quiet", False))
+        with progress(
+            len(data), f"replay {path.name}", unit="B", enabled=not show and not quiet
+        ) as advance:
+            done = [0]
+
+            def on_progress(n: int) -> None:
+                advance(n - done[0])
+                done[0] = n
+
+            wall_s = asyncio.run(
+                replay(
+                    session,
+                    data,
+                    rate=rate,
+                    forward=forward,
+                    display=_print_state if show else None,
+                    display_period_s=1.0,
+                    progress=on_progress,
+                )
             )
-        )
     report = session.report(source=str(path), wall_s=wall_s)
+    if predictor is not None:
+        from companion.link.gcs_names import OOD_WARN_Z
+
+        for line in session.domain_warnings(OOD_WARN_Z):
+            print(f"groundlink replay: {line}", file=sys.stderr)
     if args.report is not None:
         args.report.parent.mkdir(parents=True, exist_ok=True)
         write_report(report, args.report)
@@ -242,9 +268,11 @@ def _run_replay(args: argparse.Namespace) -> int:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
         write_plot(session, args.plot, title=path.name)
     m = report["messages"]
+    pace = "max" if rate is None else f"{rate:g}x"
     print(
         f"groundlink replay: {m['total']} messages, {len(m['by_type'])} types, "
-        f"{m['bad_bytes']} bad bytes, {report['duration_s']:.1f} s of log in {wall_s:.2f} s"
+        f"{m['bad_bytes']} bad bytes, {report['duration_s']:.1f} s of log in {wall_s:.2f} s "
+        f"(rate {pace})"
         + (f"; report -> {args.report}" if args.report else "")
         + (f"; plot -> {args.plot}" if args.plot else ""),
         file=sys.stderr,

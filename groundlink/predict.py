@@ -9,6 +9,7 @@ imported only when ``--predict`` is asked for.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -33,6 +34,56 @@ class PredictionPoint:
     """Seconds since the start of the log."""
     ttf_s: float
     uptime_s: float
+    ood_z: float | None = None
+    """Distance of the window from the model's training data (RMS z-score; ``inf`` when none of
+    the model's features is measured; ``None`` when not computed)."""
+    in_domain: bool | None = None
+    """``False`` when the telemetry is outside the model's domain (see :class:`Domain`)."""
+    reason: str = ""
+    """Why the prediction is outside the domain ("" inside it)."""
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Is a window inside the model's training domain? ``(ood_z, in_domain, reason)``.
+
+    Parameters
+    ----------
+    distance
+        Window -> RMS z-score (``Predictor.feature_distance_z``).
+    warn_z
+        Distances above this are outside the domain (``gcs_names.OOD_WARN_Z``).
+    speed
+        Optional window -> horizontal speed (m/s) of its last vector (``None`` if unknown).
+    min_speed_m_s
+        Below it the vehicle is not flying a cruise, where the companion never predicts
+        (``companion.app.learning.CRUISE_MIN_SPEED_M_S``).
+    """
+
+    distance: Callable[[Sequence[Any]], float]
+    warn_z: float
+    speed: Callable[[Sequence[Any]], float | None] | None = None
+    min_speed_m_s: float = 0.0
+
+    def check(self, window: Sequence[Any]) -> tuple[float, bool, str]:
+        """``(ood_z, in_domain, reason)`` of ``window`` (oldest first)."""
+        z = float(self.distance(window))
+        if not math.isfinite(z):
+            return z, False, "none of the model's features is measured"
+        if z > self.warn_z:
+            return z, False, "far from the training data"
+        if self.speed is not None:
+            v = self.speed(window)
+            if v is not None and v < self.min_speed_m_s:
+                return (
+                    z,
+                    False,
+                    (
+                        f"not flying: horizontal speed below {self.min_speed_m_s:g} m/s, "
+                        "where the model has no training data"
+                    ),
+                )
+        return z, True, ""
 
 
 class FlightPredictor(Protocol):
@@ -61,6 +112,9 @@ class WindowPredictor:
         How many recent vectors to pass to ``predict``.
     origin_s
         Time 0 of the reported ``t_s`` (default: the first frame's time).
+    domain
+        Optional check of each window against the model's training domain (fills
+        :attr:`PredictionPoint.ood_z`, ``in_domain`` and ``reason``).
     """
 
     def __init__(
@@ -70,11 +124,13 @@ class WindowPredictor:
         *,
         history_n: int = 10,
         origin_s: float | None = None,
+        domain: Domain | None = None,
     ) -> None:
         self._make_window = make_window
         self._predict = predict
         self._history_n = history_n
         self._origin_s = origin_s
+        self._domain = domain
         self._windows: dict[int, Any] = {}
         self._history: dict[int, list[Any]] = {}
         self.errors = 0
@@ -117,8 +173,12 @@ class WindowPredictor:
         for vec in vectors:
             history.append(vec)
             del history[: -self._history_n]
+            recent = list(history)
             try:
-                ttf, uptime = self._predict(list(history))
+                ttf, uptime = self._predict(recent)
+                ood_z, in_domain, reason = (
+                    self._domain.check(recent) if self._domain is not None else (None, None, "")
+                )
             except Exception:
                 self.errors += 1
                 continue
@@ -126,7 +186,11 @@ class WindowPredictor:
             t_abs = (origin + float(vec.t_s)) if origin is not None else now_s
             base = self._origin_s if self._origin_s is not None else 0.0
             t_s = (t_abs - base) if t_abs is not None else float(vec.t_s)
-            out.append(PredictionPoint(sysid, round(t_s, 3), float(ttf), float(uptime)))
+            out.append(
+                PredictionPoint(
+                    sysid, round(t_s, 3), float(ttf), float(uptime), ood_z, in_domain, reason
+                )
+            )
         return out
 
 
@@ -150,9 +214,23 @@ def load_companion_predictor() -> FlightPredictor:
         msg = f"--predict: cannot load the shipped predictor: {exc}"
         raise PredictUnavailableError(msg) from exc
     history_n = int(getattr(predictor_mod, "WINDOW_N", 10))
+    gcs_names = importlib.import_module("companion.link.gcs_names")
+    learning = importlib.import_module("companion.app.learning")
+    i_n, i_e = pipeline.IDX["vel_n_m_s"], pipeline.IDX["vel_e_m_s"]
 
     def predict(window: Sequence[Any]) -> tuple[float, float]:
         p = model.predict(window)
         return float(p.ttf_s), float(p.uptime_s)
 
-    return WindowPredictor(pipeline.FeatureWindow, predict, history_n=history_n)
+    def speed(window: Sequence[Any]) -> float | None:
+        values = window[-1].values
+        v = math.hypot(values[i_n], values[i_e])
+        return v if math.isfinite(v) else None
+
+    domain = Domain(
+        model.feature_distance_z,
+        float(gcs_names.OOD_WARN_Z),
+        speed,
+        float(learning.CRUISE_MIN_SPEED_M_S),
+    )
+    return WindowPredictor(pipeline.FeatureWindow, predict, history_n=history_n, domain=domain)

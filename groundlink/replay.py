@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,11 +23,17 @@ from typing import Any, Final
 
 from groundlink.fleet import FleetConfig, FleetReducer, FleetState
 from groundlink.link import Endpoint, Link, open_link
+from groundlink.mavcodec import MESSAGE_IDS
 from groundlink.predict import FlightPredictor, PredictionPoint
-from groundlink.tlog import Frame, TlogCounts, iter_tlog
+from groundlink.tlog import TIMESTAMP_LEN, Frame, TlogCounts, iter_tlog
 
 MAX_GAP_S: Final = 5.0
 SAMPLE_PERIOD_S: Final = 1.0
+BATTERY_MSGIDS: Final = frozenset({MESSAGE_IDS["SYS_STATUS"], MESSAGE_IDS["BATTERY_STATUS"]})
+OOD_WARN_SHARE: Final = 0.1
+"""A system gets the out-of-domain warning when at least this share of its predictions is
+outside the model's domain."""
+PROGRESS_EVERY_FRAMES: Final = 1024
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,17 @@ class Sample:
     groundspeed_m_s: float | None
     airspeed_m_s: float | None
     altitude_m: float | None
+
+
+@dataclass(frozen=True)
+class BatteryPoint:
+    """One vehicle's battery after one SYS_STATUS / BATTERY_STATUS message (the one series the
+    report's start/end/minimum and the plot both read)."""
+
+    sysid: int
+    t_s: float
+    battery_pct: float | None
+    battery_v: float | None
 
 
 class ReplaySession:
@@ -60,6 +78,7 @@ class ReplaySession:
         self.predictor = predictor
         self.counts = TlogCounts()
         self.samples: list[Sample] = []
+        self.battery: list[BatteryPoint] = []
         self.predictions: list[PredictionPoint] = []
         self.origin_s: float | None = None
         self.timeline_s = 0.0
@@ -83,6 +102,8 @@ class ReplaySession:
                 self.timeline_s += gap if gap < MAX_GAP_S else MAX_GAP_S
         self._prev_s = now_s
         self.reducer.apply(frame, now_s)
+        if frame.msgid in BATTERY_MSGIDS:
+            self._battery(frame.sysid, now_s)
         if self.predictor is not None:
             points = self.predictor.feed(frame, now_s)
             if points:
@@ -100,6 +121,65 @@ class ReplaySession:
             self._sample(self._prev_s)
         if self.predictor is not None:
             self.predictions.extend(self.predictor.finish())
+
+    def _battery(self, sysid: int, now_s: float) -> None:
+        for s in self.reducer.snapshot(now_s).systems:
+            if s.sysid == sysid:
+                if s.is_gcs or (s.battery_pct is None and s.battery_v is None):
+                    return
+                point = BatteryPoint(sysid, round(self.timeline_s, 3), s.battery_pct, s.battery_v)
+                self.battery.append(point)
+                return
+
+    def battery_summary(self, sysid: int) -> dict[str, float | None]:
+        """Start, end and minimum battery % and V of ``sysid`` from :attr:`battery`."""
+        rows = [b for b in self.battery if b.sysid == sysid]
+        pct = [b.battery_pct for b in rows if b.battery_pct is not None]
+        volts = [b.battery_v for b in rows if b.battery_v is not None]
+        return {
+            "start_pct": pct[0] if pct else None,
+            "end_pct": pct[-1] if pct else None,
+            "min_pct": min(pct) if pct else None,
+            "start_v": volts[0] if volts else None,
+            "end_v": volts[-1] if volts else None,
+            "min_v": min(volts) if volts else None,
+        }
+
+    def domain_summary(self) -> dict[int, dict[str, Any]]:
+        """Per system: how far its telemetry was from the predictor's training data."""
+        out: dict[int, dict[str, Any]] = {}
+        for sid in sorted({p.sysid for p in self.predictions}):
+            rows = [p for p in self.predictions if p.sysid == sid and p.in_domain is not None]
+            if not rows:
+                continue
+            zs = sorted(p.ood_z for p in rows if p.ood_z is not None)
+            outside = [p for p in rows if not p.in_domain]
+            finite = [z for z in zs if math.isfinite(z)]
+            out[sid] = {
+                "predictions": len(rows),
+                "out_of_domain": len(outside),
+                "out_of_domain_pct": round(100.0 * len(outside) / len(rows), 1),
+                "ood_z_median": _round_z(finite[len(finite) // 2]) if finite else None,
+                "ood_z_max": _round_z(zs[-1]) if zs else None,
+                "in_domain": len(outside) < OOD_WARN_SHARE * len(rows),
+                "reason": _commonest_reason(outside),
+            }
+        return out
+
+    def domain_warnings(self, warn_z: float) -> list[str]:
+        """One line per system whose telemetry is outside the predictor's training data."""
+        lines = []
+        for sid, d in self.domain_summary().items():
+            if d["in_domain"]:
+                continue
+            med = d["ood_z_median"]
+            dist = f"median distance {med:.1f} z" if med is not None else "no feature measured"
+            lines.append(
+                f"warning: system {sid}: telemetry outside the predictor's training data in "
+                f"{d['out_of_domain']} of {d['predictions']} predictions ({d['reason']}; "
+                f"{dist}, threshold {warn_z:g} z): its predictions are unreliable"
+            )
+        return lines
 
     def _sample(self, now_s: float) -> None:
         t = round(self.timeline_s, 3)
@@ -136,14 +216,7 @@ class ReplaySession:
                 "modes_seen": list(s.modes_seen),
                 "messages": s.messages,
                 "link_loss_pct": round(s.link_loss_pct, 3),
-                "battery": {
-                    "start_pct": s.battery_start_pct,
-                    "end_pct": s.battery_pct,
-                    "min_pct": s.battery_min_pct,
-                    "start_v": s.battery_start_v,
-                    "end_v": s.battery_v,
-                    "min_v": s.battery_min_v,
-                },
+                "battery": self.battery_summary(s.sysid),
             }
         out: dict[str, Any] = {
             "source": source,
@@ -170,10 +243,30 @@ class ReplaySession:
             }
         if self.predictor is not None:
             out["predictions"] = [
-                {"sysid": p.sysid, "t_s": p.t_s, "ttf_s": p.ttf_s, "uptime_s": p.uptime_s}
+                {
+                    "sysid": p.sysid,
+                    "t_s": p.t_s,
+                    "ttf_s": p.ttf_s,
+                    "uptime_s": p.uptime_s,
+                    "ood_z": _round_z(p.ood_z),
+                    "in_domain": p.in_domain,
+                }
                 for p in self.predictions
             ]
+            out["prediction_domain"] = {str(k): v for k, v in self.domain_summary().items()}
         return out
+
+
+def _round_z(z: float | None) -> float | None:
+    """A distance for JSON: 3 decimals, ``None`` for unknown or infinite."""
+    return round(z, 3) if z is not None and math.isfinite(z) else None
+
+
+def _commonest_reason(points: list[PredictionPoint]) -> str:
+    counts: dict[str, int] = {}
+    for p in points:
+        counts[p.reason] = counts.get(p.reason, 0) + 1
+    return max(counts, key=lambda r: counts[r]) if counts else ""
 
 
 def run_max(session: ReplaySession, data: bytes) -> int:
@@ -196,17 +289,25 @@ async def replay(
     display: Callable[[FleetState], None] | None = None,
     display_period_s: float = 1.0,
     clock: Callable[[], float] = time.monotonic,
+    progress: Callable[[int], None] | None = None,
 ) -> float:
     """Replay ``data`` at ``rate`` x real time (``None`` = max), forwarding and displaying.
 
-    Returns the wall-clock seconds taken.
+    ``progress(bytes_done)`` is called every :data:`PROGRESS_EVERY_FRAMES` frames with the bytes
+    of ``data`` read so far (bad bytes skipped by the reader are not counted until the end) and
+    once with ``len(data)`` at the end. Returns the wall-clock seconds taken.
     """
     link: Link | None = await open_link(forward) if forward is not None else None
     start = clock()
     next_display = start + display_period_s
+    done_bytes = 0
     try:
         for i, frame in enumerate(session.frames(data)):
             t_log = session.step(frame)
+            if progress is not None:
+                done_bytes += TIMESTAMP_LEN + len(frame.raw)
+                if i % PROGRESS_EVERY_FRAMES == 0:
+                    progress(done_bytes)
             if rate is not None:
                 delay = start + t_log / rate - clock()
                 if delay > 0:
@@ -221,6 +322,8 @@ async def replay(
                 next_display += display_period_s
                 display(session.state())
         session.finish()
+        if progress is not None:
+            progress(len(data))
         if link is not None:
             await link.drain()
             await asyncio.sleep(0)
@@ -242,8 +345,49 @@ def _legend(ax: Any, loc: str) -> None:
         ax.legend(loc=loc, fontsize=7)
 
 
+def _nan(v: float | None) -> float:
+    return v if v is not None else float("nan")
+
+
+def _no_data(ax: Any, text: str) -> None:
+    """Say so on an axis that has nothing to draw (instead of an empty, scaled axis)."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
+    ax.set_yticks([])
+
+
+def _ood_runs(points: list[PredictionPoint]) -> list[tuple[float, float]]:
+    """(start, end) log times of consecutive out-of-domain predictions."""
+    runs: list[tuple[float, float]] = []
+    for p in points:
+        if p.in_domain is not False:
+            continue
+        if runs and p.t_s - runs[-1][1] <= 1.5 * SAMPLE_PERIOD_S:
+            runs[-1] = (runs[-1][0], p.t_s)
+        else:
+            runs.append((p.t_s, p.t_s))
+    return runs
+
+
+def plot_title(session: ReplaySession, name: str) -> str:
+    """``name``, its vehicles and log length (the figure's title)."""
+    state = session.state()
+    vehicles = ", ".join(
+        f"sys {s.sysid} {s.vehicle_type or '?'} ({s.autopilot or '?'})"
+        for s in state.systems
+        if not s.is_gcs
+    )
+    head = name or "replay"
+    return f"{head}: {vehicles or 'no vehicle'}, {session.counts.frozen().duration_s:.0f} s of log"
+
+
 def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
-    """Battery, speed and (with predictions) time to failure against log time, as a PNG."""
+    """Battery, speed and (with predictions) time to failure against log time, as a PNG.
+
+    The battery panel draws :attr:`ReplaySession.battery` (every battery message: the series the
+    report's start/end/minimum come from); a panel with nothing to draw says so; predictions
+    outside the model's domain are drawn grey over a hatched band. ``title`` (e.g. the file name)
+    heads the figure with the vehicles and the log length.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -251,46 +395,98 @@ def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
 
     n_axes = 3 if session.predictor is not None else 2
     fig, axes = plt.subplots(n_axes, 1, sharex=True, figsize=(9, 2.6 * n_axes))
-    sysids = sorted({s.sysid for s in session.samples})
     ax_bat, ax_spd = axes[0], axes[1]
-    ax_v = ax_bat.twinx()
+    sysids = sorted({s.sysid for s in session.samples} | {b.sysid for b in session.battery})
+    has_pct = any(b.battery_pct is not None for b in session.battery)
+    has_v = any(b.battery_v is not None for b in session.battery)
+    ax_v = ax_bat.twinx() if has_pct and has_v else ax_bat
     for sid in sysids:
+        bat = [b for b in session.battery if b.sysid == sid]
+        t_b = [b.t_s for b in bat]
+        if has_pct:
+            ax_bat.plot(t_b, [_nan(b.battery_pct) for b in bat], label=f"sys {sid} %")
+        if has_v:
+            volts = [_nan(b.battery_v) for b in bat]
+            style = "--" if has_pct else "-"
+            ax_v.plot(t_b, volts, linestyle=style, linewidth=1.0, label=f"sys {sid} V")
         rows = [s for s in session.samples if s.sysid == sid]
         t = [s.t_s for s in rows]
-        pct = [s.battery_pct if s.battery_pct is not None else float("nan") for s in rows]
-        volts = [s.battery_v if s.battery_v is not None else float("nan") for s in rows]
-        gs = [s.groundspeed_m_s if s.groundspeed_m_s is not None else float("nan") for s in rows]
-        aspd = [s.airspeed_m_s if s.airspeed_m_s is not None else float("nan") for s in rows]
-        ax_bat.plot(t, pct, label=f"sys {sid} %")
-        ax_v.plot(t, volts, linestyle="--", label=f"sys {sid} V")
-        ax_spd.plot(t, gs, label=f"sys {sid} groundspeed")
-        ax_spd.plot(t, aspd, linestyle=":", label=f"sys {sid} airspeed")
-    if not any(s.battery_pct is not None for s in session.samples):
-        ax_bat.text(0.5, 0.5, "no battery % reported", transform=ax_bat.transAxes, ha="center")
-    if session.predictor is not None and not session.predictions:
-        axes[2].text(0.5, 0.5, "no predictions", transform=axes[2].transAxes, ha="center")
-    ax_bat.set_ylabel("battery %")
-    ax_v.set_ylabel("battery V")
-    ax_spd.set_ylabel("speed m/s")
+        if any(s.groundspeed_m_s is not None for s in rows):
+            gs = [_nan(s.groundspeed_m_s) for s in rows]
+            ax_spd.plot(t, gs, label=f"sys {sid} groundspeed")
+        if any(s.airspeed_m_s is not None for s in rows):
+            aspd = [_nan(s.airspeed_m_s) for s in rows]
+            ax_spd.plot(t, aspd, linestyle=":", label=f"sys {sid} airspeed")
+    if has_pct:
+        ax_bat.set_ylabel("battery %")
+        if has_v:
+            ax_v.set_ylabel("battery V")
+            _legend(ax_v, "upper right")
+    elif has_v:
+        ax_bat.set_ylabel("battery V")
+        ax_bat.set_title("battery voltage (no battery % reported)", fontsize=8)
+    else:
+        _no_data(ax_bat, "no battery data in this log (no SYS_STATUS / BATTERY_STATUS values)")
+        ax_bat.set_ylabel("battery")
     _legend(ax_bat, "upper left")
-    _legend(ax_v, "upper right")
+    ax_spd.set_ylabel("speed m/s")
+    if not ax_spd.get_legend_handles_labels()[0]:
+        _no_data(ax_spd, "no speed reported (no VFR_HUD)")
     _legend(ax_spd, "upper right")
     if session.predictor is not None:
-        ax_p = axes[2]
-        for sid in sorted({p.sysid for p in session.predictions}):
-            rows_p = [p for p in session.predictions if p.sysid == sid]
-            ax_p.plot([p.t_s for p in rows_p], [p.ttf_s for p in rows_p], label=f"sys {sid} TTF")
-            ax_p.plot(
-                [p.t_s for p in rows_p],
-                [p.uptime_s for p in rows_p],
-                linestyle="--",
-                label=f"sys {sid} uptime",
-            )
-        ax_p.set_ylabel("predicted s")
-        _legend(ax_p, "upper right")
+        _plot_predictions(session, axes[2])
     axes[-1].set_xlabel("log time (s)")
-    if title:
-        fig.suptitle(title, fontsize=9)
+    fig.suptitle(plot_title(session, title), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _plot_predictions(session: ReplaySession, ax: Any) -> None:
+    ax.set_ylabel("predicted s")
+    if not session.predictions:
+        _no_data(ax, "no predictions")
+        return
+    any_ood = False
+    for sid in sorted({p.sysid for p in session.predictions}):
+        rows = [p for p in session.predictions if p.sysid == sid]
+        t = [p.t_s for p in rows]
+        ttf = [p.ttf_s for p in rows]
+        up = [p.uptime_s for p in rows]
+        inside = [p.in_domain is not False for p in rows]
+        (line,) = ax.plot(
+            t,
+            [v if ok else float("nan") for v, ok in zip(ttf, inside, strict=True)],
+            label=f"sys {sid} TTF",
+        )
+        ax.plot(
+            t,
+            [v if ok else float("nan") for v, ok in zip(up, inside, strict=True)],
+            linestyle="--",
+            color=line.get_color(),
+            label=f"sys {sid} uptime",
+        )
+        if not all(inside):
+            any_ood = True
+            ax.plot(
+                t,
+                [v if not ok else float("nan") for v, ok in zip(ttf, inside, strict=True)],
+                color="0.6",
+            )
+            ax.plot(
+                t,
+                [v if not ok else float("nan") for v, ok in zip(up, inside, strict=True)],
+                color="0.6",
+                linestyle="--",
+            )
+        for a, b in _ood_runs(rows):
+            ax.axvspan(a - 0.5, b + 0.5, facecolor="0.92", edgecolor="0.7", hatch="//", linewidth=0)
+    if any_ood:
+        from matplotlib.patches import Patch
+
+        handles, labels = ax.get_legend_handles_labels()
+        handles.append(Patch(facecolor="0.92", edgecolor="0.7", hatch="//"))
+        labels.append("outside the model's training data (unreliable)")
+        ax.legend(handles, labels, loc="upper right", fontsize=7)
+    else:
+        _legend(ax, "upper right")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -43,3 +44,37 @@ def test_shipped_predictor_or_clear_error(tlog_data_0: Path) -> None:
     preds = session.report()["predictions"]
     assert preds
     assert all(p["ttf_s"] >= 0 and p["uptime_s"] >= 0 for p in preds)
+
+
+def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
+    small_tlog: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The shipped (ALFA fixed-wing) model on a disarmed ArduSub: every prediction unreliable.
+
+    Its RMS z-score is low (a vehicle at rest sits at the middle of the training marginals), so
+    the warning comes from the speed check: the companion never predicts below cruise speed."""
+    pytest.importorskip("companion.predict.predictor")
+    from groundlink.cli import main
+
+    report = tmp_path / "r.json"
+    assert main(["replay", str(small_tlog), "--predict", "--report", str(report)]) == 0
+    err = capsys.readouterr().err
+    warnings = [ln for ln in err.splitlines() if "warning: system" in ln]
+    assert len(warnings) == 1
+    assert "system 1" in warnings[0] and "not flying" in warnings[0]
+    assert "threshold 3 z" in warnings[0] and "unreliable" in warnings[0]
+    data = json.loads(report.read_text())
+    assert data["prediction_domain"]["1"]["in_domain"] is False
+    assert all(p["in_domain"] is False for p in data["predictions"])
+    assert all(isinstance(p["ood_z"], float) for p in data["predictions"])
+
+
+def test_far_telemetry_is_flagged_by_its_distance(tlog_data_0: Path) -> None:
+    pytest.importorskip("companion.predict.predictor")
+    from companion.link.gcs_names import OOD_WARN_Z
+
+    session = ReplaySession(predictor=load_companion_predictor())
+    run_max(session, tlog_data_0.read_bytes())
+    summary = session.domain_summary()[1]
+    assert summary["ood_z_median"] > OOD_WARN_Z  # lin_acc_y 24 standard deviations off
+    assert summary["reason"] == "far from the training data"

@@ -149,10 +149,9 @@ def test_cli_errors_are_one_line(argv: list[str], capsys: pytest.CaptureFixture[
     assert len(err) == 1 and "error:" in err[0]
 
 
-def test_cli_bad_rate_exits_nonzero() -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["replay", "x.tlog", "--rate", "fast"])
-    assert exc.value.code == 2
+def test_cli_bad_rate_exits_nonzero(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["replay", "x.tlog", "--rate", "fast"]) == 2
+    assert "--rate" in capsys.readouterr().err
 
 
 def test_cli_monitor_plain_bounded(capsys: pytest.CaptureFixture[str]) -> None:
