@@ -1,4 +1,4 @@
-"""``python -m tools.bench composer|mock|companion|replay ...``: print measured figures."""
+"""``python -m tools.bench composer|mock|companion|replay|ood ...``: print measured figures."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ SUBCOMMANDS = {
     "mock": "tools.bench.mock",
     "companion": "tools.bench.companion",
     "replay": "tools.bench.replay",
+    "ood": "tools.bench.ood",
 }
 
 if __name__ == "__main__":
