@@ -408,7 +408,22 @@ def write_plot(session: ReplaySession, path: Path, title: str = "") -> None:
         if has_v:
             volts = [_nan(b.battery_v) for b in bat]
             style = "--" if has_pct else "-"
-            ax_v.plot(t_b, volts, linestyle=style, linewidth=1.0, label=f"sys {sid} V")
+            (vline,) = ax_v.plot(t_b, volts, linestyle=style, linewidth=1.0, label=f"sys {sid} V")
+            low = min(
+                (b for b in bat if b.battery_v is not None),
+                key=lambda b: b.battery_v or 0.0,
+                default=None,
+            )
+            if low is not None and low.battery_v is not None:  # the report's min_v
+                ax_v.plot([low.t_s], [low.battery_v], "v", color=vline.get_color(), markersize=4)
+                ax_v.annotate(
+                    f"min {low.battery_v:.4g} V",
+                    (low.t_s, low.battery_v),
+                    textcoords="offset points",
+                    xytext=(6, 0),
+                    fontsize=7,
+                    va="center",
+                )
         rows = [s for s in session.samples if s.sysid == sid]
         t = [s.t_s for s in rows]
         if any(s.groundspeed_m_s is not None for s in rows):
@@ -486,7 +501,7 @@ def _plot_predictions(session: ReplaySession, ax: Any) -> None:
 
         handles, labels = ax.get_legend_handles_labels()
         handles.append(Patch(facecolor="0.92", edgecolor="0.7", hatch="//"))
-        labels.append("outside the model's training data (unreliable)")
-        ax.legend(handles, labels, loc="upper right", fontsize=7)
+        labels.append("outside the model's training data (drawn grey: unreliable)")
+        ax.legend(handles, labels, loc="best", fontsize=7)
     else:
         _legend(ax, "upper right")
