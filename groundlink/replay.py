@@ -34,6 +34,7 @@ OOD_WARN_SHARE: Final = 0.1
 """A system gets the out-of-domain warning when at least this share of its predictions is
 outside the model's domain."""
 PROGRESS_EVERY_FRAMES: Final = 1024
+_MISSING: Final[Any] = object()
 
 
 @dataclass(frozen=True)
@@ -123,13 +124,21 @@ class ReplaySession:
             self.predictions.extend(self.predictor.finish())
 
     def _battery(self, sysid: int, now_s: float) -> None:
-        for s in self.reducer.snapshot(now_s).systems:
-            if s.sysid == sysid:
-                if s.is_gcs or (s.battery_pct is None and s.battery_v is None):
-                    return
-                point = BatteryPoint(sysid, round(self.timeline_s, 3), s.battery_pct, s.battery_v)
-                self.battery.append(point)
+        # The reducer's own per-system record (same package): a full snapshot per battery
+        # message would cost ~15 % of the replay; the snapshot is the fallback.
+        live = getattr(self.reducer, "_systems", {}).get(sysid)
+        pct = getattr(live, "battery_pct", _MISSING)
+        volts = getattr(live, "battery_v", _MISSING)
+        if pct is _MISSING or volts is _MISSING:
+            state = next(
+                (s for s in self.reducer.snapshot(now_s).systems if s.sysid == sysid), None
+            )
+            if state is None or state.is_gcs:
                 return
+            pct, volts = state.battery_pct, state.battery_v
+        if pct is None and volts is None:
+            return
+        self.battery.append(BatteryPoint(sysid, round(self.timeline_s, 3), pct, volts))
 
     def battery_summary(self, sysid: int) -> dict[str, float | None]:
         """Start, end and minimum battery % and V of ``sysid`` from :attr:`battery`."""
