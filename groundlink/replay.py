@@ -302,9 +302,10 @@ async def replay(
 ) -> float:
     """Replay ``data`` at ``rate`` x real time (``None`` = max), forwarding and displaying.
 
-    ``progress(bytes_done)`` is called every :data:`PROGRESS_EVERY_FRAMES` frames with the bytes
-    of ``data`` read so far (bad bytes skipped by the reader are not counted until the end) and
-    once with ``len(data)`` at the end. Returns the wall-clock seconds taken.
+    ``progress(bytes_done)`` is called every :data:`PROGRESS_EVERY_FRAMES` frames (every frame
+    when paced) with the bytes of ``data`` read so far (bad bytes skipped by the reader are not
+    counted until the end) and once with ``len(data)`` at the end. Returns the wall-clock seconds
+    taken.
     """
     link: Link | None = await open_link(forward) if forward is not None else None
     start = clock()
@@ -315,7 +316,7 @@ async def replay(
             t_log = session.step(frame)
             if progress is not None:
                 done_bytes += TIMESTAMP_LEN + len(frame.raw)
-                if i % PROGRESS_EVERY_FRAMES == 0:
+                if rate is not None or i % PROGRESS_EVERY_FRAMES == 0:  # paced: every frame
                     progress(done_bytes)
             if rate is not None:
                 delay = start + t_log / rate - clock()
