@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import logging
 import math
 import sys
 import time
@@ -259,8 +260,8 @@ def _run_replay(args: argparse.Namespace) -> int:
     if predictor is not None:
         from companion.link.gcs_names import OOD_WARN_Z
 
-        for line in session.domain_warnings(OOD_WARN_Z):
-            print(f"groundlink replay: {line}", file=sys.stderr)
+        for line in session.domain_warnings(OOD_WARN_Z):  # one line per system, on stderr
+            logging.getLogger("groundlink.replay").warning("groundlink replay: %s", line)
     if args.report is not None:
         args.report.parent.mkdir(parents=True, exist_ok=True)
         write_report(report, args.report)

@@ -47,7 +47,7 @@ def test_shipped_predictor_or_clear_error(tlog_data_0: Path) -> None:
 
 
 def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
-    small_tlog: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    small_tlog: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     """The shipped (ALFA fixed-wing) model on a disarmed ArduSub: every prediction unreliable.
 
@@ -58,8 +58,7 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
 
     report = tmp_path / "r.json"
     assert main(["replay", str(small_tlog), "--predict", "--report", str(report)]) == 0
-    err = capsys.readouterr().err
-    warnings = [ln for ln in err.splitlines() if "warning: system" in ln]
+    warnings = [r.getMessage() for r in caplog.records if "warning: system" in r.getMessage()]
     assert len(warnings) == 1
     assert "system 1" in warnings[0] and "not flying" in warnings[0]
     assert "threshold 3 z" in warnings[0] and "unreliable" in warnings[0]
