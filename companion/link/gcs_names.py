@@ -75,8 +75,13 @@ UNITS: Final[dict[str, str]] = {
     KEY_WINDOW_END_S: "s",
 }
 
-OOD_WARN_Z: Final = 3.0
-"""RMS z-score above which telemetry is called outside the training distribution."""
+OOD_WARN_Z: Final = 4.0
+"""RMS z-score above which telemetry is called outside the training distribution.
+
+Measured with ``python -m tools.bench ood`` (docs/groundlink.md): held-out real ALFA flights
+never exceed 3.19 (0.2 % of windows above 3); the mock domain's in-flight windows exceed 3 in
+2.2 % (speed changes) and 4 in 0.5 %; the live demo's companions report 2.8-3.2 while charging;
+a real out-of-domain tlog (tlog_data_0) is at 8.3. 4 keeps a margin above all in-domain data."""
 
 # --- NAMED_VALUE_INT event codes ---------------------------------------------------------------
 KEY_EVENT: Final = "EVENT"

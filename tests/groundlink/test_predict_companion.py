@@ -54,6 +54,7 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
     Its RMS z-score is low (a vehicle at rest sits at the middle of the training marginals), so
     the warning comes from the speed check: the companion never predicts below cruise speed."""
     pytest.importorskip("companion.predict.predictor")
+    from companion.link.gcs_names import OOD_WARN_Z
     from groundlink.cli import main
 
     report = tmp_path / "r.json"
@@ -61,7 +62,7 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
     warnings = [r.getMessage() for r in caplog.records if "warning: system" in r.getMessage()]
     assert len(warnings) == 1
     assert "system 1" in warnings[0] and "not flying" in warnings[0]
-    assert "threshold 3 z" in warnings[0] and "unreliable" in warnings[0]
+    assert f"threshold {OOD_WARN_Z:g} z" in warnings[0] and "unreliable" in warnings[0]
     data = json.loads(report.read_text())
     assert data["prediction_domain"]["1"]["in_domain"] is False
     assert all(p["in_domain"] is False for p in data["predictions"])

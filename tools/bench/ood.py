@@ -39,6 +39,10 @@ def _windows(distance: Any, vectors: Sequence[Any], n: int) -> list[float]:
     return [distance(vectors[max(0, i - n + 1) : i + 1]) for i in range(len(vectors))]
 
 
+SHARES_ABOVE = (3.0, 4.0, 5.0)
+"""Thresholds whose exceedance shares are printed next to the configured one."""
+
+
 def _row(name: str, d: Sequence[float], warn_z: float, flagged: float | None = None) -> None:
     import numpy as np
 
@@ -49,9 +53,10 @@ def _row(name: str, d: Sequence[float], warn_z: float, flagged: float | None = N
         return
     q = np.percentile(f, [50, 95, 99]) if f.size else [np.nan] * 3
     flag = f"{flagged:6.1f} %" if flagged is not None else "      -"
+    above = " ".join(f"{100 * np.mean(a > t):5.1f} %" for t in SHARES_ABOVE)
     print(
         f"{name:52s} {a.size:6d} {q[0]:6.2f} {q[1]:6.2f} {q[2]:6.2f} {np.max(a):7.2f}"
-        f" {100 * np.mean(a > warn_z):6.1f} % {flag}"
+        f" {100 * np.mean(a > warn_z):6.1f} % {flag}  {above}"
     )
 
 
@@ -77,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"threshold OOD_WARN_Z = {warn:g} (RMS z-score over the measured features)")
     print(
         f"{'telemetry':52s} {'wins':>6s} {'p50':>6s} {'p95':>6s} {'p99':>6s} {'max':>7s}"
-        f" {'> thr':>8s} {'flagged':>8s}"
+        f" {'> thr':>8s} {'flagged':>8s}  "
+        + " ".join(f"{'> ' + format(t, 'g'):>7s}" for t in SHARES_ABOVE)
     )
 
     def vecs(f: Any) -> list[Any]:
