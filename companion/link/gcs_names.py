@@ -80,7 +80,7 @@ OOD_WARN_Z: Final = 4.0
 
 Measured with ``python -m tools.bench ood`` (docs/groundlink.md): held-out real ALFA flights
 never exceed 3.19 (0.2 % of windows above 3); the mock domain's in-flight windows exceed 3 in
-2.2 % (speed changes) and 4 in 0.5 %; the live demo's companions report 2.8-3.2 while charging;
+2.2 % (speed changes) and 4 in 0.5 %; the live demo's companions report 2.6-3.2 on the pads;
 a real out-of-domain tlog (tlog_data_0) is at 8.3. 4 keeps a margin above all in-domain data."""
 
 # --- NAMED_VALUE_INT event codes ---------------------------------------------------------------
