@@ -4,6 +4,10 @@ The replay only needs :class:`FlightPredictor`; :func:`load_companion_predictor`
 companion's ``companion.features.pipeline.FeatureWindow`` (MAVLink messages -> 1-s feature vectors)
 and ``companion.predict.predictor.load_default_predictor()`` to it. The companion (and torch) is
 imported only when ``--predict`` is asked for.
+
+Each prediction is checked against the model's training domain (:class:`Domain`): the window's
+RMS z-score (``Predictor.feature_distance_z``) above ``gcs_names.OOD_WARN_Z``, or a vehicle not
+flying (horizontal speed below the companion's cruise speed), makes it ``in_domain=False``.
 """
 
 from __future__ import annotations
