@@ -1,5 +1,5 @@
-"""``python -m tools.bench composer|mock|companion|replay ...`` (installed: ``failsentient bench
-...``): print measured figures."""
+"""``python -m tools.bench composer|mock|companion|replay|ood ...`` (installed:
+``failsentient bench ...``): print measured figures."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     "mock": "tools.bench.mock",
     "companion": "tools.bench.companion",
     "replay": "tools.bench.replay",
+    "ood": "tools.bench.ood",
 }
 
 
