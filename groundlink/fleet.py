@@ -5,30 +5,42 @@ Pure and sans-IO: :meth:`FleetReducer.apply` takes a :class:`~groundlink.tlog.Fr
 returns an immutable :class:`FleetState` for a given ``now_s``. No sockets, no clock reads.
 
 Only the message types the view needs are decoded (HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
-VFR_HUD, ATTITUDE, GLOBAL_POSITION_INT, NAMED_VALUE_FLOAT, STATUSTEXT); every frame counts
-towards sequence-gap link loss per (system, component).
+GPS_RAW_INT, EKF_STATUS_REPORT, VFR_HUD, ATTITUDE, GLOBAL_POSITION_INT, NAMED_VALUE_FLOAT,
+NAMED_VALUE_INT, STATUSTEXT); every frame counts towards sequence-gap link loss per
+(system, component).
 
-Companion status (component 191, issue 6) is read from NAMED_VALUE_FLOAT ``TTF``, ``UPTIME``,
-``DLS``, ``SLS``, ``SPEED_CMD`` and from STATUSTEXT. Alert rules (see :class:`FleetConfig`):
+Battery current follows the MAVLink spec: ``current_battery`` -1 is "not measured"; any other
+negative value is a charging current (shown negative).
+
+Health (as MAVProxy's console and QGroundControl show it): sensors present and enabled but not
+healthy in SYS_STATUS, ArduPilot's EKF_STATUS_REPORT (flags and variances) and the last
+``PreArm:`` STATUSTEXT while disarmed.
+
+Companion status (component 191) is read from the NAMED_VALUE_FLOAT keys of
+:mod:`companion.link.gcs_names` (prediction, severity, commanded speed, mission progress, OOD
+distance) and its events from NAMED_VALUE_INT ``EVENT`` (:class:`~companion.link.gcs_names.Event`).
+STATUSTEXTs (of every component) only go to the message log (:attr:`FleetState.log`).
+Alert rules (see :class:`FleetConfig`):
 
 * ``link_lost``: a vehicle's last heartbeat is older than ``link_lost_after_s`` (3 s);
 * ``low_battery``: battery below ``low_battery_pct``;
 * ``soft_failure_predicted``: the companion reports a DLS above 0 or a TTF in
-  [0, ``predict_horizon_s``] while no failure is confirmed, or a companion STATUSTEXT
-  containing "predict" and "fail";
-* ``soft_failure_confirmed``: a companion STATUSTEXT containing "soft" + "fail" and one of
-  "confirm", "detected", "occurred";
-* ``hard_failure``: HEARTBEAT ``system_status`` CRITICAL or EMERGENCY, or a companion STATUSTEXT
-  containing "hard fail".
+  [0, ``predict_horizon_s``] while no failure is confirmed, or its last prediction event is
+  ``SOFT_FAILURE_PREDICTED`` (not withdrawn since);
+* ``soft_failure_confirmed``: the companion's event ``SOFT_FAILURE_CONFIRMED``;
+* ``hard_failure``: HEARTBEAT ``system_status`` CRITICAL or EMERGENCY, or the companion's event
+  ``HARD_FAILURE``.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final
 
+from companion.link import gcs_names as gn
 from groundlink.mavcodec import MESSAGE_IDS, decode_frame
 from groundlink.modes import (
     MAV_AUTOPILOT_INVALID,
@@ -41,10 +53,34 @@ from groundlink.modes import (
 )
 from groundlink.tlog import Frame
 
-COMPANION_COMPID: Final = 191
+COMPANION_COMPID: Final = gn.COMPANION_COMPID
 MAV_STATE_CRITICAL: Final = 5
 MAV_STATE_EMERGENCY: Final = 6
 _UINT16_MAX: Final = 0xFFFF
+CURRENT_NOT_MEASURED: Final = -1
+"""``current_battery`` value meaning "not measured" (MAVLink SYS_STATUS / BATTERY_STATUS)."""
+LOG_KEEP: Final = 500
+"""Message-log entries kept (oldest dropped first)."""
+EKF_VARIANCE_BAD: Final = 0.8
+"""An EKF variance at or above this is unhealthy (MAVProxy's console turns EKF red at 0.8)."""
+_EKF_NEEDED: Final = 1 | 2 | 16  # attitude, horizontal velocity, absolute horizontal position
+_EKF_BAD_FLAGS: Final = 128 | 1024 | 32768  # constant position mode, uninitialised, GPS glitch
+
+GPS_FIX_NAMES: Final = {
+    0: "noGPS", 1: "noFix", 2: "2D", 3: "3D", 4: "DGPS", 5: "RTKfl", 6: "RTK", 7: "static",
+    8: "PPP",
+}  # fmt: skip
+"""GPS_FIX_TYPE values in short words (as MAVProxy's console abbreviates them)."""
+
+SENSOR_NAMES: Final = {
+    1: "GYRO", 2: "ACCEL", 4: "MAG", 8: "BARO", 16: "ASPD", 32: "GPS", 64: "FLOW", 128: "VISION",
+    256: "LASER", 512: "GT", 1024: "RATE", 2048: "ATT", 4096: "YAW", 8192: "ALT", 16384: "XY",
+    32768: "MOTORS", 65536: "RC", 131072: "GYRO2", 262144: "ACCEL2", 524288: "MAG2",
+    1048576: "FENCE", 2097152: "AHRS", 4194304: "TERRAIN", 8388608: "REVMOTOR",
+    16777216: "LOG", 33554432: "BATT", 67108864: "PROX", 134217728: "SATCOM",
+    268435456: "PREARM", 536870912: "AVOID", 1073741824: "PROP",
+}  # fmt: skip
+"""MAV_SYS_STATUS_SENSOR bits in short words."""
 
 ALERT_KINDS: Final = (
     "hard_failure",
@@ -78,6 +114,83 @@ class CompanionStatus:
     last_text: str | None
     age_s: float
     """Seconds since the last companion message."""
+    ood_z: float | None = None
+    """Distance of the telemetry from the predictor's training data (RMS z-score)."""
+    leg: int | None = None
+    legs: int | None = None
+    next_node: int | None = None
+    node_dist_m: float | None = None
+    mission_s: float | None = None
+    """The mission clock as the companion last reported it (seconds since mission time 0)."""
+    eta_s: float | None = None
+    """Planned arrival at the destination, mission clock."""
+    leg_eta_s: float | None = None
+    """Planned arrival at the current leg's end node, mission clock."""
+    window_start_s: float | None = None
+    window_end_s: float | None = None
+    last_event: str | None = None
+    """The label of the last companion event (:class:`~companion.link.gcs_names.Event`)."""
+    delivered: bool = False
+
+    @property
+    def out_of_domain(self) -> bool:
+        """The prediction is from telemetry outside the model's training data."""
+        return self.ood_z is not None and self.ood_z > gn.OOD_WARN_Z
+
+    @property
+    def eta_vs_window(self) -> str | None:
+        """``early``, ``on time`` or ``late``: the planned arrival against the window."""
+        if self.eta_s is None or self.window_start_s is None or self.window_end_s is None:
+            return None
+        if self.eta_s < self.window_start_s:
+            return "early"
+        return "on time" if self.eta_s <= self.window_end_s else "late"
+
+
+@dataclass(frozen=True)
+class Health:
+    """Pre-arm and sensor health of one vehicle."""
+
+    unhealthy: tuple[str, ...]
+    """Sensors present and enabled but reported unhealthy (SYS_STATUS), e.g. ``("GPS",)``."""
+    ekf_ok: bool | None
+    """ArduPilot's EKF_STATUS_REPORT: flags and variances good (``None``: not reported)."""
+    ekf_detail: str
+    prearm_text: str | None
+    """The last ``PreArm:`` STATUSTEXT while disarmed (cleared on arming)."""
+
+    @property
+    def ok(self) -> bool:
+        """Nothing unhealthy reported."""
+        return not self.unhealthy and self.ekf_ok is not False and self.prearm_text is None
+
+    @property
+    def short(self) -> str:
+        """``OK`` or the problems, e.g. ``GPS EKF PreArm``."""
+        if self.ok:
+            return "OK"
+        parts = list(self.unhealthy)
+        if self.ekf_ok is False and "EKF" not in parts:
+            parts.append("EKF")
+        if self.prearm_text is not None:
+            parts.append("PreArm")
+        return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class LogEntry:
+    """One line of the message log: a STATUSTEXT, a companion event or a ground command."""
+
+    seq: int
+    """Increasing number (so a view can append only what is new)."""
+    time_s: float
+    sysid: int
+    compid: int
+    severity: int
+    """MAV_SEVERITY (0 emergency .. 7 debug)."""
+    text: str
+    source: str
+    """``vehicle``, ``companion`` or ``gcs``."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +235,12 @@ class SystemState:
     battery_min_pct: float | None
     battery_start_v: float | None
     battery_min_v: float | None
+    gps_fix: str | None = None
+    """GPS fix type in short words (``3D``, ``RTK``, ``noFix``)."""
+    gps_sats: int | None = None
+    health: Health | None = None
+    last_text: str | None = None
+    """The autopilot's own last STATUSTEXT."""
 
 
 @dataclass(frozen=True)
@@ -147,10 +266,52 @@ class FleetState:
     systems: tuple[SystemState, ...]
     summary: SwarmSummary
     alerts: tuple[Alert, ...]
+    log: tuple[LogEntry, ...] = ()
+    """The message log, oldest first (at most :data:`LOG_KEEP`)."""
+
+
+_FLOAT_KEYS: Final = {
+    gn.KEY_TTF: "ttf",
+    gn.KEY_UPTIME: "uptime",
+    gn.KEY_DLS: "dls",
+    gn.KEY_SLS: "sls",
+    gn.KEY_SPEED_CMD: "speed_cmd",
+    gn.KEY_OOD: "ood",
+    gn.KEY_LEG: "leg",
+    gn.KEY_LEGS: "legs",
+    gn.KEY_NEXT_NODE: "next_node",
+    gn.KEY_NODE_DIST: "node_dist",
+    gn.KEY_MISSION_S: "mission_s",
+    gn.KEY_ETA_S: "eta_s",
+    gn.KEY_LEG_ETA_S: "leg_eta_s",
+    gn.KEY_WINDOW_START_S: "win_st",
+    gn.KEY_WINDOW_END_S: "win_et",
+}
+"""NAMED_VALUE_FLOAT key -> :class:`_Companion` attribute."""
 
 
 class _Companion:
-    __slots__ = ("dls", "last_s", "last_text", "sls", "speed_cmd", "ttf", "uptime")
+    __slots__ = (
+        "delivered",
+        "dls",
+        "eta_s",
+        "last_event",
+        "last_s",
+        "last_text",
+        "leg",
+        "leg_eta_s",
+        "legs",
+        "mission_s",
+        "next_node",
+        "node_dist",
+        "ood",
+        "sls",
+        "speed_cmd",
+        "ttf",
+        "uptime",
+        "win_et",
+        "win_st",
+    )
 
     def __init__(self) -> None:
         self.ttf: float | None = None
@@ -158,7 +319,19 @@ class _Companion:
         self.dls: float | None = None
         self.sls: float | None = None
         self.speed_cmd: float | None = None
+        self.ood: float | None = None
+        self.leg: float | None = None
+        self.legs: float | None = None
+        self.next_node: float | None = None
+        self.node_dist: float | None = None
+        self.mission_s: float | None = None
+        self.eta_s: float | None = None
+        self.leg_eta_s: float | None = None
+        self.win_st: float | None = None
+        self.win_et: float | None = None
         self.last_text: str | None = None
+        self.last_event: str | None = None
+        self.delivered = False
         self.last_s = 0.0
 
 
@@ -179,8 +352,12 @@ class _System:
         "battery_start_v",
         "battery_v",
         "companion",
+        "ekf_detail",
+        "ekf_ok",
+        "gps_fix",
+        "gps_sats",
         "groundspeed",
-        "hard_text",
+        "hard_event",
         "hb_any_s",
         "hb_s",
         "is_gcs",
@@ -190,11 +367,14 @@ class _System:
         "mode",
         "modes_seen",
         "pitch",
+        "prearm_text",
         "roll",
         "soft_confirmed",
-        "soft_predicted_text",
+        "soft_predicted_event",
         "system_status",
         "type",
+        "unhealthy",
+        "vehicle_text",
         "yaw",
     )
 
@@ -227,8 +407,15 @@ class _System:
         self.messages = 0
         self.companion: _Companion | None = None
         self.soft_confirmed = False
-        self.soft_predicted_text = False
-        self.hard_text = False
+        self.soft_predicted_event = False
+        self.hard_event = False
+        self.gps_fix: int | None = None
+        self.gps_sats: int | None = None
+        self.unhealthy: tuple[str, ...] = ()
+        self.ekf_ok: bool | None = None
+        self.ekf_detail = ""
+        self.prearm_text: str | None = None
+        self.vehicle_text: str | None = None
 
     def set_battery(self, pct: float | None, volts: float | None, amps: float | None) -> None:
         if pct is not None:
@@ -290,6 +477,25 @@ def _deg(rad: float) -> float:
     return math.degrees(rad)
 
 
+def _amps(current_ca: int) -> float | None:
+    """``current_battery`` (cA) in amperes: -1 is "not measured", other negatives charge."""
+    return None if current_ca == CURRENT_NOT_MEASURED else current_ca / 100.0
+
+
+_EVENT_SEVERITY: Final = {
+    gn.Event.SOFT_FAILURE_PREDICTED: 4,
+    gn.Event.SOFT_FAILURE_CONFIRMED: 3,
+    gn.Event.HARD_FAILURE: 2,
+    gn.Event.NO_PLAN: 4,
+    gn.Event.OUT_OF_DOMAIN: 4,
+}
+"""MAV_SEVERITY of each companion event in the log (others: 6, info)."""
+
+
+def _opt_int(value: float | None) -> int | None:
+    return None if value is None else round(value)
+
+
 class FleetReducer:
     """Fold MAVLink frames into per-system state.
 
@@ -305,6 +511,8 @@ class FleetReducer:
         self._links: dict[tuple[int, int], _Link] = {}
         self.frames = 0
         self.decode_errors = 0
+        self._log: deque[LogEntry] = deque(maxlen=LOG_KEEP)
+        self._log_seq = 0
         ids = MESSAGE_IDS
         self._handlers: dict[int, Callable[[_System, Any, int, float], None]] = {
             ids["HEARTBEAT"]: self._heartbeat,
@@ -314,7 +522,10 @@ class FleetReducer:
             ids["ATTITUDE"]: self._attitude,
             ids["GLOBAL_POSITION_INT"]: self._global_position,
             ids["NAMED_VALUE_FLOAT"]: self._named_value_float,
+            ids["NAMED_VALUE_INT"]: self._named_value_int,
             ids["STATUSTEXT"]: self._statustext,
+            ids["GPS_RAW_INT"]: self._gps_raw,
+            ids["EKF_STATUS_REPORT"]: self._ekf_status,
         }
 
     # ------------------------------------------------------------------ input
@@ -363,6 +574,8 @@ class FleetReducer:
         s.mode = mode
         s.modes_seen[mode] = None
         s.armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        if s.armed:
+            s.prearm_text = None
         s.system_status = msg.system_status
 
     def _sys_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
@@ -370,10 +583,15 @@ class FleetReducer:
             return
         pct = float(msg.battery_remaining) if msg.battery_remaining >= 0 else None
         volts = msg.voltage_battery / 1000.0 if msg.voltage_battery != _UINT16_MAX else None
-        amps = msg.current_battery / 100.0 if msg.current_battery >= 0 else None
+        amps = _amps(msg.current_battery)
         if volts is not None and volts <= 0:
             volts = None
         s.set_battery(pct, volts, amps)
+        present = int(msg.onboard_control_sensors_present)
+        enabled = int(msg.onboard_control_sensors_enabled)
+        health = int(msg.onboard_control_sensors_health)
+        bad = present & enabled & ~health
+        s.unhealthy = tuple(name for bit, name in SENSOR_NAMES.items() if bad & bit)
 
     def _battery_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if msg.id != 0:
@@ -383,8 +601,35 @@ class FleetReducer:
         volts = sum(cells) / 1000.0 if cells else None
         if volts is not None and volts <= 0:
             volts = None
-        amps = msg.current_battery / 100.0 if msg.current_battery >= 0 else None
-        s.set_battery(pct, volts, amps)
+        s.set_battery(pct, volts, _amps(msg.current_battery))
+
+    def _gps_raw(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
+        if compid == self.config.companion_compid:
+            return
+        s.gps_fix = int(msg.fix_type)
+        sats = int(msg.satellites_visible)
+        s.gps_sats = None if sats == 255 else sats
+
+    def _ekf_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
+        flags = int(msg.flags)
+        variances = {
+            "vel": float(msg.velocity_variance),
+            "pos": float(msg.pos_horiz_variance),
+            "hgt": float(msg.pos_vert_variance),
+            "mag": float(msg.compass_variance),
+        }
+        high = [k for k, v in variances.items() if v >= EKF_VARIANCE_BAD]
+        missing = (flags & _EKF_NEEDED) != _EKF_NEEDED
+        bad_flag = bool(flags & _EKF_BAD_FLAGS)
+        s.ekf_ok = not (high or missing or bad_flag)
+        detail = [f"{k} variance" for k in high]
+        if missing:
+            detail.append("no position estimate")
+        if flags & 32768:
+            detail.append("GPS glitch")
+        elif bad_flag:
+            detail.append("constant position mode" if flags & 128 else "uninitialised")
+        s.ekf_detail = ", ".join(detail)
 
     def _vfr_hud(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         s.airspeed = float(msg.airspeed)
@@ -419,34 +664,55 @@ class FleetReducer:
             value_or_none: float | None = None
         else:
             value_or_none = value
-        if name == "TTF":
-            comp.ttf = value_or_none
-        elif name == "UPTIME":
-            comp.uptime = value_or_none
-        elif name == "DLS":
-            comp.dls = value_or_none
-        elif name == "SLS":
-            comp.sls = value_or_none
-        elif name == "SPEED_CMD":
-            comp.speed_cmd = value_or_none
+        attr = _FLOAT_KEYS.get(name)
+        if attr is not None:
+            setattr(comp, attr, value_or_none)
 
-    def _statustext(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
+    def _named_value_int(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid != self.config.companion_compid:
             return
+        if str(msg.name).rstrip("\x00").strip().upper() != gn.KEY_EVENT:
+            return
         comp = self._companion(s, now_s)
-        text = str(msg.text)
-        comp.last_text = text
-        low = text.lower()
-        if "hard fail" in low:
-            s.hard_text = True
-        elif (
-            "soft" in low
-            and "fail" in low
-            and any(w in low for w in ("confirm", "detected", "occurred"))
-        ):
+        sysid = int(msg.get_srcSystem())
+        try:
+            event = gn.Event(int(msg.value))
+        except ValueError:  # a newer companion's event: log it, change nothing
+            self.add_log(now_s, sysid, compid, 6, f"event {int(msg.value)}", "companion")
+            return
+        comp.last_event = event.label
+        if event is gn.Event.SOFT_FAILURE_PREDICTED:
+            s.soft_predicted_event = True
+        elif event is gn.Event.PREDICTION_WITHDRAWN:
+            s.soft_predicted_event = False
+        elif event is gn.Event.SOFT_FAILURE_CONFIRMED:
             s.soft_confirmed = True
-        elif "predict" in low and "fail" in low:
-            s.soft_predicted_text = True
+        elif event is gn.Event.HARD_FAILURE:
+            s.hard_event = True
+        elif event is gn.Event.DELIVERY_COMPLETE:
+            comp.delivered = True
+        severity = _EVENT_SEVERITY.get(event, 6)
+        self.add_log(now_s, sysid, compid, severity, f"event: {event.label}", "companion")
+
+    def _statustext(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
+        text = str(msg.text).rstrip("\x00").strip()
+        companion = compid == self.config.companion_compid
+        if companion:
+            self._companion(s, now_s).last_text = text
+        else:
+            s.vehicle_text = text
+            if text.lower().startswith("prearm:") and not s.armed:
+                s.prearm_text = text
+        source = "companion" if companion else "vehicle"
+        sysid = int(msg.get_srcSystem())
+        self.add_log(now_s, sysid, compid, int(msg.severity), text, source)
+
+    def add_log(
+        self, now_s: float, sysid: int, compid: int, severity: int, text: str, source: str
+    ) -> None:
+        """Append a line to the message log (the monitor logs its own commands here)."""
+        self._log_seq += 1
+        self._log.append(LogEntry(self._log_seq, now_s, sysid, compid, severity, text, source))
 
     # ----------------------------------------------------------------- output
     def link_loss_pct(self, sysid: int) -> float:
@@ -482,7 +748,22 @@ class FleetReducer:
                     speed_cmd_m_s=c.speed_cmd,
                     last_text=c.last_text,
                     age_s=max(0.0, now_s - c.last_s),
+                    ood_z=c.ood,
+                    leg=_opt_int(c.leg),
+                    legs=_opt_int(c.legs),
+                    next_node=_opt_int(c.next_node),
+                    node_dist_m=c.node_dist,
+                    mission_s=c.mission_s,
+                    eta_s=c.eta_s,
+                    leg_eta_s=c.leg_eta_s,
+                    window_start_s=c.win_st,
+                    window_end_s=c.win_et,
+                    last_event=c.last_event,
+                    delivered=c.delivered,
                 )
+            health: Health | None = None
+            if not s.is_gcs and (s.hb_s is not None or s.unhealthy or s.ekf_ok is not None):
+                health = Health(s.unhealthy, s.ekf_ok, s.ekf_detail, s.prearm_text)
             state = SystemState(
                 sysid=sysid,
                 vehicle_type=vehicle_type_name(s.type) if s.type is not None else None,
@@ -513,6 +794,12 @@ class FleetReducer:
                 battery_min_pct=s.battery_min_pct,
                 battery_start_v=s.battery_start_v,
                 battery_min_v=s.battery_min_v,
+                gps_fix=(
+                    GPS_FIX_NAMES.get(s.gps_fix, str(s.gps_fix)) if s.gps_fix is not None else None
+                ),
+                gps_sats=s.gps_sats,
+                health=health,
+                last_text=s.vehicle_text,
             )
             systems.append(state)
             if not s.is_gcs:
@@ -540,22 +827,26 @@ class FleetReducer:
         order = {k: i for i, k in enumerate(ALERT_KINDS)}
         alerts.sort(key=lambda a: (order[a.kind], a.sysid))
         return FleetState(
-            now_s=now_s, systems=tuple(systems), summary=summary, alerts=tuple(alerts)
+            now_s=now_s,
+            systems=tuple(systems),
+            summary=summary,
+            alerts=tuple(alerts),
+            log=tuple(self._log),
         )
 
     def _alerts(self, s: _System, state: SystemState) -> list[Alert]:
         cfg = self.config
         out: list[Alert] = []
         sid = state.sysid
-        if s.hard_text or (
+        if s.hard_event or (
             s.system_status is not None
             and s.system_status in (MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY)
         ):
-            out.append(Alert(sid, "hard_failure", state.system_status or "companion report"))
+            out.append(Alert(sid, "hard_failure", state.system_status or "companion: hard failure"))
         comp = state.companion
         if s.soft_confirmed:
-            out.append(Alert(sid, "soft_failure_confirmed", comp.last_text or "" if comp else ""))
-        elif s.soft_predicted_text or (
+            out.append(Alert(sid, "soft_failure_confirmed", "confirmed by the companion"))
+        elif s.soft_predicted_event or (
             comp is not None
             and (
                 (comp.dls or 0.0) > 0.0

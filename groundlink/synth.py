@@ -146,7 +146,19 @@ def _vehicle_messages(
                 "DLS": 0.14 if failing else 0.0,
                 "SLS": 0.14 if failing else 0.0,
                 "SPEED_CMD": 9.5 if failing else 10.0,
+                # mission progress: leg 2 of 3 towards node 7, on the mission clock
+                "LEG": 2.0,
+                "LEGS": 3.0,
+                "NEXT_NODE": 7.0,
+                "NODE_DIST": 1200.0 - 8.0 * t_s,
+                "MISSION_S": 300.0 + t_s,
+                "ETA_S": 840.0,
+                "LEG_ETA": 450.0,
+                "WIN_ST": 700.0,
+                "WIN_ET": 900.0,
             }
+            if failing and k % (5 * tick_hz) == 0:
+                yield "cc", m.MAVLink_named_value_int_message(int(t_s * 1000), b"EVENT", 1)
             for key, value in values.items():
                 yield (
                     "cc",

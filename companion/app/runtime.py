@@ -67,7 +67,7 @@ from companion.core.severity import (
     drone_severity,
     sls,
 )
-from companion.core.skyway import SkywayNetwork, network_or_default
+from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
 from companion.features.pipeline import (
     FEATURES,
     LABEL_LOWER,
@@ -88,9 +88,11 @@ from companion.fl.round import (
 )
 from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import PeerLink
+from companion.link import gcs_names
 from companion.link.codec import EndpointConfig, MessageReceived
 from companion.link.commands import CommandFailed
 from companion.link.endpoints import parse_endpoint
+from companion.link.gcs_names import Event
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
 from companion.predict.predictor import History, Predictor, load_default_predictor
 from companion.store.history import EnergySample, FlightHistory
@@ -268,6 +270,8 @@ class Companion:
         self._tasks: set[asyncio.Task[None]] = set()
         self._compose_error = ""
         self._charged_for: int | None = None
+        self._gcs_predicted = False  # the ground station was told of a predicted failure
+        self._gcs_hard = False  # ... of a hard failure
         self._hopped_for: int | None = None
         self.old: History = History.empty()
 
@@ -448,6 +452,7 @@ class Companion:
                 )
                 self.say(f"drone {self.drone_id}: {text}")
                 self._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
+                self._gcs_event(Event.SOFT_FAILURE_CONFIRMED)
                 if self.history is not None:
                     origin = self.window.origin_s if self.window is not None else None
                     at = c.onset_vehicle_s - (origin or 0.0)
@@ -737,6 +742,7 @@ class Companion:
                 self._compose_error = str(exc)
                 self.say(f"drone {self.drone_id}: composition failed: {exc}")
                 self._statustext(f"D{self.drone_id} no plan: {exc}"[:50])
+                self._gcs_event(Event.NO_PLAN)
             return
         self._compose_error = ""
         if len(nxt.legs) > len(plan.legs):
@@ -755,6 +761,7 @@ class Companion:
         self._last_plan = -1e9
         if nxt.done:
             self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node}")
+            self._gcs_event(Event.DELIVERY_COMPLETE)
             self.say(f"drone {self.drone_id} (leader): swarm landed at the destination")
             return
         leg = nxt.legs[-1]
@@ -788,6 +795,7 @@ class Companion:
                 self.window = FeatureWindow(origin_s=t0 if t0 is not None else v.vehicle_s)
             self.pilot.start_leg(leg, v.vehicle_s, v)
             self.leg_times.append({"leg": leg.index, "start_vehicle_s": v.vehicle_s})
+            self._gcs_event(Event.LEG_STARTED)
             if self.history is not None:
                 self.history.begin_segment(
                     leg.index, str(leg.path[0]), str(leg.path[-1]), v.vehicle_s
@@ -807,6 +815,7 @@ class Companion:
                 self.leg_times[-1]["battery_pct"] = v.battery_pct
             if self.history is not None and lv is not None:
                 self.history.end_segment(self.pilot.leg.index, lv)
+            self._gcs_event(Event.LEG_DONE)
             self.say(
                 f"drone {self.drone_id}: landed at node {self.pilot.leg.path[-1]} "
                 f"(battery {v.battery_pct:.0f} %)"
@@ -880,6 +889,59 @@ class Companion:
                 return max(0.0, p[0] - elapsed), p[1]
         return None
 
+    def _gcs_event(self, event: Event) -> None:
+        """Tell the ground station ``event`` (NAMED_VALUE_INT ``EVENT``; programs read this,
+        people read the STATUSTEXT sent beside it)."""
+        boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
+        self._send_gcs(
+            mavlink2.MAVLink_named_value_int_message(
+                boot, gcs_names.KEY_EVENT.encode(), int(event.value)
+            )
+        )
+
+    def _mission_progress(self) -> dict[str, float]:
+        """Leg k of n, the next node and the distance to it, and the mission clock with the
+        planned arrival and the delivery window (all seconds since mission time 0)."""
+        out: dict[str, float] = {}
+        req = self.cfg.request
+        out[gcs_names.KEY_WINDOW_START_S] = req.window.start_s
+        out[gcs_names.KEY_WINDOW_END_S] = req.window.end_s
+        plan = self.plan
+        v = self.view
+        if plan.t0_vehicle_s is not None and v.vehicle_s is not None:
+            out[gcs_names.KEY_MISSION_S] = v.vehicle_s - plan.t0_vehicle_s
+        leg = plan.current
+        out[gcs_names.KEY_LEGS] = float(len(plan.legs))
+        if leg is None:
+            out[gcs_names.KEY_LEG] = 0.0
+            return out
+        out[gcs_names.KEY_LEG] = float(leg.index + 1)
+        pl = self.pilot
+        flying = pl.leg is not None and pl.leg.index == leg.index and pl.busy
+        j = min(pl.waypoint, len(leg.path) - 1) if flying and pl.stage is Stage.CRUISE else -1
+        nxt = leg.path[j]
+        out[gcs_names.KEY_NEXT_NODE] = float(nxt)
+        if v.lat_deg is not None and v.lon_deg is not None:
+            n = self.net.node(nxt)
+            out[gcs_names.KEY_NODE_DIST] = haversine_m(v.lat_deg, v.lon_deg, n.lat_deg, n.lon_deg)
+        out[gcs_names.KEY_LEG_ETA_S] = leg.expected_arrival_s
+        if leg.path[-1] == req.destination_node:
+            out[gcs_names.KEY_ETA_S] = leg.expected_arrival_s
+        return out
+
+    def _gcs_events_from_state(self, acted: tuple[float, float] | None) -> None:
+        """Prediction and hard-failure events, sent when the state changes."""
+        predicted = acted is not None and self.watch.confirmed is None
+        if predicted and not self._gcs_predicted:
+            self._gcs_event(Event.SOFT_FAILURE_PREDICTED)
+        elif self._gcs_predicted and not predicted and self.watch.confirmed is None:
+            self._gcs_event(Event.PREDICTION_WITHDRAWN)
+        self._gcs_predicted = predicted
+        hard = bool(self.view.emergency)
+        if hard and not self._gcs_hard:
+            self._gcs_event(Event.HARD_FAILURE)
+        self._gcs_hard = hard
+
     def _gcs_status(self) -> None:
         boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
         values: dict[str, float] = {}
@@ -893,6 +955,8 @@ class Companion:
         values["DLS"] = dls_v
         values["SLS"] = sls_v
         values["SPEED_CMD"] = self.pilot.commanded_m_s or 0.0
+        values.update(self._mission_progress())
+        self._gcs_events_from_state(acted)
         self._send_gcs(
             mavlink2.MAVLink_heartbeat_message(
                 mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3

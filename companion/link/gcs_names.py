@@ -99,3 +99,8 @@ class Event(IntEnum):
     def label(self) -> str:
         """The event in words, for logs and the ground view."""
         return self.name.lower().replace("_", " ")
+
+# --- appended by the monitor (issue 14) -------------------------------------------------------
+KEY_LEG_ETA_S: Final = "LEG_ETA"
+"""Planned arrival at the current leg's end node on the mission clock, seconds."""
+UNITS[KEY_LEG_ETA_S] = "s"

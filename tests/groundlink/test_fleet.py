@@ -11,6 +11,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import ardupilotmega as m
 
+from companion.link.gcs_names import OOD_WARN_Z, Event
 from groundlink.fleet import FleetConfig, FleetReducer
 from groundlink.modes import mode_name
 from groundlink.synth import SwarmSpec, swarm_frames
@@ -115,12 +116,129 @@ def test_hard_failure_from_emergency_state() -> None:
     assert [(a.sysid, a.kind) for a in alerts] == [(2, "hard_failure")]
 
 
-def test_soft_failure_confirmed_from_companion_statustext() -> None:
+def event(code: Event) -> Any:
+    return m.MAVLink_named_value_int_message(0, b"EVENT", int(code))
+
+
+def test_soft_failure_confirmed_from_companion_event() -> None:
     r = FleetReducer()
     feed(r, Vehicle(4), heartbeat(), T0)
-    feed(r, Vehicle(4, 191), m.MAVLink_statustext_message(2, b"SOFT FAILURE CONFIRMED aileron"), T0)
-    kinds = [a.kind for a in r.snapshot(T0).alerts]
-    assert kinds == ["soft_failure_confirmed"]
+    feed(r, Vehicle(4, 191), event(Event.SOFT_FAILURE_CONFIRMED), T0)
+    state = r.snapshot(T0)
+    assert [a.kind for a in state.alerts] == ["soft_failure_confirmed"]
+    assert state.systems[0].companion is not None
+    assert state.systems[0].companion.last_event == "soft failure confirmed"
+    assert [(e.sysid, e.source, e.text) for e in state.log] == [
+        (4, "companion", "event: soft failure confirmed")
+    ]
+
+
+def test_statustext_words_raise_no_alert_they_go_to_the_log() -> None:
+    r = FleetReducer()
+    feed(r, Vehicle(4), heartbeat(), T0)
+    feed(r, Vehicle(4, 191), m.MAVLink_statustext_message(2, b"SOFT FAILURE CONFIRMED"), T0)
+    feed(r, Vehicle(4), m.MAVLink_statustext_message(4, b"hard failure"), T0 + 1)
+    s = r.snapshot(T0 + 1)
+    assert s.alerts == ()
+    assert s.systems[0].last_text == "hard failure"
+    assert [(e.time_s, e.compid, e.severity, e.source) for e in s.log] == [
+        (T0, 191, 2, "companion"),
+        (T0 + 1, 1, 4, "vehicle"),
+    ]
+    assert [e.seq for e in s.log] == [1, 2]
+
+
+def test_prediction_event_then_withdrawn() -> None:
+    r = FleetReducer()
+    feed(r, Vehicle(4), heartbeat(), T0)
+    cc = Vehicle(4, 191)
+    feed(r, cc, event(Event.SOFT_FAILURE_PREDICTED), T0)
+    assert [a.kind for a in r.snapshot(T0).alerts] == ["soft_failure_predicted"]
+    feed(r, cc, event(Event.PREDICTION_WITHDRAWN), T0 + 1)
+    assert r.snapshot(T0 + 1).alerts == ()
+    feed(r, cc, event(Event.HARD_FAILURE), T0 + 2)
+    feed(r, cc, m.MAVLink_named_value_int_message(0, b"EVENT", 99), T0 + 2)  # unknown: logged
+    state = r.snapshot(T0 + 2)
+    assert [a.kind for a in state.alerts] == ["hard_failure"]
+    assert state.log[-1].text == "event 99"
+
+
+def test_negative_current_is_charging_only_minus_one_is_unknown() -> None:
+    r = FleetReducer()
+    v = Vehicle(3)
+    feed(r, v, heartbeat(), T0)
+    # drone on the pad charging at 13.2 A (MAVLink: -1 means "not measured", < 0 charges)
+    feed(r, v, m.MAVLink_sys_status_message(0, 0, 0, 0, 16000, -1320, 60, 0, 0, 0, 0, 0, 0), T0)
+    assert r.snapshot(T0).systems[0].battery_a == pytest.approx(-13.2)
+    volts = [4000] * 4 + [65535] * 6
+    feed(r, v, m.MAVLink_battery_status_message(0, 1, 1, 2500, volts, -1, -1, -1, 61), T0)
+    s = r.snapshot(T0).systems[0]
+    assert s.battery_a == pytest.approx(-13.2)  # -1: not measured, the last value stays
+    assert s.battery_pct == 61.0
+    feed(r, v, m.MAVLink_battery_status_message(0, 1, 1, 2500, volts, -250, -1, -1, 62), T0)
+    assert r.snapshot(T0).systems[0].battery_a == pytest.approx(-2.5)
+
+
+def test_gps_fix_and_satellites() -> None:
+    r = FleetReducer()
+    v = Vehicle(1)
+    feed(r, v, heartbeat(), T0)
+    feed(r, v, m.MAVLink_gps_raw_int_message(0, 6, 1, 2, 3, 90, 120, 0, 0, 17), T0)
+    s = r.snapshot(T0).systems[0]
+    assert (s.gps_fix, s.gps_sats) == ("RTK", 17)
+    feed(r, v, m.MAVLink_gps_raw_int_message(0, 1, 0, 0, 0, 0, 0, 0, 0, 255), T0)
+    s = r.snapshot(T0).systems[0]
+    assert (s.gps_fix, s.gps_sats) == ("noFix", None)
+
+
+def test_health_from_sys_status_ekf_and_prearm() -> None:
+    r = FleetReducer()
+    v = Vehicle(1)
+    feed(r, v, heartbeat(), T0)
+    gps, mag = m.MAV_SYS_STATUS_SENSOR_GPS, m.MAV_SYS_STATUS_SENSOR_3D_MAG
+    # GPS present, enabled, unhealthy; MAG present, not enabled, unhealthy (not a problem)
+    feed(r, v, m.MAVLink_sys_status_message(gps | mag, gps, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0), T0)
+    h = r.snapshot(T0).systems[0].health
+    assert h is not None and h.unhealthy == ("GPS",) and h.short == "GPS"
+    good = 1 | 2 | 4 | 8 | 16 | 32
+    feed(r, v, m.MAVLink_ekf_status_report_message(good, 0.1, 0.1, 0.1, 0.9, 0.0), T0)
+    h = r.snapshot(T0).systems[0].health
+    assert h is not None and h.ekf_ok is False and "mag variance" in h.ekf_detail
+    assert h.short == "GPS EKF"
+    feed(r, v, m.MAVLink_sys_status_message(gps, gps, gps, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0), T0)
+    feed(r, v, m.MAVLink_ekf_status_report_message(good, 0.1, 0.1, 0.1, 0.1, 0.0), T0)
+    disarmed = m.MAVLink_heartbeat_message(2, m.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 0, 3, 3)
+    feed(r, v, disarmed, T0)
+    feed(r, v, m.MAVLink_statustext_message(3, b"PreArm: Compass not calibrated"), T0)
+    h = r.snapshot(T0).systems[0].health
+    assert h is not None and h.prearm_text == "PreArm: Compass not calibrated"
+    assert h.short == "PreArm"
+    feed(r, v, heartbeat(), T0 + 1)  # armed: pre-arm messages no longer apply
+    h = r.snapshot(T0 + 1).systems[0].health
+    assert h is not None and h.ok and h.short == "OK"
+
+
+def test_mission_progress_and_ood_from_companion_values() -> None:
+    r = FleetReducer()
+    feed(r, Vehicle(2), heartbeat(), T0)
+    cc = Vehicle(2, 191)
+    values = {
+        "LEG": 2, "LEGS": 3, "NEXT_NODE": 7, "NODE_DIST": 850.0, "MISSION_S": 512.0,
+        "ETA_S": 910.0, "LEG_ETA": 600.0, "WIN_ST": 700.0, "WIN_ET": 900.0, "OOD": 4.2,
+    }  # fmt: skip
+    for key, value in values.items():
+        feed(r, cc, m.MAVLink_named_value_float_message(0, key.encode(), value), T0)
+    c = r.snapshot(T0).systems[0].companion
+    assert c is not None
+    assert (c.leg, c.legs, c.next_node) == (2, 3, 7)
+    assert c.node_dist_m == pytest.approx(850.0)
+    assert (c.mission_s, c.eta_s, c.leg_eta_s) == (512.0, 910.0, 600.0)
+    assert (c.window_start_s, c.window_end_s) == (700.0, 900.0)
+    assert c.eta_vs_window == "late"
+    assert c.out_of_domain
+    feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", OOD_WARN_Z - 0.5), T0)
+    c = r.snapshot(T0).systems[0].companion
+    assert c is not None and not c.out_of_domain
 
 
 def test_statustext_from_autopilot_is_not_companion_status() -> None:
