@@ -52,13 +52,27 @@ def build_parser() -> argparse.ArgumentParser:
     mon = sub.add_parser(
         "monitor",
         help="live terminal view of every system on a MAVLink link",
-        description="Live view: one row per system, swarm summary, alerts.",
+        description=(
+            "Ground view: one row per vehicle (battery, GPS, health, mission progress, "
+            "prediction, alerts), the selected vehicle's detail and the message log; r / l "
+            "send RTL / LAND to the selected vehicle after confirmation. --replay watches a "
+            "tlog instead (commands disabled)."
+        ),
     )
     mon.add_argument(
         "--listen", default=DEFAULT_LISTEN, help=f"connection string (default {DEFAULT_LISTEN})"
     )
     mon.add_argument("--plain", action="store_true", help="print a compact text view every second")
     mon.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds")
+    mon.add_argument(
+        "--replay", type=Path, metavar="FILE.tlog", help="watch a recorded tlog instead of a link"
+    )
+    mon.add_argument(
+        "--rate",
+        type=_rate,
+        default=1.0,
+        help="with --replay: 1, 10 (x real time) or max (default 1)",
+    )
 
     rec = sub.add_parser(
         "record",
@@ -101,6 +115,21 @@ def _print_state(state: FleetState) -> None:
     print(flush=True)
 
 
+class _PlainPrinter:
+    """--plain for the monitor: the view, then only the log lines not printed before."""
+
+    def __init__(self) -> None:
+        self.log_seq = 0
+
+    def __call__(self, state: FleetState) -> None:
+        from groundlink.monitor.view import render_plain
+
+        print(render_plain(state, log_after=self.log_seq), flush=True)
+        print(flush=True)
+        if state.log:
+            self.log_seq = state.log[-1].seq
+
+
 def _use_tui(plain: bool) -> bool:
     if plain:
         return False
@@ -122,11 +151,12 @@ async def _monitor_plain(listen: str, duration_s: float | None) -> int:
     task = asyncio.create_task(pump(link, reducer, stop=stop))
     loop = asyncio.get_running_loop()
     start = loop.time()
+    show = _PlainPrinter()
     try:
         while duration_s is None or loop.time() - start < duration_s:
             wait = 1.0 if duration_s is None else min(1.0, duration_s - (loop.time() - start))
             await asyncio.sleep(max(0.0, wait))
-            _print_state(reducer.snapshot(time.time()))
+            show(reducer.snapshot(time.time()))
     finally:
         stop.set()
         await task
@@ -134,7 +164,41 @@ async def _monitor_plain(listen: str, duration_s: float | None) -> int:
     return 0
 
 
+def _monitor_replay(args: argparse.Namespace) -> int:
+    from groundlink.replay import ReplaySession, replay
+
+    path: Path = args.replay
+    if not path.is_file():
+        raise CliError(f"no such tlog: {path}")
+    data = path.read_bytes()
+    session = ReplaySession()
+    if not _use_tui(args.plain):
+        show = _PlainPrinter()
+        asyncio.run(replay(session, data, rate=args.rate, display=show, display_period_s=1.0))
+        show(session.state())
+        return 0
+    from groundlink.monitor.app import MonitorApp
+
+    async def source() -> None:
+        await replay(session, data, rate=args.rate)
+
+    app = MonitorApp(
+        session.reducer,
+        source=source,
+        state_fn=session.state,
+        duration_s=args.duration,
+        commands_off="replay: commands disabled",
+    )
+    app.title = f"groundlink monitor: replay {path.name}"
+    app.run()
+    if app.source_error is not None:
+        raise CliError(str(app.source_error))
+    return 0
+
+
 def _run_monitor(args: argparse.Namespace) -> int:
+    if args.replay is not None:
+        return _monitor_replay(args)
     endpoint = parse_endpoint(args.listen)
     if endpoint.scheme == "udpout":
         raise CliError("--listen needs udpin:, tcp: or tcpin: (udpout only sends)")
@@ -142,18 +206,23 @@ def _run_monitor(args: argparse.Namespace) -> int:
         return asyncio.run(_monitor_plain(args.listen, args.duration))
     from groundlink.link import open_link
     from groundlink.monitor.app import MonitorApp
-    from groundlink.monitor.live import pump
+    from groundlink.monitor.live import LiveCommander, pump
 
     reducer = FleetReducer()
 
     async def source() -> None:
         link = await open_link(endpoint)
+        commander = LiveCommander(link, reducer)
+        app.attach_commander(commander)
         try:
-            await pump(link, reducer)
+            await pump(link, reducer, observers=(commander.on_frame,))
         finally:
+            app.attach_commander(None)
             await link.close()
 
-    app = MonitorApp(reducer, source=source, duration_s=args.duration)
+    app = MonitorApp(
+        reducer, source=source, duration_s=args.duration, commands_off="link not open yet"
+    )
     app.run()
     if app.source_error is not None:
         raise CliError(str(app.source_error))

@@ -8,6 +8,10 @@ Connection strings follow MAVProxy / mavutil:
 * ``tcpin:HOST:PORT``: accept TCP clients on HOST:PORT.
 
 :func:`parse_endpoint` is pure; :func:`open_link` is the asyncio edge.
+
+A link remembers the address every system was heard from (:meth:`Link.note_system`, called by
+whoever parses the chunks), so a ground command goes to that vehicle only
+(:meth:`Link.send_to_system`), as QGroundControl and MAVProxy do on a shared UDP port.
 """
 
 from __future__ import annotations
@@ -73,7 +77,8 @@ class Link:
     """An open byte link: :meth:`recv` incoming chunks, :meth:`send` outgoing ones.
 
     Incoming chunks are queued (at most :data:`QUEUE_LIMIT`; beyond that they are dropped and
-    counted in ``dropped``).
+    counted in ``dropped``). After :meth:`recv`, ``last_source`` is the address the chunk came
+    from (UDP: the sender's (host, port); TCP: the peer's).
     """
 
     def __init__(self, endpoint: Endpoint) -> None:
@@ -81,27 +86,62 @@ class Link:
         self.local_address: tuple[str, int] = ("", 0)
         self.dropped = 0
         self.sent_bytes = 0
-        self._queue: asyncio.Queue[bytes] = asyncio.Queue()
+        self._queue: asyncio.Queue[tuple[bytes, tuple[str, int] | None]] = asyncio.Queue()
+        self.last_source: tuple[str, int] | None = None
+        self._systems: dict[int, tuple[str, int] | None] = {}
         self._udp: asyncio.DatagramTransport | None = None
         self._peer: tuple[str, int] | None = None
         self._writers: list[asyncio.StreamWriter] = []
         self._server: asyncio.Server | None = None
         self._tasks: set[asyncio.Task[None]] = set()
 
-    def _push(self, data: bytes) -> None:
+    def _push(self, data: bytes, source: tuple[str, int] | None = None) -> None:
         if self._queue.qsize() >= QUEUE_LIMIT:
             self.dropped += 1
             return
-        self._queue.put_nowait(data)
+        self._queue.put_nowait((data, source))
 
     async def recv(self, timeout_s: float | None = None) -> bytes | None:
         """The next incoming chunk, or ``None`` after ``timeout_s`` seconds."""
         if not self._queue.empty():
-            return self._queue.get_nowait()
+            data, self.last_source = self._queue.get_nowait()
+            return data
         try:
-            return await asyncio.wait_for(self._queue.get(), timeout_s)
+            data, self.last_source = await asyncio.wait_for(self._queue.get(), timeout_s)
         except TimeoutError:
             return None
+        return data
+
+    def note_system(self, sysid: int, source: tuple[str, int] | None) -> None:
+        """Remember that ``sysid`` was heard from ``source`` (its latest address wins)."""
+        if source is not None:
+            self._systems[sysid] = source
+
+    def address_of(self, sysid: int) -> tuple[str, int] | None:
+        """Where ``sysid`` was last heard from (``None``: not heard, or not known)."""
+        return self._systems.get(sysid)
+
+    def send_to_system(self, sysid: int, data: bytes) -> bool:
+        """Send ``data`` to the address ``sysid`` was heard from; ``False`` if not known.
+
+        On ``udpout`` and TCP links, where there is one peer per socket, this is :meth:`send`
+        (TCP: to the connection ``sysid`` was heard on, when known).
+        """
+        addr = self._systems.get(sysid)
+        if self._udp is not None and self.endpoint.scheme == "udpin":
+            if addr is None:
+                return False
+            self._udp.sendto(data, addr)
+            self.sent_bytes += len(data)
+            return True
+        if self._udp is None and addr is not None:
+            for writer in self._writers:
+                if not writer.is_closing() and _peer(writer) == addr:
+                    writer.write(data)
+                    self.sent_bytes += len(data)
+                    return True
+        self.send(data)
+        return True
 
     def send(self, data: bytes) -> None:
         """Send ``data`` to the peer(s); silently nothing if no peer is known yet."""
@@ -144,12 +184,13 @@ class Link:
                 await task
 
     async def _reader(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        peer = _peer(writer)
         try:
             while True:
                 chunk = await reader.read(65536)
                 if not chunk:
                     break
-                self._push(chunk)
+                self._push(chunk, peer)
         except ConnectionError:
             pass
         finally:
@@ -162,14 +203,22 @@ class Link:
         task.add_done_callback(self._tasks.discard)
 
 
+def _peer(writer: asyncio.StreamWriter) -> tuple[str, int] | None:
+    info = writer.get_extra_info("peername")
+    if not info:
+        return None
+    return (str(info[0]), int(info[1]))
+
+
 class _Datagrams(asyncio.DatagramProtocol):
     def __init__(self, link: Link) -> None:
         self.link = link
 
     def datagram_received(self, data: bytes, addr: tuple[str | object, int]) -> None:
+        source = (str(addr[0]), int(addr[1]))
         if self.link.endpoint.scheme == "udpin":
-            self.link._peer = (str(addr[0]), int(addr[1]))
-        self.link._push(data)
+            self.link._peer = source
+        self.link._push(data, source)
 
     def error_received(self, exc: Exception) -> None:  # e.g. ICMP port unreachable
         self.link.dropped += 1

@@ -65,7 +65,7 @@ def test_plain_view_lists_every_system() -> None:
     text = render_plain(r.snapshot(last))
     lines = text.splitlines()
     assert lines[0].split()[0] == "sys"
-    assert len([ln for ln in lines if "QUADROTOR" in ln]) == 5
+    assert len([ln for ln in lines if " AUTO " in ln]) == 5
     assert any(ln.startswith("swarm: 5 vehicles") for ln in lines)
     assert "ALERT sys 2 soft_failure_predicted" in text
 
