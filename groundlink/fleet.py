@@ -191,6 +191,9 @@ class LogEntry:
     text: str
     source: str
     """``vehicle``, ``companion`` or ``gcs``."""
+    mission_s: float | None = None
+    """The swarm's mission clock when the line arrived (the latest ``MISSION_S`` any companion
+    reported), ``None`` before the mission clock is known."""
 
 
 @dataclass(frozen=True)
@@ -513,6 +516,7 @@ class FleetReducer:
         self.decode_errors = 0
         self._log: deque[LogEntry] = deque(maxlen=LOG_KEEP)
         self._log_seq = 0
+        self._mission_s: float | None = None
         ids = MESSAGE_IDS
         self._handlers: dict[int, Callable[[_System, Any, int, float], None]] = {
             ids["HEARTBEAT"]: self._heartbeat,
@@ -667,6 +671,8 @@ class FleetReducer:
         attr = _FLOAT_KEYS.get(name)
         if attr is not None:
             setattr(comp, attr, value_or_none)
+            if name == gn.KEY_MISSION_S and value_or_none is not None:
+                self._mission_s = value_or_none
 
     def _named_value_int(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid != self.config.companion_compid:
@@ -712,7 +718,9 @@ class FleetReducer:
     ) -> None:
         """Append a line to the message log (the monitor logs its own commands here)."""
         self._log_seq += 1
-        self._log.append(LogEntry(self._log_seq, now_s, sysid, compid, severity, text, source))
+        self._log.append(
+            LogEntry(self._log_seq, now_s, sysid, compid, severity, text, source, self._mission_s)
+        )
 
     # ----------------------------------------------------------------- output
     def link_loss_pct(self, sysid: int) -> float:

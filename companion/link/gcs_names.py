@@ -100,6 +100,7 @@ class Event(IntEnum):
         """The event in words, for logs and the ground view."""
         return self.name.lower().replace("_", " ")
 
+
 # --- appended by the monitor (issue 14) -------------------------------------------------------
 KEY_LEG_ETA_S: Final = "LEG_ETA"
 """Planned arrival at the current leg's end node on the mission clock, seconds."""

@@ -42,10 +42,7 @@ from groundlink.monitor.view import (
 )
 
 PREDICTION_KEYS = frozenset({"ttf", "upt", "dls", "sls"})
-LEGEND = (
-    "? prediction outside training data · ETA E/L early/late vs window · "
-    "alerts HARD FAIL PRED LINK BATT · r RTL  l LAND  q quit"
-)
+LEGEND = "?: outside training data · ETA E/L: early/late vs window · r RTL, l LAND (confirm)"
 _SEVERITY_STYLE = {0: "bold red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow"}
 
 
@@ -112,12 +109,12 @@ class MonitorApp(App[None]):
 
     TITLE = "groundlink monitor"
     CSS = """
-    #summary { height: 1; padding: 0 1; background: $boost; }
-    #systems { height: 1fr; min-height: 6; }
-    #detail { height: auto; max-height: 6; padding: 0 1; background: $surface; }
+    #summary { height: auto; max-height: 2; padding: 0 1; background: $boost; }
+    #systems { height: auto; max-height: 60%; }
+    #detail { height: auto; max-height: 7; padding: 0 1; background: $surface; }
     #legend { height: 1; padding: 0 1; color: $text-muted; }
     #alerts { height: auto; max-height: 5; padding: 0 1; color: $error; }
-    #log { height: 7; border-top: solid $primary; }
+    #log { height: 1fr; min-height: 4; border-top: solid $primary; }
     """
     BINDINGS: ClassVar[list[Any]] = [
         Binding("q", "quit", "Quit"),
@@ -273,7 +270,8 @@ class MonitorApp(App[None]):
             selected = self.selected_sysid()
             table.clear(columns=True)
             for c in columns:
-                table.add_column(c.header, key=c.key, width=max(c.width, len(c.header)))
+                header = Text(c.header, justify="right")
+                table.add_column(header, key=c.key, width=max(c.width, len(c.header)))
             for key, cells in rows.items():
                 table.add_row(*cells, key=key)
             self._columns, self._rows = columns, keys

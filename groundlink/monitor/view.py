@@ -22,7 +22,7 @@ OOD_MARK: Final = "?"
 OOD_LEGEND: Final = f"{OOD_MARK} = prediction outside training data (OOD z > {OOD_WARN_Z:g})"
 CELL_PADDING: Final = 2
 """Characters a table cell adds around its text (textual's DataTable: one each side)."""
-PLAIN_WIDTH: Final = 150
+PLAIN_WIDTH: Final = 120
 """The width --plain lays its table out for."""
 
 SEVERITY_NAMES: Final = (
@@ -272,9 +272,10 @@ def clock_text(time_s: float, utc: bool = True) -> str:
 
 
 def log_line(e: LogEntry) -> str:
-    """``12:03:44 sys 3 vehicle WARN PreArm: ...``."""
+    """``12:03:44 t=473 s sys 3 vehicle WARN PreArm: ...`` (UTC, then the mission clock)."""
     sev = SEVERITY_NAMES[e.severity] if 0 <= e.severity < len(SEVERITY_NAMES) else str(e.severity)
-    return f"{clock_text(e.time_s)} sys {e.sysid} {e.source} {sev} {e.text}"
+    mission = f" t={e.mission_s:.0f} s" if e.mission_s is not None else ""
+    return f"{clock_text(e.time_s)}{mission} sys {e.sysid} {e.source} {sev} {e.text}"
 
 
 def detail_lines(s: SystemState, state: FleetState) -> list[str]:
@@ -344,11 +345,14 @@ def render_plain(state: FleetState, width: int = PLAIN_WIDTH, log_after: int | N
     width
         Lay the table out for this many characters.
     log_after
-        Also list the message-log entries with a sequence number above this (``None``: the
-        companions' last messages instead).
+        First list the message-log entries with a sequence number above this (``None``: end
+        with the companions' last messages instead), so the view itself always ends the output.
     """
     columns = columns_for_width(width, scrollbar=0)
-    lines = render_table(state, columns)
+    lines = []
+    if log_after is not None:
+        lines.extend(log_line(e) for e in state.log if e.seq > log_after)
+    lines.extend(render_table(state, columns))
     lines.append(summary_line(state.summary, mission_clock_s(state)))
     lines.extend(alert_line(a) for a in state.alerts)
     ood = ood_lines(state)
@@ -357,6 +361,4 @@ def render_plain(state: FleetState, width: int = PLAIN_WIDTH, log_after: int | N
         lines.append(OOD_LEGEND)
     if log_after is None:
         lines.extend(companion_lines(state))
-    else:
-        lines.extend(log_line(e) for e in state.log if e.seq > log_after)
     return "\n".join(lines)
