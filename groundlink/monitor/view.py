@@ -349,7 +349,7 @@ def render_plain(state: FleetState, width: int = PLAIN_WIDTH, log_after: int | N
         with the companions' last messages instead), so the view itself always ends the output.
     """
     columns = columns_for_width(width, scrollbar=0)
-    lines = []
+    lines: list[str] = []
     if log_after is not None:
         lines.extend(log_line(e) for e in state.log if e.seq > log_after)
     lines.extend(render_table(state, columns))
