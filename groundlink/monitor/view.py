@@ -82,6 +82,17 @@ def _gps(s: SystemState) -> str:
     return f"{s.gps_fix}/{s.gps_sats}" if s.gps_sats is not None else s.gps_fix
 
 
+def _health(s: SystemState, width: int = 7) -> str:
+    """``OK``, ``GPS EKF`` or, when that does not fit, the first problem and how many more."""
+    if s.health is None:
+        return "-"
+    text = s.health.short
+    if len(text) <= width:
+        return text
+    parts = text.split()
+    return f"{parts[0][: width - 2]}+{len(parts) - 1}"
+
+
 def _leg(s: SystemState) -> str:
     c = s.companion
     if c is None or c.leg is None:
@@ -140,7 +151,7 @@ ALL_COLUMNS: Final = (
     Column("volts", "V", 5, 3, lambda s: _f(s.battery_v, ".1f")),
     Column("amps", "A", 5, 2, lambda s: _f(s.battery_a, ".1f")),
     Column("gps", "GPS/sat", 7, 2, _gps),
-    Column("health", "health", 6, 1, lambda s: s.health.short if s.health else "-"),
+    Column("health", "health", 7, 1, lambda s: _health(s)),
     Column("gspd", "gspd m/s", 8, 3, lambda s: _f(s.groundspeed_m_s)),
     Column("aspd", "aspd m/s", 8, 7, lambda s: _f(s.airspeed_m_s)),
     Column("alt", "alt m", 5, 3, lambda s: _f(s.altitude_m, ".0f")),

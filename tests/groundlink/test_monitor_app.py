@@ -199,3 +199,16 @@ def test_monitor_replay_missing_file_is_one_line(capsys: pytest.CaptureFixture[s
     assert main(["monitor", "--replay", "/nonexistent.tlog", "--plain"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["groundlink monitor: error: no such tlog: /nonexistent.tlog"]
+
+
+def test_health_cell_abbreviates_many_problems() -> None:
+    r = FleetReducer()
+    _send(r, 1, 1, m.MAVLink_heartbeat_message(2, 3, 1, 0, 3, 3), 0.0)
+    bad = 8 | 256 | 2097152  # BARO, LASER, AHRS present and enabled, none healthy
+    _send(r, 1, 1, m.MAVLink_sys_status_message(bad, bad, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0), 0.0)
+    state = r.snapshot(0.0)
+    health = next(c for c in ALL_COLUMNS if c.key == "health")
+    assert health.cell(state.systems[0]) == "BARO+2"
+    from groundlink.monitor.view import detail_lines
+
+    assert "health BARO LASER AHRS" in detail_lines(state.systems[0], state)
