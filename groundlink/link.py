@@ -9,9 +9,11 @@ Connection strings follow MAVProxy / mavutil:
 
 :func:`parse_endpoint` is pure; :func:`open_link` is the asyncio edge.
 
-A link remembers the address every system was heard from (:meth:`Link.note_system`, called by
-whoever parses the chunks), so a ground command goes to that vehicle only
-(:meth:`Link.send_to_system`), as QGroundControl and MAVProxy do on a shared UDP port.
+A link remembers the address every (system, component) was heard from (:meth:`Link.note_system`,
+called by whoever parses the chunks), so a ground command goes to that vehicle's autopilot only
+(:meth:`Link.send_to_system`), as QGroundControl and MAVProxy do on a shared UDP port. (A
+drone's companion, component 191, talks to the ground from its own socket: commands for the
+autopilot must not go there.)
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ class Link:
         self.sent_bytes = 0
         self._queue: asyncio.Queue[tuple[bytes, tuple[str, int] | None]] = asyncio.Queue()
         self.last_source: tuple[str, int] | None = None
-        self._systems: dict[int, tuple[str, int] | None] = {}
+        self._systems: dict[tuple[int, int], tuple[str, int]] = {}
         self._udp: asyncio.DatagramTransport | None = None
         self._peer: tuple[str, int] | None = None
         self._writers: list[asyncio.StreamWriter] = []
@@ -112,22 +114,27 @@ class Link:
             return None
         return data
 
-    def note_system(self, sysid: int, source: tuple[str, int] | None) -> None:
-        """Remember that ``sysid`` was heard from ``source`` (its latest address wins)."""
+    def note_system(self, sysid: int, compid: int, source: tuple[str, int] | None) -> None:
+        """Remember that (``sysid``, ``compid``) was heard from ``source`` (the latest wins)."""
         if source is not None:
-            self._systems[sysid] = source
+            self._systems[(sysid, compid)] = source
 
-    def address_of(self, sysid: int) -> tuple[str, int] | None:
-        """Where ``sysid`` was last heard from (``None``: not heard, or not known)."""
-        return self._systems.get(sysid)
+    def address_of(self, sysid: int, compid: int = 1) -> tuple[str, int] | None:
+        """Where (``sysid``, ``compid``) was last heard from; without that component, where
+        another component of ``sysid`` was (``None``: the system has not been heard)."""
+        addr = self._systems.get((sysid, compid))
+        if addr is not None:
+            return addr
+        others = [a for (s, _), a in self._systems.items() if s == sysid]
+        return others[-1] if others else None
 
-    def send_to_system(self, sysid: int, data: bytes) -> bool:
-        """Send ``data`` to the address ``sysid`` was heard from; ``False`` if not known.
+    def send_to_system(self, sysid: int, data: bytes, compid: int = 1) -> bool:
+        """Send ``data`` to where (``sysid``, ``compid``) was heard from; ``False`` if unknown.
 
         On ``udpout`` and TCP links, where there is one peer per socket, this is :meth:`send`
-        (TCP: to the connection ``sysid`` was heard on, when known).
+        (TCP: to the connection the system was heard on, when known).
         """
-        addr = self._systems.get(sysid)
+        addr = self.address_of(sysid, compid)
         if self._udp is not None and self.endpoint.scheme == "udpin":
             if addr is None:
                 return False

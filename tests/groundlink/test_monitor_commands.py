@@ -122,13 +122,16 @@ def test_mock_vehicle_on_the_ground_refuses_rtl() -> None:
 
 
 async def test_live_commander_sends_to_the_address_the_vehicle_was_heard_from() -> None:
-    """Two 'vehicles' on their own UDP ports talk to one monitor port; RTL reaches only sys 2."""
+    """Two vehicles and sys 2's companion (component 191) on their own UDP ports talk to one
+    monitor port; RTL for sys 2 reaches only sys 2's autopilot (not its companion)."""
     monitor = await open_link(parse_endpoint("udpin:127.0.0.1:0"))
     host, port = monitor.local_address
     vehicles = {}
     for sysid in (1, 2):
         link = await open_link(parse_endpoint(f"udpout:{host}:{port}"))
         vehicles[sysid] = (link, m.MAVLink(None, srcSystem=sysid, srcComponent=1))
+    companion = await open_link(parse_endpoint(f"udpout:{host}:{port}"))
+    companion_mav = m.MAVLink(None, srcSystem=2, srcComponent=191)
     reducer = FleetReducer()
     commander = LiveCommander(monitor, reducer, CommandSender(timeout_s=5.0))
     stop = asyncio.Event()
@@ -140,6 +143,12 @@ async def test_live_commander_sends_to_the_address_the_vehicle_was_heard_from() 
             if all(monitor.address_of(s) is not None for s in (1, 2)):
                 break
             await asyncio.sleep(0.02)
+        companion.send(bytes(m.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3).pack(companion_mav)))
+        for _ in range(100):
+            if monitor.address_of(2, 191) != monitor.address_of(2, 1):
+                break
+            await asyncio.sleep(0.02)
+        assert monitor.address_of(2, 191) != monitor.address_of(2, 1)
         commander.request(2, MAV_CMD_NAV_RETURN_TO_LAUNCH)
         link2, mav2 = vehicles[2]
         got = await link2.recv(5.0)
@@ -147,6 +156,7 @@ async def test_live_commander_sends_to_the_address_the_vehicle_was_heard_from() 
         cmd = decode_frame(_frames(got)[0].raw)
         assert (cmd.get_type(), cmd.target_system, cmd.command) == ("COMMAND_LONG", 2, 20)
         assert await vehicles[1][0].recv(0.2) is None  # sys 1 got nothing
+        assert await companion.recv(0.01) is None  # nor did sys 2's companion
         link2.send(bytes(m.MAVLink_command_ack_message(20, 0, 0, 0, 255, 190).pack(mav2)))
         for _ in range(100):
             if any("accepted" in e.text for e in reducer.snapshot(0.0).log):
@@ -159,6 +169,7 @@ async def test_live_commander_sends_to_the_address_the_vehicle_was_heard_from() 
         stop.set()
         await task
         await monitor.close()
+        await companion.close()
         for link, _ in vehicles.values():
             await link.close()
 
