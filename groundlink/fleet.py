@@ -308,6 +308,7 @@ class _Companion:
         "next_node",
         "node_dist",
         "ood",
+        "ood_warned",
         "sls",
         "speed_cmd",
         "ttf",
@@ -323,6 +324,7 @@ class _Companion:
         self.sls: float | None = None
         self.speed_cmd: float | None = None
         self.ood: float | None = None
+        self.ood_warned = False
         self.leg: float | None = None
         self.legs: float | None = None
         self.next_node: float | None = None
@@ -673,6 +675,22 @@ class FleetReducer:
             setattr(comp, attr, value_or_none)
             if name == gn.KEY_MISSION_S and value_or_none is not None:
                 self._mission_s = value_or_none
+            elif name == gn.KEY_OOD:
+                self._ood_log(comp, int(msg.get_srcSystem()), compid, value_or_none, now_s)
+
+    def _ood_log(
+        self, comp: _Companion, sysid: int, compid: int, z: float | None, now_s: float
+    ) -> None:
+        """One log line when a companion's telemetry leaves (or re-enters) the training data."""
+        outside = z is not None and z > gn.OOD_WARN_Z
+        if outside and not comp.ood_warned and z is not None:
+            text = f"prediction outside training data (OOD z {z:.1f} > {gn.OOD_WARN_Z:g})"
+            self.add_log(now_s, sysid, compid, 4, text, "companion")
+        elif comp.ood_warned and not outside:
+            self.add_log(
+                now_s, sysid, compid, 6, "prediction back inside training data", "companion"
+            )
+        comp.ood_warned = outside
 
     def _named_value_int(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid != self.config.companion_compid:

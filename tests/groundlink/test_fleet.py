@@ -236,9 +236,15 @@ def test_mission_progress_and_ood_from_companion_values() -> None:
     assert (c.window_start_s, c.window_end_s) == (700.0, 900.0)
     assert c.eta_vs_window == "late"
     assert c.out_of_domain
+    feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", 5.0), T0)  # still outside
     feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", OOD_WARN_Z - 0.5), T0)
-    c = r.snapshot(T0).systems[0].companion
+    state = r.snapshot(T0)
+    c = state.systems[0].companion
     assert c is not None and not c.out_of_domain
+    assert [(e.severity, e.text) for e in state.log] == [
+        (4, "prediction outside training data (OOD z 4.2 > 3)"),
+        (6, "prediction back inside training data"),
+    ]
 
 
 def test_statustext_from_autopilot_is_not_companion_status() -> None:
