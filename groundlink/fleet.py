@@ -379,6 +379,7 @@ class _System:
         "system_status",
         "type",
         "unhealthy",
+        "unhealthy_bits",
         "vehicle_text",
         "yaw",
     )
@@ -417,6 +418,7 @@ class _System:
         self.gps_fix: int | None = None
         self.gps_sats: int | None = None
         self.unhealthy: tuple[str, ...] = ()
+        self.unhealthy_bits = 0
         self.ekf_ok: bool | None = None
         self.ekf_detail = ""
         self.prearm_text: str | None = None
@@ -533,6 +535,8 @@ class FleetReducer:
             ids["GPS_RAW_INT"]: self._gps_raw,
             ids["EKF_STATUS_REPORT"]: self._ekf_status,
         }
+        self._companion_only = frozenset((ids["NAMED_VALUE_FLOAT"], ids["NAMED_VALUE_INT"]))
+        """Read only from the companion component: other components' are not even decoded."""
 
     # ------------------------------------------------------------------ input
     def apply(self, frame: Frame, now_s: float) -> None:
@@ -551,6 +555,8 @@ class FleetReducer:
             link.update(frame.seq)
         handler = self._handlers.get(frame.msgid)
         if handler is not None:
+            if frame.msgid in self._companion_only and frame.compid != self.config.companion_compid:
+                return
             try:
                 msg = decode_frame(frame.raw)
             except Exception:  # never let one frame stop the loop
@@ -597,7 +603,9 @@ class FleetReducer:
         enabled = int(msg.onboard_control_sensors_enabled)
         health = int(msg.onboard_control_sensors_health)
         bad = present & enabled & ~health
-        s.unhealthy = tuple(name for bit, name in SENSOR_NAMES.items() if bad & bit)
+        if bad != s.unhealthy_bits:  # names only when the set changes (SYS_STATUS is frequent)
+            s.unhealthy_bits = bad
+            s.unhealthy = tuple(name for bit, name in SENSOR_NAMES.items() if bad & bit)
 
     def _battery_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if msg.id != 0:
