@@ -214,6 +214,8 @@ class MonitorApp(App[None]):
 
     # ------------------------------------------------------------------ commands
     def action_command(self, which: str) -> None:
+        if isinstance(self.screen, ConfirmScreen):
+            return  # one question at a time
         command = MAV_CMD_NAV_RETURN_TO_LAUNCH if which == "rtl" else MAV_CMD_NAV_LAND
         name = COMMAND_NAMES[command]
         if self.commander is None:

@@ -164,7 +164,10 @@ async def test_rtl_asks_for_confirmation_then_commands_the_selected_vehicle() ->
         assert commander.sent == []
         await pilot.press("r")
         await pilot.pause(0.05)
+        await pilot.press("r", "l")  # no second dialog on top of the first
         await pilot.press("y")
+        await pilot.pause(0.05)
+        assert not isinstance(app.screen, ConfirmScreen)
         await pilot.press("l")
         await pilot.pause(0.05)
         await pilot.click("#yes")
