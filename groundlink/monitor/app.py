@@ -111,7 +111,7 @@ class MonitorApp(App[None]):
     CSS = """
     #summary { height: auto; max-height: 2; padding: 0 1; background: $boost; }
     #systems { height: auto; max-height: 60%; }
-    #detail { height: auto; max-height: 7; padding: 0 1; background: $surface; }
+    #detail { height: auto; max-height: 8; padding: 0 1; background: $surface; }
     #legend { height: 1; padding: 0 1; color: $text-muted; }
     #alerts { height: auto; max-height: 5; padding: 0 1; color: $error; }
     #log { height: 1fr; min-height: 4; border-top: solid $primary; }

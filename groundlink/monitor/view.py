@@ -315,10 +315,12 @@ def detail_lines(s: SystemState, state: FleetState) -> list[str]:
         eta = _f(c.eta_s, ".0f")
         vs = f" ({c.eta_vs_window})" if c.eta_vs_window else ""
         lines.append(
-            f"mission t={_f(c.mission_s, '.0f')} s  leg {_leg(s)}  next node "
-            f"{_f_int(c.next_node)} at {_f(c.node_dist_m, '.0f')} m (leg end ETA "
-            f"{_f(c.leg_eta_s, '.0f')} s)  destination ETA {eta} s{vs}  window "
-            f"{_window(s)} s"
+            f"mission clock t={_f(c.mission_s, '.0f')} s  window {_window(s)} s  "
+            f"destination ETA {eta} s{vs}"
+        )
+        lines.append(
+            f"leg {_leg(s)}  next node {_f_int(c.next_node)} at {_f(c.node_dist_m, '.0f')} m  "
+            f"leg end ETA {_f(c.leg_eta_s, '.0f')} s"
         )
         pred = (
             f"prediction TTF {_ttf(s)} s  uptime {_uptime(s)} s  DLS "
