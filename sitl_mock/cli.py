@@ -35,8 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--network", type=Path, metavar="FILE", help="skyway network JSON (default: "
                    "the committed 208-node Manhattan network)")  # fmt: skip
     p.add_argument("--scenario", type=Path, metavar="FILE.toml",
-                   help="payloads, start nodes, failures, link loss (docs/sitl_mock.md); "
-                   "'demo' = the built-in demo")  # fmt: skip
+                   help="payloads, start nodes, failures, link loss (docs/sitl_mock.md), or a "
+                   "built-in name: 'demo' (exactly what make demo flies), 'showcase'")  # fmt: skip
     p.add_argument("--speedup", type=float, default=1.0, metavar="X",
                    help="simulated seconds per wall second (1)")  # fmt: skip
     p.add_argument("--base-port", type=int, default=14540, metavar="PORT",

@@ -364,12 +364,31 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
     )
 
 
+SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+"""The scenarios shipped with the package: ``demo`` (the one ``make demo`` flies) and
+``showcase`` (every scenario feature)."""
+
+
+def builtin_scenarios() -> tuple[str, ...]:
+    """Names of the shipped scenarios (``demo``, ``showcase``), sorted."""
+    return tuple(sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml")))
+
+
 def builtin_scenario_path(name: str) -> Path | None:
     """Path of a scenario shipped in ``sitl_mock/scenarios`` (``demo``), else ``None``."""
     if not name.replace("_", "").replace("-", "").isalnum():
         return None
-    p = Path(__file__).resolve().parent / "scenarios" / f"{name}.toml"
+    p = SCENARIOS_DIR / f"{name}.toml"
     return p if p.is_file() else None
+
+
+def resolve_scenario(path: str | Path) -> Path:
+    """An existing file as given, else the shipped scenario of that name, else the path as given
+    (whose loading then fails with "not found")."""
+    p = Path(path)
+    if p.exists():
+        return p
+    return builtin_scenario_path(str(path)) or p
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -377,13 +396,14 @@ def load_scenario(path: str | Path) -> Scenario:
 
     Raises :class:`ScenarioError` if it is missing or malformed.
     """
-    p = Path(path)
-    if not p.exists():
-        p = builtin_scenario_path(str(path)) or p
+    p = resolve_scenario(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ScenarioError(f"{p}: scenario file not found") from None
+        names = ", ".join(builtin_scenarios())
+        raise ScenarioError(
+            f"{p}: scenario file not found (built-in scenarios: {names})"
+        ) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{p}: cannot read scenario file: {exc}") from None
     return loads_scenario(text, str(p))

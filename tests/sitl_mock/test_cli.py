@@ -12,7 +12,7 @@ import pytest
 from sitl_mock.cli import main
 from tests.sitl_mock.swarm_fixture import free_udp_ports
 
-DEMO = Path(__file__).resolve().parents[2] / "sitl_mock" / "scenarios" / "demo.toml"
+SHOWCASE = Path(__file__).resolve().parents[2] / "sitl_mock" / "scenarios" / "showcase.toml"
 
 
 def test_help_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:
@@ -56,7 +56,7 @@ def test_malformed_scenario_names_file_and_line(
 def test_bounded_run_records_tlogs_and_truth(tmp_path: Path) -> None:
     base = free_udp_ports(5)
     proc = subprocess.run(
-        [sys.executable, "-m", "sitl_mock.cli", "--swarm", "5", "--scenario", str(DEMO),
+        [sys.executable, "-m", "sitl_mock.cli", "--swarm", "5", "--scenario", str(SHOWCASE),
          "--speedup", "50", "--duration", "100", "--base-port", str(base), "--gcs", "none",
          "--record", str(tmp_path), "--status-every", "0", "--autopilot", "px4",
          "--sign-key", "00" * 32],

@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 
 from sitl_mock.scenario import GroundTruth, ScenarioError, load_scenario, loads_scenario
 
-DEMO = Path(__file__).resolve().parents[2] / "sitl_mock" / "scenarios" / "demo.toml"
+SHOWCASE = Path(__file__).resolve().parents[2] / "sitl_mock" / "scenarios" / "showcase.toml"
 
 
-def test_demo_scenario_has_five_drones_one_soft_failure() -> None:
-    s = load_scenario(DEMO)
+def test_showcase_scenario_has_five_drones_one_soft_failure() -> None:
+    s = load_scenario(SHOWCASE)
     assert sorted(s.drones) == [1, 2, 3, 4, 5]
     failing = [d for d in s.drones.values() if d.soft_failure is not None]
     assert len(failing) == 1 and failing[0].soft_failure is not None
@@ -59,7 +59,7 @@ def test_unknown_start_node_names_line(tmp_path: Path) -> None:
 
 
 def test_builtin_scenario_by_name() -> None:
-    assert load_scenario("demo").drones == load_scenario(DEMO).drones
+    assert load_scenario("showcase").drones == load_scenario(SHOWCASE).drones
 
 
 def test_missing_file() -> None:

@@ -25,7 +25,7 @@ def test_sim_clock_runs_at_the_speedup() -> None:
 
 def test_swarm_places_drones_from_the_scenario() -> None:
     net = default_network()
-    swarm = Swarm(SwarmConfig(count=5, network=net, scenario=load_scenario("demo")), 1.7e9)
+    swarm = Swarm(SwarmConfig(count=5, network=net, scenario=load_scenario("showcase")), 1.7e9)
     node = net.node(0)
     homes = [(v.home_lat_deg, v.home_lon_deg) for v in swarm.vehicles]
     assert len(set(homes)) == 5

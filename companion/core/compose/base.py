@@ -41,6 +41,7 @@ from typing import Protocol
 import networkx as nx
 
 from companion.core.charging import recharge_times_s, schedule_charging
+from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile, kmh_to_m_s
 from companion.core.flight_phases import (
     DEFAULT_PHASES,
@@ -665,14 +666,20 @@ class FlightModel:
         waited = variant(
             leg.phases,
             leg.wait_before_s + early + WAIT_MARGIN_S,
-            f"wait {early:.0f} s for the window",
+            f"then wait {early:.0f} s before take-off so as not to arrive before the window"
+            f" opens at {mission_clock(start)}",
         )
         if waited.feasible:
             return waited
         for v in reversed(self.speeds_m_s):
             ph = phases_for(leg.distance_m, v)
             wait = max(0.0, start - state.time_s - leg_travel_s(ph, self.flight) + WAIT_MARGIN_S)
-            cand = variant(ph, wait, f"{v * 3.6:.0f} km/h and wait {wait:.0f} s for the window")
+            cand = variant(
+                ph,
+                wait,
+                f"instead fly {v * 3.6:.0f} km/h and wait {wait:.0f} s before take-off, so as to"
+                f" arrive once the window opens at {mission_clock(start)}",
+            )
             if cand.feasible and cand.expected_arrival_s >= start - 1e-6:
                 return cand
         lo, hi = 0.0, early
@@ -684,7 +691,12 @@ class FlightModel:
                 hi = mid
         if lo <= 0.0:
             return leg
-        return variant(leg.phases, leg.wait_before_s + lo, f"wait {lo:.0f} s (more is infeasible)")
+        return variant(
+            leg.phases,
+            leg.wait_before_s + lo,
+            f"then wait {lo:.0f} s before take-off (a longer wait"
+            " would leave a drone short of its landing reserve)",
+        )
 
 
 @lru_cache(maxsize=256)

@@ -50,7 +50,7 @@ one, which keeps lookahead 2 at about a millisecond.
 from __future__ import annotations
 
 import enum
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from companion.core.compose.base import (
@@ -65,6 +65,7 @@ from companion.core.compose.base import (
     degradations_from_predictions,
     phases_for,
 )
+from companion.core.compose.wording import failing_reason, kmh, mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
 from companion.core.severity import (
     DroneSeverity,
@@ -99,8 +100,6 @@ DECISION_TABLE: dict[tuple[int, SeverityLevel], Cell] = {
 }
 """(interval 0/1/2, severity level) -> region, reconstructed from the paper's text."""
 
-_THIRDS = ("first", "second", "third")
-
 
 @dataclass(frozen=True)
 class SpeedChoice:
@@ -130,22 +129,20 @@ def heuristic_speed(
         used = fm.consumption(payloads, phases, depart_s, degradations)
         return all(b - u >= floor for b, u in zip(battery, used, strict=True))
 
-    def slower(switch: float | None, why: str) -> SpeedChoice:
+    def switch_text(sw: float | None) -> str:
+        return f" from {mission_clock(depart_s + lead_s + sw)}" if sw else ""
+
+    def slower(switch: float | None, why: Callable[[str], str]) -> SpeedChoice:
         for sw in (switch, None) if switch else (None,):
             for v in reversed(fm.speeds_m_s):
                 if v < vb:
                     ph = phases_for(distance_m, v, sw, vb)
                     if reaches(ph):
-                        at = f" from {sw:.0f} s of cruise" if sw else ""
-                        return SpeedChoice(
-                            Decision.SLOW_DOWN, f"{why} -> slow down to {v * 3.6:.0f} km/h{at}", ph
-                        )
+                        action = f"slow to {kmh(v)}{switch_text(sw)}"
+                        return SpeedChoice(Decision.SLOW_DOWN, why(action), ph)
         v = fm.speeds_m_s[0]
-        return SpeedChoice(
-            Decision.SLOW_DOWN,
-            f"{why} -> slow down to {v * 3.6:.0f} km/h (no speed reaches the node)",
-            phases_for(distance_m, v),
-        )
+        action = f"slow to {kmh(v)} (the slowest: no speed keeps every landing reserve)"
+        return SpeedChoice(Decision.SLOW_DOWN, why(action), phases_for(distance_m, v))
 
     def faster(switch: float | None) -> tuple[float, tuple[SpeedPhase, ...]] | None:
         for v in reversed(fm.speeds_m_s):
@@ -165,8 +162,18 @@ def heuristic_speed(
     ]
     if not failing:
         if reaches(base):
-            return SpeedChoice(Decision.MAINTAIN, "no failure predicted on the flight", base)
-        return slower(None, "no failure predicted but base speed cannot reach the node")
+            return SpeedChoice(
+                Decision.MAINTAIN,
+                f"maintain {kmh(vb)}: no failure is predicted on this flight",
+                base,
+            )
+        return slower(
+            None,
+            lambda a: (
+                f"{a}: no failure is predicted, but at {kmh(vb)} a drone would not reach "
+                "the node with its landing reserve"
+            ),
+        )
 
     sev: list[DroneSeverity] = [
         drone_severity(
@@ -191,10 +198,20 @@ def heuristic_speed(
     level = severity_level(score)
     interval = min(2, int(3.0 * ft / total_s)) if total_s > 0 else 0
     cell = DECISION_TABLE[(interval, level)]
-    why = (
-        f"{cell.value}: drone {sev[worst].drone_id} fails at {ft:.0f} s ({_THIRDS[interval]} "
-        f"third), {what} {score:.2f} ({level.value})"
-    )
+    rule = {
+        Cell.SLOW_DOWN: "slow" if interval == 0 else "slow_high",
+        Cell.SPEED_UP: "up",
+        Cell.GREY_UP: "grey_up",
+        Cell.GREY_SLOW: "grey_slow",
+    }[cell]
+
+    def why(action: str, extra: str = "") -> str:
+        text = failing_reason(
+            action, sev[worst].drone_id, failing[worst][1].onset_s, depart_s, lead_s, what,
+            score, level.value, interval, rule, len(sev),
+        )  # fmt: skip
+        return text + extra
+
     # the phases are timed from the start of the cruise: switch at the failure time
     switch = ft - lead_s if ft - lead_s > 0.0 else None
     if cell is Cell.SLOW_DOWN:
@@ -202,13 +219,13 @@ def heuristic_speed(
     if cell in (Cell.SPEED_UP, Cell.GREY_UP):
         up = faster(switch)
         if up is not None:
-            at = f" from {switch:.0f} s of cruise" if switch else ""
             return SpeedChoice(
-                Decision.SPEED_UP, f"{why} -> speed up to {up[0] * 3.6:.0f} km/h{at}", up[1]
+                Decision.SPEED_UP, why(f"speed up to {kmh(up[0])}{switch_text(switch)}"), up[1]
             )
     if reaches(base):
-        return SpeedChoice(Decision.MAINTAIN, f"{why} -> maintain", base)
-    return slower(switch, f"{why}; base speed cannot reach")
+        extra = "; no faster speed reaches the node" if cell is not Cell.GREY_SLOW else ""
+        return SpeedChoice(Decision.MAINTAIN, why(f"maintain {kmh(vb)}", extra), base)
+    return slower(switch, lambda a: why(a, f"; at {kmh(vb)} a drone would not reach the node"))
 
 
 class HeuristicComposer:

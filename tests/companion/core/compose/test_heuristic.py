@@ -82,13 +82,13 @@ def test_failure_during_the_take_off_slows_down_from_the_start() -> None:
 def test_late_low_failure_speeds_up_to_the_fastest_feasible() -> None:
     decision, reason, speeds, _ = _decide(0.7, 1.2)
     assert decision is Decision.SPEED_UP
-    assert "third third" in reason
+    assert "last third" in reason
     assert speeds[1] == pytest.approx(120.0)  # short segment: the top speed still reaches
 
 
 def test_late_high_failure_slows_down() -> None:
     decision, reason, _, _ = _decide(0.7, 4.0)  # DLS 0.75: high
-    assert decision is Decision.SLOW_DOWN and "(high)" in reason
+    assert decision is Decision.SLOW_DOWN and "is high" in reason
 
 
 def test_grey_areas() -> None:
