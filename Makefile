@@ -19,8 +19,8 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install $(PIP_FLAGS) -c constraints.txt -e '.[dev]'
 	@touch $(STAMP)
 
-demo: $(STAMP)  ## run the main job end to end
-	$(PY) -m tools.demo --data $(DATA)
+demo: $(STAMP)  ## run the main job end to end (MONITOR=1: the live ground monitor in this terminal)
+	$(PY) -m tools.demo --data $(DATA)$(if $(MONITOR), --monitor)
 
 test: $(STAMP)  ## run the whole test suite
 	$(PY) -m pytest

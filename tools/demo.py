@@ -25,18 +25,23 @@ import signal
 import socket
 import subprocess
 import sys
+import textwrap
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from sitl_mock.scenario import SCENARIOS_DIR
 from tools._cli import ToolError, run_guarded
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "companion" / "configs"
 DEFAULT_CONFIG = CONFIGS / "demo_swarm.toml"
-DEFAULT_SCENARIO = CONFIGS / "demo_scenario.toml"
+DEFAULT_SCENARIO = SCENARIOS_DIR / "demo.toml"
+"""The demo's scenario: the very file ``sitl-mock --scenario demo`` loads."""
+WIDTH = 100
+"""The report's line width (longer lines are wrapped)."""
 VEHICLE_BASE = 14540
 PEER_BASE = 15540
 GCS_PORT = 14550
@@ -127,7 +132,13 @@ class Proc:
     """A child process whose output goes to a log file (and optionally is relayed)."""
 
     def __init__(
-        self, name: str, argv: list[str], log: Path, relay: bool, echo: IO[str] | None = None
+        self,
+        name: str,
+        argv: list[str],
+        log: Path,
+        relay: bool,
+        echo: Callable[[str], None] | None = None,
+        rewrite: Callable[[str], str] | None = None,
     ) -> None:
         self.name = name
         self.log_path = log
@@ -145,7 +156,8 @@ class Proc:
             start_new_session=True,
         )
         self.relay = relay
-        self.echo = echo or sys.stdout
+        self.echo = echo or (lambda text: print(text, flush=True))
+        self.rewrite = rewrite or (lambda text: text)
         self._t = threading.Thread(target=self._pump, daemon=True)
         self._t.start()
 
@@ -156,7 +168,7 @@ class Proc:
             self._fh.flush()
             self.lines.append(line.rstrip("\n"))
             if self.relay:
-                print(f"  [{self.name}] {line.rstrip()}", file=self.echo, flush=True)
+                self.echo(f"  [{self.name}] {self.rewrite(line.rstrip())}")
 
     def seen(self, text: str) -> bool:
         """Some output line contains ``text``."""
@@ -173,6 +185,69 @@ class Proc:
                 self.p.wait(wait)
         self._t.join(1.0)
         self._fh.close()
+
+
+T0_LINE = re.compile(r"mission clock starts: T\+0 s = vehicle clock (?P<t0>\d+(?:\.\d+)?) s")
+"""The leader's line that starts the mission clock (:mod:`companion.app.runtime`)."""
+_VEHICLE_T = re.compile(r"\bt=\s*(?P<t>\d+(?:\.\d+)?)s")
+
+
+def label_vehicle_clock(line: str, t0_vehicle_s: float | None) -> str:
+    """A ``sitl-mock`` line with its ``t=150.0s`` (simulated time since the mock started)
+    labelled as the vehicle clock, with the mission-clock time once the mission clock runs:
+    ``vehicle clock 150 s = T+142 s``."""
+
+    def one(m: re.Match[str]) -> str:
+        v = float(m["t"])
+        mission = "" if t0_vehicle_s is None else f" = T+{v - t0_vehicle_s:.0f} s"
+        return f"vehicle clock {v:.0f} s{mission}"
+
+    return _VEHICLE_T.sub(one, line)
+
+
+def want_tui(flag: bool, stdin_tty: bool, stdout_tty: bool, term: str | None) -> str | None:
+    """Why the live monitor cannot take the terminal (``None``: it can)."""
+    if not flag:
+        return "not asked for"
+    if not (stdin_tty and stdout_tty):
+        return "--monitor needs a terminal (stdin and stdout); showing the plain view instead"
+    if term in (None, "", "dumb"):
+        return "--monitor needs a terminal that can draw (TERM is unset or dumb); plain view"
+    return None
+
+
+class Commentary:
+    """The demo's running commentary: always into ``demo.log`` in the run folder, and on stdout
+    unless the live monitor holds the terminal (``quiet``)."""
+
+    def __init__(self, path: Path) -> None:
+        self._fh = path.open("a", encoding="utf-8")
+        self._lock = threading.Lock()
+        self.quiet = False
+
+    def __call__(self, text: str) -> None:
+        with self._lock:
+            if not self._fh.closed:
+                self._fh.write(text + "\n")
+                self._fh.flush()
+            if not self.quiet:
+                print(text, flush=True)
+
+    def close(self) -> None:
+        """Close the log (later lines go to stdout only)."""
+        with self._lock:
+            self._fh.close()
+
+
+def _stop_tui(p: subprocess.Popen[bytes]) -> None:
+    """Ask the live monitor to quit (SIGINT lets textual restore the terminal), then insist."""
+    for sig, wait in ((signal.SIGINT, 3.0), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        if p.poll() is not None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            p.send_signal(sig)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(wait)
 
 
 def _py() -> str:
@@ -242,6 +317,8 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
             }
         )
     _add_model_predictions(per_drone, comps, legs, t0)
+    _add_scenario_times(per_drone, truth, t0)
+    legs = _legs_on_the_mission_clock(legs, comps, t0, plan.get("leader", 0))
     w0, w1 = req["window"]
     delivery = max(arrivals) if arrivals else None
     hard = [d["sysid"] for d in truth.get("drones", []) if d.get("hard_failure_s") is not None]
@@ -265,6 +342,15 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         "drones": per_drone,
         "rounds": rounds,
         "t0_vehicle_s": t0,
+        "mission_clock": {
+            "label": "T+ s",
+            "definition": "seconds since the request's time 0: the leader composed the first leg"
+            " at the source; the delivery window is on this clock",
+            "t0_vehicle_s": t0,
+            "vehicle_clock": "simulated seconds since the mock started (time since boot); the"
+            " scenario's at_s is on it",
+            "pre_mission_wall_s": None if t0 is None else round(t0 / float(meta["speedup"]), 2),
+        },
         "hard_failures": hard,
     }
 
@@ -292,6 +378,49 @@ def _add_model_predictions(
             else:
                 onsets.append(round(m[2] + m[0] - t0, 1))
         d["model_predicted_onset_at_each_node_mission_s"] = onsets
+
+
+def _add_scenario_times(per_drone: list[dict[str, Any]], truth: dict[str, Any], t0: Any) -> None:
+    """Per drone: the injected soft failure on the vehicle clock (the scenario's ``at_s``)."""
+    by = {int(d["sysid"]): d for d in truth.get("drones", [])}
+    for d in per_drone:
+        sf = by.get(d["drone"], {}).get("soft_failures") or []
+        d["true_soft_failure_vehicle_s"] = sf[0]["time_s"] if sf else None
+
+
+def _legs_on_the_mission_clock(
+    legs: list[dict[str, Any]], comps: dict[int, dict[str, Any]], t0: Any, leader: int
+) -> list[dict[str, Any]]:
+    """The plan's legs with fields added (existing keys unchanged): planned take-off and arrival
+    (mission s), the measured take-off (first drone) and landing (last drone) on the mission
+    clock, the reason's numbers (:func:`companion.core.compose.wording.parse_reason`) and the
+    STATUSTEXT short form the leader sent."""
+    from companion.core.compose.base import SpeedPhase, leg_travel_s
+    from companion.core.compose.wording import parse_reason, short_decision
+
+    out = []
+    for leg in legs:
+        k = int(leg["index"])
+        travel = leg_travel_s([SpeedPhase(d, v) for d, v in leg["phases"]])
+        takeoffs, landings = [], []
+        for c in comps.values():
+            for f in c.get("legs") or []:
+                if int(f.get("leg", -1)) != k or t0 is None:
+                    continue
+                if f.get("start_vehicle_s") is not None:
+                    takeoffs.append(f["start_vehicle_s"] - t0)
+                if f.get("landed_vehicle_s") is not None:
+                    landings.append(f["landed_vehicle_s"] - t0)
+        extra = {
+            "planned_takeoff_mission_s": round(leg["expected_arrival_s"] - travel, 1),
+            "planned_arrival_mission_s": round(leg["expected_arrival_s"], 1),
+            "takeoff_mission_s": round(min(takeoffs), 1) if takeoffs else None,
+            "landed_mission_s": round(max(landings), 1) if len(landings) == len(comps) else None,
+            "reason_parsed": parse_reason(leg["reason"]),
+            "statustext": short_decision(leader, k + 1, tuple(leg["path"]), leg["reason"]),
+        }
+        out.append({**leg, **extra})
+    return out
 
 
 def offline_replay(run_dir: Path, rep: dict[str, Any]) -> dict[str, Any]:
@@ -328,11 +457,21 @@ def offline_replay(run_dir: Path, rep: dict[str, Any]) -> dict[str, Any]:
             "offline_legs": [[list(a), b, list(c)] for a, b, c in off]}  # fmt: skip
 
 
-def print_report(rep: dict[str, Any], out: IO[str]) -> None:
-    """The human-readable delivery report."""
+_UNIT = re.compile(r"(\d) (s|km/h|kg|%)\b")
 
-    def p(text: str = "") -> None:
-        print(text, file=out)
+
+def _clock(t: float | None) -> str:
+    return "-" if t is None else f"T+{t:.0f} s"
+
+
+def print_report(rep: dict[str, Any], out: IO[str]) -> None:
+    """The human-readable delivery report: every time on the mission clock (``T+`` s), the
+    vehicle clock only where labelled."""
+
+    def p(text: str = "", indent: str = "") -> None:
+        glued = _UNIT.sub("\\1\xa0\\2", text)  # never break "T+554 s" or "100 km/h"
+        wrapped = textwrap.fill(glued, WIDTH, subsequent_indent=indent) if text else ""
+        print(wrapped.replace("\xa0", " "), file=out)
 
     p()
     p("=" * 78)
@@ -342,47 +481,80 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
         p(f"no report: {rep.get('error')}")
         return
     r = rep["request"]
+    w0, w1 = rep["window_s"]
+    t0 = rep.get("t0_vehicle_s")
+    speedup = float(rep.get("meta", {}).get("speedup") or 1.0)
+    if t0 is not None:
+        p(
+            f"mission clock: T+0 s is the request's time 0 (the window is on it), when the leader"
+            f" composed leg 1 at the source: vehicle clock {t0:.1f} s (simulated time since the"
+            f" mock's boot, the clock of the scenario's at_s). The {t0:.1f} s before it"
+            f" ({t0 / speedup:.1f} s of wall time at x{speedup:g}) went to the links coming up"
+            f" and federated round 1 at the source.",
+            "  ",
+        )
     p(
         f"request {r['request_id']}: node {r['source_node']} -> {r['destination_node']}, "
         f"packages {', '.join(f'{x:g}' for x in r['packages_kg'])} kg, window "
-        f"{rep['window_s'][0]:.0f}-{rep['window_s'][1]:.0f} s"
+        f"T+{w0:.0f}-{w1:.0f} s"
     )
     p(f"composer {rep['composer']}, predictor {rep['predictor']}")
     p(f"route: {' - '.join(map(str, rep['route']))}   ({rep['stops']} stop(s))")
-    p("legs (speed decisions and reasons):")
+    p("legs (planned, then as flown; the reason the leader gave):")
     for leg in rep["legs"]:
         speeds = " then ".join(f"{v * 3.6:.0f} km/h for {d:.0f} s" for d, v in leg["phases"])
-        wait = f", wait {leg['wait_before_s']:.0f} s" if leg["wait_before_s"] > 0 else ""
-        p(f"  {leg['index'] + 1}. {'-'.join(map(str, leg['path']))}: {leg['decision']}: "
-          f"{speeds}{wait}")  # fmt: skip
-        p(f"     reason: {leg['reason']}")
+        wait = f", wait {leg['wait_before_s']:.0f} s first" if leg["wait_before_s"] > 0 else ""
+        plan = (
+            f"planned {_clock(leg.get('planned_takeoff_mission_s'))} -> "
+            f"{_clock(leg.get('planned_arrival_mission_s'))}"
+        )
+        flown = ""
+        if leg.get("takeoff_mission_s") is not None:
+            landed = _clock(leg.get("landed_mission_s"))
+            flown = f", flown {_clock(leg['takeoff_mission_s'])} -> {landed}"
+        p(f"  {leg['index'] + 1}. {'-'.join(map(str, leg['path']))}: {speeds} of cruise{wait}; "
+          f"{plan}{flown}", "     ")  # fmt: skip
+        p(f"     {leg['reason']}", "     ")
         for note in leg.get("corrections", []):
-            p(f"     correction: {note}")
-    p("failures (mission seconds; model-predicted onset and the ttf the composer used, per node):")
+            p(f"     correction: {note}", "     ")
+    p("drones (mission clock):")
+    nodes = [leg["path"][0] for leg in rep["legs"]]
     for d in rep["drones"]:
+        parts = []
         tf = d["true_soft_failure_mission_s"]
-        true = "none" if tf is None else f"{tf:.0f} s (x{d['true_multiplier']:g})"
+        if tf is None:
+            parts.append("no failure injected")
+        else:
+            tv = d.get("true_soft_failure_vehicle_s")
+            on_vehicle = "" if tv is None else f" (scenario at_s = vehicle clock {tv:.0f} s)"
+            parts.append(f"soft failure x{d['true_multiplier']:g} injected at T+{tf:.0f} s"
+                         f"{on_vehicle}")  # fmt: skip
+        onsets = d.get("model_predicted_onset_at_each_node_mission_s", [])
+        said = [
+            f"at node {n}: {'healthy' if x == 'healthy' else f'onset T+{x:.0f} s'}"
+            for n, x in zip(nodes, onsets, strict=False)
+            if x is not None
+        ]
+        parts.append("model " + ("; ".join(said) if said else "predicted nothing"))
+        used = [
+            f"failing {'already at take-off' if x <= 0 else f'{x:.0f} s after take-off'} "
+            f"from node {n}"
+            for n, x in zip(nodes, d["composer_ttf_at_each_node_s"], strict=False)
+            if x is not None
+        ]
+        if used:
+            parts.append("composer acted on: " + "; ".join(used))
         cf = d["confirmed_from_energy_mission_s"]
-        conf = "-" if cf is None else f"{cf:.0f} s (x{d['confirmed_multiplier']:g})"
-        preds = ", ".join(
-            "none" if x is None else f"{x:.0f}" for x in d["composer_ttf_at_each_node_s"]
-        )
-        model = "-" if d["model_last_ttf_s"] is None else f"{d['model_last_ttf_s']:.0f} s"
-        onsets = ", ".join(
-            "-" if x is None else x if isinstance(x, str) else f"{x:.0f} s"
-            for x in d.get("model_predicted_onset_at_each_node_mission_s", [])
-        )
-        arr = "-" if d["arrival_mission_s"] is None else f"{d['arrival_mission_s']:.0f} s"
-        p(f"  drone {d['drone']}: actual {true}; model-predicted onset at nodes [{onsets}]; "
-          f"confirmed from energy {conf}; composer ttf at nodes [{preds}]; model ttf {model}; "
-          f"landed at destination {arr}")  # fmt: skip
+        if cf is not None:
+            parts.append(f"confirmed from energy in flight: x{d['confirmed_multiplier']:g} since "
+                         f"T+{cf:.0f} s")  # fmt: skip
+        arr = d["arrival_mission_s"]
+        parts.append("not at the destination" if arr is None else f"at the destination "
+                     f"T+{arr:.0f} s")  # fmt: skip
+        p(f"  drone {d['drone']}: " + "; ".join(parts), "     ")
     planned = rep["planned_delivery_s"]
     dl = rep["delivery_s"]
-    p(
-        f"delivery: {('-' if dl is None else f'{dl:.0f} s')} measured"
-        f" ({('-' if planned is None else f'{planned:.0f} s')} planned), window "
-        f"{rep['window_s'][0]:.0f}-{rep['window_s'][1]:.0f} s"
-    )
+    p(f"delivery: {_clock(dl)} measured ({_clock(planned)} planned), window T+{w0:.0f}-{w1:.0f} s")
     rp = rep.get("offline_replay")
     if rp is not None:
         same = "yes" if rp.get("same_legs") else "NO"
@@ -394,9 +566,31 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
     p(f"run folder: {rep['meta']['run_dir']}")
 
 
+def check_payloads(config: Path, scenario: Path) -> None:
+    """The swarm configuration and the mock's scenario must carry the same payloads (the mock
+    flies the scenario's, the composer plans with the configuration's)."""
+    from companion.config import ConfigError, load_config
+    from sitl_mock.scenario import ScenarioError, load_scenario
+
+    try:
+        cfg = load_config(config)
+        sc = load_scenario(scenario)
+    except (ConfigError, ScenarioError) as exc:
+        raise ToolError(str(exc)) from None
+    for d in cfg.drones:
+        mock = sc.drone(d.drone_id).payload_kg
+        if abs(mock - d.payload_kg) > 1e-9:
+            raise ToolError(
+                f"drone {d.drone_id} carries {d.payload_kg:g} kg in {config} but {mock:g} kg in"
+                f" the scenario {scenario}; make them equal"
+            )
+
+
 def _run(args: argparse.Namespace) -> int:
     from companion.config import ConfigError, load_config
+    from sitl_mock.scenario import resolve_scenario
 
+    args.scenario = resolve_scenario(args.scenario)
     for name in ("config", "scenario"):
         if not getattr(args, name).is_file():
             raise ToolError(f"--{name}: no such file {getattr(args, name)}")
@@ -404,6 +598,7 @@ def _run(args: argparse.Namespace) -> int:
         n = len(load_config(args.config).drones)
     except ConfigError as exc:
         raise ToolError(str(exc)) from None
+    check_payloads(args.config, args.scenario)
     started = time.monotonic()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.run_dir or (REPO / "runs" / stamp)).resolve()
@@ -412,38 +607,36 @@ def _run(args: argparse.Namespace) -> int:
     cfg_path = run_dir / "swarm.toml"
     write_run_config(args.config, cfg_path, offset, run_dir, args.scenario.resolve())
     gcs = GCS_PORT + offset
+    out = Commentary(run_dir / "demo.log")
+    clock: dict[str, float | None] = {"t0": None}
 
     def say(text: str) -> None:
-        print(f"demo: {text}", flush=True)
+        out(f"demo: {text}")
 
     say(f"run folder {run_dir}; ports: vehicles {VEHICLE_BASE + offset}+, peers "
         f"{PEER_BASE + offset}+, ground station {gcs}")  # fmt: skip
+    why_not = want_tui(
+        args.monitor, sys.stdin.isatty(), sys.stdout.isatty(), os.environ.get("TERM")
+    )
+    if args.monitor and why_not is not None:
+        say(why_not)
     procs: list[Proc] = []
+    tui: subprocess.Popen[bytes] | None = None
     meta: dict[str, Any] = {
         "run_dir": str(run_dir),
         "speedup": args.speedup,
         "port_offset": offset,
         "started_unix_s": time.time(),
+        "scenario": str(args.scenario),
+        "live_monitor": why_not is None,
     }
+    monitor_argv = [_py(), "-m", "groundlink.cli", "monitor", "--listen",
+                    f"udpin:127.0.0.1:{gcs}", "--duration", str(args.timeout + 120.0)]  # fmt: skip
     code = 1
     try:
-        monitor = Proc(
-            "monitor",
-            [
-                _py(),
-                "-m",
-                "groundlink.cli",
-                "monitor",
-                "--listen",
-                f"udpin:127.0.0.1:{gcs}",
-                "--plain",
-                "--duration",
-                str(args.timeout + 120.0),
-            ],
-            run_dir / "monitor.log",
-            relay=False,
-        )
-        procs.append(monitor)
+        if why_not is not None:
+            procs.append(Proc("monitor", [*monitor_argv, "--plain"], run_dir / "monitor.log",
+                              relay=False))  # fmt: skip
         if args.earlier_flights > 0:
             meta["old_history"] = seed_history(cfg_path, run_dir, args.earlier_flights, say)
         comps = []
@@ -452,7 +645,8 @@ def _run(args: argparse.Namespace) -> int:
                     str(i), "--run-dir", str(run_dir), "--timeout", str(args.timeout)]  # fmt: skip
             if args.composer:
                 argv += ["--composer", args.composer]
-            c = Proc(f"companion {i}", argv, run_dir / f"companion{i}.log", relay=args.verbose)
+            c = Proc(f"companion {i}", argv, run_dir / f"companion{i}.log", relay=args.verbose,
+                     echo=out)  # fmt: skip
             comps.append(c)
             procs.append(c)
         say(f"starting {n} companions and the ground monitor")
@@ -465,6 +659,14 @@ def _run(args: argparse.Namespace) -> int:
             if time.monotonic() > t_wait:
                 raise ToolError("the companions did not start within 90 s")
             time.sleep(0.2)
+        if why_not is None:
+            say("the live ground monitor takes this terminal (q quits it; the delivery goes on"
+                " and the report follows); the demo's own lines go to"
+                f" {run_dir / 'demo.log'}")  # fmt: skip
+            time.sleep(1.5)
+            out.quiet = True
+            tui = subprocess.Popen(monitor_argv, cwd=str(REPO),
+                                   env=dict(os.environ, MAVLINK20="1"))  # fmt: skip
         mock = Proc(
             "sitl-mock",
             [
@@ -490,17 +692,25 @@ def _run(args: argparse.Namespace) -> int:
             ],
             run_dir / "sitl_mock.log",
             relay=True,
+            echo=out,
+            rewrite=lambda line: label_vehicle_clock(line.removeprefix("sitl-mock: "), clock["t0"]),
         )
         procs.append(mock)
-        say(f"mock swarm of {n} started at x{args.speedup:g}; flying")
+        say(f"mock swarm of {n} started at x{args.speedup:g}; flying (times: T+ = mission clock)")
         progress = {c.name: 0 for c in comps}
         deadline = time.monotonic() + args.timeout
         while any(c.p.poll() is None for c in comps):
             for c in comps:  # relay the companions' decisions and events (not every line)
                 for ln in c.lines[progress[c.name] :]:
+                    m = T0_LINE.search(ln)
+                    if m and clock["t0"] is None:
+                        clock["t0"] = float(m["t0"])
                     if any(k in ln for k in RELAYED):
-                        print(f"  {ln.removeprefix('companion: ')}", flush=True)
+                        out(f"  {ln.removeprefix('companion: ')}")
                 progress[c.name] = len(c.lines)
+            if tui is not None and out.quiet and tui.poll() is not None:
+                out.quiet = False
+                say("the live monitor closed; the delivery goes on")
             if mock.p.poll() is not None:
                 raise ToolError(f"sitl-mock exited early: {'; '.join(mock.lines[-2:])}")
             if time.monotonic() > deadline:
@@ -508,7 +718,14 @@ def _run(args: argparse.Namespace) -> int:
             time.sleep(0.2)
         codes = [c.p.returncode for c in comps]
         code = 0 if all(x == 0 for x in codes) else 1
+        if tui is not None and tui.poll() is None:
+            say("delivery finished; quit the live monitor (q) for the report")
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                tui.wait(args.timeout + 120.0)
     finally:
+        if tui is not None:
+            _stop_tui(tui)
+        out.quiet = False
         for p in reversed(procs):
             p.stop()
         meta["wall_s"] = time.monotonic() - started
@@ -520,11 +737,13 @@ def _run(args: argparse.Namespace) -> int:
                 rep["offline_replay"] = {"same_legs": False, "error": repr(exc)}
         (run_dir / "report.json").write_text(json.dumps(rep, indent=1, default=str))
         print_report(rep, sys.stdout)
-        mon = [ln for ln in (procs[0].lines if procs else []) if ln.strip()]
+        mon = [ln for ln in (procs[0].lines if procs and procs[0].name == "monitor" else [])
+               if ln.strip()]  # fmt: skip
         if mon:
             print("ground monitor (last view):")
             for ln in mon[-8:]:
                 print(f"  {ln}")
+        out.close()
         print(f"demo: finished in {meta['wall_s']:.0f} s wall; report {run_dir / 'report.json'}")
     return code if rep.get("success") else 1
 
@@ -537,7 +756,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=170.0, help="wall-time bound in s (170)")
     p.add_argument("--composer", help="override the composer (default from the config)")
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="swarm configuration")
-    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="mock scenario")
+    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO,
+                   help="mock scenario file or built-in name (default: demo, the file "
+                   "sitl-mock --scenario demo flies)")  # fmt: skip
     p.add_argument("--run-dir", type=Path, help="run folder (default runs/<timestamp>)")
     p.add_argument("--port-offset", type=int, help="add this to every port (default: first free)")
     p.add_argument(
@@ -546,6 +767,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=4,
         help="earlier flights per drone flown offline as old history (4; 0 = none)",
     )
+    p.add_argument("--monitor", action="store_true",
+                   help="show the live ground monitor (groundlink monitor, textual) in this "
+                   "terminal while the swarm flies; the report follows when it is quit (without "
+                   "a terminal: the plain view)")  # fmt: skip
     p.add_argument("-v", "--verbose", action="store_true", help="relay every companion line")
     return p
 

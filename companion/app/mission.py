@@ -33,6 +33,7 @@ from companion.app.learning import failure_prediction
 from companion.app.protocol import Plan, PlannedLeg, Status
 from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
 from companion.core.compose.base import leg_travel_s, prediction_from_degradation
+from companion.core.compose.wording import mission_clock
 from companion.core.energy import DroneProfile
 from companion.core.model import Request
 from companion.core.severity import FailurePrediction
@@ -170,8 +171,9 @@ class MissionLeader:
                 if before is not None and passed and d not in self.distrusted:
                     self.distrusted.add(d)
                     notes.append(
-                        f"drone {d}: predicted failure (ttf {before[0]:.0f} s) did not occur;"
-                        " withdrawn"
+                        f"drone {d}: the failure predicted for {mission_clock(made_at + before[0])}"
+                        " did not occur; withdrawn, and the model's predictions for this drone are"
+                        " no longer acted upon in this mission"
                     )
             m = model.get(d)
             if m is None or self.horizon_s <= 0.0 or d in self.distrusted:

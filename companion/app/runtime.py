@@ -60,6 +60,7 @@ from companion.app.vehicle import EnergyWatch, VehicleView, telemetry_requests
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.base import degradation_from_prediction
+from companion.core.compose.wording import mission_clock, short_decision
 from companion.core.energy import PROFILES, DroneProfile
 from companion.core.severity import (
     FailurePrediction,
@@ -442,11 +443,15 @@ class Companion:
                 v.vehicle_s, v.power_w, v.groundspeed_m_s, self.pilot.commanded_m_s
             )
             if c is not None:
+                since = self._clock_short(c.onset_vehicle_s)
                 text = (
-                    f"D{self.drone_id} soft failure confirmed: energy x{c.multiplier:.2f} "
-                    f"at t={c.onset_vehicle_s:.0f}s"
+                    f"D{self.drone_id} soft failure confirmed: energy x{c.multiplier:.2f} {since}"
                 )
-                self.say(f"drone {self.drone_id}: {text}")
+                self.say(
+                    f"drone {self.drone_id}: soft failure confirmed from energy: it consumes "
+                    f"x{c.multiplier:.2f} what the energy model predicts, since "
+                    f"{self._clock(c.onset_vehicle_s)}"
+                )
                 self._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
                 if self.history is not None:
                     origin = self.window.origin_s if self.window is not None else None
@@ -483,8 +488,8 @@ class Companion:
             self._round_done_for = self._round_for
             self.say(
                 f"drone {self.drone_id}: federated round {r.round_no} at node "
-                f"{self._node_now()}: {len(r.participants)} updates, "
-                f"{len(r.stragglers)} stragglers, {r.duration_s:.2f} s"
+                f"{self._node_now()} ({self._clock(now_v)}): {len(r.participants)} updates, "
+                f"{len(r.stragglers)} stragglers, {r.duration_s:.2f} s wall"
             )
         elif isinstance(ev, RoundFailed):
             self.rounds.append(
@@ -505,6 +510,21 @@ class Companion:
             who = "me" if ev.is_self else f"drone {ev.new_leader}"
             self.say(f"drone {self.drone_id}: leader is {who} ({ev.reason})")
             self._round_for = None
+
+    def _clock(self, vehicle_s: float | None) -> str:
+        """A vehicle time on the mission clock (``T+472 s``), labelled; before the mission
+        clock starts (no leg composed yet), on the vehicle clock (``vehicle clock 8.4 s``)."""
+        if vehicle_s is None:
+            return "T+? s"
+        t0 = self.plan.t0_vehicle_s
+        if t0 is None:
+            return f"vehicle clock {vehicle_s:.1f} s"
+        return mission_clock(vehicle_s - t0)
+
+    def _clock_short(self, vehicle_s: float) -> str:
+        """:meth:`_clock` in a STATUSTEXT's few characters: ``T+472s`` or ``boot+8s``."""
+        t0 = self.plan.t0_vehicle_s
+        return f"boot+{vehicle_s:.0f}s" if t0 is None else f"T+{vehicle_s - t0:.0f}s"
 
     def _node_now(self) -> int:
         """The node the swarm is at (or flying to)."""
@@ -751,20 +771,32 @@ class Companion:
                     },
                 }
             )
+        first = plan.t0_vehicle_s is None and nxt.t0_vehicle_s is not None
         self.plan = nxt
         self._last_plan = -1e9
+        if first and nxt.t0_vehicle_s is not None:
+            w = self.cfg.request.window
+            self.say(
+                f"drone {self.drone_id} (leader): mission clock starts: T+0 s = vehicle clock "
+                f"{nxt.t0_vehicle_s:.1f} s (time since boot); the delivery window is "
+                f"T+{w.start_s:.0f}-{w.end_s:.0f} s"
+            )
         if nxt.done:
-            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node}")
-            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination")
+            at = self._clock_short(v_now)
+            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node} {at}")
+            downs = [s.landed_at_s for s in self.statuses.values() if s.landed_at_s is not None]
+            last = f" (the last drone down at {self._clock(max(downs))})" if downs else ""
+            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination{last}")
             return
         leg = nxt.legs[-1]
-        speeds = "/".join(f"{s * 3.6:.0f}" for _, s in leg.phases)
         route = "-".join(map(str, leg.path))
-        text = f"leg {leg.index + 1} {route} {leg.decision} {speeds} km/h"
-        self.say(f"drone {self.drone_id} (leader): {text}: {leg.reason}")
+        self.say(
+            f"drone {self.drone_id} (leader): leg {leg.index + 1} {route}, composed at "
+            f"{self._clock(v_now)}: {leg.reason}"
+        )
         for note in leg.corrections:
             self.say(f"drone {self.drone_id} (leader): correction: {note}")
-        self._statustext(f"D{self.drone_id} {text}"[:50])
+        self._statustext(short_decision(self.drone_id, leg.index + 1, leg.path, leg.reason))
 
     def _fly(self, wall: float) -> None:
         v = self.view
@@ -793,7 +825,8 @@ class Companion:
                     leg.index, str(leg.path[0]), str(leg.path[-1]), v.vehicle_s
                 )
             self.say(
-                f"drone {self.drone_id}: flying leg {leg.index + 1} {'-'.join(map(str, leg.path))}"
+                f"drone {self.drone_id}: flying leg {leg.index + 1} "
+                f"{'-'.join(map(str, leg.path))} from {self._clock(v.vehicle_s)}"
             )
         if (
             self.pilot.leg is not None
@@ -808,7 +841,8 @@ class Companion:
             if self.history is not None and lv is not None:
                 self.history.end_segment(self.pilot.leg.index, lv)
             self.say(
-                f"drone {self.drone_id}: landed at node {self.pilot.leg.path[-1]} "
+                f"drone {self.drone_id}: landed at node {self.pilot.leg.path[-1]} at "
+                f"{self._clock(lv if lv is not None else v.vehicle_s)} "
                 f"(battery {v.battery_pct:.0f} %)"
             )
         assert self.link is not None
