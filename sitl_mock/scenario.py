@@ -401,9 +401,7 @@ def load_scenario(path: str | Path) -> Scenario:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         names = ", ".join(builtin_scenarios())
-        raise ScenarioError(
-            f"{p}: scenario file not found (built-in scenarios: {names})"
-        ) from None
+        raise ScenarioError(f"{p}: scenario file not found (built-in scenarios: {names})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{p}: cannot read scenario file: {exc}") from None
     return loads_scenario(text, str(p))
