@@ -782,9 +782,9 @@ class Companion:
                 f"T+{w.start_s:.0f}-{w.end_s:.0f} s"
             )
         if nxt.done:
-            at = self._clock_short(v_now)
-            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node} {at}")
             downs = [s.landed_at_s for s in self.statuses.values() if s.landed_at_s is not None]
+            at = self._clock_short(max(downs) if downs else v_now)
+            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node} {at}")
             last = f" (the last drone down at {self._clock(max(downs))})" if downs else ""
             self.say(f"drone {self.drone_id} (leader): swarm landed at the destination{last}")
             return
