@@ -353,7 +353,7 @@ class Companion:
                     self.exit_code = 0
                     break
                 if deadline is not None and loop.time() > deadline:
-                    self.say(f"drone {self.drone_id}: timeout after {timeout_s:g} s")
+                    self.say(f"drone {self.drone_id}: timeout after {timeout_s:g} s of wall time")
                     self.exit_code = 3
                     break
                 with contextlib.suppress(TimeoutError):
@@ -379,7 +379,9 @@ class Companion:
         elif isinstance(ev, LinkLost):
             self.counters.link_lost += 1
             self._link_lost_at = self.view.vehicle_s
-            self.say(f"drone {self.drone_id}: vehicle link lost")
+            self.say(
+                f"drone {self.drone_id}: vehicle link lost at {self._clock(self.view.vehicle_s)}"
+            )
         elif isinstance(ev, LinkRecovered):
             self.counters.link_recovered += 1
             gap = ev.gap
@@ -648,7 +650,9 @@ class Companion:
             self._gcs_status()
         if self.plan.done and self._done_wall is None and not self.pilot.busy:
             self._done_wall = wall
-            self.say(f"drone {self.drone_id}: mission complete")
+            self.say(
+                f"drone {self.drone_id}: mission complete ({self._clock(self.view.vehicle_s)})"
+            )
 
     def _self_status(self) -> None:
         v = self.view
@@ -708,7 +712,10 @@ class Companion:
         if waiting:
             self._hopped_for = k
             self.pilot.start_hop()
-            self.say(f"drone {self.drone_id}: charged; clearing the pad for drone {waiting[0]}")
+            self.say(
+                f"drone {self.drone_id}: charged at {self._clock(self.view.vehicle_s)}; clearing"
+                f" the pad for drone {waiting[0]}"
+            )
 
     def _live(self) -> list[int]:
         now = time.monotonic()

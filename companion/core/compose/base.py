@@ -663,11 +663,13 @@ class FlightModel:
         early = start - leg.expected_arrival_s
         if early <= 0.0:
             return leg
+        wait = leg.wait_before_s + early + WAIT_MARGIN_S
         waited = variant(
             leg.phases,
-            leg.wait_before_s + early + WAIT_MARGIN_S,
-            f"then wait {early:.0f} s before take-off so as not to arrive before the window"
-            f" opens at {mission_clock(start)}",
+            wait,
+            f"then wait {early:.0f} s before take-off (take-off at"
+            f" {mission_clock(state.time_s + wait)}) so as not to arrive before the window opens"
+            f" at {mission_clock(start)}",
         )
         if waited.feasible:
             return waited

@@ -36,5 +36,7 @@ class GreedyComposer(HeuristicComposer):
         """Always the minimum-energy speed."""
         v = self.fm.min_energy_m_s
         return SpeedChoice(
-            Decision.MIN_ENERGY, f"always {v * 3.6:.0f} km/h", phases_for(distance_m, v)
+            Decision.MIN_ENERGY,
+            f"fly {v * 3.6:.0f} km/h: the greedy composer always flies the minimum-energy speed",
+            phases_for(distance_m, v),
         )

@@ -78,6 +78,7 @@ from companion.core.compose.base import (
     phases_for,
 )
 from companion.core.compose.heuristic import HeuristicComposer
+from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
 from companion.core.flight_phases import after_cruise, before_cruise
 from companion.core.severity import FailurePrediction, consumption_pct_per_s
@@ -450,14 +451,17 @@ class OptimalComposer:
         v = fm.speeds_m_s[opt.speed_ix]
         phases: tuple[SpeedPhase, ...] = phases_for(dist, v, opt.switch_s, fm.base_m_s)
         how = f"{v * 3.6:.0f} km/h" + (
-            f" from {opt.switch_s:.0f} s (base before)" if opt.switch_s else ""
+            f" from {opt.switch_s:.0f} s into the cruise ({fm.base_m_s * 3.6:.0f} km/h before)"
+            if opt.switch_s
+            else ""
         )
+        then = f", then {len(rest)} more stop(s)" if rest else " (the destination)"
         reason = (
-            f"optimal plan: nonstop over {len(path) - 1} segment(s) at {how}; "
-            f"{len(rest)} more stop(s)"
+            f"fly {how}: the optimal plan flies nonstop over {len(path) - 1} segment(s) to node"
+            f" {to}{then}"
         )
         if opt.below_reserve:
-            reason += "; below the landing reserve (no flight to that node keeps it)"
+            reason += "; a drone lands below its landing reserve (no flight to that node keeps it)"
         leg = fm.build_leg(
             state, path, dist, phases, degradations, Decision.OPTIMAL, reason, planned_route=rest
         )
@@ -472,7 +476,8 @@ class OptimalComposer:
                     phases,
                     degradations,
                     Decision.OPTIMAL,
-                    f"{reason}; wait {early:.0f} s for the window",
+                    f"{reason}; then wait {early:.0f} s before take-off so as not to arrive"
+                    f" before the window opens at {mission_clock(start)}",
                     wait_before_s=early + WAIT_MARGIN_S,
                     planned_route=rest,
                 )
