@@ -710,7 +710,8 @@ def _run(args: argparse.Namespace) -> int:
                 progress[c.name] = len(c.lines)
             if tui is not None and out.quiet and tui.poll() is not None:
                 out.quiet = False
-                say("the live monitor closed; the delivery goes on")
+                say("the live monitor closed; the delivery goes on (the demo's lines meanwhile"
+                    f" are in {run_dir / 'demo.log'})")  # fmt: skip
             if mock.p.poll() is not None:
                 raise ToolError(f"sitl-mock exited early: {'; '.join(mock.lines[-2:])}")
             if time.monotonic() > deadline:
