@@ -81,9 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mon.add_argument(
         "--rate",
-        type=_rate,
-        default=1.0,
-        help="with --replay: 1, 10 (x real time) or max (default 1)",
+        default="1",
+        help="with --replay: max or a positive multiple of real time (default 1)",
     )
 
     rec = sub.add_parser(
@@ -195,16 +194,17 @@ def _monitor_replay(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise CliError(f"no such tlog: {path}")
     data = path.read_bytes()
+    rate = parse_rate(args.rate)
     session = ReplaySession()
     if not _use_tui(args.plain):
         show = _PlainPrinter()
-        asyncio.run(replay(session, data, rate=args.rate, display=show, display_period_s=1.0))
+        asyncio.run(replay(session, data, rate=rate, display=show, display_period_s=1.0))
         show(session.state())
         return 0
     from groundlink.monitor.app import MonitorApp
 
     async def source() -> None:
-        await replay(session, data, rate=args.rate)
+        await replay(session, data, rate=rate)
 
     app = MonitorApp(
         session.reducer,

@@ -224,7 +224,7 @@ def test_mission_progress_and_ood_from_companion_values() -> None:
     cc = Vehicle(2, 191)
     values = {
         "LEG": 2, "LEGS": 3, "NEXT_NODE": 7, "NODE_DIST": 850.0, "MISSION_S": 512.0,
-        "ETA_S": 910.0, "LEG_ETA": 600.0, "WIN_ST": 700.0, "WIN_ET": 900.0, "OOD": 4.2,
+        "ETA_S": 910.0, "LEG_ETA": 600.0, "WIN_ST": 700.0, "WIN_ET": 900.0, "OOD": OOD_WARN_Z + 1.2,
     }  # fmt: skip
     for key, value in values.items():
         feed(r, cc, m.MAVLink_named_value_float_message(0, key.encode(), value), T0)
@@ -236,13 +236,13 @@ def test_mission_progress_and_ood_from_companion_values() -> None:
     assert (c.window_start_s, c.window_end_s) == (700.0, 900.0)
     assert c.eta_vs_window == "late"
     assert c.out_of_domain
-    feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", 5.0), T0)  # still outside
+    feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", OOD_WARN_Z + 2.0), T0)
     feed(r, cc, m.MAVLink_named_value_float_message(0, b"OOD", OOD_WARN_Z - 0.5), T0)
     state = r.snapshot(T0)
     c = state.systems[0].companion
     assert c is not None and not c.out_of_domain
     assert [(e.severity, e.text) for e in state.log] == [
-        (4, "prediction outside training data (OOD z 4.2 > 3)"),
+        (4, f"prediction outside training data (OOD z {OOD_WARN_Z + 1.2:.1f} > {OOD_WARN_Z:g})"),
         (6, "prediction back inside training data"),
     ]
 

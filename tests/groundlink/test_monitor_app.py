@@ -14,6 +14,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as m
 from textual.widgets import DataTable, RichLog, Static
 
+from companion.link.gcs_names import OOD_WARN_Z
 from groundlink.cli import main
 from groundlink.fleet import FleetReducer
 from groundlink.monitor.app import ConfirmScreen, MonitorApp
@@ -143,7 +144,7 @@ async def test_out_of_distribution_prediction_is_marked() -> None:
         assert str(cells["ttf"]) == "42" + OOD_MARK and "dim" in str(cells["ttf"].style)
         assert str(cells["alert"]) == "PRED" + OOD_MARK
         alerts = str(app.query_one("#alerts", Static).render())
-        assert "sys 2: prediction outside training data (OOD z 6.5 > 3)" in alerts
+        assert f"sys 2: prediction outside training data (OOD z 6.5 > {OOD_WARN_Z:g})" in alerts
         await pilot.press("q")
     assert "outside training data" in render_plain(r.snapshot(last))
 
