@@ -244,8 +244,13 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         predictor = str(p)
     scenario: Path | None = None
     if "scenario" in sw:
-        sp = Path(r.text(sw, "scenario", "swarm.scenario", None))
+        text = r.text(sw, "scenario", "swarm.scenario", None)
+        sp = Path(text)
         scenario = sp if sp.is_absolute() else base / sp
+        if not scenario.is_file() and sp.suffix == "" and len(sp.parts) == 1:
+            from sitl_mock.scenario import builtin_scenario_path  # a shipped scenario's name
+
+            scenario = builtin_scenario_path(text) or scenario
         if not scenario.is_file():
             raise r.fail("swarm.scenario", f"no such file {scenario}")
     if predictor == "oracle" and scenario is None:

@@ -51,7 +51,6 @@ def test_wheel_holds_the_tools_and_the_data(wheel: zipfile.ZipFile) -> None:
         "companion/data/examples/swarm.toml",
         "companion/data/examples/scenario.toml",
         "companion/configs/demo_swarm.toml",
-        "companion/configs/demo_scenario.toml",
         "companion/data/skyway_manhattan_208.json",
         "companion/data/predictor_default.npz",
         "companion/data/predictor_mock.npz",

@@ -241,7 +241,7 @@ def mission_clock_s(state: FleetState) -> float | None:
 
 def summary_line(m: SwarmSummary, mission_s: float | None = None) -> str:
     """The one-line swarm summary."""
-    clock = f", mission clock t={mission_s:.0f} s" if mission_s is not None else ""
+    clock = f", mission clock T+{mission_s:.0f} s" if mission_s is not None else ""
     return (
         f"swarm: {m.vehicles} vehicles, {m.armed} armed, {m.link_lost} link lost, "
         f"{m.failing} failing, battery mean {_f(m.mean_battery_pct, '.0f')} % "
@@ -283,9 +283,9 @@ def clock_text(time_s: float, utc: bool = True) -> str:
 
 
 def log_line(e: LogEntry) -> str:
-    """``12:03:44 t=473 s sys 3 vehicle WARN PreArm: ...`` (UTC, then the mission clock)."""
+    """``12:03:44 T+473 s sys 3 vehicle WARN PreArm: ...`` (UTC, then the mission clock)."""
     sev = SEVERITY_NAMES[e.severity] if 0 <= e.severity < len(SEVERITY_NAMES) else str(e.severity)
-    mission = f" t={e.mission_s:.0f} s" if e.mission_s is not None else ""
+    mission = f" T+{e.mission_s:.0f} s" if e.mission_s is not None else ""
     return f"{clock_text(e.time_s)}{mission} sys {e.sysid} {e.source} {sev} {e.text}"
 
 
@@ -315,7 +315,7 @@ def detail_lines(s: SystemState, state: FleetState) -> list[str]:
         eta = _f(c.eta_s, ".0f")
         vs = f" ({c.eta_vs_window})" if c.eta_vs_window else ""
         lines.append(
-            f"mission clock t={_f(c.mission_s, '.0f')} s  window {_window(s)} s  "
+            f"mission clock T+{_f(c.mission_s, '.0f')} s  window {_window(s)} s  "
             f"destination ETA {eta} s{vs}"
         )
         lines.append(
