@@ -740,15 +740,22 @@ def _run(args: argparse.Namespace) -> int:
                 rep["offline_replay"] = {"same_legs": False, "error": repr(exc)}
         (run_dir / "report.json").write_text(json.dumps(rep, indent=1, default=str))
         print_report(rep, sys.stdout)
-        mon = [ln for ln in (procs[0].lines if procs and procs[0].name == "monitor" else [])
-               if ln.strip()]  # fmt: skip
+        mon = last_monitor_view(procs[0].lines if procs and procs[0].name == "monitor" else [])
         if mon:
             print("ground monitor (last view):")
-            for ln in mon[-8:]:
+            for ln in mon:
                 print(f"  {ln}")
         out.close()
         print(f"demo: finished in {meta['wall_s']:.0f} s wall; report {run_dir / 'report.json'}")
     return code if rep.get("success") else 1
+
+
+def last_monitor_view(lines: Sequence[str]) -> list[str]:
+    """The last complete view ``groundlink monitor --plain`` printed: from its last header row
+    (``sys  mode ...``) to the end, without the monitor's own exit line."""
+    kept = [ln for ln in lines if ln.strip() and not ln.rstrip().endswith(": interrupted")]
+    heads = [i for i, ln in enumerate(kept) if ln.lstrip().startswith("sys ")]
+    return kept[heads[-1] :] if heads else kept[-8:]
 
 
 PROG = "python -m tools.demo"

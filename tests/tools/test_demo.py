@@ -27,6 +27,7 @@ from tools.demo import (
     check_payloads,
     choose_offset,
     label_vehicle_clock,
+    last_monitor_view,
     main,
     want_tui,
     write_run_config,
@@ -259,3 +260,17 @@ def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
     while any(_alive(k) for k in kids) and time.monotonic() < end:
         time.sleep(0.2)
     assert [k for k in kids if _alive(k)] == []
+
+
+def test_last_monitor_view_starts_at_the_header() -> None:
+    lines = [
+        "  sys  mode  arm",
+        "    1  LAND  dis",
+        "12:00:00 T+1 s sys 1 vehicle INFO hello",
+        "  sys  mode  arm",
+        "    1  LAND  dis",
+        "    2  LAND  dis",
+        "  swarm: 2 vehicles",
+        "groundlink monitor: interrupted",
+    ]
+    assert last_monitor_view(lines) == lines[3:7]
