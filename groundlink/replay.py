@@ -184,7 +184,7 @@ class ReplaySession:
             med = d["ood_z_median"]
             dist = f"median distance {med:.1f} z" if med is not None else "no feature measured"
             lines.append(
-                f"warning: system {sid}: telemetry outside the predictor's training data in "
+                f"system {sid}: telemetry outside the predictor's training data in "
                 f"{d['out_of_domain']} of {d['predictions']} predictions ({d['reason']}; "
                 f"{dist}, threshold {warn_z:g} z): its predictions are unreliable"
             )

@@ -189,11 +189,11 @@ def _build(args: argparse.Namespace) -> int:
             f"apart (up to {max(joins):.0f} m)"
         )
     for w in degeneracy_warnings(quality):
-        log.warning("warning: %s", w)
+        log.warning("%s", w)
     long_joins = [x for x in joins if x > used.max_segment_m]
     if long_joins:
         log.warning(
-            "warning: %d disconnected parts joined by links longer than the band's %.0f m "
+            "%d disconnected parts joined by links longer than the band's %.0f m "
             "(up to %.0f m)",
             len(long_joins),
             used.max_segment_m,
@@ -271,7 +271,7 @@ def _info(args: argparse.Namespace) -> int:
             f"and take-off/landing included; longest segment {quality.segment_max_m:.0f} m)"
         )
         for w in degeneracy_warnings(quality):
-            log.warning("warning: %s", w)
+            log.warning("%s", w)
     return 0
 
 

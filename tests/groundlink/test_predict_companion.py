@@ -59,7 +59,11 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
 
     report = tmp_path / "r.json"
     assert main(["replay", str(small_tlog), "--predict", "--report", str(report)]) == 0
-    warnings = [r.getMessage() for r in caplog.records if "warning: system" in r.getMessage()]
+    warnings = [
+        r.getMessage()
+        for r in caplog.records
+        if r.levelname == "WARNING" and "system" in r.getMessage()
+    ]
     assert len(warnings) == 1
     assert "system 1" in warnings[0] and "not flying" in warnings[0]
     assert f"threshold {OOD_WARN_Z:g} z" in warnings[0] and "unreliable" in warnings[0]
