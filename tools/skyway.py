@@ -193,8 +193,7 @@ def _build(args: argparse.Namespace) -> int:
     long_joins = [x for x in joins if x > used.max_segment_m]
     if long_joins:
         log.warning(
-            "%d disconnected parts joined by links longer than the band's %.0f m "
-            "(up to %.0f m)",
+            "%d disconnected parts joined by links longer than the band's %.0f m (up to %.0f m)",
             len(long_joins),
             used.max_segment_m,
             max(long_joins),
