@@ -157,7 +157,7 @@ def _use_tui(plain: bool) -> bool:
     if plain:
         return False
     if not sys.stdout.isatty():
-        print("groundlink: stdout is not a terminal, using --plain", file=sys.stderr)
+        logging.getLogger("groundlink").info("stdout is not a terminal, using --plain")
         return False
     return True
 
@@ -168,7 +168,7 @@ async def _monitor_plain(listen: str, duration_s: float | None) -> int:
 
     link = await open_link(parse_endpoint(listen))
     host, port = link.local_address
-    print(f"groundlink monitor: listening on {host}:{port}", file=sys.stderr, flush=True)
+    logging.getLogger("groundlink.monitor").info("listening on %s:%s", host, port)
     reducer = FleetReducer()
     stop = asyncio.Event()
     task = asyncio.create_task(pump(link, reducer, stop=stop))
@@ -351,13 +351,12 @@ def _run_replay(args: argparse.Namespace) -> int:
         write_plot(session, args.plot, title=path.name)
     m = report["messages"]
     pace = "max" if rate is None else f"{rate:g}x"
-    print(
-        f"groundlink replay: {m['total']} messages, {len(m['by_type'])} types, "
+    logging.getLogger("groundlink.replay").info(
+        f"{m['total']} messages, {len(m['by_type'])} types, "
         f"{m['bad_bytes']} bad bytes, {report['duration_s']:.1f} s of log in {wall_s:.2f} s "
         f"(rate {pace})"
         + (f"; report -> {args.report}" if args.report else "")
-        + (f"; plot -> {args.plot}" if args.plot else ""),
-        file=sys.stderr,
+        + (f"; plot -> {args.plot}" if args.plot else "")
     )
     return 0
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import logging
 import math
 import multiprocessing as mp
 import os
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -515,9 +515,8 @@ def run(args: argparse.Namespace) -> int:
     (out / "run.json").write_text(json.dumps(extra, indent=1) + "\n", encoding="utf-8")
     write_figures(summary, out)
     _print_table(summary, extra["exec_percentiles"])
-    print(
-        f"wrote {out}/results.json, results.csv, run.json and 5 figures in {wall:.0f} s",
-        file=sys.stderr,
+    logging.getLogger("tools.experiments").info(
+        "wrote %s/results.json, results.csv, run.json and 5 figures in %.0f s", out, wall
     )
     return 0
 
