@@ -121,7 +121,7 @@ async def _run(args: argparse.Namespace) -> int:
 
         check_composer(args.composer, lambda m: ConfigError(f"--composer: {m}"))
     if args.vehicle is not None:
-        from companion.link.endpoints import parse_endpoint
+        from companion.mavlink.connection import parse_endpoint
 
         parse_endpoint(args.vehicle)
 
@@ -149,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
     from companion.config import ConfigError, load_config
-    from companion.link.endpoints import EndpointError
+    from companion.mavlink.connection import EndpointError
 
     setup_logging(args)
 

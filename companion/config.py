@@ -61,7 +61,7 @@ from companion.core.compose import make_composer
 from companion.core.energy import PROFILES
 from companion.core.flight_phases import DEFAULT_PHASES
 from companion.core.model import DeliveryWindow, Request
-from companion.link.endpoints import EndpointError, parse_endpoint
+from companion.mavlink.connection import EndpointError, parse_endpoint
 
 __all__ = ["ConfigError", "DroneConfig", "SwarmConfig", "load_config", "loads_config"]
 

@@ -339,7 +339,7 @@ def _run_replay(args: argparse.Namespace) -> int:
             )
     report = session.report(source=str(path), wall_s=wall_s)
     if predictor is not None:
-        from companion.link.gcs_names import OOD_WARN_Z
+        from companion.mavlink.names import OOD_WARN_Z
 
         for line in session.domain_warnings(OOD_WARN_Z):  # one line per system, on stderr
             logging.getLogger("groundlink.replay").warning("%s", line)

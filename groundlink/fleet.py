@@ -17,8 +17,8 @@ healthy in SYS_STATUS, ArduPilot's EKF_STATUS_REPORT (flags and variances) and t
 ``PreArm:`` STATUSTEXT while disarmed.
 
 Companion status (component 191) is read from the NAMED_VALUE_FLOAT keys of
-:mod:`companion.link.gcs_names` (prediction, severity, commanded speed, mission progress, OOD
-distance) and its events from NAMED_VALUE_INT ``EVENT`` (:class:`~companion.link.gcs_names.Event`).
+:mod:`companion.mavlink.names` (prediction, severity, commanded speed, mission progress, OOD
+distance) and its events from NAMED_VALUE_INT ``EVENT`` (:class:`~companion.mavlink.names.Event`).
 STATUSTEXTs (of every component) only go to the message log (:attr:`FleetState.log`).
 Alert rules (see :class:`FleetConfig`):
 
@@ -40,9 +40,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final
 
-from companion.link import gcs_names as gn
-from groundlink.mavcodec import MESSAGE_IDS, decode_frame
-from groundlink.modes import (
+from companion.mavlink import names as gn
+from companion.mavlink.dialect import MESSAGE_IDS, decode_frame
+from companion.mavlink.modes import (
     MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_GCS,
@@ -129,7 +129,7 @@ class CompanionStatus:
     window_start_s: float | None = None
     window_end_s: float | None = None
     last_event: str | None = None
-    """The label of the last companion event (:class:`~companion.link.gcs_names.Event`)."""
+    """The label of the last companion event (:class:`~companion.mavlink.names.Event`)."""
     delivered: bool = False
 
     @property

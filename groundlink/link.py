@@ -1,13 +1,10 @@
 """MAVLink connection strings and the thin asyncio byte transports behind them.
 
-Connection strings follow MAVProxy / mavutil:
-
-* ``udpin:HOST:PORT``: listen for UDP datagrams on HOST:PORT (port 0: any free port);
-* ``udpout:HOST:PORT``: send UDP datagrams to HOST:PORT (replies are received too);
-* ``tcp:HOST:PORT``: connect to a TCP server;
-* ``tcpin:HOST:PORT``: accept TCP clients on HOST:PORT.
-
-:func:`parse_endpoint` is pure; :func:`open_link` is the asyncio edge.
+Connection strings are parsed by :func:`companion.mavlink.connection.parse_endpoint` (the project's
+one grammar: MAVProxy and MAVSDK forms, re-exported here). This edge opens ``udpin`` (listen for
+UDP datagrams; port 0: any free port), ``udpout`` (send UDP datagrams; replies are received too),
+``tcp`` (connect to a TCP server) and ``tcpin`` (accept TCP clients); ``serial`` is refused with
+a one-line :class:`EndpointError`. :func:`open_link` is the asyncio edge.
 
 A link remembers the address every (system, component) was heard from (:meth:`Link.note_system`,
 called by whoever parses the chunks), so a ground command goes to that vehicle's autopilot only
@@ -21,58 +18,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
-from dataclasses import dataclass
 from typing import Final
 
-SCHEMES: Final = ("udpin", "udpout", "tcp", "tcpin")
+from companion.mavlink.connection import Endpoint, EndpointError, parse_endpoint
+
+__all__ = ["Endpoint", "EndpointError", "Link", "open_link", "parse_endpoint"]
+
 QUEUE_LIMIT: Final = 100_000
 RECV_BUFFER_BYTES: Final = 4 * 1024 * 1024
-
-
-class EndpointError(ValueError):
-    """A connection string is malformed."""
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection string."""
-
-    scheme: str
-    host: str
-    port: int
-
-    def __str__(self) -> str:
-        return f"{self.scheme}:{self.host}:{self.port}"
-
-
-def parse_endpoint(text: str) -> Endpoint:
-    """Parse ``SCHEME:HOST:PORT`` (``udp:`` is accepted as ``udpin:``).
-
-    Raises
-    ------
-    EndpointError
-        With a one-line reason.
-    """
-    parts = text.strip().split(":")
-    if len(parts) != 3:
-        raise EndpointError(f"bad connection string {text!r}: expected SCHEME:HOST:PORT")
-    scheme, host, port_text = parts
-    scheme = scheme.lower()
-    if scheme == "udp":
-        scheme = "udpin"
-    if scheme not in SCHEMES:
-        raise EndpointError(f"bad connection string {text!r}: scheme must be one of {SCHEMES}")
-    if not host:
-        raise EndpointError(f"bad connection string {text!r}: empty host")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise EndpointError(f"bad connection string {text!r}: port is not a number") from None
-    if not 0 <= port <= 65535:
-        raise EndpointError(f"bad connection string {text!r}: port out of range")
-    if port == 0 and scheme in ("udpout", "tcp"):
-        raise EndpointError(f"bad connection string {text!r}: port 0 needs udpin or tcpin")
-    return Endpoint(scheme, host, port)
 
 
 class Link:
@@ -236,9 +189,15 @@ async def open_link(endpoint: Endpoint) -> Link:
 
     Raises
     ------
+    EndpointError
+        For a kind this edge cannot open yet (serial).
     OSError
         If the socket cannot be opened (port in use, host unknown, connection refused).
     """
+    if endpoint.scheme == "serial":
+        raise EndpointError(
+            f"serial links are not supported yet ({endpoint}); use udpin, udpout, tcp or tcpin"
+        )
     loop = asyncio.get_running_loop()
     link = Link(endpoint)
     if endpoint.scheme == "udpin":

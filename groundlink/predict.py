@@ -6,7 +6,7 @@ and ``companion.predict.predictor.load_default_predictor()`` to it. The companio
 imported only when ``--predict`` is asked for.
 
 Each prediction is checked against the model's training domain (:class:`Domain`): the window's
-RMS z-score (``Predictor.feature_distance_z``) above ``gcs_names.OOD_WARN_Z``, or a vehicle not
+RMS z-score (``Predictor.feature_distance_z``) above ``names.OOD_WARN_Z``, or a vehicle not
 flying (horizontal speed below the companion's cruise speed), makes it ``in_domain=False``.
 """
 
@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from groundlink.mavcodec import decode_frame
+from companion.mavlink.dialect import decode_frame
 from groundlink.tlog import Frame
 
 AUTOPILOT_COMPID = 1
@@ -56,7 +56,7 @@ class Domain:
     distance
         Window -> RMS z-score (``Predictor.feature_distance_z``).
     warn_z
-        Distances above this are outside the domain (``gcs_names.OOD_WARN_Z``).
+        Distances above this are outside the domain (``companion.mavlink.names.OOD_WARN_Z``).
     speed
         Optional window -> horizontal speed (m/s) of its last vector (``None`` if unknown).
     min_speed_m_s
@@ -218,7 +218,7 @@ def load_companion_predictor() -> FlightPredictor:
         msg = f"--predict: cannot load the shipped predictor: {exc}"
         raise PredictUnavailableError(msg) from exc
     history_n = int(getattr(predictor_mod, "WINDOW_N", 10))
-    gcs_names = importlib.import_module("companion.link.gcs_names")
+    gcs_names = importlib.import_module("companion.mavlink.names")
     learning = importlib.import_module("companion.app.learning")
     i_n, i_e = pipeline.IDX["vel_n_m_s"], pipeline.IDX["vel_e_m_s"]
 

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
+from companion.mavlink.dialect import MESSAGE_IDS
 from groundlink.fleet import FleetConfig, FleetReducer, FleetState
 from groundlink.link import Endpoint, Link, open_link
-from groundlink.mavcodec import MESSAGE_IDS
 from groundlink.predict import FlightPredictor, PredictionPoint
 from groundlink.tlog import TIMESTAMP_LEN, Frame, TlogCounts, iter_tlog
 

@@ -8,15 +8,11 @@ simulated; frames carry ``timestamp_us`` from ``start_us``.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Final
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
-
+from companion.mavlink.dialect import mavlink2
 from groundlink.tlog import Frame, StreamParser, encode_record
 
 RATES_HZ: Final = {

@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Final, NamedTuple
 
-from groundlink.mavcodec import (
+from companion.mavlink.dialect import (
     HEADER_LEN_V1,
     HEADER_LEN_V2,
     IFLAG_SIGNED,

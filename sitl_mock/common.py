@@ -12,11 +12,8 @@ from __future__ import annotations
 
 import enum
 import math
-import os
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
+from companion.mavlink.dialect import mavlink2
 
 M = mavlink2
 PHYSICS_DT_S = 0.05

@@ -1,7 +1,8 @@
-"""Flight modes as ArduPilot Copter and PX4 report them in HEARTBEAT, and what the mock does.
+"""Which flight modes the mock supports, and what it does in each (its *behaviour*).
 
-ArduPilot puts its mode number in ``custom_mode``; PX4 packs ``main_mode << 16 | sub_mode << 24``.
-Each reported mode maps to one mock *behaviour*.
+Mode numbers and names come from the project's one table, :mod:`companion.mavlink.modes`
+(ArduPilot Copter numbers in ``custom_mode``; PX4 ``main_mode << 16 | sub_mode << 24``); this
+module only says which of them the mock flies and how.
 
 Examples
 --------
@@ -14,6 +15,13 @@ Examples
 from __future__ import annotations
 
 import enum
+
+from companion.mavlink.modes import (
+    COPTER_MODES,
+    MAV_AUTOPILOT_PX4,
+    custom_mode_of,
+    px4_custom_mode,
+)
 
 
 class Autopilot(enum.Enum):
@@ -34,43 +42,54 @@ class Behaviour(enum.Enum):
     LAND = "land"
 
 
-AP_MODES: dict[int, tuple[str, Behaviour]] = {
-    0: ("STABILIZE", Behaviour.HOLD),
-    1: ("ACRO", Behaviour.HOLD),
-    2: ("ALT_HOLD", Behaviour.HOLD),
-    3: ("AUTO", Behaviour.MISSION),
-    4: ("GUIDED", Behaviour.GUIDED),
-    5: ("LOITER", Behaviour.HOLD),
-    6: ("RTL", Behaviour.RTL),
-    7: ("CIRCLE", Behaviour.HOLD),
-    9: ("LAND", Behaviour.LAND),
-    16: ("POSHOLD", Behaviour.HOLD),
-    17: ("BRAKE", Behaviour.HOLD),
-    21: ("SMART_RTL", Behaviour.RTL),
+_AP_BEHAVIOUR: dict[str, Behaviour] = {
+    "STABILIZE": Behaviour.HOLD,
+    "ACRO": Behaviour.HOLD,
+    "ALT_HOLD": Behaviour.HOLD,
+    "AUTO": Behaviour.MISSION,
+    "GUIDED": Behaviour.GUIDED,
+    "LOITER": Behaviour.HOLD,
+    "RTL": Behaviour.RTL,
+    "CIRCLE": Behaviour.HOLD,
+    "LAND": Behaviour.LAND,
+    "POSHOLD": Behaviour.HOLD,
+    "BRAKE": Behaviour.HOLD,
+    "SMART_RTL": Behaviour.RTL,
 }
-"""ArduPilot Copter mode numbers (``custom_mode``)."""
+_PX4_BEHAVIOUR: dict[str, Behaviour] = {
+    "MANUAL": Behaviour.HOLD,
+    "ALTCTL": Behaviour.HOLD,
+    "POSCTL": Behaviour.HOLD,
+    "AUTO.READY": Behaviour.HOLD,
+    "AUTO.TAKEOFF": Behaviour.TAKEOFF,
+    "AUTO.LOITER": Behaviour.HOLD,
+    "AUTO.MISSION": Behaviour.MISSION,
+    "AUTO.RTL": Behaviour.RTL,
+    "AUTO.LAND": Behaviour.LAND,
+    "ACRO": Behaviour.HOLD,
+    "OFFBOARD": Behaviour.GUIDED,
+    "STABILIZED": Behaviour.HOLD,
+}
+_QUAD = 2  # MAV_TYPE_QUADROTOR: the mock is a copter
 
 
 def px4_mode(main: int, sub: int = 0) -> int:
     """PX4's ``custom_mode`` for a main and sub mode."""
-    return (main << 16) | (sub << 24)
+    return px4_custom_mode(main, sub)
 
+
+AP_MODES: dict[int, tuple[str, Behaviour]] = {
+    number: (name, _AP_BEHAVIOUR[name])
+    for number, name in COPTER_MODES.items()
+    if name in _AP_BEHAVIOUR
+}
+"""ArduPilot Copter mode numbers (``custom_mode``) the mock flies."""
 
 PX4_MODES: dict[int, tuple[str, Behaviour]] = {
-    px4_mode(1): ("MANUAL", Behaviour.HOLD),
-    px4_mode(2): ("ALTCTL", Behaviour.HOLD),
-    px4_mode(3): ("POSCTL", Behaviour.HOLD),
-    px4_mode(4, 1): ("AUTO.READY", Behaviour.HOLD),
-    px4_mode(4, 2): ("AUTO.TAKEOFF", Behaviour.TAKEOFF),
-    px4_mode(4, 3): ("AUTO.LOITER", Behaviour.HOLD),
-    px4_mode(4, 4): ("AUTO.MISSION", Behaviour.MISSION),
-    px4_mode(4, 5): ("AUTO.RTL", Behaviour.RTL),
-    px4_mode(4, 6): ("AUTO.LAND", Behaviour.LAND),
-    px4_mode(5): ("ACRO", Behaviour.HOLD),
-    px4_mode(6): ("OFFBOARD", Behaviour.GUIDED),
-    px4_mode(7): ("STABILIZED", Behaviour.HOLD),
+    custom_mode_of(MAV_AUTOPILOT_PX4, _QUAD, name): (name, behaviour)
+    for name, behaviour in _PX4_BEHAVIOUR.items()
 }
-"""PX4 modes (``custom_mode`` = main << 16 | sub << 24)."""
+"""PX4 modes (``custom_mode`` = main << 16 | sub << 24) the mock flies."""
 
 _AP_DEFAULT = {
     Behaviour.HOLD: 5,

@@ -10,8 +10,6 @@ so the offline simulator, the companion and this mock agree on consumption.
 
 Examples
 --------
->>> import os; os.environ.setdefault("MAVLINK20", "1")
-'1'
 >>> from companion.core.skyway import default_network
 >>> from sitl_mock.world import World
 >>> world = World(default_network())

@@ -41,7 +41,6 @@ import argparse
 import hashlib
 import logging
 import math
-import os
 import random
 import sys
 import time
@@ -51,11 +50,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
-
 from companion.cli_common import add_common_options, output, setup_logging
+from companion.mavlink.dialect import mavlink2
 from tools._cli import ToolError, run_guarded
 
 M = mavlink2

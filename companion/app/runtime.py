@@ -27,7 +27,6 @@ import contextlib
 import json
 import logging
 import math
-import os
 import resource
 import time
 from collections.abc import Callable
@@ -35,11 +34,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
 import numpy as np
 import torch
-from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -95,12 +91,13 @@ from companion.fl.round import (
 )
 from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import PeerLink
-from companion.link import gcs_names
 from companion.link.codec import EndpointConfig, MessageReceived
 from companion.link.commands import CommandFailed
-from companion.link.endpoints import parse_endpoint
-from companion.link.gcs_names import Event
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.mavlink import names as gcs_names
+from companion.mavlink.connection import parse_endpoint
+from companion.mavlink.dialect import mavlink2
+from companion.mavlink.names import Event
 from companion.predict.predictor import History, Predictor, load_default_predictor
 from companion.store.history import EnergySample, FlightHistory
 

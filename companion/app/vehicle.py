@@ -16,16 +16,12 @@ sample of that run and the multiplier the median ratio of the run. A confirmatio
 
 from __future__ import annotations
 
-import os
 import statistics
 from dataclasses import dataclass
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
-
 from companion.core.energy import DroneProfile, power_w
+from companion.mavlink.dialect import mavlink2
 
 M = mavlink2
 

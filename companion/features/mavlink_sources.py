@@ -14,16 +14,13 @@ not decode (bad CRC, unknown id, truncated) are skipped and counted in :class:`D
 from __future__ import annotations
 
 import csv
-import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from companion.mavlink.dialect import mavlink2
 
 
 @dataclass

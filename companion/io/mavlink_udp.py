@@ -41,7 +41,7 @@ from companion.link.commands import (
     CommandFailedError,
     CommandSpec,
 )
-from companion.link.endpoints import Endpoint, EndpointError, Transport, parse_endpoint
+from companion.mavlink.connection import Endpoint, EndpointError, parse_endpoint
 
 __all__ = ["MavlinkLink"]
 
@@ -86,8 +86,9 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     ) -> None:
         super().__init__()
         self.where = parse_endpoint(where) if isinstance(where, str) else where
-        if self.where.transport is Transport.SERIAL:
-            raise EndpointError("serial links are not supported by this edge (use udp or tcp)")
+        if self.where.scheme in ("serial", "tcpin"):
+            kind = "serial links" if self.where.scheme == "serial" else "tcpin (listening TCP)"
+            raise EndpointError(f"{kind} are not supported by this edge (use udpin, udpout or tcp)")
         self.config = config
         self.endpoint = MavlinkEndpoint(config)
         self.on_event = on_event
@@ -110,7 +111,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         try:
             await self._open()
         except OSError:
-            if self.where.transport is not Transport.TCP:
+            if self.where.scheme != "tcp":
                 raise
             self._schedule_reopen()
         self._pump()
@@ -120,11 +121,11 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         assert loop is not None
         w = self.where
         transport: asyncio.BaseTransport
-        if w.transport is Transport.UDP_IN:
+        if w.scheme == "udpin":
             transport, _ = await loop.create_datagram_endpoint(
                 self._udp_protocol, local_addr=(w.host, w.port)
             )
-        elif w.transport is Transport.UDP_OUT:
+        elif w.scheme == "udpout":
             transport, _ = await loop.create_datagram_endpoint(
                 self._udp_protocol, remote_addr=(w.host, w.port)
             )
@@ -183,9 +184,9 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             return
         try:
             # (selector datagram transports are not DatagramTransport subclasses at runtime)
-            if self.where.transport is Transport.TCP:
+            if self.where.scheme == "tcp":
                 t.write(b"".join(data))  # type: ignore[attr-defined]
-            elif self.where.transport is Transport.UDP_OUT:
+            elif self.where.scheme == "udpout":
                 for d in data:
                     t.sendto(d)  # type: ignore[attr-defined]
             elif self._remote is not None:
@@ -211,7 +212,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             return
         before = self.endpoint.stats.frames_in
         events = self.endpoint.feed(data, self._now(), datagram=datagram)
-        listening = self.where.transport is Transport.UDP_IN
+        listening = self.where.scheme == "udpin"
         if addr is not None and listening and self.endpoint.stats.frames_in > before:
             self._remote = addr  # answer whoever sent valid MAVLink last
         self._dispatch(events)

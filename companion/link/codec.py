@@ -39,13 +39,9 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
 import struct
 from dataclasses import dataclass, field
 from typing import Any
-
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.link import commands as cmds
 from companion.link.health import (
@@ -55,6 +51,7 @@ from companion.link.health import (
     LinkHealth,
     LinkRecovered,
 )
+from companion.mavlink.dialect import mavlink2
 
 __all__ = [
     "COMPANION_COMPONENT_ID",

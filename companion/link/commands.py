@@ -29,12 +29,10 @@ COMMAND_INT_ONLY switch the encoding once and retry.
 from __future__ import annotations
 
 import math
-import os
 from collections import deque
 from dataclasses import dataclass, replace
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
+from companion.mavlink.dialect import mavlink2
 
 __all__ = [
     "DEFAULT_RETRIES",

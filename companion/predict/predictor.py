@@ -16,7 +16,7 @@ Interface (units: seconds)
     exactly equivalent to the paper's repetition; ``duplicate=True`` repeats rows instead).
 ``predictor.feature_distance_z(window) -> float``
     RMS z-score of the window's measured features against the training statistics (how far
-    the telemetry is from the training data; see ``gcs_names.OOD_WARN_Z``).
+    the telemetry is from the training data; see ``companion.mavlink.names.OOD_WARN_Z``).
 ``predictor.predict(window) -> Prediction``
     ``window``: the latest :class:`~companion.features.pipeline.FeatureVector` objects of the
     current flight, oldest first; the prediction is for the last one ("now").
@@ -367,7 +367,7 @@ class Predictor:
         The root mean square of the z-scores (this predictor's stored standardiser) over every
         *measured* value of the window: features present in a vector and observed in training;
         missing values and features the model never saw do not count. Around 1 for telemetry like
-        the training data; above :data:`companion.link.gcs_names.OOD_WARN_Z` the prediction is
+        the training data; above :data:`companion.mavlink.names.OOD_WARN_Z` the prediction is
         outside the model's domain. ``inf`` when none of the model's features is measured.
 
         Raises

@@ -13,15 +13,10 @@ stops the retries and waits (at most ``in_progress_timeout_s``) for the final re
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any, Final
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
-
-from groundlink.mavcodec import MESSAGE_IDS, decode_frame
+from companion.mavlink.dialect import MESSAGE_IDS, decode_frame, mavlink2
 from groundlink.tlog import Frame
 
 GCS_SYSID: Final = 255

@@ -5,7 +5,7 @@ m/s everywhere, like the companion's ``SPEED_CMD``), a width and a priority. At 
 width :func:`columns_for_width` keeps the priority-0 columns (identity, battery, prediction and
 alert) and adds the others by priority while they fit, so an 80-column terminal still shows what
 the product exists for. Predictions made from telemetry outside the model's training data
-(companion ``OOD`` above :data:`~companion.link.gcs_names.OOD_WARN_Z`) end in :data:`OOD_MARK`.
+(companion ``OOD`` above :data:`~companion.mavlink.names.OOD_WARN_Z`) end in :data:`OOD_MARK`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Final
 
-from companion.link.gcs_names import OOD_WARN_Z
+from companion.mavlink.names import OOD_WARN_Z
 from groundlink.fleet import Alert, FleetState, LogEntry, SwarmSummary, SystemState
 
 OOD_MARK: Final = "?"

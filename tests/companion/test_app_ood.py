@@ -10,7 +10,7 @@ import pytest
 
 from companion.app.runtime import Companion
 from companion.config import loads_config
-from companion.link.gcs_names import KEY_OOD
+from companion.mavlink.names import KEY_OOD
 from tests.companion._app_harness import swarm_toml
 
 

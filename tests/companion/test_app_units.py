@@ -3,13 +3,9 @@ online soft-failure confirmation from energy, and the leader's mission logic."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-
 import pytest
-from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.app.mission import MissionLeader, ModelPrediction
 from companion.app.pilot import Pilot, Stage
@@ -36,6 +32,7 @@ from companion.link.commands import (
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
 )
+from companion.mavlink.dialect import mavlink2
 
 M = mavlink2
 NET = default_network()

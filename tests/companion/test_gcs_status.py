@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
-
-os.environ.setdefault("MAVLINK20", "1")
 
 import pytest
 
@@ -14,8 +11,8 @@ from companion.app.protocol import Plan, PlannedLeg
 from companion.app.runtime import Companion
 from companion.config import loads_config
 from companion.core.skyway import haversine_m
-from companion.link.gcs_names import Event
-from groundlink.mavcodec import decode_frame
+from companion.mavlink.dialect import decode_frame
+from companion.mavlink.names import Event
 from groundlink.tlog import StreamParser
 from tests.companion._app_harness import swarm_toml
 

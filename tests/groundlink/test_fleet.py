@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as m
-
-from companion.link.gcs_names import OOD_WARN_Z, Event
+from companion.mavlink.dialect import mavlink2 as m
+from companion.mavlink.modes import mode_name
+from companion.mavlink.names import OOD_WARN_Z, Event
 from groundlink.fleet import FleetConfig, FleetReducer
-from groundlink.modes import mode_name
 from groundlink.synth import SwarmSpec, swarm_frames
 from groundlink.tlog import StreamParser
 

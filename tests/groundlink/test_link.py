@@ -18,7 +18,7 @@ def test_parse_endpoint() -> None:
 
 
 @pytest.mark.parametrize(
-    "text", ["", "udpin", "udpin:1.2.3.4", "serial:/dev/tty:1", "udpin::1", "udpin:h:x",
+    "text", ["", "udpin", "udpin:1.2.3.4", "serial:/dev/tty:0", "udpout::1", "udpin:h:x",
              "udpin:h:70000", "udpout:h:0"],
 )  # fmt: skip
 def test_bad_endpoints(text: str) -> None:
@@ -53,3 +53,8 @@ async def test_tcp_round_trip() -> None:
         await client.close()
         await server.close()
         await asyncio.sleep(0)
+
+
+async def test_serial_is_refused_with_one_line() -> None:
+    with pytest.raises(EndpointError, match="serial links are not supported"):
+        await open_link(parse_endpoint("/dev/ttyUSB0,57600"))

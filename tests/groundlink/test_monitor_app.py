@@ -3,18 +3,14 @@ pane, OOD marks, RTL/LAND confirmation; and the layout rules of the pure view.""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as m
 from textual.widgets import DataTable, RichLog, Static
 
-from companion.link.gcs_names import OOD_WARN_Z
+from companion.mavlink.dialect import mavlink2 as m
+from companion.mavlink.names import OOD_WARN_Z
 from groundlink.cli import main
 from groundlink.fleet import FleetReducer
 from groundlink.monitor.app import ConfirmScreen, MonitorApp

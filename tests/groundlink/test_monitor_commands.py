@@ -4,18 +4,14 @@ and the live edge over loopback UDP."""
 from __future__ import annotations
 
 import asyncio
-import os
 from typing import Any
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as m
-
+from companion.mavlink.dialect import decode_frame
+from companion.mavlink.dialect import mavlink2 as m
 from groundlink.fleet import FleetReducer
 from groundlink.link import open_link, parse_endpoint
-from groundlink.mavcodec import decode_frame
 from groundlink.monitor.commands import (
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,

@@ -54,7 +54,7 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
     Its RMS z-score is low (a vehicle at rest sits at the middle of the training marginals), so
     the warning comes from the speed check: the companion never predicts below cruise speed."""
     pytest.importorskip("companion.predict.predictor")
-    from companion.link.gcs_names import OOD_WARN_Z
+    from companion.mavlink.names import OOD_WARN_Z
     from groundlink.cli import main
 
     report = tmp_path / "r.json"
@@ -75,7 +75,7 @@ def test_disarmed_ardusub_is_flagged_outside_the_training_domain(
 
 def test_far_telemetry_is_flagged_by_its_distance(tlog_data_0: Path) -> None:
     pytest.importorskip("companion.predict.predictor")
-    from companion.link.gcs_names import OOD_WARN_Z
+    from companion.mavlink.names import OOD_WARN_Z
 
     session = ReplaySession(predictor=load_companion_predictor())
     run_max(session, tlog_data_0.read_bytes())

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
 
 from groundlink.link import open_link, parse_endpoint
 from groundlink.predict import WindowPredictor

@@ -19,7 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from pymavlink.generator.mavcrc import x25crc_slow
 
-from groundlink.mavcodec import crc_mcrf4xx, decode_frame, message_name
+from companion.mavlink.dialect import crc_mcrf4xx, decode_frame, message_name
 from groundlink.synth import SwarmSpec, swarm_tlog
 from groundlink.tlog import (
     StreamParser,

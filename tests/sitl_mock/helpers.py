@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
-
 from companion.core.skyway import SkywayNetwork, SkywayNode, offset_deg
+from companion.mavlink.dialect import mavlink2
 from sitl_mock.vehicle import Vehicle, VehicleConfig
 from sitl_mock.world import World
 

@@ -96,7 +96,7 @@ def test_bad_input_is_counted_by_kind() -> None:
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
     unknown = bytearray(_frame(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))
-    unknown[7:10] = (60000).to_bytes(3, "little")  # a message id nobody defines
+    unknown[7:10] = (77777).to_bytes(3, "little")  # an id no dialect defines
     other = _frame(M.MAVLink_command_long_message(9, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
     for i, d in enumerate([b"\x00\x01garbage", bytes(bad_crc), good[:7], bytes(unknown), other]):
         v.receive(d, 0.1 * i)

@@ -11,16 +11,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import socket
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink2
-
 from companion.cli_common import output
 from companion.core.skyway import default_network, offset_deg
+from companion.mavlink.dialect import mavlink2
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm, SwarmConfig
 from sitl_mock.vehicle import Vehicle, VehicleConfig

@@ -1,8 +1,8 @@
 """How far telemetry is from a predictor's training data (``Predictor.feature_distance_z``).
 
 Prints, per set of telemetry, the distribution of the RMS z-score over sliding windows and the
-share of windows above ``gcs_names.OOD_WARN_Z`` (and, for the replay, the share the replay's
-domain check flags, which adds the not-flying test):
+share of windows above ``companion.mavlink.names.OOD_WARN_Z`` (and, for the replay, the share
+the replay's domain check flags, which adds the not-flying test):
 
 * ALFA held out: the real ALFA flights, 4-fold by flight; the z-score statistics are fitted on
   the other three folds only (distances need no trained weights), 10-vector windows (the replay's);
@@ -16,14 +16,11 @@ domain check flags, which adds the not-flying test):
 from __future__ import annotations
 
 import argparse
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tools._cli import ToolError
-
-os.environ.setdefault("MAVLINK20", "1")
 
 HELP = "distance of real, held-out and mock telemetry from the predictors' training data"
 
@@ -66,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.app.learning import CRUISE_MIN_SPEED_M_S, cruise_mask
     from companion.features.pipeline import FeatureVector, Standardiser, load_processed_folder
-    from companion.link.gcs_names import OOD_WARN_Z
+    from companion.mavlink.names import OOD_WARN_Z
     from companion.paths import data_dir
     from companion.predict.predictor import Predictor, load_default_predictor
     from groundlink.predict import load_companion_predictor

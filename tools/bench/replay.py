@@ -12,15 +12,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 from companion.cli_common import output
 from tools._cli import ToolError
-
-os.environ.setdefault("MAVLINK20", "1")
 
 HELP = "replay throughput (msgs/s) at --rate max vs pymavlink's raw decode on the same file"
 
@@ -50,8 +47,8 @@ def _best(fn: Callable[[], int], repeat: int) -> tuple[int, float]:
 def run(args: argparse.Namespace) -> int:
     """Print the figures."""
     from pymavlink import mavutil
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+    from companion.mavlink.dialect import mavlink2
     from groundlink.replay import ReplaySession, replay, run_max
     from groundlink.tlog import read_tlog
 

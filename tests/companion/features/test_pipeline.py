@@ -4,14 +4,10 @@ from __future__ import annotations
 
 import gzip
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.features.pipeline import (
     FEATURES,
@@ -35,6 +31,7 @@ from companion.features.pipeline import (
     stack,
     vectors_from_messages,
 )
+from companion.mavlink.dialect import mavlink2
 
 HEADER = (
     "%time,field.angular_velocity.x,field.angular_velocity.y,field.angular_velocity.z,"

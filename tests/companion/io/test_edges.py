@@ -20,8 +20,8 @@ from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import Impairment, PeerLink
 from companion.link import commands as cmds
 from companion.link.codec import EndpointConfig, LinkEvent, MessageReceived
-from companion.link.endpoints import EndpointError
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.mavlink.connection import EndpointError
 from tests.companion.link.helpers import FakeVehicle
 
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
+from companion.mavlink.dialect import mavlink2
 
 SIGN_KEY_HEX = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff"
 EPOCH_UNIX_S = 1.7e9

@@ -9,7 +9,7 @@ import pytest
 
 from companion.link import commands as cmds
 from companion.link.codec import EndpointConfig, MavlinkEndpoint
-from companion.link.endpoints import EndpointError, Transport, parse_endpoint
+from companion.mavlink.connection import EndpointError, parse_endpoint
 from tests.companion.link.helpers import FakeVehicle
 
 
@@ -154,13 +154,13 @@ def test_ack_for_other_target_is_ignored() -> None:
 
 def test_parse_endpoints() -> None:
     e = parse_endpoint("udpin:0.0.0.0:14540")
-    assert e.transport is Transport.UDP_IN and e.port == 14540 and e.is_datagram
-    assert parse_endpoint("udpout:127.0.0.1:14550").transport is Transport.UDP_OUT
+    assert e.scheme == "udpin" and e.port == 14540 and e.is_datagram
+    assert parse_endpoint("udpout:127.0.0.1:14550").scheme == "udpout"
     assert parse_endpoint("udp://:14540").host == "0.0.0.0"
     t = parse_endpoint("tcp:localhost:5760")
-    assert t.transport is Transport.TCP and not t.is_datagram
+    assert t.scheme == "tcp" and not t.is_datagram
     s = parse_endpoint("serial:/dev/ttyUSB0:921600")
-    assert s.host == "/dev/ttyUSB0" and s.baud == 921600
+    assert s.device == "/dev/ttyUSB0" and s.baud == 921600
     assert str(parse_endpoint("udpin:127.0.0.1:0")) == "udpin:127.0.0.1:0"
     bad_strings = ["14540", "foo:1.2.3.4:5", "udpout:1.2.3.4", "udpout:h:99999", "tcp::5760"]
     for bad in [*bad_strings, "udpout:h:x"]:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from companion.features.pipeline import IDX, N_FEATURES, FeatureVector, Standardiser
-from companion.link.gcs_names import OOD_WARN_Z
+from companion.mavlink.names import OOD_WARN_Z
 from companion.predict.predictor import Predictor, PredictorError, load_default_predictor
 
 

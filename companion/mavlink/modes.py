@@ -1,13 +1,29 @@
-"""Flight-mode names from a HEARTBEAT: ArduPilot and PX4 custom modes, MAV_TYPE / MAV_AUTOPILOT."""
+"""The one flight-mode table: ArduPilot and PX4 custom modes, both ways, and HEARTBEAT enum names.
+
+ArduPilot reports its mode number in HEARTBEAT ``custom_mode``, numbered per vehicle class
+(Copter, Plane, Rover, Sub, Antenna Tracker; the class follows ``MAV_TYPE``); PX4 packs
+``main_mode << 16 | sub_mode << 24`` (``px4_custom_mode``). :func:`mode_name` decodes,
+:func:`custom_mode_of` encodes (what a GCS sends in MAV_CMD_DO_SET_MODE param 2).
+
+Examples
+--------
+>>> mode_name(MAV_AUTOPILOT_ARDUPILOTMEGA, 2, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+'GUIDED'
+>>> mode_name(MAV_AUTOPILOT_ARDUPILOTMEGA, 1, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10)
+'AUTO'
+>>> custom_mode_of(MAV_AUTOPILOT_PX4, 2, "AUTO.LAND")
+100925440
+>>> mode_name(MAV_AUTOPILOT_PX4, 2, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 100925440)
+'AUTO.LAND'
+>>> custom_mode_of(MAV_AUTOPILOT_ARDUPILOTMEGA, 2, "RTL")
+6
+"""
 
 from __future__ import annotations
 
-import os
 from typing import Final
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from companion.mavlink.dialect import mavlink2
 
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: Final = 1
 MAV_MODE_FLAG_SAFETY_ARMED: Final = 128
@@ -56,6 +72,63 @@ PX4_AUTO_SUB_MODES: Final = {
 }  # fmt: skip
 
 
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    """PX4's ``custom_mode`` for a main mode and (for AUTO) a sub mode."""
+    return (main << 16) | (sub << 24)
+
+
+def ardupilot_table(mav_type: int) -> dict[int, str]:
+    """ArduPilot's custom-mode table for a ``MAV_TYPE`` (Copter for multirotors and unknowns)."""
+    if mav_type in _PLANE_TYPES:
+        return PLANE_MODES
+    if mav_type in _ROVER_TYPES:
+        return ROVER_MODES
+    if mav_type in _SUB_TYPES:
+        return SUB_MODES
+    if mav_type in _TRACKER_TYPES:
+        return TRACKER_MODES
+    return COPTER_MODES
+
+
+def custom_mode_of(autopilot: int, mav_type: int, name: str) -> int:
+    """The ``custom_mode`` number of a mode name (the inverse of :func:`mode_name`).
+
+    Parameters
+    ----------
+    autopilot : int
+        ``MAV_AUTOPILOT`` (ArduPilot or PX4).
+    mav_type : int
+        ``MAV_TYPE`` (selects the ArduPilot vehicle class).
+    name : str
+        Mode name as :func:`mode_name` prints it (``GUIDED``, ``AUTO.LOITER``), case-insensitive.
+
+    Raises
+    ------
+    KeyError
+        If the autopilot has no mode of that name.
+    """
+    wanted = name.strip().upper()
+    if autopilot == MAV_AUTOPILOT_PX4:
+        main_text, _, sub_text = wanted.partition(".")
+        for main, main_name in PX4_MAIN_MODES.items():
+            if main_name != main_text:
+                continue
+            if main != 4:
+                if sub_text:
+                    break
+                return px4_custom_mode(main)
+            for sub, sub_name in PX4_AUTO_SUB_MODES.items():
+                if sub_name == sub_text:
+                    return px4_custom_mode(main, sub)
+        raise KeyError(f"PX4 has no mode {name!r}")
+    if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
+        for number, mode in ardupilot_table(mav_type).items():
+            if mode == wanted:
+                return number
+        raise KeyError(f"ArduPilot (MAV_TYPE {mav_type}) has no mode {name!r}")
+    raise KeyError(f"no mode table for MAV_AUTOPILOT {autopilot}")
+
+
 def _enum_name(enum: str, value: int, prefix: str) -> str:
     entry = mavlink2.enums.get(enum, {}).get(value)
     if entry is None:
@@ -88,17 +161,7 @@ def mode_name(autopilot: int, mav_type: int, base_mode: int, custom_mode: int) -
     if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return f"BASE(0x{base_mode:02x})"
     if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
-        if mav_type in _PLANE_TYPES:
-            table = PLANE_MODES
-        elif mav_type in _ROVER_TYPES:
-            table = ROVER_MODES
-        elif mav_type in _SUB_TYPES:
-            table = SUB_MODES
-        elif mav_type in _TRACKER_TYPES:
-            table = TRACKER_MODES
-        else:
-            table = COPTER_MODES
-        return table.get(custom_mode, f"CUSTOM({custom_mode})")
+        return ardupilot_table(mav_type).get(custom_mode, f"CUSTOM({custom_mode})")
     if autopilot == MAV_AUTOPILOT_PX4:
         main = (custom_mode >> 16) & 0xFF
         sub = (custom_mode >> 24) & 0xFF

@@ -1,4 +1,12 @@
-"""Fast MAVLink frame validation and decoding on top of pymavlink's generated codec.
+"""The one MAVLink dialect of the project, its message-id tables, and fast frame checks/decoding.
+
+Dialect: pymavlink's generated ``all`` MAVLink 2 module (every dialect pymavlink ships,
+``common`` and ``ardupilotmega`` included), the dialect ``mavutil`` loads by default, imported
+directly as :data:`mavlink2` (also :data:`dialect`). Importing the v20 module needs no
+``MAVLINK20`` environment variable, and nothing here writes the environment. Every package
+(``companion``, ``groundlink``, ``sitl_mock``, ``tools``) encodes and decodes with it.
+
+On top of the dialect, for the hot paths (tlog replay, the ground link):
 
 pymavlink's own parser checks every frame's CRC byte by byte in pure Python (unless the optional
 ``fastcrc`` wheel is installed) and builds a message object for every frame. The ground link only
@@ -16,17 +24,37 @@ Everything here is pure: bytes in, values out.
 
 from __future__ import annotations
 
-import os
 import struct
 from binascii import crc_hqx
 from collections.abc import Callable
 from typing import Any, Final
 
-os.environ.setdefault("MAVLINK20", "1")
-
 # ``all``: the dialect pymavlink's ``mavutil`` loads by default (2.4.x), so frame validity and
 # message counts are exactly what pymavlink's own readers find.
 from pymavlink.dialects.v20 import all as mavlink2
+
+dialect = mavlink2
+"""The dialect module (same object as :data:`mavlink2`)."""
+
+__all__ = [
+    "CRC_EXTRA",
+    "HEADER_LEN_V1",
+    "HEADER_LEN_V2",
+    "IFLAG_SIGNED",
+    "MAGIC_V1",
+    "MAGIC_V2",
+    "MESSAGE_IDS",
+    "MESSAGE_NAMES",
+    "MESSAGE_TYPES",
+    "SIGNATURE_LEN",
+    "MavCodecError",
+    "crc_mcrf4xx",
+    "decode_frame",
+    "dialect",
+    "frame_status",
+    "mavlink2",
+    "message_name",
+]
 
 MAGIC_V1: Final = 0xFE
 MAGIC_V2: Final = 0xFD
