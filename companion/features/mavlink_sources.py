@@ -1,11 +1,12 @@
 """MAVLink message sources for the feature pipeline: tlog files and ALFA's ``mavlink-from.csv``.
 
-Both yield ``(message, t_s)`` pairs for :class:`companion.features.pipeline.FeatureWindow`,
-decoded with pymavlink's generated ArduPilot dialect (a superset of ``common``). Frames that do
-not decode (bad CRC, unknown id, truncated) are skipped and counted in :class:`DecodeStats`.
+Both yield ``(message, t_s)`` pairs for :class:`companion.features.pipeline.FeatureWindow`.
+Frames are cut by the project's one framer (:mod:`companion.mavlink.framing`, pymavlink's
+recovery rules) and decoded with the one dialect (:mod:`companion.mavlink.dialect`). Pieces that
+do not decode (garbage, bad CRC, truncated) are skipped and counted in :class:`DecodeStats`.
 
 * ``iter_tlog(data)``: a tlog is a sequence of records, an 8-byte big-endian microsecond UNIX
-  timestamp followed by one MAVLink v1 or v2 frame.
+  timestamp followed by one MAVLink v1 or v2 frame; read exactly as pymavlink's tlog reader.
 * ``iter_alfa_mavlink_csv(path)``: ALFA's rosbag dump of ``/mavlink/from``: one row per frame with
   the header fields and the payload as little-endian uint64 words; the frame is rebuilt byte for
   byte and decoded, the time is the row's ``%time`` (nanoseconds).
@@ -20,56 +21,43 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from companion.mavlink.dialect import mavlink2
+from companion.mavlink.dialect import decode_frame
+from companion.mavlink.framing import Framer, TlogReadStats, iter_tlog_records
 
 
 @dataclass
 class DecodeStats:
-    """Counters of a decode run."""
+    """Counters of a decode run.
+
+    Attributes
+    ----------
+    frames : int
+        Pieces looked at: valid frames plus bad pieces.
+    decoded : int
+        Messages yielded.
+    bad : int
+        Pieces dropped (tlog: BAD_DATA chunks as pymavlink counts them; CSV: rows).
+    """
 
     frames: int = 0
     decoded: int = 0
     bad: int = 0
 
 
-def _parser() -> Any:
-    mav = mavlink2.MAVLink(None)
-    mav.robust_parsing = True
-    return mav
-
-
 def iter_tlog(data: bytes, stats: DecodeStats | None = None) -> Iterator[tuple[Any, float]]:
     """Decode a tlog (bytes) into ``(message, t_s)``; ``t_s`` is the record's UNIX time in s."""
     st = stats if stats is not None else DecodeStats()
-    mav = _parser()
-    i = 0
-    n = len(data)
-    while i + 9 <= n:
-        (t_us,) = struct.unpack_from(">Q", data, i)
-        magic = data[i + 8]
-        if magic == 0xFE and i + 10 <= n:
-            flen = data[i + 9] + 8
-        elif magic == 0xFD and i + 11 <= n:
-            flen = data[i + 9] + 12 + (13 if data[i + 10] & 0x01 else 0)
-        else:
-            st.bad += 1
-            i += 1
-            continue
-        frame = data[i + 8 : i + 8 + flen]
-        st.frames += 1
-        try:
-            msgs = mav.parse_buffer(frame) or []
-        except Exception:
-            msgs = []
-        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-        if good:
-            st.decoded += len(good)
-            for m in good:
-                yield m, t_us * 1e-6
-            i += 8 + flen
-        else:
-            st.bad += 1
-            i += 1
+    read = TlogReadStats()
+    records = iter_tlog_records(data, read)
+    try:
+        for t_us, frame in records:
+            st.frames += 1
+            st.decoded += 1
+            yield decode_frame(frame), t_us * 1e-6
+    finally:
+        records.close()
+        st.frames += read.bad_chunks
+        st.bad += read.bad_chunks
 
 
 def iter_tlog_file(
@@ -118,7 +106,7 @@ def iter_alfa_mavlink_csv(
 ) -> Iterator[tuple[Any, float]]:
     """Decode ALFA's ``*-mavlink-from.csv`` into ``(message, t_s)`` (``t_s``: UNIX seconds)."""
     st = stats if stats is not None else DecodeStats()
-    mav = _parser()
+    framer = Framer()
     with open(path, newline="", encoding="utf-8", errors="replace") as fh:
         reader = csv.reader(fh)
         header = next(reader, None)
@@ -130,13 +118,12 @@ def iter_alfa_mavlink_csv(
             try:
                 frame = alfa_frame_bytes(header, row)
                 t_s = int(row[tcol]) * 1e-9
-                msgs = mav.parse_buffer(frame) or []
-            except Exception:
+            except (ValueError, IndexError, struct.error):
                 st.bad += 1
                 continue
-            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            good = framer.feed(frame, datagram=True)  # one row holds one whole frame
             if not good:
                 st.bad += 1
-            for m in good:
+            for f in good:
                 st.decoded += 1
-                yield m, t_s
+                yield decode_frame(f.raw), t_s

@@ -5,9 +5,11 @@ API
 ``ep = MavlinkEndpoint(EndpointConfig(vehicle_sysid=1, sign_key_hex=None))``
 
 * ``ep.feed(data, now_s, datagram=True) -> list[LinkEvent]``: decode bytes from the vehicle.
-  Garbage, bad CRC, bad signatures, unknown ids, our own echoes and frames from other systems
-  are dropped and counted in ``ep.stats`` (never raised). A stream transport (TCP, serial)
-  passes ``datagram=False`` so frames split across reads are reassembled.
+  Frames are cut by the project's one framer (:class:`companion.mavlink.framing.Framer`, with
+  pymavlink's recovery after bad bytes). Garbage, bad CRC, bad signatures, unknown ids, our own
+  echoes and frames from other systems are dropped and counted in ``ep.stats`` (never raised).
+  A stream transport (TCP, serial) passes ``datagram=False`` so frames split across reads are
+  reassembled.
 * ``ep.handle_timer(now_s) -> list[LinkEvent]``: heartbeats due, command re-sends / failures,
   link loss. Call it when ``ep.get_timer()`` (an absolute time, same clock as ``now_s``) is
   reached.
@@ -52,6 +54,7 @@ from companion.link.health import (
     LinkRecovered,
 )
 from companion.mavlink.dialect import mavlink2
+from companion.mavlink.framing import Framer
 
 __all__ = [
     "COMPANION_COMPONENT_ID",
@@ -67,7 +70,6 @@ __all__ = [
 
 COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 SIGNING_EPOCH_UNIX_S = 1420070400.0  # 2015-01-01T00:00:00Z
-STX_V1 = 0xFE
 STX_V2 = 0xFD
 IFLAG_SIGNED = 0x01
 SIGNATURE_LEN = 13
@@ -187,7 +189,7 @@ LinkEvent = MessageReceived | HealthEvent | cmds.CommandEvent
 
 class MavlinkEndpoint:
     """The companion's end of the vehicle link, over pymavlink's generated ``MAVLink`` class
-    (the ``ardupilotmega`` dialect, a superset of ``common``).
+    (the project's one dialect, :mod:`companion.mavlink.dialect`).
 
     Parameters
     ----------
@@ -215,7 +217,7 @@ class MavlinkEndpoint:
             c.command_timeout_s, c.command_retries, c.in_progress_timeout_s
         )
         self.stats = EndpointStats()
-        self._buf = bytearray()
+        self._framer = Framer()
         self._out: list[bytes] = []
         self._events: list[LinkEvent] = []
         self._next_hb_s: float | None = None
@@ -275,67 +277,25 @@ class MavlinkEndpoint:
         self._clock(now_s)
         self._advance(now_s)
         self.stats.bytes_in += len(data)
-        self._buf.extend(data)
-        for frame, msg in self._frames(final=datagram):
+        fr = self._framer
+        skipped, bad = fr.garbage_bytes + fr.discarded_bytes, fr.bad_frames
+        frames = fr.feed(data, datagram=datagram)
+        self.stats.skipped_bytes += fr.garbage_bytes + fr.discarded_bytes - skipped
+        self.stats.bad_frames += fr.bad_frames - bad
+        for f in frames:
+            frame = bytearray(f.raw)
+            msg = self._decode(frame)
+            if msg is None:
+                continue
+            if isinstance(msg, mavlink2.MAVLink_unknown):
+                self.stats.unknown_msgid += 1
+                continue
             self._accept(frame, msg, now_s)
-        if datagram:
-            self._buf.clear()
         return self._take_events()
 
     def reset_stream(self) -> None:
         """Forget a partial frame (a stream transport reconnected)."""
-        self.stats.skipped_bytes += len(self._buf)
-        self._buf.clear()
-
-    def _frames(self, *, final: bool) -> list[tuple[bytearray, Any]]:
-        """Split the buffer into candidate frames, re-synchronising byte by byte on garbage."""
-        buf = self._buf
-        n = len(buf)
-        i = 0
-        good: list[tuple[bytearray, Any]] = []
-        while i < n:
-            b = buf[i]
-            if b != STX_V2 and b != STX_V1:
-                i += 1
-                self.stats.skipped_bytes += 1
-                continue
-            if b == STX_V2:
-                if n - i < 3:
-                    if final:
-                        self.stats.skipped_bytes += n - i
-                        i = n
-                    break
-                flags = buf[i + 2]
-                if flags & ~IFLAG_SIGNED:
-                    i += 1
-                    self.stats.skipped_bytes += 1
-                    continue
-                flen = 12 + buf[i + 1] + (SIGNATURE_LEN if flags & IFLAG_SIGNED else 0)
-            else:
-                if n - i < 2:
-                    if final:
-                        self.stats.skipped_bytes += n - i
-                        i = n
-                    break
-                flen = 8 + buf[i + 1]
-            if n - i < flen:
-                if final:
-                    i += 1
-                    self.stats.skipped_bytes += 1
-                    continue
-                break
-            frame = buf[i : i + flen]
-            msg = self._decode(frame)
-            if msg is None or isinstance(msg, mavlink2.MAVLink_unknown):
-                # unknown ids cannot be CRC-checked: treat like garbage and re-synchronise
-                if msg is not None:
-                    self.stats.unknown_msgid += 1
-                i += 1
-                continue
-            good.append((frame, msg))
-            i += flen
-        del buf[:i]
-        return good
+        self.stats.skipped_bytes += self._framer.reset()
 
     def _decode(self, frame: bytearray) -> Any:
         """Check signature and CRC; returns the message or None (counted)."""

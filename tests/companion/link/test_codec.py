@@ -16,6 +16,7 @@ from companion.link.codec import (
     MessageReceived,
 )
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.mavlink.dialect import mavlink2
 from tests.companion.link.helpers import EPOCH_UNIX_S, SIGN_KEY_HEX, FakeVehicle
 
 
@@ -85,7 +86,7 @@ def test_decodes_messages_and_drops_other_systems_and_echoes() -> None:
     assert ep.stats.echoes == 1
 
 
-def test_garbage_byte_by_byte_stream_keeps_every_valid_frame() -> None:
+def test_garbage_byte_by_byte_stream_recovers_as_pymavlink() -> None:
     rng = random.Random(7)
     veh = FakeVehicle(1)
     ep = MavlinkEndpoint(EndpointConfig(vehicle_sysid=1, telemetry=()))
@@ -100,11 +101,35 @@ def test_garbage_byte_by_byte_stream_keeps_every_valid_frame() -> None:
     events: list[Any] = []
     for i, b in enumerate(stream):
         events += ep.feed(bytes([b]), i * 1e-4, datagram=False)
-    # a false start may claim up to 280 bytes; the final frames are then still buffered
     events += ep.feed(bytes(600), 1.0, datagram=False)
+    # pymavlink's robust parser, fed the same bytes one at a time, keeps the same frames
+    mav = mavlink2.MAVLink(None)
+    mav.robust_parsing = True
+    expected = []
+    for b in bytes(stream) + bytes(600):
+        m = mav.parse_char(bytes([b]))
+        while m is not None:
+            if m.get_type() == "BATTERY_STATUS":
+                expected.append(m.battery_remaining)
+            m = mav.parse_char(b"")
     pcts = [m.battery_remaining for m in _messages(events, "BATTERY_STATUS")]
-    assert pcts == [i % 100 for i in range(n_frames)]
+    assert pcts == expected
+    assert pcts  # (a false start swallows the frames it claims, as in pymavlink)
     assert ep.stats.skipped_bytes > 0
+
+
+def test_garbage_without_false_starts_keeps_every_frame() -> None:
+    rng = random.Random(3)
+    veh = FakeVehicle(1)
+    ep = MavlinkEndpoint(EndpointConfig(vehicle_sysid=1, telemetry=()))
+    stream = bytearray()
+    for i in range(40):
+        stream += bytes(rng.choice(range(0xF0)) for _ in range(rng.randint(0, 30)))
+        stream += veh.battery(i)
+    events: list[Any] = []
+    for k in range(0, len(stream), 7):  # a stream read in 7-byte pieces
+        events += ep.feed(bytes(stream[k : k + 7]), k * 1e-4, datagram=False)
+    assert [m.battery_remaining for m in _messages(events, "BATTERY_STATUS")] == list(range(40))
 
 
 def test_random_datagrams_never_crash() -> None:
