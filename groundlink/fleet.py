@@ -40,14 +40,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final
 
+from companion.mavlink import decode
 from companion.mavlink import names as gn
 from companion.mavlink.dialect import MESSAGE_IDS, decode_frame
 from companion.mavlink.modes import (
     MAV_AUTOPILOT_INVALID,
-    MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_GCS,
     autopilot_name,
-    mode_name,
     system_status_name,
     vehicle_type_name,
 )
@@ -56,9 +55,6 @@ from groundlink.tlog import Frame
 COMPANION_COMPID: Final = gn.COMPANION_COMPID
 MAV_STATE_CRITICAL: Final = 5
 MAV_STATE_EMERGENCY: Final = 6
-_UINT16_MAX: Final = 0xFFFF
-CURRENT_NOT_MEASURED: Final = -1
-"""``current_battery`` value meaning "not measured" (MAVLink SYS_STATUS / BATTERY_STATUS)."""
 LOG_KEEP: Final = 500
 """Message-log entries kept (oldest dropped first)."""
 EKF_VARIANCE_BAD: Final = 0.8
@@ -484,11 +480,6 @@ def _deg(rad: float) -> float:
     return math.degrees(rad)
 
 
-def _amps(current_ca: int) -> float | None:
-    """``current_battery`` (cA) in amperes: -1 is "not measured", other negatives charge."""
-    return None if current_ca == CURRENT_NOT_MEASURED else current_ca / 100.0
-
-
 _EVENT_SEVERITY: Final = {
     gn.Event.SOFT_FAILURE_PREDICTED: 4,
     gn.Event.SOFT_FAILURE_CONFIRMED: 3,
@@ -579,58 +570,50 @@ class FleetReducer:
                 s.type = msg.type
                 s.autopilot = msg.autopilot
             return
-        s.type = msg.type
-        s.autopilot = msg.autopilot
+        hb = decode.heartbeat(msg)
+        s.type = hb.mav_type
+        s.autopilot = hb.autopilot
         s.hb_s = now_s
-        mode = mode_name(msg.autopilot, msg.type, msg.base_mode, msg.custom_mode)
-        s.mode = mode
-        s.modes_seen[mode] = None
-        s.armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        s.mode = hb.mode
+        s.modes_seen[hb.mode] = None
+        s.armed = hb.armed
         if s.armed:
             s.prearm_text = None
-        s.system_status = msg.system_status
+        s.system_status = hb.system_status
 
     def _sys_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid == self.config.companion_compid:
             return
-        pct = float(msg.battery_remaining) if msg.battery_remaining >= 0 else None
-        volts = msg.voltage_battery / 1000.0 if msg.voltage_battery != _UINT16_MAX else None
-        amps = _amps(msg.current_battery)
-        if volts is not None and volts <= 0:
-            volts = None
-        s.set_battery(pct, volts, amps)
-        present = int(msg.onboard_control_sensors_present)
-        enabled = int(msg.onboard_control_sensors_enabled)
-        health = int(msg.onboard_control_sensors_health)
-        bad = present & enabled & ~health
+        st = decode.sys_status(msg)
+        b = st.battery
+        s.set_battery(b.remaining_pct, b.voltage_v, b.current_a)
+        bad = st.unhealthy_sensors
         if bad != s.unhealthy_bits:  # names only when the set changes (SYS_STATUS is frequent)
             s.unhealthy_bits = bad
             s.unhealthy = tuple(name for bit, name in SENSOR_NAMES.items() if bad & bit)
 
     def _battery_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
-        if msg.id != 0:
+        bs = decode.battery_status(msg)
+        if bs.battery_id != 0:
             return
-        pct = float(msg.battery_remaining) if msg.battery_remaining >= 0 else None
-        cells = [v for v in msg.voltages if v != _UINT16_MAX]
-        volts = sum(cells) / 1000.0 if cells else None
-        if volts is not None and volts <= 0:
-            volts = None
-        s.set_battery(pct, volts, _amps(msg.current_battery))
+        b = bs.battery
+        s.set_battery(b.remaining_pct, b.voltage_v, b.current_a)
 
     def _gps_raw(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid == self.config.companion_compid:
             return
-        s.gps_fix = int(msg.fix_type)
-        sats = int(msg.satellites_visible)
-        s.gps_sats = None if sats == 255 else sats
+        gps = decode.gps_raw(msg)
+        s.gps_fix = gps.fix_type
+        s.gps_sats = gps.satellites
 
     def _ekf_status(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
-        flags = int(msg.flags)
+        ekf = decode.ekf_status(msg)
+        flags = ekf.flags
         variances = {
-            "vel": float(msg.velocity_variance),
-            "pos": float(msg.pos_horiz_variance),
-            "hgt": float(msg.pos_vert_variance),
-            "mag": float(msg.compass_variance),
+            "vel": ekf.velocity_variance,
+            "pos": ekf.pos_horiz_variance,
+            "hgt": ekf.pos_vert_variance,
+            "mag": ekf.compass_variance,
         }
         high = [k for k, v in variances.items() if v >= EKF_VARIANCE_BAD]
         missing = (flags & _EKF_NEEDED) != _EKF_NEEDED
@@ -646,20 +629,23 @@ class FleetReducer:
         s.ekf_detail = ", ".join(detail)
 
     def _vfr_hud(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
-        s.airspeed = float(msg.airspeed)
-        s.groundspeed = float(msg.groundspeed)
-        s.alt_vfr = float(msg.alt)
+        hud = decode.vfr_hud(msg)
+        s.airspeed = hud.airspeed_m_s
+        s.groundspeed = hud.groundspeed_m_s
+        s.alt_vfr = hud.alt_m
 
     def _attitude(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
-        s.roll = _deg(msg.roll)
-        s.pitch = _deg(msg.pitch)
-        s.yaw = _deg(msg.yaw)
+        att = decode.attitude(msg)
+        s.roll = _deg(att.roll_rad)
+        s.pitch = _deg(att.pitch_rad)
+        s.yaw = _deg(att.yaw_rad)
 
     def _global_position(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
-        s.alt_rel = msg.relative_alt / 1000.0
-        if msg.lat != 0 or msg.lon != 0:
-            s.lat = msg.lat / 1e7
-            s.lon = msg.lon / 1e7
+        pos = decode.global_position(msg)
+        s.alt_rel = pos.relative_alt_m
+        if pos.has_position:
+            s.lat = pos.lat_deg
+            s.lon = pos.lon_deg
 
     def _companion(self, s: _System, now_s: float) -> _Companion:
         comp = s.companion

@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.cli_common import add_common_options, output, setup_logging
+from companion.mavlink import decode
 from companion.mavlink.dialect import mavlink2
 from tools._cli import ToolError, run_guarded
 
@@ -244,10 +245,10 @@ def fly(f: EarlierFlight, profile_name: str = "paper", telemetry_hz: float = 2.0
                 for vec in win.add(msg, t):
                     vectors.append((vec.t_s, tuple(vec.values)))
                 if msg.get_type() == "SYS_STATUS" and stage != "ground":
-                    power = msg.voltage_battery / 1000.0 * msg.current_battery / 100.0
-                    energy.append(
-                        (t - origin, float(msg.battery_remaining), power, v.pm.ground_speed_m_s)
-                    )
+                    bat = decode.sys_status(msg).battery
+                    power = bat.power_w if bat.power_w is not None else 0.0  # 0 V: empty pack
+                    pct = bat.remaining_pct if bat.remaining_pct is not None else 0.0
+                    energy.append((t - origin, pct, power, v.pm.ground_speed_m_s))
     for vec in win.flush():
         vectors.append((vec.t_s, tuple(vec.values)))
     onset = None if f.onset_s is None else f.onset_s + f.clock_offset_s

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from companion.core.energy import DroneProfile, power_w
+from companion.mavlink import decode
 from companion.mavlink.dialect import mavlink2
 
 M = mavlink2
@@ -73,28 +74,33 @@ class VehicleView:
         if t == "HEARTBEAT":
             if m.type == M.MAV_TYPE_GCS or m.autopilot == M.MAV_AUTOPILOT_INVALID:
                 return None
+            hb = decode.heartbeat(m)
             self.heartbeats += 1
-            self.armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.emergency = m.system_status == M.MAV_STATE_EMERGENCY
+            self.armed = hb.armed
+            self.emergency = hb.system_status == M.MAV_STATE_EMERGENCY
         elif t == "GLOBAL_POSITION_INT":
             self._boot(m)
-            self.lat_deg = m.lat / 1e7
-            self.lon_deg = m.lon / 1e7
-            self.rel_alt_m = m.relative_alt / 1000.0
+            pos = decode.global_position(m)
+            self.lat_deg = pos.lat_deg
+            self.lon_deg = pos.lon_deg
+            self.rel_alt_m = pos.relative_alt_m
         elif t == "VFR_HUD":
-            self.groundspeed_m_s = float(m.groundspeed)
-            self.climb_m_s = float(m.climb)
+            hud = decode.vfr_hud(m)
+            self.groundspeed_m_s = hud.groundspeed_m_s
+            self.climb_m_s = hud.climb_m_s
         elif t == "SYS_STATUS":
-            if m.voltage_battery not in (0, 65535) and m.current_battery != -1:
-                self.power_w = m.voltage_battery / 1000.0 * m.current_battery / 100.0
-            if m.battery_remaining >= 0:
-                self.battery_pct = float(m.battery_remaining)
+            b = decode.sys_status(m).battery
+            if b.power_w is not None:
+                self.power_w = b.power_w
+            if b.remaining_pct is not None:
+                self.battery_pct = b.remaining_pct
         elif t == "BATTERY_STATUS":
-            if m.battery_remaining >= 0:
-                self.battery_pct = float(m.battery_remaining)
-            self.charging = m.charge_state == M.MAV_BATTERY_CHARGE_STATE_CHARGING
+            bs = decode.battery_status(m)
+            if bs.battery.remaining_pct is not None:
+                self.battery_pct = bs.battery.remaining_pct
+            self.charging = bs.charge_state == M.MAV_BATTERY_CHARGE_STATE_CHARGING
         elif t == "EXTENDED_SYS_STATE":
-            self.landed_state = int(m.landed_state)
+            self.landed_state = decode.extended_sys_state(m).landed_state
         elif t in ("ATTITUDE", "HIGHRES_IMU", "SYSTEM_TIME", "NAV_CONTROLLER_OUTPUT"):
             self._boot(m)
         else:
