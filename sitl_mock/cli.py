@@ -18,6 +18,7 @@ from pathlib import Path
 from companion.cli_common import add_common_options, setup_logging
 from companion.cli_errors import run_reporting_errors
 from companion.core.skyway import SkywayError, network_or_default
+from companion.mavlink.connection import EndpointError, parse_endpoint
 from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario, ScenarioError, load_scenario
 from sitl_mock.server import Swarm, SwarmConfig
@@ -67,14 +68,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_gcs(text: str) -> tuple[str, int] | None:
-    """``udpout:HOST:PORT`` -> (host, port); ``none`` -> None."""
-    if text.lower() == "none":
+    """``udpout:HOST:PORT`` (any udpout form of :mod:`companion.mavlink.connection`) -> (host,
+    port); ``none`` -> None."""
+    if text.strip().lower() == "none":
         return None
-    scheme, _, rest = text.partition(":")
-    host, _, port = rest.rpartition(":")
-    if scheme != "udpout" or not host or not port.isdigit() or not 0 < int(port) < 65536:
+    try:
+        ep = parse_endpoint(text)
+    except EndpointError as exc:
+        raise CliError(f"--gcs must look like udpout:HOST:PORT or be 'none' ({exc})") from None
+    if ep.scheme != "udpout":
         raise CliError(f"--gcs must look like udpout:HOST:PORT or be 'none', got {text!r}")
-    return host, int(port)
+    return ep.host, ep.port
 
 
 def parse_key(text: str | None) -> bytes | None:

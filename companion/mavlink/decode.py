@@ -2,8 +2,9 @@
 
 Every package reads vehicle telemetry through these functions, so "unknown" means the same thing
 everywhere. They take a decoded pymavlink message (any object with the MAVLink field names) and
-return a frozen dataclass with SI units in the field names; a value the autopilot did not send
-is ``None``, never a sentinel. The sentinels are the MAVLink spec's:
+return an immutable value (a ``NamedTuple`` rather than a frozen dataclass: the ground link's
+replay decodes one per message on its hot path) with SI units in the field names; a value the
+autopilot did not send is ``None``, never a sentinel. The sentinels are the MAVLink spec's:
 
 ====================================  =================================  ===================
 Field                                 Unknown / not sent                 Note
@@ -36,8 +37,7 @@ Battery(voltage_v=None, current_a=None, remaining_pct=None)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Final
+from typing import Any, Final, NamedTuple
 
 from companion.mavlink.modes import MAV_MODE_FLAG_SAFETY_ARMED, mode_name
 
@@ -89,8 +89,7 @@ def _u16(value: int, scale: float) -> float | None:
     return None if value == UINT16_MAX else value * scale
 
 
-@dataclass(frozen=True, slots=True)
-class Battery:
+class Battery(NamedTuple):
     """One battery reading (SYS_STATUS or BATTERY_STATUS); ``None`` = not sent.
 
     Attributes
@@ -115,8 +114,7 @@ class Battery:
         return self.voltage_v * self.current_a
 
 
-@dataclass(frozen=True, slots=True)
-class SysStatus:
+class SysStatus(NamedTuple):
     """SYS_STATUS: the battery and the onboard sensor bit masks (MAV_SYS_STATUS_SENSOR)."""
 
     battery: Battery
@@ -145,8 +143,7 @@ def sys_status(m: Any) -> SysStatus:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class BatteryStatus:
+class BatteryStatus(NamedTuple):
     """BATTERY_STATUS of one battery.
 
     Attributes
@@ -188,8 +185,7 @@ def battery_status(m: Any) -> BatteryStatus:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class GpsRaw:
+class GpsRaw(NamedTuple):
     """GPS_RAW_INT; ``None`` = not sent (satellites 255, UINT16_MAX accuracies/speeds)."""
 
     fix_type: int
@@ -219,8 +215,7 @@ def gps_raw(m: Any) -> GpsRaw:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class GlobalPosition:
+class GlobalPosition(NamedTuple):
     """GLOBAL_POSITION_INT (heading UINT16_MAX = unknown; lat = lon = 0: no position yet)."""
 
     time_boot_ms: int
@@ -241,8 +236,9 @@ class GlobalPosition:
 
 def global_position(m: Any) -> GlobalPosition:
     """Decode GLOBAL_POSITION_INT."""
+    hdg = m.hdg
     return GlobalPosition(
-        int(m.time_boot_ms),
+        m.time_boot_ms,
         m.lat / 1e7,
         m.lon / 1e7,
         m.alt / 1000.0,
@@ -250,12 +246,11 @@ def global_position(m: Any) -> GlobalPosition:
         m.vx / 100.0,
         m.vy / 100.0,
         m.vz / 100.0,
-        _u16(int(m.hdg), 0.01),
+        None if hdg == UINT16_MAX else hdg * 0.01,
     )
 
 
-@dataclass(frozen=True, slots=True)
-class VfrHud:
+class VfrHud(NamedTuple):
     """VFR_HUD."""
 
     airspeed_m_s: float
@@ -268,18 +263,10 @@ class VfrHud:
 
 def vfr_hud(m: Any) -> VfrHud:
     """Decode VFR_HUD."""
-    return VfrHud(
-        float(m.airspeed),
-        float(m.groundspeed),
-        float(m.heading),
-        float(m.throttle),
-        float(m.alt),
-        float(m.climb),
-    )
+    return VfrHud(m.airspeed, m.groundspeed, float(m.heading), float(m.throttle), m.alt, m.climb)
 
 
-@dataclass(frozen=True, slots=True)
-class Attitude:
+class Attitude(NamedTuple):
     """ATTITUDE (radians, rad/s)."""
 
     time_boot_ms: int
@@ -293,19 +280,10 @@ class Attitude:
 
 def attitude(m: Any) -> Attitude:
     """Decode ATTITUDE."""
-    return Attitude(
-        int(m.time_boot_ms),
-        float(m.roll),
-        float(m.pitch),
-        float(m.yaw),
-        float(m.rollspeed),
-        float(m.pitchspeed),
-        float(m.yawspeed),
-    )
+    return Attitude(m.time_boot_ms, m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
 
 
-@dataclass(frozen=True, slots=True)
-class Heartbeat:
+class Heartbeat(NamedTuple):
     """HEARTBEAT with the mode named by :func:`companion.mavlink.modes.mode_name`."""
 
     mav_type: int
@@ -332,8 +310,7 @@ def heartbeat(m: Any) -> Heartbeat:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class ExtendedSysState:
+class ExtendedSysState(NamedTuple):
     """EXTENDED_SYS_STATE: MAV_VTOL_STATE and MAV_LANDED_STATE."""
 
     vtol_state: int
@@ -345,8 +322,7 @@ def extended_sys_state(m: Any) -> ExtendedSysState:
     return ExtendedSysState(int(m.vtol_state), int(m.landed_state))
 
 
-@dataclass(frozen=True, slots=True)
-class EkfStatus:
+class EkfStatus(NamedTuple):
     """EKF_STATUS_REPORT (ArduPilot): EKF_STATUS_FLAGS and the variances (1.0 = at the limit)."""
 
     flags: int
