@@ -25,3 +25,20 @@ def _fresh_logging() -> Iterator[None]:
     test so that one test's ``-q``/``-v`` or handler never leaks into the next."""
     yield
     reset_logging()
+
+
+@pytest.fixture(scope="module")
+def mavutil_v2() -> Iterator[None]:
+    """pymavlink's ``mavutil`` on MAVLink 2 for the tests that compare against it.
+
+    ``mavutil`` picks its wire version from the ``MAVLINK20`` environment variable; our own code
+    needs no environment (``companion.mavlink.dialect``), so only these tests set it, for the
+    duration of their module, and it is restored afterwards.
+    """
+    from pymavlink import mavutil
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("MAVLINK20", "1")
+        mavutil.set_dialect("all")
+        yield
+    mavutil.set_dialect("all")

@@ -146,7 +146,7 @@ class Proc:
         self.log_path = log
         self._fh = log.open("w", encoding="utf-8")
         self.lines: list[str] = []
-        env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.p = subprocess.Popen(
             argv,
             stdout=subprocess.PIPE,
@@ -667,8 +667,7 @@ def _run(args: argparse.Namespace) -> int:
                 f" {run_dir / 'demo.log'}")  # fmt: skip
             time.sleep(1.5)
             out.quiet = True
-            tui = subprocess.Popen(monitor_argv, cwd=str(REPO),
-                                   env=dict(os.environ, MAVLINK20="1"))  # fmt: skip
+            tui = subprocess.Popen(monitor_argv, cwd=str(REPO))
         mock = Proc(
             "sitl-mock",
             [

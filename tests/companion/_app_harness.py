@@ -110,7 +110,7 @@ class Harness:
                 "--duration", "5000"]  # fmt: skip
         if self.sign_key is not None:
             argv += ["--sign-key", self.sign_key]
-        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.mock = subprocess.Popen(
             argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env,
             cwd=str(REPO),

@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import asyncio
-import os
 from pathlib import Path
 
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink import mavutil
 
 from groundlink.cli import main
@@ -20,6 +16,8 @@ from groundlink.monitor.view import render_plain
 from groundlink.record import record
 from groundlink.synth import SwarmSpec, swarm_frames
 from groundlink.tlog import read_tlog
+
+pytestmark = pytest.mark.usefixtures("mavutil_v2")
 
 
 async def test_record_writes_a_tlog_mavutil_reads(tmp_path: Path) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import collections
-import os
 import random
 import struct
 from pathlib import Path
@@ -12,14 +11,10 @@ from typing import Any
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from pymavlink.generator.mavcrc import x25crc_slow
 
-from companion.mavlink.dialect import crc_mcrf4xx, decode_frame, message_name
+from companion.mavlink.dialect import crc_mcrf4xx, decode_frame, mavlink2, message_name
 from groundlink.synth import SwarmSpec, swarm_tlog
 from groundlink.tlog import (
     StreamParser,
@@ -29,6 +24,8 @@ from groundlink.tlog import (
     iter_tlog,
     read_tlog,
 )
+
+pytestmark = pytest.mark.usefixtures("mavutil_v2")
 
 
 def pymavlink_counts(path: Path, *, streaming: bool = False) -> tuple[dict[str, int], list[str]]:

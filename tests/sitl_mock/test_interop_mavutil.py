@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import asyncio
-import os
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
+import pytest
 from pymavlink import mavutil
 
 from companion.core.skyway import haversine_m, offset_deg
 from sitl_mock.server import Swarm
 from tests.sitl_mock.swarm_fixture import running_swarm
+
+pytestmark = pytest.mark.usefixtures("mavutil_v2")
 
 M = mavutil.mavlink
 
