@@ -31,6 +31,7 @@ from typing import Any
 
 from companion.core.energy import G_M_S2, PROFILES, DroneProfile, power_w
 from companion.core.skyway import local_ne_m, offset_deg
+from companion.mavlink.framing import Framer
 from sitl_mock import commands, flight, missions, params, telemetry
 from sitl_mock.battery import Battery
 from sitl_mock.commands import INJECTED_MULTIPLIER
@@ -213,6 +214,7 @@ class Vehicle:
         self._tx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx.robust_parsing = True
+        self._framer = Framer()
         if config.sign_key is not None:
             self._tx.signing.secret_key = config.sign_key
             self._tx.signing.sign_outgoing = True
@@ -234,25 +236,20 @@ class Vehicle:
         if self.spec.link_down(now_s):
             self.stats.link_dropped_in += 1
             return 0
-        rx = self._rx
-        try:
-            msgs = rx.parse_buffer(data) or []
-        except Exception as exc:  # pymavlink should not raise in robust mode; never crash
-            self._count("bad_frames", f"parser error {exc!r}")
-            msgs = []
-        if rx.buf_len() > 0:
-            self._count("truncated", f"{rx.buf_len()} trailing bytes")
-        rx.buf = bytearray()
-        rx.buf_index = 0
-        rx.expected_length = M.HEADER_LEN_V1 + 2
+        rx, fr = self._rx, self._framer
+        bad_before, discarded_before = fr.bad_chunks, fr.discarded_bytes
+        frames = fr.feed(data, datagram=True)  # one datagram holds whole frames
+        for _ in range(fr.bad_chunks - bad_before):
+            self._count("bad_frames", "garbage or a frame failing its CRC")
+        if fr.discarded_bytes > discarded_before:
+            self._count("truncated", f"{fr.discarded_bytes - discarded_before} trailing bytes")
         accepted = 0
-        for msg in msgs:
-            if isinstance(msg, M.MAVLink_bad_data):
-                reason = str(getattr(msg, "reason", ""))
-                if "signature" in reason:
-                    self._count("bad_signature", reason)
-                else:
-                    self._count("bad_frames", reason)
+        for frame in frames:
+            try:
+                msg = rx.decode(bytearray(frame.raw))  # checks the signature when signing
+            except Exception as exc:  # pymavlink raises MAVError; never crash
+                reason = str(getattr(exc, "message", exc))
+                self._count("bad_signature" if "signature" in reason else "bad_frames", reason)
                 continue
             if isinstance(msg, M.MAVLink_unknown):
                 self._count("unknown_msgid", f"message id {msg.get_msgId()}")

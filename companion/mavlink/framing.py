@@ -3,7 +3,7 @@
 Every reader of MAVLink bytes in the project cuts frames here: the companion's vehicle endpoint
 (:mod:`companion.link.codec`), the ground link's live parser and tlog reader
 (:mod:`groundlink.tlog`) and the feature pipeline's tlog / ALFA sources
-(:mod:`companion.features.mavlink_sources`). Pure: bytes in, frames (``bytes``) out, counters.
+(:mod:`companion.features.mavlink_sources`). Pure: bytes in, :class:`Frame` values out, counters.
 
 Recovery rules (those of pymavlink's robust parser, ``MAVLink.parse_char``):
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -46,6 +47,9 @@ def _best(fn: Callable[[], int], repeat: int) -> tuple[int, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Print the figures."""
+    # the mavutil baseline as MAVProxy users run it: mavutil takes its wire version from the
+    # environment (our own code needs none; set here, at run time, for this baseline only)
+    os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
     from companion.mavlink.dialect import mavlink2
