@@ -129,8 +129,10 @@ async def test_udpin_answers_the_sender_and_serial_is_refused() -> None:
             await _wait_for(lambda: any(m.get_type() == "HEARTBEAT" for m in vehicle.received))
         finally:
             transport.close()
-    with pytest.raises(EndpointError):
+    with pytest.raises(EndpointError, match="serial links are not supported"):
         MavlinkLink(EndpointConfig(), "serial:/dev/null", lambda e: None)
+    with pytest.raises(EndpointError, match="tcpin"):
+        MavlinkLink(EndpointConfig(), "tcpin:127.0.0.1:0", lambda e: None)
 
 
 async def test_tcp_link_reconnects_after_the_server_drops_it() -> None:
