@@ -56,7 +56,7 @@ def train(data: Path, out: Path, kind: str, epochs: int, seed: int) -> str:
     """Train and save; returns a one-line summary."""
     import torch
 
-    from companion.features.pipeline import LoadReport, load_processed_folder
+    from companion.features.alfa import LoadReport, load_processed_folder
     from companion.predict.predictor import History, Predictor, evaluate
 
     torch.set_num_threads(1)

@@ -8,12 +8,13 @@ made from the same vectors with the same rules.
   (horizontal speed >= ``CRUISE_MIN_SPEED_M_S``, vertical speed <= ``CRUISE_MAX_CLIMB_M_S``):
   take-off, landing and the ground (charging at a node) say nothing about a worn motor and would
   only blur the model.
-* **Labels.** Time to failure: ``onset - t`` (exact) for a flight with a recorded soft failure,
-  else the lower bound ``end - t`` (censored). Uptime after the failure is labelled, when the
-  failure's consumption multiplier ``k`` is known, as :func:`uptime_full_s`: how long a *full*
-  battery lasts at base speed with the failure (``100 % / (k * rate)``), the quantity the
-  composer's severity convention needs (:func:`failure_prediction` converts it back to the
-  multiplier); unknown otherwise.
+* **Labels** (:func:`companion.features.labels.label_rows`, the project's one labeller). Time
+  to failure: ``onset - t`` (exact) for a flight with a recorded soft failure, else the lower
+  bound ``end - t`` (censored). Uptime after the failure is labelled, when the failure's
+  consumption multiplier ``k`` is known, as :func:`uptime_full_s`: how long a *full* battery
+  lasts at base speed with the failure (``100 % / (k * rate)``), the quantity the composer's
+  severity convention needs (:func:`failure_prediction` converts it back to the multiplier);
+  unknown otherwise.
 * **Live prediction.** :func:`predict_latest`: the median over the last
   ``PREDICT_WINDOW`` cruise vectors of the model's time to failure, each moved to the time of the
   newest one, with the time (in the window's clock) it refers to.
@@ -38,13 +39,8 @@ import numpy.typing as npt
 from companion.core.compose.base import Degradation, prediction_from_degradation
 from companion.core.energy import DroneProfile
 from companion.core.severity import FailurePrediction, consumption_pct_per_s
-from companion.features.pipeline import (
-    IDX,
-    LABEL_EXACT,
-    LABEL_LOWER,
-    LABEL_UNKNOWN,
-    FeatureVector,
-)
+from companion.features.labels import LABEL_UNKNOWN, label_rows
+from companion.features.vectors import IDX, FeatureVector
 from companion.predict.predictor import History, Predictor
 
 FloatArray = npt.NDArray[np.float64]
@@ -135,15 +131,16 @@ def labelled(
     for k, f in enumerate(names):
         rows = seg == k
         lab = flights.get(f, FlightLabel(float(t[rows].max()) if rows.any() else 0.0))
-        if lab.onset_s is not None:
-            y[rows, 0] = np.maximum(0.0, lab.onset_s - t[rows])
-            kind[rows, 0] = LABEL_EXACT
-            if lab.multiplier is not None and lab.multiplier > 1.0:
-                y[rows, 1] = uptime_full_s(profile, payload_kg, lab.multiplier)
-                kind[rows, 1] = LABEL_EXACT
-        else:
-            y[rows, 0] = np.maximum(0.0, max(lab.end_s, float(t[rows].max())) - t[rows])
-            kind[rows, 0] = LABEL_LOWER
+        m = lab.multiplier
+        known = uptime_full_s(profile, payload_kg, m) if m is not None and m > 1.0 else None
+        got = label_rows(
+            t[rows],
+            seen_s=max(lab.end_s, float(t[rows].max())),
+            onset_s=lab.onset_s,
+            uptime="unknown" if known is None else known,
+        )
+        y[rows, 0], y[rows, 1] = got.ttf_s, got.uptime_s
+        kind[rows, 0], kind[rows, 1] = got.ttf_kind, got.uptime_kind
     return History(x[keep], t[keep], seg[keep], y[keep], kind[keep])
 
 

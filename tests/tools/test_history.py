@@ -13,7 +13,7 @@ import pytest
 from companion.app.learning import model_inputs_only, predict_latest
 from companion.app.runtime import old_history
 from companion.core.energy import PAPER_PROFILE
-from companion.features.pipeline import FEATURES, FeatureVector
+from companion.features.vectors import FEATURES, FeatureVector
 from companion.predict.predictor import DEFAULT_MODEL_PATH, History, Predictor, concat
 from companion.store.history import FlightHistory
 from tools.history import fly, main, plan_flights, seed_folder

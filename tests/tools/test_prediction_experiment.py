@@ -94,7 +94,7 @@ def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> No
 
 
 def test_leave_one_day_out_folds_are_the_flying_days(tmp_path: Path) -> None:
-    from companion.features.pipeline import load_processed_folder
+    from companion.features.alfa import load_processed_folder
     from tools.experiments.prediction import _day_folds
 
     flights = load_processed_folder(_subset(tmp_path / "all", {"engine": 10}))
@@ -137,7 +137,7 @@ def test_train_tool_is_deterministic(tmp_path: Path) -> None:
 
 
 def test_make_split_writes_disjoint_folders(tmp_path: Path) -> None:
-    from companion.features.pipeline import load_processed_folder
+    from companion.features.alfa import load_processed_folder
 
     src = _subset(tmp_path / "src", {"engine": 4, "no_failure": 2})
     dest = tmp_path / "split"

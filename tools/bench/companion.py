@@ -58,7 +58,7 @@ def latency_bench(sim_seconds: float) -> dict[str, float]:
     """Receive-path latency over telemetry of a cruising mock vehicle."""
     from companion.app.vehicle import VehicleView
     from companion.core.skyway import default_network
-    from companion.features.pipeline import FeatureWindow
+    from companion.features.window import FeatureWindow
     from companion.link.codec import EndpointConfig, MavlinkEndpoint, MessageReceived
     from companion.predict.predictor import load_default_predictor
     from sitl_mock.scenario import DroneSpec, SoftFailureSpec

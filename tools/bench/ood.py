@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from companion.app.learning import CRUISE_MIN_SPEED_M_S, cruise_mask
-    from companion.features.pipeline import FeatureVector, Standardiser, load_processed_folder
+    from companion.features.alfa import load_processed_folder
+    from companion.features.standardise import Standardiser
+    from companion.features.vectors import FeatureVector
     from companion.link.gcs_names import OOD_WARN_Z
     from companion.paths import data_dir
     from companion.predict.predictor import Predictor, load_default_predictor

@@ -155,7 +155,7 @@ def make_split(source: Path, dest: Path, folds: int) -> tuple[int, int]:
     filtered ``flights.csv``) holding fold 1 of the stratified split; returns the two sizes."""
     import csv
 
-    from companion.features.pipeline import load_processed_folder
+    from companion.features.alfa import load_processed_folder
 
     flights = load_processed_folder(source)
     tr, te = _folds(flights, folds)[0]
@@ -185,12 +185,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the experiments and write ``OUT/results.json`` and the figures."""
     import torch
 
-    from companion.features.pipeline import (
-        LABEL_EXACT,
-        LABEL_LOWER,
-        LoadReport,
-        load_processed_folder,
-    )
+    from companion.features.alfa import LoadReport, load_processed_folder
+    from companion.features.labels import LABEL_EXACT, LABEL_LOWER
     from companion.predict.predictor import History, concat, evaluate_predictions
     from companion.predict.wcfl import (
         SimResult,

@@ -13,28 +13,24 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
-from companion.features.pipeline import (
-    FEATURES,
-    IDX,
-    LABEL_EXACT,
-    LABEL_LOWER,
-    LABEL_UNKNOWN,
-    N_FEATURES,
+from companion.features.alfa import (
     PROCESSED_FEATURES,
-    FeatureError,
-    FeatureWindow,
-    Flight,
-    FlightsIndexError,
     LoadReport,
-    Standardiser,
-    flight_labels,
     load_processed_flight,
     load_processed_folder,
-    merge_seconds,
-    moments,
-    stack,
-    vectors_from_messages,
 )
+from companion.features.labels import LABEL_EXACT, LABEL_LOWER, LABEL_UNKNOWN, flight_labels
+from companion.features.standardise import Standardiser, moments, stack
+from companion.features.vectors import (
+    FEATURES,
+    IDX,
+    N_FEATURES,
+    FeatureError,
+    Flight,
+    FlightsIndexError,
+    merge_seconds,
+)
+from companion.features.window import FeatureWindow, vectors_from_messages
 
 HEADER = (
     "%time,field.angular_velocity.x,field.angular_velocity.y,field.angular_velocity.z,"
@@ -322,8 +318,8 @@ def test_real_processed_flight_matches_flights_csv() -> None:
 
 @needs_alfa
 def test_real_raw_and_mavlink_paths_agree_with_processed() -> None:
+    from companion.features.alfa import load_raw_flight
     from companion.features.mavlink_sources import DecodeStats, iter_alfa_mavlink_csv
-    from companion.features.pipeline import load_raw_flight
 
     p = ALFA / "processed" / "engine" / "carbonZ_2018-07-18-15-53-31_1_engine_failure.csv.gz"
     proc = load_processed_flight(p)

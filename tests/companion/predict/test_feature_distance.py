@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from companion.features.pipeline import IDX, N_FEATURES, FeatureVector, Standardiser
+from companion.features.standardise import Standardiser
+from companion.features.vectors import IDX, N_FEATURES, FeatureVector
 from companion.link.gcs_names import OOD_WARN_Z
 from companion.predict.predictor import Predictor, PredictorError, load_default_predictor
 

@@ -8,15 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from companion.features.pipeline import (
-    IDX,
-    LABEL_EXACT,
-    LABEL_LOWER,
-    LABEL_UNKNOWN,
-    N_FEATURES,
-    FeatureVector,
-    Flight,
-)
+from companion.features.labels import LABEL_EXACT, LABEL_LOWER, LABEL_UNKNOWN
+from companion.features.vectors import IDX, N_FEATURES, FeatureVector, Flight
 from companion.predict.model import censored_mae, paper_lr
 from companion.predict.predictor import (
     History,

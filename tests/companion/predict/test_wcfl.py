@@ -8,7 +8,8 @@ import doctest
 import numpy as np
 import torch
 
-from companion.features.pipeline import LABEL_EXACT, LABEL_LOWER, Flight
+from companion.features.labels import LABEL_EXACT, LABEL_LOWER
+from companion.features.vectors import Flight
 from companion.predict import wcfl
 from companion.predict.predictor import History
 from companion.predict.wcfl import (
