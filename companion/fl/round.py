@@ -32,18 +32,15 @@ others are recorded as stragglers), then broadcasts RESULT; a follower whose hea
 shows an older model gets RESULT again (bounded). Without a quorum the round fails and
 everyone keeps the last global model; so does a follower that misses a round.
 
-Lost chunks: a node holding a partly reassembled message that has not progressed for
-``nack_delay_s`` sends its sender a NACK with a bitmap of the missing chunks (at most
-``max_nacks`` per message); the sender re-sends just those chunks from its outbox of recent
-chunked messages. Chunks of a message already delivered are dropped, never re-delivered.
+Lost chunks are re-sent selectively (:mod:`companion.fl.transfer`); the leader is elected and
+replaced as :mod:`companion.fl.membership` describes; payload layouts are
+:mod:`companion.fl.messages`.
 
-Leader loss: a node that has not heard its leader for ``leader_timeout_s`` picks the lowest id
-among the live nodes (heard within ``peer_timeout_s``, itself included), without the old
-leader. A new node first listens for ``join_wait_s`` and adopts a leader it hears claim the
-role; if two nodes both claim, the lower id wins. With the same view every node therefore
-chooses the same leader.
-
-Aggregation uses :func:`companion.fl.aggregate.fedavg` (sample-weighted FedAvg).
+Client selection, quorum and aggregation are the strategy's
+(:class:`companion.fl.strategy.FedAvgStrategy`, the very class of the offline experiments): the
+leader asks it for the round's clients (the live nodes), aggregates through it, and the quorum
+at the deadline is its :meth:`~companion.fl.strategy.FedAvgStrategy.quorum` (``quorum_fraction``
+of the expected participants, at least one).
 """
 
 from __future__ import annotations
@@ -51,22 +48,43 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
 
 from companion.fl.aggregate import ClientUpdate
 from companion.fl.aggregate import fedavg as aggregate_fedavg
-from companion.fl.wire import (
-    MsgType,
-    Partial,
-    WireCodec,
-    WireFormatError,
-    WireMessage,
-    decode_weights,
-    encode_weights,
+from companion.fl.events import (
+    AppMessage,
+    GlobalModelUpdated,
+    LeaderChanged,
+    NotLeaderError,
+    NoTrainingRequestError,
+    RoundCompleted,
+    RoundError,
+    RoundEvent,
+    RoundFailed,
+    RoundInProgressError,
+    RoundResult,
+    TrainRequested,
 )
+from companion.fl.membership import Membership
+from companion.fl.messages import (
+    Heartbeat,
+    Prediction,
+    Weights,
+    model_round_of,
+    model_weights,
+    pack_app,
+    pack_model,
+    pack_update,
+    unpack_app,
+    unpack_update,
+)
+from companion.fl.strategy import FedAvgStrategy, FitResult
+from companion.fl.transfer import ReliableTransfer
+from companion.fl.wire import MsgType, WireCodec, WireFormatError, WireMessage
 
 __all__ = [
     "AppMessage",
@@ -87,32 +105,8 @@ __all__ = [
     "TrainRequested",
     "Weights",
     "fedavg",
+    "live_strategy",
 ]
-
-Weights = list[npt.NDArray[np.float32]]
-
-_HB = struct.Struct(">HIIII")  # leader (0 = none), model round, working, submitted, highest seen
-_MODEL = struct.Struct(">I")  # model round of the weights that follow
-_UPDATE = struct.Struct(">Idd")  # n_samples, ttf_s, uptime_s
-_APP = struct.Struct(">H")  # tag
-_NACK = struct.Struct(">BH")  # message type, chunk count; then a bitmap of missing chunks
-OUTBOX_SIZE = 16
-
-
-class RoundError(RuntimeError):
-    """Base class of the round machine's usage errors."""
-
-
-class NotLeaderError(RoundError):
-    """Only the leader can start a round."""
-
-
-class RoundInProgressError(RoundError):
-    """A round is already running."""
-
-
-class NoTrainingRequestError(RoundError):
-    """``submit_update`` without a pending :class:`TrainRequested`."""
 
 
 def fedavg(updates: Sequence[tuple[Sequence[npt.ArrayLike], int]]) -> Weights:
@@ -153,7 +147,8 @@ class RoundConfig:
     round_deadline_s : float
         The leader aggregates at this deadline if a quorum is in.
     quorum_fraction : float
-        Fraction of the expected participants needed at the deadline (at least one).
+        Fraction of the expected participants needed at the deadline (at least one); the
+        strategy's ``quorum_fraction`` (:func:`live_strategy`).
     resend_interval_s, max_resends : float, int
         Re-send period and bound (per follower and round).
     heartbeat_interval_s : float
@@ -164,6 +159,8 @@ class RoundConfig:
         A peer not heard for this long is not live.
     join_wait_s : float
         Listening time before a new node elects a leader itself.
+    nack_delay_s, max_nacks : float, int
+        Selective re-sends of lost chunks (:mod:`companion.fl.transfer`).
     """
 
     node_id: int
@@ -196,97 +193,18 @@ class RoundConfig:
             raise ValueError("leader_timeout_s must exceed heartbeat_interval_s")
 
 
-@dataclass(frozen=True, slots=True)
-class Prediction:
-    """A participant's predictions sent with its update."""
+def live_strategy(config: RoundConfig, initial_weights: Sequence[npt.ArrayLike]) -> FedAvgStrategy:
+    """The strategy a live node aggregates with: FedAvg, at least one client, the config's quorum.
 
-    node_id: int
-    ttf_s: float
-    uptime_s: float
-    n_samples: int
-
-
-@dataclass(frozen=True, slots=True)
-class RoundResult:
-    """What the leader aggregated."""
-
-    round_no: int
-    weights: Weights
-    participants: tuple[int, ...]
-    stragglers: tuple[int, ...]
-    n_samples: int
-    predictions: tuple[Prediction, ...]
-    started_s: float
-    finished_s: float
-    resends: int
-
-    @property
-    def duration_s(self) -> float:
-        """Round time from start to aggregation."""
-        return self.finished_s - self.started_s
-
-
-@dataclass(frozen=True, slots=True)
-class TrainRequested:
-    """Train on ``weights`` (the global model) and call ``submit_update``."""
-
-    round_no: int
-    weights: Weights
-    leader_id: int
-    at_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class GlobalModelUpdated:
-    """A new global model (aggregate of ``round_no``) arrived or was made here."""
-
-    round_no: int
-    weights: Weights
-    at_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class RoundCompleted:
-    """Leader: the round was aggregated."""
-
-    result: RoundResult
-
-
-@dataclass(frozen=True, slots=True)
-class RoundFailed:
-    """Leader: no quorum by the deadline, or the leader stepped down; the model is kept."""
-
-    round_no: int
-    reason: str
-    arrived: tuple[int, ...]
-    stragglers: tuple[int, ...]
-    at_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class LeaderChanged:
-    """This node now follows ``new_leader`` (``is_self`` when it leads)."""
-
-    old_leader: int | None
-    new_leader: int
-    is_self: bool
-    reason: str
-    at_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class AppMessage:
-    """An application payload broadcast by a peer (e.g. the plan)."""
-
-    sender: int
-    tag: int
-    payload: bytes
-    at_s: float
-
-
-RoundEvent = (
-    TrainRequested | GlobalModelUpdated | RoundCompleted | RoundFailed | LeaderChanged | AppMessage
-)
+    The companion trains with its own epochs on :class:`TrainRequested`, so the strategy's
+    ``local_epochs`` (1) only counts rounds here.
+    """
+    return FedAvgStrategy(
+        [np.asarray(w, dtype=np.float64) for w in initial_weights],
+        local_epochs=1,
+        min_fit_clients=1,
+        quorum_fraction=config.quorum_fraction,
+    )
 
 
 @dataclass(slots=True)
@@ -338,29 +256,43 @@ class RoundNode:
         Node settings.
     initial_weights : sequence of arrays
         The model this node starts with (round 0).
+    strategy : FedAvgStrategy, optional
+        Client selection, quorum and aggregation while this node leads; default
+        :func:`live_strategy` of ``config``.
     """
 
-    def __init__(self, config: RoundConfig, initial_weights: Sequence[npt.ArrayLike]) -> None:
+    def __init__(
+        self,
+        config: RoundConfig,
+        initial_weights: Sequence[npt.ArrayLike],
+        *,
+        strategy: FedAvgStrategy | None = None,
+    ) -> None:
         self.config = config
         self.wire = WireCodec(
             config.swarm_id, config.node_id, config.key, counter_start=config.counter_start
         )
-        self.stats = RoundStats()
+        self._stats = RoundStats()
         self.global_weights: Weights = [np.asarray(w, dtype=np.float32) for w in initial_weights]
+        self.strategy = strategy if strategy is not None else live_strategy(config, initial_weights)
         self.model_round = 0
-        self.leader: int | None = None
-        self._others = tuple(sorted(p for p in set(config.peers) if p != config.node_id))
-        self._t0: float | None = None
-        self._last_heard: dict[int, float] = {}
+        self.members = Membership(
+            config.node_id,
+            config.peers,
+            leader_timeout_s=config.leader_timeout_s,
+            peer_timeout_s=config.peer_timeout_s,
+            join_wait_s=config.join_wait_s,
+        )
+        self._others = self.members.others
+        self.transfer = ReliableTransfer(
+            self.wire, self._others, nack_delay_s=config.nack_delay_s, max_nacks=config.max_nacks
+        )
         self._peer_model_round: dict[int, int] = {}
         self._peer_working_round: dict[int, int] = {}
         self._peer_submitted_round: dict[int, int] = {}
         self._app_seq = 0
-        self._outbox: dict[tuple[int, int], bytes] = {}
-        self._nacked: dict[tuple[int, int, int], tuple[int, float]] = {}
         self._round_seen = 0
         self._next_hb_s = 0.0
-        self._out: list[tuple[int, bytes]] = []
         self._events: list[RoundEvent] = []
         self._active: _ActiveRound | None = None
         self._result_payload: bytes | None = None
@@ -376,53 +308,49 @@ class RoundNode:
         return self.config.node_id
 
     @property
+    def leader(self) -> int | None:
+        """The leader this node follows (``None`` before the first election)."""
+        return self.members.leader
+
+    @property
     def is_leader(self) -> bool:
         """True when this node leads."""
-        return self.leader == self.config.node_id
+        return self.members.is_leader
 
     @property
     def round_active(self) -> bool:
         """Leader: a round is collecting updates."""
         return self._active is not None
 
+    @property
+    def stats(self) -> RoundStats:
+        """A snapshot of the round counters (chunk re-sends from :attr:`transfer` included)."""
+        t = self.transfer
+        return replace(
+            self._stats,
+            nacks_sent=t.nacks_sent,
+            chunks_resent=t.chunks_resent,
+            bad_payloads=self._stats.bad_payloads + t.bad_nacks,
+        )
+
     def live_nodes(self, now_s: float) -> set[int]:
         """Nodes heard within ``peer_timeout_s``, plus this one."""
-        t = self.config.peer_timeout_s
-        live = {p for p, at in self._last_heard.items() if now_s - at <= t}
-        live.add(self.config.node_id)
-        return live
+        return self.members.live_nodes(now_s)
 
     # ------------------------------------------------------------------ plumbing
     def _start_clock(self, now_s: float) -> None:
-        if self._t0 is None:
-            self._t0 = now_s
+        if self.members.t0_s is None:
+            self.members.start(now_s)
             self._next_hb_s = now_s
 
     def _take(self) -> list[RoundEvent]:
         ev, self._events = self._events, []
         return ev
 
-    def _send(self, dest: int, kind: MsgType, round_no: int, payload: bytes) -> None:
-        if len(payload) > self.wire.max_payload:  # chunked: keep it for selective re-sends
-            key = (int(kind), round_no)
-            self._outbox.pop(key, None)
-            self._outbox[key] = payload
-            while len(self._outbox) > OUTBOX_SIZE:
-                del self._outbox[next(iter(self._outbox))]
-        for d in self.wire.encode(kind, round_no, payload):
-            self._out.append((dest, d))
-
-    def _send_many(
-        self, dests: Sequence[int], kind: MsgType, round_no: int, payload: bytes
-    ) -> None:
-        for dest in dests:
-            self._send(dest, kind, round_no, payload)
-
     def datagrams_to_send(self, now_s: float) -> list[tuple[int, bytes]]:
         """``(peer id, datagram)`` pairs to transmit now (runs due timers first)."""
         self._advance(now_s)
-        out, self._out = self._out, []
-        return out
+        return self.transfer.take()
 
     def handle_timer(self, now_s: float) -> list[RoundEvent]:
         """Heartbeats, re-sends, deadlines and leader checks that are due."""
@@ -432,138 +360,55 @@ class RoundNode:
     def get_timer(self) -> float | None:
         """Absolute time of the next timer."""
         times = [self._next_hb_s]
-        if self._t0 is not None and self.leader is None:
-            times.append(self._t0 + self.config.join_wait_s)
-        if self.leader is not None and not self.is_leader:
-            heard = self._last_heard.get(self.leader, self._t0 or 0.0)
-            times.append(heard + self.config.leader_timeout_s)
+        member = self.members.next_timer_s()
+        if member is not None:
+            times.append(member)
         if self._active is not None:
             times.append(min(self._active.deadline_s, self._active.next_resend_s))
-        nack = self._next_nack_s()
+        nack = self.transfer.next_nack_s()
         if nack is not None:
             times.append(nack)
         return min(times)
 
-    # ------------------------------------------------------------------ selective repeat
-    def _nack_due(self) -> list[tuple[float, Partial]]:
-        out = []
-        for p in self.wire.partials():
-            if p.sender not in self._others:
-                continue
-            count, last = self._nacked.get((p.sender, int(p.msg_type), p.round_no), (0, -math.inf))
-            if count >= self.config.max_nacks:
-                continue
-            out.append((max(p.last_s, last) + self.config.nack_delay_s, p))
-        return out
-
-    def _next_nack_s(self) -> float | None:
-        due = self._nack_due()
-        return min(t for t, _ in due) if due else None
-
-    def _send_nacks(self, now_s: float) -> None:
-        for t, p in self._nack_due():
-            if t > now_s:
-                continue
-            key = (p.sender, int(p.msg_type), p.round_no)
-            count, _ = self._nacked.get(key, (0, -math.inf))
-            self._nacked[key] = (count + 1, now_s)
-            bitmap = bytearray((p.count + 7) // 8)
-            for i in p.missing:
-                bitmap[i // 8] |= 1 << (i % 8)
-            self.stats.nacks_sent += 1
-            payload = _NACK.pack(int(p.msg_type), p.count) + bytes(bitmap)
-            self._send(p.sender, MsgType.NACK, p.round_no, payload)
-        if len(self._nacked) > 4 * OUTBOX_SIZE:
-            live = {(p.sender, int(p.msg_type), p.round_no) for p in self.wire.partials()}
-            self._nacked = {k: v for k, v in self._nacked.items() if k in live}
-
-    def _on_nack(self, msg: WireMessage) -> None:
-        kind, count = _NACK.unpack_from(msg.payload, 0)
-        payload = self._outbox.get((kind, msg.round_no))
-        if payload is None:
-            return
-        step = self.wire.max_payload
-        if (len(payload) + step - 1) // step != count:
-            self.stats.bad_payloads += 1
-            return
-        bitmap = msg.payload[_NACK.size :]
-        missing = {
-            i for i in range(count) if i // 8 < len(bitmap) and (bitmap[i // 8] >> (i % 8)) & 1
-        }
-        self.stats.chunks_resent += len(missing)
-        for d in self.wire.encode(MsgType(kind), msg.round_no, payload, only=missing):
-            self._out.append((msg.sender, d))
-
     # ------------------------------------------------------------------ timers
     def _advance(self, now_s: float) -> None:
         self._start_clock(now_s)
-        self._check_leader(now_s)
+        self._leader_event(self.members.check(now_s))
         if self._active is not None:
             self._leader_timers(now_s)
-        self._send_nacks(now_s)
+        self.transfer.send_nacks(now_s)
         if now_s >= self._next_hb_s:
-            self._heartbeat(now_s)
+            self._heartbeat()
             self._next_hb_s += self.config.heartbeat_interval_s
             if self._next_hb_s <= now_s:
                 self._next_hb_s = now_s + self.config.heartbeat_interval_s
 
-    def _heartbeat(self, now_s: float) -> None:
+    def _heartbeat(self) -> None:
         working = self._active.round_no if self._active is not None else self._train_round
         submitted = max(self._submitted, default=0)
-        payload = _HB.pack(self.leader or 0, self.model_round, working, submitted, self._round_seen)
-        self._send_many(self._others, MsgType.HEARTBEAT, self.model_round, payload)
+        hb = Heartbeat(self.leader or 0, self.model_round, working, submitted, self._round_seen)
+        self.transfer.send_many(self._others, MsgType.HEARTBEAT, self.model_round, hb.pack())
 
-    def _set_leader(self, new: int, reason: str, now_s: float) -> None:
-        old = self.leader
-        if old == new:
+    def _leader_event(self, change: LeaderChanged | None) -> None:
+        """Record a change of leader; a leader that steps down fails its running round."""
+        if change is None:
             return
-        if old == self.config.node_id and self._active is not None:
+        if change.old_leader == self.config.node_id and self._active is not None:
             a = self._active
             self._active = None
-            self.stats.rounds_failed += 1
+            self._stats.rounds_failed += 1
             self._events.append(
-                RoundFailed(a.round_no, "stepped down", tuple(sorted(a.updates)), (), now_s)
+                RoundFailed(a.round_no, "stepped down", tuple(sorted(a.updates)), (), change.at_s)
             )
-        self.leader = new
-        self.stats.leader_changes += 1
-        self._events.append(LeaderChanged(old, new, new == self.config.node_id, reason, now_s))
-
-    def _check_leader(self, now_s: float) -> None:
-        cfg = self.config
-        assert self._t0 is not None
-        if self.leader is None:
-            if now_s - self._t0 >= cfg.join_wait_s:
-                self._set_leader(min(self.live_nodes(now_s)), "election", now_s)
-            return
-        if self.is_leader:
-            return
-        heard = self._last_heard.get(self.leader, self._t0)
-        if now_s - heard >= cfg.leader_timeout_s:
-            dead = self.leader
-            candidates = self.live_nodes(now_s) - {dead}
-            self._set_leader(min(candidates), f"leader {dead} silent", now_s)
+        self._stats.leader_changes += 1
+        self._events.append(change)
 
     def _leader_timers(self, now_s: float) -> None:
         a = self._active
         assert a is not None
         cfg = self.config
         if now_s >= a.deadline_s:
-            quorum = max(1, math.ceil(cfg.quorum_fraction * len(a.expected)))
-            if len(a.updates) >= quorum:
-                self._aggregate(now_s)
-            else:
-                self._active = None
-                self.stats.rounds_failed += 1
-                missing = tuple(sorted(a.expected - set(a.updates)))
-                self._events.append(
-                    RoundFailed(
-                        a.round_no,
-                        f"only {len(a.updates)} of {len(a.expected)} updates (quorum {quorum})",
-                        tuple(sorted(a.updates)),
-                        missing,
-                        now_s,
-                    )
-                )
+            self._aggregate(now_s)
             return
         if now_s >= a.next_resend_s:
             a.next_resend_s = now_s + cfg.resend_interval_s
@@ -578,11 +423,11 @@ class RoundNode:
                 a.total_resends += 1
                 if has_sent:
                     # its update was lost on the way: ask for it again (one small datagram)
-                    self.stats.polls += 1
-                    self._send(peer, MsgType.POLL, a.round_no, b"")
+                    self._stats.polls += 1
+                    self.transfer.send(peer, MsgType.POLL, a.round_no, b"")
                 else:
-                    self.stats.model_resends += 1
-                    self._send(peer, MsgType.MODEL, a.round_no, a.model_payload)
+                    self._stats.model_resends += 1
+                    self.transfer.send(peer, MsgType.MODEL, a.round_no, a.model_payload)
 
     # ------------------------------------------------------------------ leader API
     def start_round(self, now_s: float) -> int:
@@ -603,8 +448,14 @@ class RoundNode:
         cfg = self.config
         round_no = max(self._round_seen, self.model_round, self._train_round) + 1
         self._round_seen = round_no
-        payload = _MODEL.pack(self.model_round) + encode_weights(self.global_weights)
-        expected = (self.live_nodes(now_s) & set(cfg.peers)) | {cfg.node_id}
+        payload = pack_model(self.model_round, self.global_weights)
+        available = sorted((self.live_nodes(now_s) & set(cfg.peers)) | {cfg.node_id})
+        instructions = self.strategy.configure_round(
+            [str(p) for p in available],
+            round_id=round_no,
+            weights=[w.astype(np.float64) for w in self.global_weights],
+        )
+        expected = {int(ins.client_id) for ins in instructions} | {cfg.node_id}
         self._active = _ActiveRound(
             round_no,
             now_s,
@@ -613,8 +464,8 @@ class RoundNode:
             payload,
             next_resend_s=now_s + cfg.resend_interval_s,
         )
-        self.stats.rounds_started += 1
-        self._send_many(sorted(expected - {cfg.node_id}), MsgType.MODEL, round_no, payload)
+        self._stats.rounds_started += 1
+        self.transfer.send_many(sorted(expected - {cfg.node_id}), MsgType.MODEL, round_no, payload)
         self._train_round = round_no
         self._train_pending = True
         self._events.append(
@@ -623,32 +474,57 @@ class RoundNode:
         return round_no
 
     def _aggregate(self, now_s: float) -> None:
+        """Close the active round through the strategy: aggregate, or fail without a quorum."""
         a = self._active
         assert a is not None
         self._active = None
         ids = sorted(a.updates)
-        weights = fedavg([(a.updates[i].weights, a.updates[i].n_samples) for i in ids])
+        results = [
+            FitResult(
+                a.round_no,
+                str(i),
+                [w.astype(np.float64) for w in a.updates[i].weights],
+                float(a.updates[i].n_samples),
+            )
+            for i in ids
+        ]
+        outcome = self.strategy.aggregate(results)
+        if not outcome.aggregated:
+            quorum = self.strategy.quorum(len(a.expected))
+            self._stats.rounds_failed += 1
+            self._events.append(
+                RoundFailed(
+                    a.round_no,
+                    f"only {len(a.updates)} of {len(a.expected)} updates (quorum {quorum})",
+                    tuple(ids),
+                    tuple(sorted(a.expected - set(a.updates))),
+                    now_s,
+                )
+            )
+            return
+        used = sorted(int(c) for c in outcome.used)
+        weights = [w.astype(np.float32) for w in self.strategy.weights]
         self.global_weights = weights
         self.model_round = a.round_no
-        self._result_payload = _MODEL.pack(a.round_no) + encode_weights(weights)
+        self._result_payload = pack_model(a.round_no, weights)
         self._result_resends = {}
-        self._send_many(self._others, MsgType.RESULT, a.round_no, self._result_payload)
+        self.transfer.send_many(self._others, MsgType.RESULT, a.round_no, self._result_payload)
         preds = tuple(
             Prediction(i, a.updates[i].ttf_s, a.updates[i].uptime_s, a.updates[i].n_samples)
-            for i in ids
+            for i in used
         )
         result = RoundResult(
             round_no=a.round_no,
             weights=self._copy(weights),
-            participants=tuple(ids),
-            stragglers=tuple(sorted(a.expected - set(ids))),
-            n_samples=sum(a.updates[i].n_samples for i in ids),
+            participants=tuple(used),
+            stragglers=tuple(sorted(a.expected - set(used))),
+            n_samples=sum(a.updates[i].n_samples for i in used),
             predictions=preds,
             started_s=a.started_s,
             finished_s=now_s,
             resends=a.total_resends,
         )
-        self.stats.rounds_completed += 1
+        self._stats.rounds_completed += 1
         self._events.append(RoundCompleted(result))
         self._events.append(GlobalModelUpdated(a.round_no, self._copy(weights), now_s))
 
@@ -697,11 +573,10 @@ class RoundNode:
             self._active.updates[self.node_id] = _Update(arrays, int(n_samples), ttf_s, uptime_s)
             self._maybe_complete(now_s)
             return True
-        payload = _UPDATE.pack(int(n_samples), float(ttf_s), float(uptime_s))
-        payload += encode_weights(arrays)
+        payload = pack_update(int(n_samples), float(ttf_s), float(uptime_s), arrays)
         self._submitted = {r: payload}
         if self.leader is not None and not self.is_leader:
-            self._send(self.leader, MsgType.UPDATE, r, payload)
+            self.transfer.send(self.leader, MsgType.UPDATE, r, payload)
         return True
 
     def broadcast_app(self, payload: bytes, now_s: float, tag: int = 0) -> None:
@@ -710,7 +585,7 @@ class RoundNode:
             raise ValueError("tag must be 0..65535")
         self._start_clock(now_s)
         self._app_seq = (self._app_seq + 1) & 0xFFFFFFFF
-        self._send_many(self._others, MsgType.APP, self._app_seq, _APP.pack(tag) + payload)
+        self.transfer.send_many(self._others, MsgType.APP, self._app_seq, pack_app(tag, payload))
 
     def _maybe_complete(self, now_s: float) -> None:
         a = self._active
@@ -723,13 +598,13 @@ class RoundNode:
         self._start_clock(now_s)
         msg = self.wire.decode(datagram, now_s)
         if msg is not None and msg.sender in self._others:
-            self._last_heard[msg.sender] = now_s
+            self.members.heard(msg.sender, now_s)
             try:
                 self._dispatch(msg, now_s)
             except (WireFormatError, struct.error, ValueError):
-                self.stats.bad_payloads += 1
+                self._stats.bad_payloads += 1
         elif msg is not None:
-            self.stats.ignored += 1
+            self._stats.ignored += 1
         self._advance(now_s)
         return self._take()
 
@@ -743,45 +618,39 @@ class RoundNode:
         elif msg.msg_type is MsgType.UPDATE:
             self._on_update(msg, now_s)
         elif msg.msg_type is MsgType.NACK:
-            self._on_nack(msg)
+            self.transfer.on_nack(msg)
         elif msg.msg_type is MsgType.POLL:
             self._on_poll(msg)
         elif msg.msg_type is MsgType.APP:
-            (tag,) = _APP.unpack_from(msg.payload, 0)
-            self._events.append(AppMessage(msg.sender, tag, msg.payload[_APP.size :], now_s))
-
-    def _on_claim(self, claimant: int, now_s: float) -> None:
-        """``claimant`` says it leads: adopt it if we have none, or if it is a lower id."""
-        if self.leader is None:
-            self._set_leader(claimant, f"joined, {claimant} leads", now_s)
-        elif claimant != self.leader:
-            leader_live = self.is_leader or self.leader in self.live_nodes(now_s)
-            if not leader_live or claimant < self.leader:
-                self._set_leader(claimant, f"{claimant} claims the lead", now_s)
+            tag, body = unpack_app(msg.payload)
+            self._events.append(AppMessage(msg.sender, tag, body, now_s))
 
     def _on_heartbeat(self, msg: WireMessage, now_s: float) -> None:
-        leader, model_round, working, submitted, seen = _HB.unpack(msg.payload)
-        self._round_seen = max(self._round_seen, working, seen, model_round)
-        self._peer_model_round[msg.sender] = model_round
-        self._peer_working_round[msg.sender] = working
-        self._peer_submitted_round[msg.sender] = submitted
-        if leader == msg.sender:
-            self._on_claim(msg.sender, now_s)
-        if self.is_leader and self._result_payload is not None and model_round < self.model_round:
+        hb = Heartbeat.unpack(msg.payload)
+        self._round_seen = max(self._round_seen, hb.working_round, hb.highest_round, hb.model_round)
+        self._peer_model_round[msg.sender] = hb.model_round
+        self._peer_working_round[msg.sender] = hb.working_round
+        self._peer_submitted_round[msg.sender] = hb.submitted_round
+        if hb.leader == msg.sender:
+            self._leader_event(self.members.on_claim(msg.sender, now_s))
+        stale = hb.model_round < self.model_round
+        if self.is_leader and self._result_payload is not None and stale:
             cfg = self.config
             r, count, last = self._result_resends.get(msg.sender, (self.model_round, 0, -math.inf))
             if r != self.model_round:
                 count, last = 0, -math.inf
             if count < cfg.max_resends and now_s - last >= cfg.resend_interval_s:
                 self._result_resends[msg.sender] = (self.model_round, count + 1, now_s)
-                self.stats.result_resends += 1
-                self._send(msg.sender, MsgType.RESULT, self.model_round, self._result_payload)
+                self._stats.result_resends += 1
+                self.transfer.send(
+                    msg.sender, MsgType.RESULT, self.model_round, self._result_payload
+                )
 
     def _from_leader(self, msg: WireMessage, now_s: float) -> bool:
         if msg.sender != self.leader:
-            self._on_claim(msg.sender, now_s)
+            self._leader_event(self.members.on_claim(msg.sender, now_s))
             if msg.sender != self.leader:
-                self.stats.ignored += 1
+                self._stats.ignored += 1
                 return False
         return True
 
@@ -789,7 +658,7 @@ class RoundNode:
         if not self._from_leader(msg, now_s):
             return
         if msg.round_no > self.model_round:
-            weights = decode_weights(msg.payload[_MODEL.size :])
+            weights = model_weights(msg.payload)
             self.global_weights = weights
             self.model_round = msg.round_no
             self._round_seen = max(self._round_seen, msg.round_no)
@@ -797,17 +666,19 @@ class RoundNode:
 
     def _on_poll(self, msg: WireMessage) -> None:
         if msg.sender == self.leader and msg.round_no in self._submitted:
-            self.stats.update_resends += 1
-            self._send(msg.sender, MsgType.UPDATE, msg.round_no, self._submitted[msg.round_no])
+            self._stats.update_resends += 1
+            self.transfer.send(
+                msg.sender, MsgType.UPDATE, msg.round_no, self._submitted[msg.round_no]
+            )
 
     def _on_model(self, msg: WireMessage, now_s: float) -> None:
-        (model_round,) = _MODEL.unpack_from(msg.payload, 0)
+        model_round = model_round_of(msg.payload)
         if not self._from_leader(msg, now_s):
             return
         r = msg.round_no
         self._round_seen = max(self._round_seen, r)
         if r > self._train_round:
-            weights = decode_weights(msg.payload[_MODEL.size :])
+            weights = model_weights(msg.payload)
             if model_round >= self.model_round:
                 self.global_weights = weights
                 self.model_round = model_round
@@ -817,23 +688,23 @@ class RoundNode:
             self._events.append(TrainRequested(r, self._copy(weights), msg.sender, now_s))
         elif r == self._train_round and r in self._submitted:
             # the leader has not got our update: send it again
-            self.stats.update_resends += 1
-            self._send(msg.sender, MsgType.UPDATE, r, self._submitted[r])
+            self._stats.update_resends += 1
+            self.transfer.send(msg.sender, MsgType.UPDATE, r, self._submitted[r])
 
     def _on_update(self, msg: WireMessage, now_s: float) -> None:
         a = self._active
         if not self.is_leader or a is None or msg.round_no != a.round_no:
-            self.stats.late_updates += 1
+            self._stats.late_updates += 1
             return
         if msg.sender in a.updates:
             return
-        n, ttf_s, uptime_s = _UPDATE.unpack_from(msg.payload, 0)
-        weights = decode_weights(msg.payload[_UPDATE.size :])
+        n, ttf_s, uptime_s, weights = unpack_update(msg.payload)
         shapes = [w.shape for w in self.global_weights]
         finite = all(bool(np.all(np.isfinite(w))) for w in weights)
         if [w.shape for w in weights] != shapes or n <= 0 or not finite:
-            self.stats.bad_payloads += 1
+            self._stats.bad_payloads += 1
             return
-        a.updates[msg.sender] = _Update(weights, int(n), float(ttf_s), float(uptime_s))
+        a.updates[msg.sender] = _Update(weights, n, ttf_s, uptime_s)
         a.expected.add(msg.sender)
+        self.strategy.admit(str(msg.sender))
         self._maybe_complete(now_s)

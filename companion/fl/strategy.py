@@ -13,12 +13,19 @@ The leader owns one :class:`FedAvgStrategy`. Per round it
    (timeouts, errors); the global weights become the sample-weighted average, or stay
    unchanged when fewer than ``min_fit_clients`` valid results came back.
 
+The live swarm's leader (:class:`companion.fl.round.RoundNode`) uses the same class: it passes
+the live nodes to :meth:`FedAvgStrategy.configure_round` (with the swarm's round number and its
+current global model), and closes each round with :meth:`FedAvgStrategy.aggregate`, which also
+applies the quorum (:meth:`FedAvgStrategy.quorum`: ``min_fit_clients``, and with
+``quorum_fraction`` a fraction of the clients the round was sent to).
+
 NCFL (the paper's baseline) is the same strategy with ``new_history_weight = 0`` (new history
 ignored) and no re-run at later nodes; WCFL uses ``w >= 1`` and runs again at every node.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -81,6 +88,17 @@ class FedAvgStrategy:
     local_epochs : epochs each client trains per round.
     new_history_weight : ``w`` of weighted continual learning (0 = ignore the new history).
     min_fit_clients : fewer valid results than this keep the previous global weights.
+    quorum_fraction : also at least this fraction of the round's clients (0 = off, the offline
+        experiments; the live swarm uses ``RoundConfig.quorum_fraction``).
+
+    Examples
+    --------
+    >>> s = FedAvgStrategy([np.zeros(2)], local_epochs=1, quorum_fraction=0.5)
+    >>> [i.client_id for i in s.configure_round(["1", "2", "3"])], s.quorum(3)
+    (['1', '2', '3'], 2)
+    >>> out = s.aggregate([FitResult(1, "1", [np.ones(2)], 1.0)])
+    >>> out.aggregated, out.missing
+    (False, ('2', '3'))
     """
 
     def __init__(
@@ -90,26 +108,53 @@ class FedAvgStrategy:
         local_epochs: int,
         new_history_weight: float = 1.0,
         min_fit_clients: int = 1,
+        quorum_fraction: float = 0.0,
     ) -> None:
         if local_epochs <= 0:
             raise ValueError("local_epochs must be positive")
         if new_history_weight < 0:
             raise ValueError("new_history_weight must be >= 0")
+        if not 0.0 <= quorum_fraction <= 1.0:
+            raise ValueError("quorum_fraction must be in [0, 1]")
         self.weights = [np.asarray(w, dtype=np.float64).copy() for w in initial_weights]
         self.local_epochs = int(local_epochs)
         self.new_history_weight = float(new_history_weight)
         self.min_fit_clients = int(min_fit_clients)
+        self.quorum_fraction = float(quorum_fraction)
         self.round_id = 0
         self.epochs_done = 0
         self._pending: tuple[str, ...] = ()
         self.history: list[RoundOutcome] = []
 
-    def configure_round(self, clients: Sequence[str]) -> list[FitInstruction]:
-        """Start the next round for ``clients`` (distinct ids); returns one instruction each."""
-        if len(set(clients)) != len(clients):
+    def select_clients(self, available: Sequence[str]) -> list[str]:
+        """The clients of the next round among ``available``: every one of them, as in the
+        paper (every drone of the mission trains); raises ``ValueError`` on repeated ids."""
+        if len(set(available)) != len(available):
             raise ValueError("client ids must be distinct")
-        self.round_id += 1
-        self._pending = tuple(clients)
+        return list(available)
+
+    def quorum(self, n_clients: int) -> int:
+        """Valid results a round sent to ``n_clients`` clients needs to be aggregated."""
+        return max(1, self.min_fit_clients, math.ceil(self.quorum_fraction * n_clients))
+
+    def configure_round(
+        self,
+        clients: Sequence[str],
+        *,
+        round_id: int | None = None,
+        weights: Sequence[FloatArray] | None = None,
+    ) -> list[FitInstruction]:
+        """Start the next round for the selected ``clients``; returns one instruction each.
+
+        ``round_id`` numbers the round (default: the previous one + 1; the live swarm passes
+        its own round numbers); ``weights`` replaces the global model first (a node that has
+        just become the leader starts from the model it holds).
+        """
+        picked = self.select_clients(clients)
+        self.round_id = self.round_id + 1 if round_id is None else int(round_id)
+        if weights is not None:
+            self.weights = [np.asarray(w, dtype=np.float64).copy() for w in weights]
+        self._pending = tuple(picked)
         return [
             FitInstruction(
                 self.round_id,
@@ -119,8 +164,14 @@ class FedAvgStrategy:
                 self.epochs_done,
                 self.new_history_weight,
             )
-            for c in clients
+            for c in picked
         ]
+
+    def admit(self, client_id: str) -> None:
+        """Count ``client_id`` as a client of the current round (an answer from a node the
+        round was not sent to, e.g. one that joined the swarm meanwhile)."""
+        if client_id not in self._pending:
+            self._pending = (*self._pending, client_id)
 
     def aggregate(
         self, results: Sequence[FitResult], failures: Sequence[FitFailure] = ()
@@ -139,7 +190,7 @@ class FedAvgStrategy:
             [ClientUpdate(r.client_id, r.weights, r.num_samples) for r in current],
             expected=[c for c in self._pending if c not in failed],
             reference=self.weights,
-            min_clients=self.min_fit_clients,
+            min_clients=self.quorum(len(self._pending)),
         )
         rejected = {**stale, **agg.rejected}
         for cid in list(rejected):

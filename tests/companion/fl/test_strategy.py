@@ -46,3 +46,30 @@ def test_bad_configuration() -> None:
         FedAvgStrategy(_w(0), local_epochs=0)
     with pytest.raises(ValueError, match="distinct"):
         FedAvgStrategy(_w(0), local_epochs=1).configure_round(["a", "a"])
+
+
+def test_quorum_fraction_is_the_live_rule_and_off_by_default() -> None:
+    assert FedAvgStrategy(_w(0), local_epochs=1).quorum(10) == 1
+    s = FedAvgStrategy(_w(0), local_epochs=1, min_fit_clients=1, quorum_fraction=0.5)
+    assert [s.quorum(n) for n in (1, 2, 3, 5)] == [1, 1, 2, 3]
+    s.configure_round(["1", "2", "3"], round_id=7, weights=_w(2.0))
+    assert s.round_id == 7
+    out = s.aggregate([FitResult(7, "1", _w(4.0), 1.0)])
+    assert not out.aggregated and np.allclose(s.weights[0], 2.0)  # 1 of 3 < quorum 2
+    s.configure_round(["1", "2", "3"], round_id=8)
+    s.admit("9")  # answered without being asked: counted, so quorum is now 2 of 4
+    out = s.aggregate([FitResult(8, "1", _w(4.0), 1.0), FitResult(8, "9", _w(6.0), 3.0)])
+    assert out.aggregated and out.used == ("1", "9")
+    assert np.allclose(s.weights[0], 5.5)
+
+
+def test_live_round_node_aggregates_through_its_strategy() -> None:
+    from companion.fl.round import RoundConfig, RoundNode
+
+    cfg = RoundConfig(node_id=1, peers=(1,), swarm_id=1, key=b"k" * 32, join_wait_s=0.0)
+    node = RoundNode(cfg, [np.zeros(2, np.float32)])
+    node.handle_timer(0.0)
+    r = node.start_round(0.0)
+    node.submit_update([np.ones(2, np.float32)], 3, -1.0, -1.0, 0.1)
+    assert node.strategy.round_id == r and node.strategy.history[-1].used == ("1",)
+    assert np.allclose(node.global_weights[0], 1.0)
