@@ -261,6 +261,9 @@ def test_property_rounds_complete_with_the_fedavg_of_what_arrived(
 ) -> None:
     net = make_net(4, loss=loss, dup=dup, jitter_s=0.03, seed=seed)
     net.run(4.0)
+    # with loss a claim can be lost for a moment (seed 2069, loss 0.249: {1, 2} at 4.0 s, {1}
+    # 2 ms later): wait, in simulated time, until every node follows the same leader
+    net.run(12.0, stop=lambda n: len({x.leader for x in n.nodes.values()}) == 1)
     leaders = {n.leader for n in net.nodes.values()}
     assert len(leaders) == 1
     (leader,) = leaders
