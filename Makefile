@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)  ## run the main job end to end (MONITOR=1: the live ground monitor in this terminal)
 	$(PY) -m tools.demo --data $(DATA)$(if $(MONITOR), --monitor)
 
-test: $(STAMP)  ## run the whole test suite
+test: $(STAMP)  ## run the whole test suite and the docstring examples of the packages
 	$(PY) -m pytest
 
 lint: $(STAMP)  ## ruff and mypy --strict
