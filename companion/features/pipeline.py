@@ -1,6 +1,6 @@
 """Compatibility imports: the public names of the former single feature module.
 
-The feature code lives in four modules, each with one job:
+The feature code lives in five modules, each with one job:
 
 * :mod:`companion.features.vectors`: ``FEATURES``, ``IDX``, ``FeatureVector``, ``merge_seconds``,
   ``Flight``, ``FeatureError`` (the shared vocabulary, and the MAVLink/ALFA source table);
