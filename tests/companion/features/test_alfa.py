@@ -1,17 +1,12 @@
-"""Feature pipeline: range merge, the MAVLink window, labels, standardiser, loaders, bad input."""
+"""ALFA readers: processed CSVs (frames, onset, bad input, folder index), raw and real data."""
 
 from __future__ import annotations
 
 import gzip
-import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.features.alfa import (
     PROCESSED_FEATURES,
@@ -19,18 +14,14 @@ from companion.features.alfa import (
     load_processed_flight,
     load_processed_folder,
 )
-from companion.features.labels import LABEL_EXACT, LABEL_LOWER, LABEL_UNKNOWN, flight_labels
-from companion.features.standardise import Standardiser, moments, stack
+from companion.features.standardise import stack
 from companion.features.vectors import (
     FEATURES,
     IDX,
-    N_FEATURES,
     FeatureError,
-    Flight,
     FlightsIndexError,
-    merge_seconds,
 )
-from companion.features.window import FeatureWindow, vectors_from_messages
+from companion.features.window import vectors_from_messages
 
 HEADER = (
     "%time,field.angular_velocity.x,field.angular_velocity.y,field.angular_velocity.z,"
@@ -60,163 +51,6 @@ def _flight_lines(n: int = 60, onset_row: int | None = 40) -> list[str]:
     return [HEADER] + [
         _row(i * 0.2, 1 if onset_row is not None and i >= onset_row else 0) for i in range(n)
     ]
-
-
-# -- merge ---------------------------------------------------------------------------------------
-
-
-def test_merge_seconds_means_finite_samples_per_second() -> None:
-    t = np.array([0.1, 0.5, 0.9, 1.2, 3.5])
-    x = np.full((5, N_FEATURES), np.nan)
-    x[:, 0] = [1.0, 2.0, np.nan, 10.0, 7.0]
-    x[0, 1] = 4.0
-    t_end, means, counts = merge_seconds(t[::-1], x[::-1])  # order does not matter
-    assert t_end.tolist() == [1.0, 2.0, 4.0]
-    assert means[:, 0].tolist() == [1.5, 10.0, 7.0]
-    assert means[0, 1] == 4.0 and math.isnan(means[1, 1])
-    assert counts.tolist() == [3, 1, 1]
-
-
-# -- MAVLink window --------------------------------------------------------------------------------
-
-
-def _att(rate: float) -> mavlink2.MAVLink_message:
-    return mavlink2.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, rate, 2 * rate, 3 * rate)
-
-
-def _nav(aspd_cm_s: float) -> mavlink2.MAVLink_message:
-    return mavlink2.MAVLink_nav_controller_output_message(0, 0, 0, 0, 120, 1.5, aspd_cm_s, 4.0)
-
-
-def test_window_emits_one_vector_per_completed_second_with_converted_units() -> None:
-    win = FeatureWindow()
-    out = []
-    out += win.add(_att(0.1), 100.0)
-    out += win.add(_att(0.3), 100.5)
-    out += win.add(_nav(250.0), 100.7)
-    out += win.add(mavlink2.MAVLink_scaled_pressure_message(0, 973.1, 0.0, 2512), 100.8)
-    assert out == []
-    out += win.add(_att(1.0), 101.2)  # second 1 starts: second 0 is complete
-    assert len(out) == 1
-    v = out[0]
-    assert v.t_s == 1.0 and v.n_samples == 4
-    assert v.get("ang_vel_x_rad_s") == pytest.approx(0.2)
-    assert v.get("ang_vel_z_rad_s") == pytest.approx(0.6)
-    assert v.get("aspd_error_m_s") == pytest.approx(2.5)  # ArduPlane cm/s -> m/s
-    assert v.get("wp_dist_m") == 120.0
-    assert v.get("pressure_pa") == pytest.approx(97310.0)
-    assert v.get("temperature_c") == pytest.approx(25.12)
-    assert math.isnan(v.get("vel_n_m_s"))  # no LOCAL_POSITION_NED: missing, not zero
-    tail = win.flush()
-    assert len(tail) == 1 and tail[0].t_s == 2.0
-
-
-def test_window_counts_bad_input_and_never_raises() -> None:
-    win = FeatureWindow()
-    assert win.add(_att(0.1), 10.0) == []
-    win.add(mavlink2.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3), 10.1)  # unused type
-    win.add(object(), 10.2)  # not a message
-    win.add(_att(float("nan")), 10.3)  # NaN value
-    win.add(_att(0.1), float("nan"))  # bad time
-    win.add(_att(0.2), 11.5)
-    win.add(_att(0.5), 10.9)  # late: its second was already emitted
-    st = win.stats
-    assert st.ignored_type == 2 and st.bad_time == 1 and st.late == 1
-    assert st.dropped_values >= 3 and st.emitted == 1
-
-
-def test_window_battery_sentinels_dropped_and_imu_priority() -> None:
-    win = FeatureWindow(origin_s=0.0)
-    unknown = mavlink2.MAVLink_sys_status_message(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
-    win.add(unknown, 0.1)
-    good = mavlink2.MAVLink_sys_status_message(0, 0, 0, 0, 12600, 1530, 76, 0, 0, 0, 0, 0, 0)
-    win.add(good, 0.2)
-    scaled = mavlink2.MAVLink_scaled_imu2_message(0, 0, 0, -1000, 0, 0, 0, 100, 200, 300)
-    highres = mavlink2.MAVLink_highres_imu_message(
-        0, 0.0, 0.0, -9.0, 0, 0, 0, 0.4, 0.5, 0.6, 0, 0, 0, 0, 0
-    )
-    win.add(scaled, 0.3)
-    win.add(highres, 0.4)
-    (v,) = win.tick(1.5)
-    assert v.get("battery_voltage_v") == pytest.approx(12.6)
-    assert v.get("battery_current_a") == pytest.approx(15.3)
-    assert v.get("battery_remaining_pct") == 76.0
-    assert v.get("lin_acc_z_m_s2") == pytest.approx(-9.0)  # HIGHRES_IMU wins over SCALED_IMU2
-    assert v.get("mag_x_gauss") == pytest.approx(0.4)
-    assert win.tick(1.9) == []
-
-
-def test_window_matches_offline_merge() -> None:
-    rng = np.random.default_rng(1)
-    times = np.sort(rng.uniform(0, 5, 40))
-    rates = rng.normal(size=40)
-    vecs, _ = vectors_from_messages(
-        [(_att(float(r)), float(t)) for r, t in zip(rates, times, strict=True)], origin_s=0.0
-    )
-    x = np.full((40, N_FEATURES), np.nan)
-    x[:, IDX["ang_vel_x_rad_s"]] = rates
-    x[:, IDX["ang_vel_y_rad_s"]] = 2 * rates
-    x[:, IDX["ang_vel_z_rad_s"]] = 3 * rates
-    t_end, means, _ = merge_seconds(times, x)
-    t_w, x_w = stack(vecs)
-    assert t_w.tolist() == t_end.tolist()
-    np.testing.assert_allclose(x_w, means, equal_nan=True)
-
-
-# -- labels --------------------------------------------------------------------------------------
-
-
-def _flight(onset: float | None, n: int = 10) -> Flight:
-    t = np.arange(1.0, n + 1.0)
-    return Flight("f", "engine", t, np.zeros((n, N_FEATURES)), float(n), onset)
-
-
-def test_labels_failure_flight() -> None:
-    lab = flight_labels(_flight(onset=6.0))
-    assert lab.ttf_s.tolist() == [5, 4, 3, 2, 1, 0, 0, 0, 0, 0]
-    assert lab.uptime_s.tolist() == [4, 4, 4, 4, 4, 4, 3, 2, 1, 0]
-    assert (lab.ttf_kind == LABEL_EXACT).all() and (lab.uptime_kind == LABEL_EXACT).all()
-
-
-def test_labels_censored_before_reveal_and_without_failure() -> None:
-    early = flight_labels(_flight(onset=6.0), reveal_s=4.0)
-    assert (early.ttf_kind == LABEL_LOWER).all() and (early.uptime_kind == LABEL_UNKNOWN).all()
-    assert early.ttf_s[:4].tolist() == [3, 2, 1, 0]
-    mid = flight_labels(_flight(onset=6.0), reveal_s=8.0)
-    assert (mid.ttf_kind == LABEL_EXACT).all() and (mid.uptime_kind == LABEL_LOWER).all()
-    none = flight_labels(_flight(onset=None))
-    assert (none.ttf_kind == LABEL_LOWER).all() and (none.uptime_kind == LABEL_UNKNOWN).all()
-    assert none.ttf_s[0] == 9.0
-
-
-# -- standardiser --------------------------------------------------------------------------------
-
-
-def test_standardiser_masks_missing_and_unobserved_features() -> None:
-    rng = np.random.default_rng(0)
-    x = np.full((50, N_FEATURES), np.nan)
-    x[:, 0] = rng.normal(5.0, 2.0, 50)
-    x[:, 1] = 3.0  # constant: carries nothing
-    std = Standardiser.fit(x)
-    assert std.observed[0] and not std.observed[1] and not std.observed[2]
-    probe = np.full((2, N_FEATURES), 1.0)
-    probe[1, 0] = np.nan
-    z, mask = std.transform(probe)
-    assert z[0, 0] == pytest.approx((1.0 - x[:, 0].mean()) / x[:, 0].std(ddof=1))
-    assert z[1, 0] == 0.0 and mask[1, 0] == 0.0 and mask[0, 0] == 1.0
-    assert (z[:, 1:] == 0).all() and (mask[:, 1:] == 0).all()  # never observed: switched off
-    again = Standardiser.from_arrays(std.to_arrays())
-    np.testing.assert_array_equal(again.transform(probe)[0], z)
-
-
-def test_standardiser_from_summed_moments_equals_fit_on_all() -> None:
-    rng = np.random.default_rng(3)
-    x = rng.normal(100.0, 10.0, (80, N_FEATURES))
-    a, b = moments(x[:30]), moments(x[30:])
-    merged = Standardiser.from_moments(*(p + q for p, q in zip(a, b, strict=True)))
-    whole = Standardiser.fit(x)
-    np.testing.assert_allclose(merged.mean, whole.mean)
-    np.testing.assert_allclose(merged.std, whole.std, rtol=1e-9)
 
 
 # -- processed loader and bad input --------------------------------------------------------------
