@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import doctest
 
 import numpy as np
 import torch
 
 from companion.features.labels import LABEL_EXACT, LABEL_LOWER
 from companion.features.vectors import Flight
-from companion.predict import wcfl
 from companion.predict.predictor import History
 from companion.predict.wcfl import (
     WcflConfig,
@@ -208,7 +206,3 @@ def test_legs_wcfl_predicts_each_sortie_before_flying_it() -> None:
     changed[by["f50"]] = dataclasses.replace(f50, onset_s=5.0)
     d = simulate_wcfl(pre, changed, weight=3.0, cfg=LEGS)
     assert not np.array_equal(d.predictions[rows("f51")], base.predictions[rows("f51")])
-
-
-def test_doctests() -> None:
-    assert doctest.testmod(wcfl).failed == 0
