@@ -12,11 +12,12 @@ made from the same vectors with the same rules.
   else the lower bound ``end - t`` (censored). Uptime after the failure is labelled, when the
   failure's consumption multiplier ``k`` is known, as :func:`uptime_full_s`: how long a *full*
   battery lasts at base speed with the failure (``100 % / (k * rate)``), the quantity the
-  composer's severity convention needs (:func:`failure_prediction` converts it back to the
-  multiplier); unknown otherwise.
+  predictor's uptime head is trained on (:func:`forecast_latest` converts it, once, to the
+  consumption multiplier the forecast carries); unknown otherwise.
 * **Live prediction.** :func:`predict_latest`: the median over the last
   ``PREDICT_WINDOW`` cruise vectors of the model's time to failure, each moved to the time of the
-  newest one, with the time (in the window's clock) it refers to.
+  newest one, with the time (in the window's clock) it refers to; :func:`forecast_latest` makes
+  it the drone's :class:`~companion.core.forecast.FailureForecast`.
 
 Examples
 --------
@@ -35,9 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compose.base import Degradation, prediction_from_degradation
 from companion.core.energy import DroneProfile
-from companion.core.severity import FailurePrediction, consumption_pct_per_s
+from companion.core.forecast import FailureForecast
+from companion.core.severity import consumption_pct_per_s
 from companion.features.pipeline import (
     IDX,
     LABEL_EXACT,
@@ -185,20 +186,21 @@ def predict_latest(
     )
 
 
-def failure_prediction(
+def forecast_latest(
+    latest: LatestPrediction | None,
+    drone_id: int,
+    origin_vehicle_s: float,
     profile: DroneProfile,
     payload_kg: float,
-    battery_pct: float,
-    now_s: float,
-    ttf_s: float,
-    uptime_full: float,
-) -> FailurePrediction | None:
-    """The composer's :class:`FailurePrediction` for a model prediction: failure in ``ttf_s``
-    from mission time ``now_s`` with the multiplier implied by ``uptime_full`` (None when the
-    implied failure would never be seen: no multiplier above 1 and nothing to fly on)."""
-    if not math.isfinite(ttf_s) or ttf_s < 0.0:
+) -> FailureForecast | None:
+    """The model's :class:`~companion.core.forecast.FailureForecast` from its latest prediction
+    (the only conversion on the way to the composers): onset ``ttf_s`` after the newest cruise
+    vector's vehicle time (``origin_vehicle_s`` + its window time), and the consumption
+    multiplier implied by the predicted full-battery uptime (:func:`multiplier_from_uptime`).
+    None without a prediction or without a positive uptime (nothing to act upon)."""
+    if latest is None or not math.isfinite(latest.ttf_s) or latest.ttf_s < 0.0:
         return None
-    k = multiplier_from_uptime(profile, payload_kg, uptime_full)
-    return prediction_from_degradation(
-        profile, payload_kg, battery_pct, now_s, Degradation(now_s + ttf_s, k)
-    )
+    if not latest.uptime_s > 0.0:
+        return None
+    k = multiplier_from_uptime(profile, payload_kg, latest.uptime_s)
+    return FailureForecast(drone_id, latest.ttf_s, k, origin_vehicle_s + latest.t_s)

@@ -11,43 +11,33 @@ measured), or with the oracle predictor the scenario's true ones. Measured times
 (the delivery report shows both), but decisions never depend on telemetry timing, so the same
 scenario gives the same decisions live and offline.
 
-Predictions at a node (``predictor = "model"``): a confirmed failure is known exactly; else the
-federated model's prediction counts when its time to failure is within ``horizon_s`` (0 = the
-model's predictions are reported but not acted upon; a companion reports a drone without a
-visible precursor as healthy, :data:`companion.app.learning.HEALTHY_TTF_S`): the composer gets
-the failure at ``now + ttf`` with the consumption multiplier implied by the model's uptime (the
-uptime of a full battery with the failure, :func:`companion.app.learning.failure_prediction`);
-a predicted failure whose time passed
-without being confirmed is withdrawn, noted as a correction, and that drone's model predictions
+Forecasts at a node (``predictor = "model"``): a confirmed failure is known exactly (a
+:class:`~companion.core.forecast.FailureForecast` with the measured onset and multiplier); else
+the drone's latest forecast from its status (:attr:`companion.app.protocol.Status.forecast`, as
+its predictor made it) counts when it is within ``horizon_s`` as made
+(:meth:`~companion.core.forecast.FailureForecast.gated`; 0 = forecasts are reported but not acted
+upon), aged to the composition time (:meth:`~companion.core.forecast.FailureForecast.aged`) —
+the one place either happens — and goes to the composer as it is. A predicted failure whose time
+passed without being confirmed is withdrawn, noted as a correction, and that drone's forecasts
 are not acted upon again in this mission (the paper's "failures not occurring as predicted").
-With ``predictor = "oracle"`` the predictions are the scenario's truth
+With ``predictor = "oracle"`` the forecasts are the scenario's truth
 (:class:`companion.core.sim.ScenarioPredictor` with exact predictions), as in the sim.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
-from companion.app.learning import failure_prediction
 from companion.app.protocol import Plan, PlannedLeg, Status
 from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
-from companion.core.compose.base import leg_travel_s, prediction_from_degradation
+from companion.core.compose.base import leg_travel_s
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import DroneProfile
+from companion.core.forecast import FailureForecast
 from companion.core.model import Request
-from companion.core.severity import FailurePrediction
 from companion.core.sim import FailureScenario, ScenarioPredictor, fly_leg
 from companion.core.skyway import SkywayNetwork
-
-
-@dataclass(frozen=True)
-class ModelPrediction:
-    """The federated model's prediction for one drone, made at ``vehicle_s``."""
-
-    ttf_s: float
-    uptime_s: float
-    vehicle_s: float
 
 
 def leg_from_planned(p: PlannedLeg, request: Request) -> Leg:
@@ -133,38 +123,30 @@ class MissionLeader:
         """Failures the swarm knows of (truth with the oracle, else confirmed from energy)."""
         return self.truth_mission(t0) if self.oracle else self._confirmed(statuses, t0)
 
-    def predictions(
+    def forecasts(
         self,
         state: MissionState,
         statuses: Mapping[int, Status],
-        model: Mapping[int, ModelPrediction],
         t0: float,
         previous: PlannedLeg | None,
-    ) -> tuple[tuple[FailurePrediction | None, ...], tuple[str, ...]]:
-        """Per-drone predictions for composing from ``state`` and the corrections made."""
+    ) -> tuple[tuple[FailureForecast | None, ...], tuple[str, ...]]:
+        """Per-drone forecasts for composing from ``state`` (aged to it) and the corrections."""
         if self.oracle:
             truth = self.truth_mission(t0)
             sp = ScenarioPredictor(self.profile, FailureScenario(truth, truth))
             return sp.predict(state), ()
         confirmed = self._confirmed(statuses, t0)
         notes: list[str] = []
-        out: list[FailurePrediction | None] = []
+        out: list[FailureForecast | None] = []
         now_vehicle = t0 + state.time_s
         for i, d in enumerate(self.drone_ids):
             c = confirmed[i]
             if c is not None:
-                out.append(
-                    prediction_from_degradation(
-                        self.profile,
-                        state.payloads_kg[i],
-                        state.battery_pct[i],
-                        state.time_s,
-                        c,
-                    )
-                )
+                ttf = max(0.0, c.onset_s - state.time_s)
+                out.append(FailureForecast(d, ttf, c.multiplier, now_vehicle))
                 continue
-            if previous is not None and i < len(previous.predictions):
-                before = previous.predictions[i]
+            if previous is not None and i < len(previous.forecasts):
+                before = previous.forecasts[i]
                 depart = previous.expected_arrival_s - leg_travel_s(previous.speed_phases)
                 made_at = depart - previous.wait_before_s
                 passed = before is not None and made_at + before[0] <= state.time_s
@@ -175,24 +157,10 @@ class MissionLeader:
                         " did not occur; withdrawn, and the model's predictions for this drone are"
                         " no longer acted upon in this mission"
                     )
-            m = model.get(d)
-            if m is None or self.horizon_s <= 0.0 or d in self.distrusted:
-                out.append(None)
-                continue
-            ttf = max(0.0, m.ttf_s - max(0.0, now_vehicle - m.vehicle_s))
-            if ttf <= self.horizon_s and m.uptime_s > 0.0:
-                out.append(
-                    failure_prediction(
-                        self.profile,
-                        state.payloads_kg[i],
-                        state.battery_pct[i],
-                        state.time_s,
-                        ttf,
-                        m.uptime_s,
-                    )
-                )
-            else:
-                out.append(None)
+            st = statuses.get(d)
+            f = None if st is None or d in self.distrusted else st.forecast
+            g = None if f is None else f.gated(self.horizon_s)
+            out.append(None if g is None else g.aged(now_vehicle))
         return tuple(out), tuple(notes)
 
     def advance(self, plan: Plan, statuses: Mapping[int, Status]) -> Plan:
@@ -221,7 +189,6 @@ class MissionLeader:
         plan: Plan,
         leader: int,
         statuses: Mapping[int, Status],
-        model: Mapping[int, ModelPrediction],
         now_vehicle_s: float,
     ) -> Plan:
         """Advance past the flown leg and compose the next one (or mark the mission done)."""
@@ -231,33 +198,34 @@ class MissionLeader:
             return plan
         t0 = plan.t0_vehicle_s if plan.t0_vehicle_s is not None else now_vehicle_s
         state = plan.state(self.request)
-        preds, notes = self.predictions(state, statuses, model, t0, plan.current)
+        preds, notes = self.forecasts(state, statuses, t0, plan.current)
         leg = self.composer.next_leg(state, preds)
-        pairs = tuple(None if p is None else (p.time_to_failure_s, p.uptime_s) for p in preds)
+        pairs = tuple(None if p is None else (p.ttf_s, p.multiplier) for p in preds)
         planned = PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes)
         return replace(plan, legs=(*plan.legs, planned), t0_vehicle_s=t0)
 
 
 class ReplayPredictor:
-    """The predictions a live leader composed each leg with, replayed into
+    """The forecasts a live leader composed each leg with, replayed into
     :func:`companion.core.sim.run_mission` (its predictor protocol): call ``k`` returns leg
-    ``k``'s recorded ``(time_to_failure_s, uptime_s)`` per drone (``None`` = no failure), so the
-    offline simulator composes from exactly what the live leader knew."""
+    ``k``'s recorded ``(ttf_s, multiplier)`` per drone (``None`` = no failure) as forecasts
+    made at the state's time, so the offline simulator composes from exactly what the live
+    leader knew."""
 
     def __init__(self, legs: Sequence[Sequence[tuple[float, float] | None]]) -> None:
         self.legs = [tuple(leg) for leg in legs]
         self.calls = 0
 
-    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
-        """The next recorded leg's predictions (none beyond the recording)."""
+    def predict(self, state: MissionState) -> tuple[FailureForecast | None, ...]:
+        """The next recorded leg's forecasts (none beyond the recording)."""
         k = self.calls
         self.calls += 1
         n = len(state.payloads_kg)
         if k >= len(self.legs):
             return (None,) * n
         rec = self.legs[k]
-        out: list[FailurePrediction | None] = []
+        out: list[FailureForecast | None] = []
         for i in range(n):
             p = rec[i] if i < len(rec) else None
-            out.append(None if p is None else FailurePrediction(p[0], p[1]))
+            out.append(None if p is None else FailureForecast(i + 1, p[0], p[1], state.time_s))
         return tuple(out)

@@ -4,7 +4,15 @@ They travel as application payloads of the authenticated federated datagrams
 (:meth:`companion.fl.round.RoundNode.broadcast_app`, message type ``APP``) with a tag:
 ``TAG_STATUS`` (every companion, periodically) and ``TAG_PLAN`` (the leader, periodically, the
 whole mission so far so that a new leader can take over). The body is compact JSON; a malformed
-body raises :class:`ProtocolError` (the edge counts and drops it).
+body raises :class:`ProtocolError` (the edge counts and drops it). Fields are added with
+defaults and read with ``get``, so a body from an older companion decodes (an unknown field is
+ignored, a missing one takes its default).
+
+The drone's :class:`~companion.core.forecast.FailureForecast` rides in every status
+(``forecast``, an object with the forecast's fields); the leader composes from the followers'
+latest statuses. A leg records the forecasts it was composed with as ``forecasts``: per drone
+``(ttf_s, multiplier)`` with ``ttf_s`` counted from the leg's composition (``None``: no
+failure predicted).
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from companion.core.compose import Decision, Leg, MissionState, SpeedPhase
+from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
 
 TAG_STATUS = 1
@@ -31,8 +40,9 @@ class Status:
 
     ``legs_done``: legs of the current plan this drone has completed (landed at their end);
     ``ready``: landed at its node and charged (or at the destination); ``failure``: a soft
-    failure confirmed from energy ``(onset mission s, multiplier)``; ``prediction``: the
-    predictor's latest ``(time to failure s, uptime s)`` at ``vehicle_s``.
+    failure confirmed from energy ``(onset vehicle s, multiplier)``; ``forecast``: the
+    predictor's latest forecast for this drone, as made (not gated or aged: the leader does
+    both, once, when it composes).
     """
 
     drone_id: int
@@ -42,7 +52,7 @@ class Status:
     ready: bool
     vehicle_s: float
     failure: tuple[float, float] | None = None
-    prediction: tuple[float, float] | None = None
+    forecast: FailureForecast | None = None
     hard_failed: bool = False
     link_up: bool = True
     landed_at_s: float | None = None
@@ -60,7 +70,7 @@ class PlannedLeg:
     decision: str
     reason: str
     expected_arrival_s: float
-    predictions: tuple[tuple[float, float] | None, ...] = ()
+    forecasts: tuple[tuple[float, float] | None, ...] = ()
     corrections: tuple[str, ...] = ()
     planned_route: tuple[int, ...] = ()
 
@@ -69,10 +79,10 @@ class PlannedLeg:
         cls,
         index: int,
         leg: Leg,
-        predictions: tuple[tuple[float, float] | None, ...] = (),
+        forecasts: tuple[tuple[float, float] | None, ...] = (),
         corrections: tuple[str, ...] = (),
     ) -> PlannedLeg:
-        """From a composer's :class:`Leg`."""
+        """From a composer's :class:`Leg` and the ``(ttf_s, multiplier)`` it was composed with."""
         return cls(
             index,
             leg.path,
@@ -81,7 +91,7 @@ class PlannedLeg:
             leg.decision.value,
             leg.reason,
             leg.expected_arrival_s,
-            predictions,
+            forecasts,
             corrections,
             leg.planned_route,
         )
@@ -162,19 +172,39 @@ def _pair(v: Any) -> tuple[float, float] | None:
     return (float(a), float(b))
 
 
+def _forecast_pair(v: Any) -> tuple[float, float] | None:
+    """A leg's ``(ttf_s, multiplier)``, checked like a :class:`FailureForecast`."""
+    p = _pair(v)
+    if p is not None:
+        FailureForecast(0, p[0], p[1], 0.0)  # ValueError if out of range
+    return p
+
+
+def _forecast(v: Any, drone_id: int) -> FailureForecast | None:
+    if v is None:
+        return None
+    f = FailureForecast(
+        int(v["drone_id"]), float(v["ttf_s"]), float(v["multiplier"]), float(v["made_at_vehicle_s"])
+    )
+    if f.drone_id != drone_id:
+        raise ValueError(f"forecast for drone {f.drone_id} in the status of drone {drone_id}")
+    return f
+
+
 def decode_status(data: bytes) -> Status:
     """Bytes -> Status (:class:`ProtocolError` if malformed)."""
     try:
         d = json.loads(data)
+        drone_id = int(d["drone_id"])
         return Status(
-            int(d["drone_id"]),
+            drone_id,
             int(d["legs_done"]),
             str(d["phase"]),
             float(d["battery_pct"]),
             bool(d["ready"]),
             float(d["vehicle_s"]),
             _pair(d.get("failure")),
-            _pair(d.get("prediction")),
+            _forecast(d.get("forecast"), drone_id),
             bool(d.get("hard_failed", False)),
             bool(d.get("link_up", True)),
             None if d.get("landed_at_s") is None else float(d["landed_at_s"]),
@@ -193,7 +223,7 @@ def _leg(d: dict[str, Any]) -> PlannedLeg:
         str(Decision(d["decision"]).value),
         str(d["reason"]),
         float(d["expected_arrival_s"]),
-        tuple(_pair(x) for x in d.get("predictions", ())),
+        tuple(_forecast_pair(x) for x in d.get("forecasts", ())),
         tuple(str(x) for x in d.get("corrections", ())),
         tuple(int(x) for x in d.get("planned_route", ())),
     )

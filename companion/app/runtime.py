@@ -45,10 +45,11 @@ from companion.app.learning import (
     HEALTHY_TTF_S,
     FlightLabel,
     cruise_window,
+    forecast_latest,
     labelled,
     predict_latest,
 )
-from companion.app.mission import MissionLeader, ModelPrediction
+from companion.app.mission import MissionLeader
 from companion.app.pilot import Pilot, Stage
 from companion.app.protocol import (
     TAG_PLAN,
@@ -65,14 +66,14 @@ from companion.app.protocol import (
 from companion.app.vehicle import EnergyWatch, VehicleView, telemetry_requests
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
-from companion.core.compose.base import degradation_from_prediction
 from companion.core.compose.wording import mission_clock, short_decision
 from companion.core.energy import PROFILES, DroneProfile
+from companion.core.forecast import FailureForecast
 from companion.core.severity import (
-    FailurePrediction,
     consumption_pct_per_s,
     drone_severity,
     sls,
+    uptime_after_onset_s,
 )
 from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
 from companion.features.pipeline import (
@@ -247,14 +248,16 @@ class Companion:
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
         self.last_prediction: tuple[float, float, float] | None = None
+        """The model's raw output: (time to failure, full-battery uptime, vehicle s made at)."""
+        self.forecast: FailureForecast | None = None
+        """This drone's forecast from ``last_prediction``, sent in every status."""
         self.last_ood_z: float | None = None
         """RMS z-score of the last prediction's window against the model's training data."""
         self.plan: Plan = self.mission.initial_plan(0)
         self.statuses: dict[int, Status] = {}
         self.status_wall: dict[int, float] = {}
-        self.model_predictions: dict[int, ModelPrediction] = {}
         self.prediction_log: list[dict[str, Any]] = []
-        """Per composed leg (as the leader): the model predictions it had (for the report)."""
+        """Per composed leg (as the leader): the drones' forecasts it had (for the report)."""
         self.legs_done = 0
         self.leg_times: list[dict[str, Any]] = []
         self.rounds: list[RoundRecord] = []
@@ -426,7 +429,8 @@ class Companion:
 
     def _predict(self, model: Predictor) -> tuple[float, float, float] | None:
         """``model``'s prediction from the latest cruise vectors: (time to failure from the
-        newest one, uptime, that vector's vehicle time); kept as ``last_prediction``."""
+        newest one, uptime, that vector's vehicle time); kept as ``last_prediction`` and, as
+        this drone's :class:`FailureForecast`, as ``forecast``."""
         origin = self.window.origin_s if self.window is not None else None
         try:
             p = predict_latest(model, self.vectors)
@@ -435,6 +439,7 @@ class Companion:
         if p is None or origin is None:
             return None
         self.last_prediction = (p.ttf_s, p.uptime_s, origin + p.t_s)
+        self.forecast = forecast_latest(p, self.drone_id, origin, self.profile, self.me.payload_kg)
         with contextlib.suppress(ValueError):  # distance from the training data, same window
             self.last_ood_z = model.feature_distance_z(cruise_window(self.vectors))
         return self.last_prediction
@@ -487,11 +492,8 @@ class Companion:
             with contextlib.suppress(ValueError):
                 self.predictor.set_weights([w.astype(np.float64) for w in ev.weights])
         elif isinstance(ev, RoundCompleted):
-            r = ev.result
+            r = ev.result  # its predictions are not read: forecasts travel in the statuses
             now_v = self.view.vehicle_s or 0.0
-            for p in r.predictions:
-                if p.ttf_s >= 0.0 and p.uptime_s > 0.0:
-                    self.model_predictions[p.node_id] = ModelPrediction(p.ttf_s, p.uptime_s, now_v)
             self.rounds.append(
                 RoundRecord(
                     r.round_no,
@@ -586,27 +588,11 @@ class Companion:
         weights = [w.astype(np.float32) for w in model.get_weights()]
         if self.peer is None:
             return
-        ttf, up = self.round_prediction(self._predict(model))
-        try:
-            self.peer.submit_update(weights, max(1, n), ttf, up, round_no=ev.round_no)
+        self._predict(model)  # the forecast goes to the leader in the next status
+        try:  # the update's prediction fields are unused (-1: none); see Status.forecast
+            self.peer.submit_update(weights, max(1, n), -1.0, -1.0, round_no=ev.round_no)
         except RuntimeError as exc:  # the round moved on meanwhile
             log.info("drone %d: update not submitted: %s", self.drone_id, exc)
-
-    def round_prediction(self, p: tuple[float, float, float] | None) -> tuple[float, float]:
-        """What this companion answers a round with: (-1, -1) without a prediction; the model's
-        time to failure moved to now when it saw a precursor (time to failure at the
-        observation within ``predict_horizon_s``); else :data:`HEALTHY_TTF_S` (no failure
-        predicted), so a healthy drone's censored estimate never counts down into the horizon
-        while it charges."""
-        if p is None:
-            return -1.0, -1.0
-        ttf, up, at_vehicle_s = p
-        if up <= 0.0:
-            return -1.0, -1.0
-        if self.cfg.predict_horizon_s <= 0.0 or ttf > self.cfg.predict_horizon_s:
-            return HEALTHY_TTF_S, up
-        now = self.view.vehicle_s if self.view.vehicle_s is not None else at_vehicle_s
-        return max(0.0, ttf - max(0.0, now - at_vehicle_s)), up
 
     def _labelled_history(self) -> History:
         """This flight's cruise vectors labelled with what is known now (:func:`labelled`): the
@@ -681,9 +667,6 @@ class Companion:
                 self._charged_for = self.legs_done  # latched: a pad hop does not undo it
             ready = at_dest or self._charged_for == self.legs_done
         c = self.watch.confirmed
-        pred = None
-        if self.last_prediction is not None:
-            pred = (self.last_prediction[0], self.last_prediction[1])
         self.statuses[self.drone_id] = Status(
             self.drone_id,
             self.legs_done,
@@ -692,7 +675,7 @@ class Companion:
             ready,
             v.vehicle_s if v.vehicle_s is not None else -1.0,
             None if c is None else (c.onset_vehicle_s, c.multiplier),
-            pred,
+            self.forecast,
             v.emergency,
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
@@ -771,9 +754,7 @@ class Companion:
         v_now = self.view.vehicle_s
         assert v_now is not None
         try:
-            nxt = self.mission.next_plan(
-                plan, self.drone_id, self.statuses, self.model_predictions, v_now
-            )
+            nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:
             if str(exc) != self._compose_error:
                 self._compose_error = str(exc)
@@ -788,10 +769,7 @@ class Companion:
                     "leg": len(plan.legs),
                     "node": nxt.legs[-1].path[0],
                     "vehicle_s": v_now,
-                    "model": {
-                        str(d): [m.ttf_s, m.uptime_s, m.vehicle_s]
-                        for d, m in sorted(self.model_predictions.items())
-                    },
+                    "model": self._forecasts_seen(),
                 }
             )
         first = plan.t0_vehicle_s is None and nxt.t0_vehicle_s is not None
@@ -893,51 +871,62 @@ class Companion:
             self.link.send_statustext(text[:50], severity)
         self._send_gcs(mavlink2.MAVLink_statustext_message(severity, raw))
 
+    def _forecasts_seen(self) -> dict[str, list[float]]:
+        """Per drone the forecast its status carries, ``[ttf_s, multiplier, made_at_vehicle_s]``
+        (for the report; a forecast beyond the horizon, "no failure predicted", has the time to
+        failure :data:`HEALTHY_TTF_S`)."""
+        out: dict[str, list[float]] = {}
+        for d, st in sorted(self.statuses.items()):
+            f = st.forecast
+            if f is None:
+                continue
+            ttf = f.ttf_s if f.gated(self.cfg.predict_horizon_s) is not None else HEALTHY_TTF_S
+            out[str(d)] = [ttf, f.multiplier, f.made_at_vehicle_s]
+        return out
+
     def severities(self) -> tuple[float, float]:
-        """This drone's DLS and the swarm's SLS on the current leg, as the composer computed
-        them (base speed, the battery and predictions the leg was composed from; 0 if none)."""
+        """This drone's DLS and the swarm's SLS on the current leg at base speed, from the
+        battery and forecasts the leg was composed with (0 if none)."""
         leg = self.plan.current
-        if leg is None or not leg.predictions or self.plan.done:
+        if leg is None or not leg.forecasts or self.plan.done:
             return 0.0, 0.0
         dist = sum(d * v for d, v in leg.phases)
         vb = self.profile.base_speed_m_s
         sev = []
         mine = 0.0
         for i, d in enumerate(self.cfg.drone_ids):
-            p = leg.predictions[i] if i < len(leg.predictions) else None
-            if p is None or p[1] <= 0.0:
+            f = leg.forecasts[i] if i < len(leg.forecasts) else None
+            if f is None:
                 continue
             payload = self.cfg.request.packages_kg[i]
             battery = self.plan.state_battery_pct[i]
-            deg = degradation_from_prediction(
-                self.profile, payload, battery, 0.0, FailurePrediction(max(0.0, p[0]), p[1])
-            )
-            assert deg is not None
-            s = drone_severity(
-                d, self.profile, payload, vb, dist, battery,
-                FailurePrediction(max(0.0, deg.onset_s), 1.0), multiplier_hint=deg.multiplier,
-            )  # fmt: skip
+            s = drone_severity(d, self.profile, payload, vb, dist, battery, f[0], f[1])
             if s.failure_in_segment:
                 sev.append(s)
                 if d == self.drone_id:
                     mine = s.dls
         return mine, sls(sev)
 
-    def acted_prediction(self) -> tuple[float, float] | None:
-        """This drone's (time to failure, uptime) as the swarm uses it now, if any: confirmed
-        from energy (failing now), else the prediction the current leg was composed with."""
+    def acted_forecast(self) -> tuple[FailureForecast, float] | None:
+        """This drone's forecast as the swarm acts upon it now, aged to now, with the uptime
+        after its onset shown to the ground station: confirmed from energy (failing now, at the
+        commanded speed on the battery left), else the forecast the current leg was composed
+        with (aged from the leg's take-off; uptime from the battery it was composed with)."""
+        now = self.view.vehicle_s or 0.0
         c = self.watch.confirmed
         if c is not None:
             v = self.pilot.commanded_m_s or self.profile.base_speed_m_s
             rate = consumption_pct_per_s(self.profile, v, self.me.payload_kg) * c.multiplier
             left = self.view.battery_pct if self.view.battery_pct is not None else 100.0
-            return 0.0, max(0.0, left) / rate
+            return FailureForecast(self.drone_id, 0.0, c.multiplier, now), max(0.0, left) / rate
         leg = self.plan.current
-        if leg is not None and self.index < len(leg.predictions):
-            p = leg.predictions[self.index]
-            if p is not None and self.pilot.leg_start_vehicle_s is not None:
-                elapsed = max(0.0, (self.view.vehicle_s or 0.0) - self.pilot.leg_start_vehicle_s)
-                return max(0.0, p[0] - elapsed), p[1]
+        if leg is not None and self.index < len(leg.forecasts):
+            p = leg.forecasts[self.index]
+            start = self.pilot.leg_start_vehicle_s
+            if p is not None and start is not None:
+                battery = self.plan.state_battery_pct[self.index]
+                up = uptime_after_onset_s(self.profile, self.me.payload_kg, battery, p[0], p[1])
+                return FailureForecast(self.drone_id, p[0], p[1], start).aged(now), up
         return None
 
     def _gcs_event(self, event: Event) -> None:
@@ -980,7 +969,7 @@ class Companion:
             out[gcs_names.KEY_ETA_S] = leg.expected_arrival_s
         return out
 
-    def _gcs_events_from_state(self, acted: tuple[float, float] | None) -> None:
+    def _gcs_events_from_state(self, acted: tuple[FailureForecast, float] | None) -> None:
         """Prediction and hard-failure events, sent when the state changes."""
         predicted = acted is not None and self.watch.confirmed is None
         if predicted and not self._gcs_predicted:
@@ -996,9 +985,9 @@ class Companion:
     def _gcs_status(self) -> None:
         boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
         values: dict[str, float] = {}
-        acted = self.acted_prediction()
-        if acted is not None:  # what the swarm acts upon (a confirmed or accepted prediction)
-            values["TTF"], values["UPTIME"] = acted
+        acted = self.acted_forecast()
+        if acted is not None:  # what the swarm acts upon (a confirmed or accepted forecast)
+            values["TTF"], values["UPTIME"] = acted[0].ttf_s, acted[1]
         if self.last_prediction is not None:  # the federated model's raw output
             values["MTTF"] = self.last_prediction[0]
             values["MUPTIME"] = self.last_prediction[1]

@@ -5,8 +5,9 @@ Energy is tracked as *percentage of a full battery consumed*. For one drone on o
 * ``DEC`` (default energy consumption) comes from the energy model at the drone's speed and
   payload: ``DEC(t) = DEC_0 + rate·t``, where ``DEC_0 = 100 - battery at the segment start``;
 * ``AEC`` (actual energy consumption) follows ``DEC`` until the predicted failure time ``FT`` and
-  then the post-failure rate implied by the predicted uptime: the drone keeps flying ``uptime``
-  seconds on what is left, ``rate_after = (100 - AEC_FT) / uptime``;
+  then the forecast's consumption multiplier ``k`` times the default rate (the paper states it
+  as the rate implied by the predicted uptime, ``rate_after = (100 - AEC_FT) / uptime``;
+  :func:`implied_multiplier` is that conversion, :func:`uptime_after_onset_s` its inverse);
 * ``DLS = 1 - (DEC_node - DEC_FT) / (AEC_node - AEC_FT)`` and the hard threshold
   ``σ = 1 - DEC_node / 100``; ``DLS > σ`` means the drone is predicted to fail hard;
 * ``SLS`` is the mean DLS over the soft- and hard-failing drones; low / mid / high by thirds.
@@ -26,7 +27,6 @@ The paper's worked example (DEC at the failure time 20 %, at the next node 80 %)
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -71,20 +71,6 @@ def hard_threshold(dec_node_pct: float) -> float:
 
 
 @dataclass(frozen=True)
-class FailurePrediction:
-    """A predicted soft failure: seconds from now until it begins, and uptime after it."""
-
-    time_to_failure_s: float
-    uptime_s: float
-
-    def __post_init__(self) -> None:
-        if self.time_to_failure_s < 0.0 or math.isnan(self.time_to_failure_s):
-            raise ValueError(f"time to failure must be >= 0, got {self.time_to_failure_s}")
-        if not self.uptime_s > 0.0:
-            raise ValueError(f"uptime must be > 0, got {self.uptime_s}")
-
-
-@dataclass(frozen=True)
 class DroneSeverity:
     """Severity of one drone on one segment."""
 
@@ -117,31 +103,42 @@ def drone_severity(
     speed_m_s: float,
     segment_m: float,
     battery_start_pct: float,
-    prediction: FailurePrediction | None,
-    multiplier_hint: float | None = None,
+    failure_after_s: float | None,
+    multiplier: float,
 ) -> DroneSeverity:
-    """Severity of one drone flying one segment, from its prediction.
+    """Severity of one drone flying one segment, from its forecast failure.
 
-    ``prediction.time_to_failure_s`` counts from the segment start. A failure predicted earlier
-    (already in progress) begins at 0. ``multiplier_hint`` replaces the uptime-implied multiplier
-    when the consumption multiplier is known (for example confirmed from energy in flight).
+    ``failure_after_s``: seconds from the segment start to the predicted onset (``None``: no
+    failure predicted; a failure already in progress begins at 0); ``multiplier``: the
+    forecast's consumption multiplier after the onset
+    (:class:`companion.core.forecast.FailureForecast`).
     """
     rate = consumption_pct_per_s(profile, speed_m_s, payload_kg)
     t_node = segment_m / speed_m_s
     dec0 = 100.0 - battery_start_pct
     dec_node = dec0 + rate * t_node
     sigma = hard_threshold(dec_node)
-    if prediction is None or prediction.time_to_failure_s >= t_node:
+    if failure_after_s is None or failure_after_s >= t_node:
         return DroneSeverity(drone_id, 0.0, sigma, False, None, 1.0)
-    ft = prediction.time_to_failure_s
+    ft = max(0.0, failure_after_s)
     dec_ft = dec0 + rate * ft
-    k = (
-        multiplier_hint
-        if multiplier_hint is not None
-        else implied_multiplier(100.0 - dec_ft, prediction.uptime_s, rate)
-    )
+    k = max(1.0, multiplier)
     aec_node = dec_ft + k * rate * (t_node - ft)
     return DroneSeverity(drone_id, dls(dec_node, dec_ft, aec_node, dec_ft), sigma, True, ft, k)
+
+
+def uptime_after_onset_s(
+    profile: DroneProfile, payload_kg: float, battery_pct: float, ttf_s: float, multiplier: float
+) -> float:
+    """Seconds the drone keeps flying after a forecast onset (for display: the ground station's
+    ``UPTIME``): at base speed from ``battery_pct`` now, what is left at the onset ``ttf_s``
+    from now (a full battery when the onset lies beyond the current charge: the drone will
+    have recharged by then), consumed ``multiplier`` times faster."""
+    rate = consumption_pct_per_s(profile, profile.base_speed_m_s, payload_kg)
+    left = battery_pct - rate * ttf_s
+    if left <= 0.0:
+        left = 100.0
+    return left / (max(1.0, multiplier) * rate)
 
 
 def sls(severities: Sequence[DroneSeverity]) -> float:

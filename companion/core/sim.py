@@ -30,9 +30,8 @@ Failure model of the experiments (:class:`FailureModel`, all draws seeded per re
 * re-prediction at each node (:class:`ScenarioPredictor`): a failure that has begun by take-off
   is observed, so it is predicted exactly from then on; a predicted failure whose time has
   passed without being observed is withdrawn; other predictions stand. Predictions reach the
-  composers as ``FailurePrediction(time_to_failure_s, uptime_s)`` through
-  :func:`~companion.core.compose.base.prediction_from_degradation` (uptime = what the drone can
-  still fly at base speed on what is left at the failure).
+  composers as :class:`~companion.core.forecast.FailureForecast` made at the state's mission
+  time (``ttf_s = max(0, onset - now)``, the degradation's multiplier): no conversion.
 
 Examples
 --------
@@ -69,12 +68,11 @@ from companion.core.compose.base import (
     depletion_time_s,
     node_time,
     phases_consumption_pct,
-    prediction_from_degradation,
 )
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.forecast import FailureForecast
 from companion.core.model import Request
 from companion.core.requests import RequestError, validate_request
-from companion.core.severity import FailurePrediction
 from companion.core.skyway import SkywayNetwork
 from companion.core.taxonomy import delivery_outcome
 
@@ -183,13 +181,14 @@ class ScenarioPredictor:
                 out.append(None)  # nothing predicted, or predicted and not observed: withdrawn
         return tuple(out)
 
-    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
-        """Per-drone predictions relative to ``state.time_s``."""
+    def predict(self, state: MissionState) -> tuple[FailureForecast | None, ...]:
+        """Per-drone forecasts made at ``state.time_s`` (drone ids 1..m, the request's order)."""
+        now = state.time_s
         return tuple(
-            prediction_from_degradation(self.profile, p, b, state.time_s, d)
-            for p, b, d in zip(
-                state.payloads_kg, state.battery_pct, self.degradations(state), strict=True
-            )
+            None
+            if d is None
+            else FailureForecast(i + 1, max(0.0, d.onset_s - now), d.multiplier, now)
+            for i, d in enumerate(self.degradations(state))
         )
 
 

@@ -11,7 +11,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from companion.app.mission import MissionLeader, ModelPrediction
+from companion.app.mission import MissionLeader
 from companion.app.pilot import Pilot, Stage
 from companion.app.protocol import (
     Plan,
@@ -26,6 +26,7 @@ from companion.app.protocol import (
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.core.compose import Degradation, make_composer
 from companion.core.energy import PAPER_PROFILE, power_w
+from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
 from companion.core.sim import FailureScenario, ScenarioPredictor, run_mission
 from companion.core.skyway import default_network
@@ -42,12 +43,18 @@ NET = default_network()
 REQ = Request(1, 0, 63, (0.3, 0.5, 0.4), DeliveryWindow(200.0, 400.0))
 
 
+def _forecasting(f: FailureForecast) -> Status:
+    """A landed, charged drone whose status carries forecast ``f``."""
+    return Status(f.drone_id, 0, "landed", 100.0, True, f.made_at_vehicle_s, None, f)
+
+
 def test_status_and_plan_round_trip_exactly() -> None:
-    s = Status(3, 1, "cruise", 55.0, False, 123.25, (100.5, 1.8), (12.0, 30.0), False, True, None)
+    f = FailureForecast(3, 12.0, 1.75, 111.5)
+    s = Status(3, 1, "cruise", 55.0, False, 123.25, (100.5, 1.8), f, False, True, None)
     assert decode_status(encode_status(s)) == s
     leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
                            REQ, (1, 2, 3))  # fmt: skip
-    plan = leader.next_plan(leader.initial_plan(1), 1, {}, {}, 50.0)
+    plan = leader.next_plan(leader.initial_plan(1), 1, {}, 50.0)
     back = decode_plan(encode_plan(plan))
     assert back == plan  # floats survive JSON exactly, so a new leader continues identically
     assert len(encode_plan(plan)) < 4000
@@ -70,7 +77,7 @@ def test_leader_makes_the_same_legs_as_the_simulator() -> None:
     plan = leader.initial_plan(1)
     while not plan.done:
         plan = decode_plan(encode_plan(plan))  # every leg through the wire format
-        plan = leader.next_plan(plan, 1, {}, {}, t0)
+        plan = leader.next_plan(plan, 1, {}, t0)
     assert [lg.path for lg in plan.legs] == [lg.path for lg in offline.legs]
     assert [lg.decision for lg in plan.legs] == [lg.decision.value for lg in offline.legs]
     assert plan.state_time_s == offline.delivery_s
@@ -80,16 +87,16 @@ def test_model_mode_confirmed_failure_is_used_and_unfulfilled_prediction_withdra
     leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
                            REQ, (1, 2, 3), horizon_s=500.0)  # fmt: skip
     t0 = 10.0
-    model = {1: ModelPrediction(20.0, 60.0, t0)}
-    plan = leader.next_plan(leader.initial_plan(1), 1, {}, model, t0)
-    assert plan.legs[0].predictions[0] is not None  # acted upon (within the horizon)
-    assert plan.legs[0].predictions[1] is None
+    model = {1: _forecasting(FailureForecast(1, 20.0, 1.5, t0))}
+    plan = leader.next_plan(leader.initial_plan(1), 1, model, t0)
+    assert plan.legs[0].forecasts[0] == (20.0, 1.5)  # acted upon (within the horizon), as made
+    assert plan.legs[0].forecasts[1] is None
     # drone 2's failure was confirmed from energy during leg 1; drone 1's did not happen
     st2 = Status(2, 1, "landed", 40.0, True, 200.0, (t0 + 50.0, 1.7))
-    plan2 = leader.next_plan(plan, 1, {2: st2}, model, t0 + 300.0)
+    plan2 = leader.next_plan(plan, 1, {**model, 2: st2}, t0 + 300.0)
     leg2 = plan2.legs[1]
-    assert leg2.predictions[1] is not None and leg2.predictions[1][0] == 0.0
-    assert leg2.predictions[0] is None
+    assert leg2.forecasts[1] is not None and leg2.forecasts[1] == (0.0, 1.7)
+    assert leg2.forecasts[0] is None
     assert any("drone 1" in c and "withdrawn" in c for c in leg2.corrections)
 
 
@@ -233,7 +240,12 @@ def test_old_history_is_labelled_from_the_store(tmp_path: Path) -> None:
 
 
 def test_model_predictions_reach_the_composer_and_the_offline_replay_agrees() -> None:
-    from companion.app.learning import failure_prediction, multiplier_from_uptime, uptime_full_s
+    from companion.app.learning import (
+        LatestPrediction,
+        forecast_latest,
+        multiplier_from_uptime,
+        uptime_full_s,
+    )
     from companion.app.mission import ReplayPredictor
     from companion.core.compose import Degradation
     from companion.core.sim import run_mission
@@ -243,21 +255,24 @@ def test_model_predictions_reach_the_composer_and_the_offline_replay_agrees() ->
     t0 = 10.0
     up = uptime_full_s(PAPER_PROFILE, REQ.packages_kg[1], 1.8)
     assert multiplier_from_uptime(PAPER_PROFILE, REQ.packages_kg[1], up) == pytest.approx(1.8)
-    # drone 2 predicted to fail 30 s after the source round; drone 3 healthy (the sentinel)
-    model = {2: ModelPrediction(30.0, up, t0), 3: ModelPrediction(1.0e6, up, t0)}
-    plan = leader.next_plan(leader.initial_plan(1), 1, {}, model, t0)
+    # drone 2's model predicts a failure 30 s after its newest cruise vector (at t0, 5 s on
+    # the window's clock); drone 3's sees no precursor (beyond the horizon)
+    f2 = forecast_latest(LatestPrediction(30.0, up, 5.0), 2, t0 - 5.0, PAPER_PROFILE, 0.5)
+    assert f2 is not None and (f2.drone_id, f2.ttf_s, f2.made_at_vehicle_s) == (2, 30.0, t0)
+    assert f2.multiplier == pytest.approx(1.8)
+    f3 = FailureForecast(3, 1.0e6, 1.8, t0)
+    model = {2: _forecasting(f2), 3: _forecasting(f3)}
+    plan = leader.next_plan(leader.initial_plan(1), 1, model, t0)
     first = plan.legs[0]
-    assert first.predictions[0] is None and first.predictions[2] is None
-    assert first.predictions[1] is not None and first.predictions[1][0] == pytest.approx(30.0)
+    assert first.forecasts[0] is None and first.forecasts[2] is None
+    assert first.forecasts[1] == (30.0, f2.multiplier)  # the composer took it as it is
     assert "drone 2" in first.reason
-    want = failure_prediction(PAPER_PROFILE, REQ.packages_kg[1], 100.0, 0.0, 30.0, up)
-    assert want is not None and first.predictions[1][1] == pytest.approx(want.uptime_s)
     # confirmed in flight at mission 35 s, x1.8: the next leg composes from the confirmation
     st2 = Status(2, 1, "landed", 40.0, True, 200.0, (t0 + 35.0, 1.8))
-    plan2 = leader.next_plan(plan, 1, {2: st2}, model, t0 + 300.0)
+    plan2 = leader.next_plan(plan, 1, {2: st2}, t0 + 300.0)
     while not plan2.done:
-        plan2 = leader.next_plan(plan2, 1, {2: st2}, model, t0 + 600.0)
-    recorded = [list(leg.predictions) for leg in plan2.legs]
+        plan2 = leader.next_plan(plan2, 1, {2: st2}, t0 + 600.0)
+    recorded = [list(leg.forecasts) for leg in plan2.legs]
     true = (None, Degradation(35.0, 1.8), None)
     off = run_mission(composer, NET, PAPER_PROFILE, REQ, ReplayPredictor(recorded), true)
     assert [(leg.path, leg.decision.value, leg.phases) for leg in off.legs] == [

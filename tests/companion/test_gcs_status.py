@@ -13,6 +13,7 @@ import pytest
 from companion.app.protocol import Plan, PlannedLeg
 from companion.app.runtime import Companion
 from companion.config import loads_config
+from companion.core.forecast import FailureForecast
 from companion.core.skyway import haversine_m
 from companion.link.gcs_names import Event
 from groundlink.mavcodec import decode_frame
@@ -79,11 +80,11 @@ def test_mission_progress_on_the_mission_clock(tmp_path: Path) -> None:
 def test_prediction_and_hard_failure_events_are_sent_on_change(tmp_path: Path) -> None:
     c, cap = _companion(tmp_path)
     c.view.vehicle_s = 10.0
-    acted: list[tuple[float, float] | None] = [None]
-    c.acted_prediction = lambda: acted[0]  # type: ignore[method-assign]
+    acted: list[tuple[FailureForecast, float] | None] = [None]
+    c.acted_forecast = lambda: acted[0]  # type: ignore[method-assign]
     c._gcs_status()
     assert cap.take()[1] == []
-    acted[0] = (30.0, 120.0)
+    acted[0] = (FailureForecast(c.drone_id, 30.0, 1.5, 10.0), 120.0)
     c._gcs_status()
     values, events = cap.take()
     assert events == [Event.SOFT_FAILURE_PREDICTED] and values["TTF"] == 30.0

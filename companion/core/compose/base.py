@@ -2,30 +2,25 @@
 
 The composers are incremental: at each node the swarm lands at (and at the source) the leader
 calls :meth:`Composer.next_leg` with the current :class:`MissionState` and the per-drone
-:class:`~companion.core.severity.FailurePrediction` of that moment, flies the returned
-:class:`Leg`, recharges, and calls again. The offline simulator (:mod:`companion.core.sim`) makes
-exactly the same calls, so live and offline runs take the same route and speed decisions for the
-same states and predictions.
+:class:`~companion.core.forecast.FailureForecast` of that moment (aged to ``state.time_s``:
+``ttf_s`` counts from then), flies the returned :class:`Leg`, recharges, and calls again. The
+offline simulator (:mod:`companion.core.sim`) makes exactly the same calls, so live and offline
+runs take the same route and speed decisions for the same states and forecasts.
 
 Time is *mission time*: seconds since the swarm left its source. A predicted or true soft failure
 is held internally as a :class:`Degradation` ``(onset_s, multiplier)``: from mission time
 ``onset_s`` on the drone consumes ``multiplier`` times its default rate, at any speed (the failure
-persists across recharges). :func:`degradations_from_predictions` converts the predictor's
-``FailurePrediction(time_to_failure_s, uptime_s)`` (relative to *now*) with the convention of
-:mod:`companion.core.severity`: the uptime is what the drone, flying at base speed from its
-current battery, can still fly on what is left at the failure; :func:`prediction_from_degradation`
-is its exact inverse.
+persists across recharges). :func:`degradations_from_forecasts` reads it off the forecasts
+without conversion: ``onset_s = state.time_s + ttf_s``, the forecast's multiplier.
 
 Examples
 --------
->>> from companion.core.energy import PAPER_PROFILE as P
->>> d = Degradation(onset_s=100.0, multiplier=1.5)
->>> pred = prediction_from_degradation(P, 0.5, 100.0, 20.0, d)
->>> round(pred.time_to_failure_s, 6)
-80.0
->>> back = degradation_from_prediction(P, 0.5, 100.0, 20.0, pred)
->>> round(back.onset_s, 6), round(back.multiplier, 6)
-(100.0, 1.5)
+>>> from companion.core.forecast import FailureForecast
+>>> from companion.core.model import DeliveryWindow
+>>> s = MissionState.start(Request(1, 0, 5, (0.5,), DeliveryWindow(0.0, 900.0)))
+>>> s = replace(s, time_s=20.0)
+>>> degradations_from_forecasts(s, (FailureForecast(1, 80.0, 1.5, 20.0),))
+(Degradation(onset_s=100.0, multiplier=1.5),)
 """
 
 from __future__ import annotations
@@ -51,12 +46,9 @@ from companion.core.flight_phases import (
     leg_overhead_pct,
     overhead_s,
 )
+from companion.core.forecast import FailureForecast
 from companion.core.model import Request
-from companion.core.severity import (
-    FailurePrediction,
-    consumption_pct_per_s,
-    implied_multiplier,
-)
+from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
 
 SPEEDS_KMH: tuple[float, ...] = tuple(float(v) for v in range(70, 121, 5))
@@ -213,10 +205,10 @@ class MissionState:
 
 
 class Predictor(Protocol):
-    """Per-drone failure predictions at a node (``None`` = no failure predicted)."""
+    """Per-drone failure forecasts at a node (``None`` = no failure predicted)."""
 
-    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
-        """Predictions for ``state`` (``time_to_failure_s`` counted from ``state.time_s``)."""
+    def predict(self, state: MissionState) -> tuple[FailureForecast | None, ...]:
+        """Forecasts for ``state``, aged to it (``ttf_s`` counted from ``state.time_s``)."""
         ...
 
 
@@ -225,15 +217,15 @@ class Composer(Protocol):
 
     name: str
 
-    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
-        """The next leg from ``state`` given the current predictions."""
+    def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
+        """The next leg from ``state`` given the current forecasts (aged to ``state.time_s``)."""
         ...
 
 
 class NoFailurePredictor:
     """Predicts no failure for any drone (the no-failure baseline)."""
 
-    def predict(self, state: MissionState) -> tuple[FailurePrediction | None, ...]:
+    def predict(self, state: MissionState) -> tuple[FailureForecast | None, ...]:
         """All ``None``."""
         return (None,) * len(state.battery_pct)
 
@@ -254,59 +246,21 @@ def expected_route(
     return legs
 
 
-# --- prediction <-> degradation --------------------------------------------------------------
+# --- forecast -> degradation ------------------------------------------------------------------
 
 
-def degradation_from_prediction(
-    profile: DroneProfile,
-    payload_kg: float,
-    battery_pct: float,
-    now_s: float,
-    prediction: FailurePrediction | None,
-) -> Degradation | None:
-    """Mission-time degradation implied by one prediction made at ``now_s`` (see module doc)."""
-    if prediction is None:
-        return None
-    rate = consumption_pct_per_s(profile, profile.base_speed_m_s, payload_kg)
-    left = _battery_at_failure(battery_pct, rate, prediction.time_to_failure_s)
-    k = implied_multiplier(left, prediction.uptime_s, rate)
-    return Degradation(now_s + prediction.time_to_failure_s, k)
-
-
-def prediction_from_degradation(
-    profile: DroneProfile,
-    payload_kg: float,
-    battery_pct: float,
-    now_s: float,
-    degradation: Degradation | None,
-) -> FailurePrediction | None:
-    """The prediction (relative to ``now_s``) that :func:`degradation_from_prediction` inverts."""
-    if degradation is None:
-        return None
-    rate = consumption_pct_per_s(profile, profile.base_speed_m_s, payload_kg)
-    ttf = max(0.0, degradation.onset_s - now_s)
-    left = _battery_at_failure(battery_pct, rate, ttf)
-    return FailurePrediction(ttf, left / (degradation.multiplier * rate))
-
-
-def _battery_at_failure(battery_pct: float, rate_pct_s: float, ttf_s: float) -> float:
-    """Battery at the failure when flying at base speed from now; 100 % if the failure lies beyond
-    the current charge (the drone will have recharged by then)."""
-    left = battery_pct - rate_pct_s * ttf_s
-    return left if left > 0.0 else 100.0
-
-
-def degradations_from_predictions(
-    profile: DroneProfile, state: MissionState, predictions: Sequence[FailurePrediction | None]
+def degradations_from_forecasts(
+    state: MissionState, forecasts: Sequence[FailureForecast | None]
 ) -> tuple[Degradation | None, ...]:
-    """Convert one prediction per drone; raise ``ValueError`` on a length mismatch."""
-    if len(predictions) != len(state.battery_pct):
+    """One mission-time degradation per drone from forecasts aged to ``state.time_s``: onset
+    ``state.time_s + ttf_s`` with the forecast's multiplier; raise ``ValueError`` on a length
+    mismatch."""
+    if len(forecasts) != len(state.battery_pct):
         raise ValueError(
-            f"{len(predictions)} predictions for a swarm of {len(state.battery_pct)} drones"
+            f"{len(forecasts)} forecasts for a swarm of {len(state.battery_pct)} drones"
         )
     return tuple(
-        degradation_from_prediction(profile, p, b, state.time_s, pred)
-        for p, b, pred in zip(state.payloads_kg, state.battery_pct, predictions, strict=True)
+        None if f is None else Degradation(state.time_s + f.ttf_s, f.multiplier) for f in forecasts
     )
 
 

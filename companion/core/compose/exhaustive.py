@@ -23,11 +23,11 @@ from companion.core.compose.base import (
     FlightModel,
     Leg,
     MissionState,
-    degradations_from_predictions,
+    degradations_from_forecasts,
 )
 from companion.core.compose.heuristic import heuristic_speed
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
-from companion.core.severity import FailurePrediction
+from companion.core.forecast import FailureForecast
 from companion.core.skyway import SkywayNetwork
 
 
@@ -48,11 +48,11 @@ class ExhaustiveComposer:
         self.top_k = top_k
         self.name = "exhaustive"
 
-    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
+    def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The next segment of the best route, at the heuristic's speed."""
         if state.at_destination:
             raise CompositionError("the swarm is already at its destination")
-        degr = degradations_from_predictions(self.fm.profile, state, predictions)
+        degr = degradations_from_forecasts(state, predictions)
         route = state.planned_route
         if not self._valid(state, route):
             route = self.best_route(state, degr)

@@ -62,14 +62,14 @@ from companion.core.compose.base import (
     Leg,
     MissionState,
     SpeedPhase,
-    degradations_from_predictions,
+    degradations_from_forecasts,
     phases_for,
 )
 from companion.core.compose.wording import failing_reason, kmh, mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.forecast import FailureForecast
 from companion.core.severity import (
     DroneSeverity,
-    FailurePrediction,
     SeverityLevel,
     drone_severity,
     severity_level,
@@ -184,8 +184,8 @@ def heuristic_speed(
             distance_m,
             battery[i],
             # severity is over the cruise distance: the failure time from the cruise start
-            FailurePrediction(max(0.0, d.onset_s - depart_s - lead_s), 1.0),
-            multiplier_hint=d.multiplier,
+            max(0.0, d.onset_s - depart_s - lead_s),
+            d.multiplier,
         )
         for i, d in failing
     ]
@@ -256,14 +256,14 @@ class HeuristicComposer:
         """The speed decision for one flight (subclasses change the policy)."""
         return heuristic_speed(self.fm, state, distance_m, depart_s, degradations)
 
-    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
+    def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The cheapest candidate flight by travel + node time + estimate to the destination."""
         if state.at_destination:
             raise CompositionError("the swarm is already at its destination")
         fm = self.fm
         dest = state.request.destination_node
         payloads = state.payloads_kg
-        degr = degradations_from_predictions(fm.profile, state, predictions)
+        degr = degradations_from_forecasts(state, predictions)
         kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
         e_min = fm.min_pct_per_m(payloads)
         scored = []

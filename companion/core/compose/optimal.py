@@ -74,14 +74,15 @@ from companion.core.compose.base import (
     Leg,
     MissionState,
     SpeedPhase,
-    degradations_from_predictions,
+    degradations_from_forecasts,
     phases_for,
 )
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
 from companion.core.flight_phases import after_cruise, before_cruise
-from companion.core.severity import FailurePrediction, consumption_pct_per_s
+from companion.core.forecast import FailureForecast
+from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
 
 FloatArray = npt.NDArray[np.float64]
@@ -168,11 +169,11 @@ class OptimalComposer:
         self._speeds = np.array(self.fm.speeds_m_s)
         self._base_ix = int(np.argmin(np.abs(self._speeds - self.fm.base_m_s)))
 
-    def next_leg(self, state: MissionState, predictions: Sequence[FailurePrediction | None]) -> Leg:
+    def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
         if state.at_destination:
             raise CompositionError("the swarm is already at its destination")
-        degr = degradations_from_predictions(self.fm.profile, state, predictions)
+        degr = degradations_from_forecasts(state, predictions)
         plan = self.plan(state, degr, relax=self.below_reserve == "earlier")
         if self.below_reserve == "late" and (
             plan is None or self.last_arrival_s > state.request.window.end_s

@@ -109,7 +109,11 @@ def test_scenario_predictor_observes_and_withdraws() -> None:
     assert sp.degradations(s1) == (true[0], None, None)
     s2 = MissionState(req, 0, 600.0, (100.0,) * 3, (0,))
     assert sp.degradations(s2) == (true[0], None, true[2])
-    assert all(p is None or p.time_to_failure_s >= 0 for p in sp.predict(s1))
+    f1 = sp.predict(s1)
+    assert f1[1] is None and f1[2] is None and f1[0] is not None
+    assert (f1[0].ttf_s, f1[0].multiplier, f1[0].made_at_vehicle_s) == (0.0, 1.5, 200.0)
+    f2 = sp.predict(s0)[0]  # predicted, not yet begun: the time to it, the predicted multiplier
+    assert f2 is not None and (f2.ttf_s, f2.multiplier) == (300.0, 1.2)
 
 
 def test_scenarios_are_seeded_and_order_independent() -> None:

@@ -1,4 +1,4 @@
-"""Shared flight arithmetic, prediction conversion and plan types."""
+"""Shared flight arithmetic, forecasts to degradations and plan types."""
 
 from __future__ import annotations
 
@@ -13,49 +13,35 @@ from companion.core.compose.base import (
     FlightModel,
     MissionState,
     SpeedPhase,
-    degradation_from_prediction,
-    degradations_from_predictions,
+    degradations_from_forecasts,
     depletion_time_s,
     node_time,
     phases_consumption_pct,
     phases_for,
-    prediction_from_degradation,
 )
 from companion.core.energy import PAPER_PROFILE as P
 from companion.core.energy import flight_energy_j, power_w
-from companion.core.severity import FailurePrediction
+from companion.core.forecast import FailureForecast
 from tests.companion.core.compose.nets import line_network, request
 
 
 @settings(max_examples=60, deadline=None)
 @given(
-    onset=st.floats(0.0, 5000.0),
+    ttf=st.floats(0.0, 5000.0),
     k=st.floats(1.0, 3.0),
     now=st.floats(0.0, 4000.0),
-    battery=st.floats(20.0, 100.0),
-    payload=st.floats(0.1, 2.5),
 )
-def test_prediction_degradation_round_trip(
-    onset: float, k: float, now: float, battery: float, payload: float
-) -> None:
-    d = Degradation(max(onset, now), k)
-    pred = prediction_from_degradation(P, payload, battery, now, d)
-    assert pred is not None
-    back = degradation_from_prediction(P, payload, battery, now, pred)
-    assert back is not None
-    assert back.onset_s == pytest.approx(d.onset_s, abs=1e-6)
-    assert back.multiplier == pytest.approx(d.multiplier, rel=1e-9)
-
-
-def test_none_prediction_is_no_degradation() -> None:
-    assert degradation_from_prediction(P, 0.5, 100.0, 0.0, None) is None
-    assert prediction_from_degradation(P, 0.5, 100.0, 0.0, None) is None
+def test_forecasts_reach_the_composer_without_conversion(ttf: float, k: float, now: float) -> None:
+    state = MissionState.start(request(0, 1, (0.5, 0.5)))
+    state = MissionState(state.request, 0, now, state.battery_pct, state.visited, ())
+    got = degradations_from_forecasts(state, (FailureForecast(1, ttf, k, now), None))
+    assert got == (Degradation(now + ttf, k), None)
 
 
 def test_prediction_count_must_match_swarm() -> None:
     state = MissionState.start(request(0, 1, (0.5, 0.5)))
     with pytest.raises(ValueError, match="2 drones"):
-        degradations_from_predictions(P, state, (None,))
+        degradations_from_forecasts(state, (None,))
 
 
 def test_consumption_matches_energy_model() -> None:
@@ -131,15 +117,3 @@ def test_after_leg_recharges_except_at_destination() -> None:
     s2 = s1.after_leg(leg2, leg2.expected_arrival_s, 0.0, leg2.expected_battery_pct)
     assert s2.at_destination and s2.battery_pct == leg2.expected_battery_pct
     assert s2.visited == (0, 1, 2)
-
-
-def test_failure_prediction_semantics_match_severity() -> None:
-    """The uptime of a converted prediction is what the drone flies on what is left."""
-    d = Degradation(onset_s=30.0, multiplier=2.0)
-    pred = prediction_from_degradation(P, 0.5, 100.0, 0.0, d)
-    assert isinstance(pred, FailurePrediction)
-    from companion.core.severity import consumption_pct_per_s
-
-    rate = consumption_pct_per_s(P, P.base_speed_m_s, 0.5)
-    left = 100.0 - rate * 30.0
-    assert pred.uptime_s == pytest.approx(left / (2.0 * rate))

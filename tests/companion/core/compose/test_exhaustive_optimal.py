@@ -78,9 +78,9 @@ def test_optimal_falls_back_when_nothing_is_feasible() -> None:
     net = line_network((2000.0,))
     state = MissionState.start(request(0, 1, (0.5,)))
     doomed = (Degradation(0.0, 50.0),)  # predicted to burn the battery 50 times faster
-    from companion.core.compose.base import prediction_from_degradation
+    from companion.core.forecast import FailureForecast
 
-    pred = (prediction_from_degradation(P, 0.5, 100.0, 0.0, doomed[0]),)
+    pred = (FailureForecast(1, doomed[0].onset_s, doomed[0].multiplier, 0.0),)
     leg = OptimalComposer(net, P).next_leg(state, pred)
     assert not leg.feasible and leg.to_node == 1
 
