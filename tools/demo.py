@@ -290,7 +290,7 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         cf = conf["onset_vehicle_s"] - t0 if conf and t0 is not None else None
         pred_at_nodes = []
         for leg in legs:
-            preds = leg.get("predictions") or []
+            preds = leg.get("forecasts") or []
             pr = preds[i - 1] if i - 1 < len(preds) else None
             pred_at_nodes.append(None if pr is None else round(pr[0], 1))
         last: dict[str, Any] = (c.get("legs") or [{}])[-1]
@@ -440,7 +440,7 @@ def offline_replay(run_dir: Path, rep: dict[str, Any]) -> dict[str, Any]:
     prof = PROFILES[cfg.profile]
     legs = rep["legs"]
     recorded = [
-        [None if p is None else (float(p[0]), float(p[1])) for p in (leg.get("predictions") or [])]
+        [None if p is None else (float(p[0]), float(p[1])) for p in (leg.get("forecasts") or [])]
         for leg in legs
     ]
     true: list[Degradation | None] = []

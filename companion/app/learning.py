@@ -55,8 +55,9 @@ CRUISE_MIN_SPEED_M_S = 5.0
 CRUISE_MAX_CLIMB_M_S = 1.0
 """... and its vertical speed at most this."""
 HEALTHY_TTF_S = 1.0e6
-"""Time to failure a companion reports when its model sees no precursor (predicted time to
-failure at the observation beyond the horizon): "no failure predicted"."""
+"""Time to failure the leader's report records for a forecast beyond the horizon as made (its
+model sees no precursor, :meth:`companion.core.forecast.FailureForecast.gated`): "no failure
+predicted"."""
 PREDICT_WINDOW = 5
 """Cruise vectors the live prediction takes the median over."""
 MODEL_FEATURES: tuple[str, ...] = (

@@ -65,6 +65,32 @@ def test_status_and_plan_round_trip_exactly() -> None:
             decode_plan(bad)
 
 
+def test_status_forecast_is_checked_and_old_bodies_still_decode() -> None:
+    import json
+
+    good = encode_status(Status(3, 0, "cruise", 80.0, False, 10.0, None, None))
+    d = json.loads(good)
+    d["prediction"] = [12.0, 30.0]  # an older companion's unused field: ignored
+    assert decode_status(json.dumps(d).encode()).forecast is None
+    for bad in (
+        {"drone_id": 2, "ttf_s": 5.0, "multiplier": 1.5, "made_at_vehicle_s": 9.0},  # not mine
+        {"drone_id": 3, "ttf_s": 5.0, "multiplier": 0.5, "made_at_vehicle_s": 9.0},
+        {"drone_id": 3, "ttf_s": -5.0, "multiplier": 1.5, "made_at_vehicle_s": 9.0},
+        {"drone_id": 3, "ttf_s": None, "multiplier": 1.5, "made_at_vehicle_s": 9.0},  # was inf
+        {"drone_id": 3, "ttf_s": 5.0},
+        [5.0, 1.5],
+    ):
+        d["forecast"] = bad
+        with pytest.raises(ProtocolError):
+            decode_status(json.dumps(d).encode())
+    leader = MissionLeader(NET, PAPER_PROFILE, make_composer("heuristic", NET, PAPER_PROFILE),
+                           REQ, (1, 2, 3))  # fmt: skip
+    p = json.loads(encode_plan(leader.next_plan(leader.initial_plan(1), 1, {}, 50.0)))
+    p["legs"][0]["forecasts"] = [None, [10.0, 0.3], None]  # a multiplier below 1
+    with pytest.raises(ProtocolError):
+        decode_plan(json.dumps(p).encode())
+
+
 def test_leader_makes_the_same_legs_as_the_simulator() -> None:
     true = (None, Degradation(30.0, 1.6), None)
     composer = make_composer("heuristic", NET, PAPER_PROFILE)
