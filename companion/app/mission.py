@@ -134,7 +134,13 @@ class MissionLeader:
         if self.oracle:
             truth = self.truth_mission(t0)
             sp = ScenarioPredictor(self.profile, FailureScenario(truth, truth))
-            return sp.predict(state), ()
+            ids = self.drone_ids
+            return tuple(
+                None
+                if f is None
+                else replace(f, drone_id=ids[i], made_at_vehicle_s=t0 + state.time_s)
+                for i, f in enumerate(sp.predict(state))
+            ), ()
         confirmed = self._confirmed(statuses, t0)
         notes: list[str] = []
         out: list[FailureForecast | None] = []
