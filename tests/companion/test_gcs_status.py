@@ -97,3 +97,24 @@ def test_prediction_and_hard_failure_events_are_sent_on_change(tmp_path: Path) -
     c._gcs_status()
     c._gcs_status()
     assert cap.take()[1] == [Event.HARD_FAILURE]
+
+
+def test_ground_values_come_from_the_legs_forecast(tmp_path: Path) -> None:
+    from companion.core.severity import consumption_pct_per_s, drone_severity
+
+    c, cap = _companion(tmp_path)
+    fc = ((30.0, 1.8), None, None)  # drone 1: onset 30 s after the leg's composition, x1.8
+    leg = PlannedLeg(0, (0, 63), ((100.0, 20.0),), 0.0, "slow_down", "", 250.0, fc)
+    c.plan = Plan(1, (leg,), 0, 0.0, (100.0,) * 3, (0,), (), t0_vehicle_s=900.0)
+    c.pilot.leg_start_vehicle_s = 900.0
+    c.view.vehicle_s = 910.0
+    c._gcs_status()
+    values, events = cap.take()
+    p = c.profile
+    rate = consumption_pct_per_s(p, p.base_speed_m_s, 0.3)
+    assert values["TTF"] == pytest.approx(20.0)  # aged from the take-off
+    assert values["UPTIME"] == pytest.approx((100.0 - rate * 30.0) / (1.8 * rate), rel=1e-6)
+    want = drone_severity(1, p, 0.3, p.base_speed_m_s, 2000.0, 100.0, 30.0, 1.8)
+    assert want.failure_in_segment and values["DLS"] == pytest.approx(want.dls, rel=1e-6)
+    assert values["SLS"] == pytest.approx(want.dls, rel=1e-6)
+    assert events == [Event.SOFT_FAILURE_PREDICTED]
