@@ -10,6 +10,7 @@ import pytest
 from companion.app.protocol import Plan, PlannedLeg
 from companion.app.runtime import Companion
 from companion.config import loads_config
+from companion.core.forecast import FailureForecast
 from companion.core.skyway import haversine_m
 from companion.mavlink.dialect import decode_frame
 from companion.mavlink.names import Event
@@ -76,11 +77,11 @@ def test_mission_progress_on_the_mission_clock(tmp_path: Path) -> None:
 def test_prediction_and_hard_failure_events_are_sent_on_change(tmp_path: Path) -> None:
     c, cap = _companion(tmp_path)
     c.view.vehicle_s = 10.0
-    acted: list[tuple[float, float] | None] = [None]
-    c.acted_prediction = lambda: acted[0]  # type: ignore[method-assign]
+    acted: list[tuple[FailureForecast, float] | None] = [None]
+    c.acted_forecast = lambda: acted[0]  # type: ignore[method-assign]
     c._gcs_status()
     assert cap.take()[1] == []
-    acted[0] = (30.0, 120.0)
+    acted[0] = (FailureForecast(c.drone_id, 30.0, 1.5, 10.0), 120.0)
     c._gcs_status()
     values, events = cap.take()
     assert events == [Event.SOFT_FAILURE_PREDICTED] and values["TTF"] == 30.0
@@ -93,3 +94,24 @@ def test_prediction_and_hard_failure_events_are_sent_on_change(tmp_path: Path) -
     c._gcs_status()
     c._gcs_status()
     assert cap.take()[1] == [Event.HARD_FAILURE]
+
+
+def test_ground_values_come_from_the_legs_forecast(tmp_path: Path) -> None:
+    from companion.core.severity import consumption_pct_per_s, drone_severity
+
+    c, cap = _companion(tmp_path)
+    fc = ((30.0, 1.8), None, None)  # drone 1: onset 30 s after the leg's composition, x1.8
+    leg = PlannedLeg(0, (0, 63), ((100.0, 20.0),), 0.0, "slow_down", "", 250.0, fc)
+    c.plan = Plan(1, (leg,), 0, 0.0, (100.0,) * 3, (0,), (), t0_vehicle_s=900.0)
+    c.pilot.leg_start_vehicle_s = 900.0
+    c.view.vehicle_s = 910.0
+    c._gcs_status()
+    values, events = cap.take()
+    p = c.profile
+    rate = consumption_pct_per_s(p, p.base_speed_m_s, 0.3)
+    assert values["TTF"] == pytest.approx(20.0)  # aged from the take-off
+    assert values["UPTIME"] == pytest.approx((100.0 - rate * 30.0) / (1.8 * rate), rel=1e-6)
+    want = drone_severity(1, p, 0.3, p.base_speed_m_s, 2000.0, 100.0, 30.0, 1.8)
+    assert want.failure_in_segment and values["DLS"] == pytest.approx(want.dls, rel=1e-6)
+    assert values["SLS"] == pytest.approx(want.dls, rel=1e-6)
+    assert events == [Event.SOFT_FAILURE_PREDICTED]
