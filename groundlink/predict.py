@@ -1,7 +1,7 @@
 """``replay --predict``: the companion's feature pipeline and shipped predictor over a flight.
 
 The replay only needs :class:`FlightPredictor`; :func:`load_companion_predictor` adapts the
-companion's ``companion.features.pipeline.FeatureWindow`` (MAVLink messages -> 1-s feature vectors)
+companion's ``companion.features.window.FeatureWindow`` (MAVLink messages -> 1-s feature vectors)
 and ``companion.predict.predictor.load_default_predictor()`` to it. The companion (and torch) is
 imported only when ``--predict`` is asked for.
 
@@ -204,11 +204,12 @@ def load_companion_predictor() -> FlightPredictor:
     Raises
     ------
     PredictUnavailableError
-        If ``companion.features.pipeline`` / ``companion.predict.predictor`` or the shipped model
+        If ``companion.features`` / ``companion.predict.predictor`` or the shipped model
         is missing.
     """
     try:
-        pipeline = importlib.import_module("companion.features.pipeline")
+        window_mod = importlib.import_module("companion.features.window")
+        vectors = importlib.import_module("companion.features.vectors")
         predictor_mod = importlib.import_module("companion.predict.predictor")
     except ImportError as exc:
         raise PredictUnavailableError(f"--predict needs the companion package: {exc}") from exc
@@ -220,7 +221,7 @@ def load_companion_predictor() -> FlightPredictor:
     history_n = int(getattr(predictor_mod, "WINDOW_N", 10))
     gcs_names = importlib.import_module("companion.mavlink.names")
     learning = importlib.import_module("companion.app.learning")
-    i_n, i_e = pipeline.IDX["vel_n_m_s"], pipeline.IDX["vel_e_m_s"]
+    i_n, i_e = vectors.IDX["vel_n_m_s"], vectors.IDX["vel_e_m_s"]
 
     def predict(window: Sequence[Any]) -> tuple[float, float]:
         p = model.predict(window)
@@ -237,4 +238,4 @@ def load_companion_predictor() -> FlightPredictor:
         speed,
         float(learning.CRUISE_MIN_SPEED_M_S),
     )
-    return WindowPredictor(pipeline.FeatureWindow, predict, history_n=history_n, domain=domain)
+    return WindowPredictor(window_mod.FeatureWindow, predict, history_n=history_n, domain=domain)

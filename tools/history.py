@@ -5,7 +5,7 @@
     vehicle time, as fast as the CPU goes): take-off, a cruise of a few kilometres with turns at a
     random speed, with (per drone, seeded: non-IID) random soft failures whose wear precursor
     grows before the onset (:mod:`sitl_mock.signature`). The telemetry goes through the very same
-    :class:`~companion.features.pipeline.FeatureWindow` and the same SET_MESSAGE_INTERVAL rates as
+    :class:`~companion.features.window.FeatureWindow` and the same SET_MESSAGE_INTERVAL rates as
     the live companion, and the 1-s vectors, energy samples and the failure label (onset on the
     feature clock, multiplier) are written to each drone's
     :class:`~companion.store.history.FlightHistory` SQLite file (``DIR/drone<ID>.sqlite``, the
@@ -183,7 +183,7 @@ def fly(f: EarlierFlight, profile_name: str = "paper", telemetry_hz: float = 2.0
     from companion.app.vehicle import telemetry_requests
     from companion.core.energy import PROFILES
     from companion.core.skyway import default_network, offset_deg
-    from companion.features.pipeline import FeatureWindow
+    from companion.features.window import FeatureWindow
     from sitl_mock.scenario import DroneSpec, SoftFailureSpec
     from sitl_mock.vehicle import Vehicle, VehicleConfig
     from sitl_mock.world import World
@@ -259,7 +259,7 @@ def _seed_drone(
     out: str, drone_id: int, flights: list[EarlierFlight], profile: str, hz: float
 ) -> tuple[int, int, int, float]:
     """Seed one drone's file; returns (drone, flights flown, flights skipped, cpu s)."""
-    from companion.features.pipeline import FEATURES
+    from companion.features.vectors import FEATURES
     from companion.store.history import EnergySample, FlightHistory
 
     flown = skipped = 0
@@ -395,12 +395,12 @@ def train_model(config: Path, out: Path, work: Path, *, flights: int, epochs: in
 
 
 def _fly_as_flights(flights: list[EarlierFlight], name: str) -> list[Any]:
-    """Fly ``flights`` and return them as :class:`~companion.features.pipeline.Flight` objects
+    """Fly ``flights`` and return them as :class:`~companion.features.vectors.Flight` objects
     (``t_s`` since take-off, features outside the mock model's inputs switched off)."""
     import numpy as np
 
     from companion.app.learning import model_inputs_only
-    from companion.features.pipeline import Flight
+    from companion.features.vectors import Flight
 
     out = []
     for f in flights:

@@ -4,7 +4,7 @@ One :class:`Companion` per drone. It connects
 
 * the vehicle link (:class:`companion.io.mavlink_udp.MavlinkLink`, component 191) ->
   :class:`~companion.app.vehicle.VehicleView`, the feature window
-  (:class:`companion.features.pipeline.FeatureWindow`) -> the durable history
+  (:class:`companion.features.window.FeatureWindow`) -> the durable history
   (:class:`companion.store.history.FlightHistory`) and the predictor;
 * the federated peers (:class:`companion.io.peer_udp.PeerLink` over
   :class:`companion.fl.round.RoundNode`): rounds at the source and at every node while the
@@ -72,13 +72,10 @@ from companion.core.severity import (
     uptime_after_onset_s,
 )
 from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
-from companion.features.pipeline import (
-    FEATURES,
-    LABEL_LOWER,
-    FeatureVector,
-    FeatureWindow,
-    stack,
-)
+from companion.features.labels import LABEL_LOWER
+from companion.features.standardise import stack
+from companion.features.vectors import FEATURES, FeatureVector
+from companion.features.window import FeatureWindow
 from companion.fl.round import (
     AppMessage,
     GlobalModelUpdated,

@@ -1,6 +1,6 @@
 """MAVLink message sources for the feature pipeline: tlog files and ALFA's ``mavlink-from.csv``.
 
-Both yield ``(message, t_s)`` pairs for :class:`companion.features.pipeline.FeatureWindow`.
+Both yield ``(message, t_s)`` pairs for :class:`companion.features.window.FeatureWindow`.
 Frames are cut by the project's one framer (:mod:`companion.mavlink.framing`, pymavlink's
 recovery rules) and decoded with the one dialect (:mod:`companion.mavlink.dialect`). Pieces that
 do not decode (garbage, bad CRC, truncated) are skipped and counted in :class:`DecodeStats`.

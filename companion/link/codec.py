@@ -85,7 +85,7 @@ DEFAULT_TELEMETRY: tuple[tuple[int, float], ...] = (
     (mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 4.0),
     (mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE, 2.0),
 )
-"""(message id, Hz) the companion asks for: the inputs of ``companion.features.pipeline``
+"""(message id, Hz) the companion asks for: the inputs of ``companion.features.window``
 (LOCAL_POSITION_NED, ATTITUDE, HIGHRES_IMU, SCALED_PRESSURE, NAV_CONTROLLER_OUTPUT, SYS_STATUS,
 BATTERY_STATUS) plus GLOBAL_POSITION_INT and VFR_HUD for navigation and speed."""
 

@@ -25,7 +25,7 @@ import numpy.typing as npt
 import torch
 from torch import nn
 
-from companion.features.pipeline import LABEL_EXACT, LABEL_LOWER
+from companion.features.labels import LABEL_EXACT, LABEL_LOWER
 
 FloatArray = npt.NDArray[np.float64]
 

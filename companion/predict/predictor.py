@@ -18,7 +18,7 @@ Interface (units: seconds)
     RMS z-score of the window's measured features against the training statistics (how far
     the telemetry is from the training data; see ``companion.mavlink.names.OOD_WARN_Z``).
 ``predictor.predict(window) -> Prediction``
-    ``window``: the latest :class:`~companion.features.pipeline.FeatureVector` objects of the
+    ``window``: the latest :class:`~companion.features.vectors.FeatureVector` objects of the
     current flight, oldest first; the prediction is for the last one ("now").
     ``Prediction.ttf_s``: predicted time to failure from the last vector's time, seconds, >= 0;
     ``Prediction.uptime_s``: predicted time the drone keeps flying after the failure, seconds,
@@ -45,17 +45,9 @@ import numpy as np
 import numpy.typing as npt
 from torch import nn
 
-from companion.features.pipeline import (
-    LABEL_EXACT,
-    LABEL_UNKNOWN,
-    N_FEATURES,
-    FeatureVector,
-    Flight,
-    Standardiser,
-    flight_labels,
-    moments,
-    stack,
-)
+from companion.features.labels import LABEL_EXACT, LABEL_UNKNOWN, flight_labels
+from companion.features.standardise import Standardiser, moments, stack
+from companion.features.vectors import N_FEATURES, FeatureVector, Flight
 from companion.predict import model as mdl
 
 FloatArray = npt.NDArray[np.float64]
@@ -121,7 +113,7 @@ class History:
         cls, flight: Flight, reveal_s: float | None = None, segment: int = 0
     ) -> History:
         """The vectors of ``flight`` up to ``reveal_s`` (all by default), labelled with what is
-        known at ``reveal_s`` (see :func:`companion.features.pipeline.flight_labels`)."""
+        known at ``reveal_s`` (see :func:`companion.features.labels.flight_labels`)."""
         lab = flight_labels(flight, reveal_s)
         keep = np.ones(flight.t_s.size, dtype=bool) if reveal_s is None else flight.t_s <= reveal_s
         return cls(
@@ -155,7 +147,7 @@ class History:
         onset_s : failure onset if one has been detected, else ``None``.
         ended : ``True`` for a finished flight (then uptime after an onset is exact).
 
-        Labels follow :func:`companion.features.pipeline.flight_labels` with ``reveal_s =
+        Labels follow :func:`companion.features.labels.flight_labels` with ``reveal_s =
         now_s``: no failure yet -> time to failure ``>= now_s - t`` (lower bound), uptime
         unknown; a detected onset -> exact time to failure, uptime a lower bound until ``ended``.
         """

@@ -14,7 +14,7 @@ Set-up (the paper's section IV.A, made concrete)
   is at a node and what it flew so far is its *new history*, labelled only with what is known
   at that moment (:func:`new_history`; a flight that has not failed yet has a time to failure
   that is a lower bound and an unknown uptime, see
-  :func:`companion.features.pipeline.flight_labels`). Two ways to cut missions out of the
+  :func:`companion.features.labels.flight_labels`). Two ways to cut missions out of the
   held-out flights (``WcflConfig.protocol``):
 
   - ``"legs"`` (the live companion's case): a mission is ``nodes`` consecutive held-out
@@ -50,7 +50,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from companion.features.pipeline import LABEL_EXACT, Flight
+from companion.features.labels import LABEL_EXACT
+from companion.features.vectors import Flight
 from companion.fl.strategy import FedAvgStrategy, FitResult
 from companion.predict.model import LR_STEP_EPOCHS
 from companion.predict.predictor import (
@@ -188,7 +189,7 @@ def mission_plan(
 
     Examples
     --------
-    >>> from companion.features.pipeline import Flight
+    >>> from companion.features.vectors import Flight
     >>> fl = [Flight(f"f{i}", "engine", np.arange(1.0, 5.0), np.zeros((4, 22)), 4.0, 3.0,
     ...              start_utc=f"2018-07-18 10:0{i}") for i in range(4)]
     >>> [[len(m) for m in b] for b in mission_plan(fl, 5, 3, "legs")]

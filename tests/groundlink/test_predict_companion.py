@@ -14,14 +14,14 @@ from groundlink.replay import ReplaySession, run_max
 
 
 def test_companion_feature_window_drives_predictions(tlog_data_0: Path) -> None:
-    pipeline = pytest.importorskip("companion.features.pipeline")
+    window = pytest.importorskip("companion.features.window")
     seen: list[int] = []
 
     def predict(window: Sequence[Any]) -> tuple[float, float]:
         seen.append(len(window))
         return 30.0, 10.0
 
-    predictor = WindowPredictor(pipeline.FeatureWindow, predict, history_n=10)
+    predictor = WindowPredictor(window.FeatureWindow, predict, history_n=10)
     session = ReplaySession(predictor=predictor)
     run_max(session, tlog_data_0.read_bytes())
     preds = session.report()["predictions"]
