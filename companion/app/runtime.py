@@ -584,7 +584,7 @@ class Companion:
             return
         self._predict(model)  # the forecast goes to the leader in the next status
         try:  # the update's prediction fields are unused (-1: none); see Status.forecast
-            self.peer.submit_update(weights, max(1, n), -1.0, -1.0, round_no=ev.round_no)
+            self.peer.submit_update(weights, max(1, n), round_no=ev.round_no)
         except RuntimeError as exc:  # the round moved on meanwhile
             log.info("drone %d: update not submitted: %s", self.drone_id, exc)
 

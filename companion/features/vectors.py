@@ -39,7 +39,8 @@ wp_dist_m             NAV_CONTROLLER_OUTPUT wp_dist (the distance      nav_info/
                       between the ideal and the current location)      wp_dist
 battery_voltage_v     SYS_STATUS voltage_battery (mV; 0/65535 =        battery voltage
                       unknown)                                         (0.0 = unknown)
-battery_current_a     SYS_STATUS current_battery (cA; -1 = unknown)    battery current
+battery_current_a     SYS_STATUS current_battery (cA; -1 = unknown,    battery current
+                      negative = charging)
 battery_remaining_pct SYS_STATUS battery_remaining (-1 = unknown)      battery percentage
 energy_consumed_j     BATTERY_STATUS energy_consumed (hJ x 100)        (none)
 ======================  ===============================================  =====================

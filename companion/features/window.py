@@ -33,6 +33,7 @@ from companion.features.vectors import (
     WINDOW_S,
     FeatureVector,
 )
+from companion.mavlink.decode import sys_status
 
 _IMU_PRIORITY = {
     "HIGHRES_IMU": 0,
@@ -217,12 +218,13 @@ class FeatureWindow:
             ]
         if mtype == "SYS_STATUS":
             out: list[tuple[str, float]] = []
-            if 0 < m.voltage_battery < 65535:
-                out.append(("battery_voltage_v", m.voltage_battery / 1000.0))
-            if m.current_battery >= 0:
-                out.append(("battery_current_a", m.current_battery / 100.0))
-            if 0 <= m.battery_remaining <= 100:
-                out.append(("battery_remaining_pct", float(m.battery_remaining)))
+            bat = sys_status(m).battery  # the one unknown-value rule (negative current: charging)
+            if bat.voltage_v is not None:
+                out.append(("battery_voltage_v", bat.voltage_v))
+            if bat.current_a is not None:
+                out.append(("battery_current_a", bat.current_a))
+            if bat.remaining_pct is not None and bat.remaining_pct <= 100.0:
+                out.append(("battery_remaining_pct", bat.remaining_pct))
             return out
         if mtype == "BATTERY_STATUS":
             out = []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from companion.fl.messages import Prediction, Weights
+from companion.fl.messages import Weights
 
 
 class RoundError(RuntimeError):
@@ -32,7 +32,6 @@ class RoundResult:
     participants: tuple[int, ...]
     stragglers: tuple[int, ...]
     n_samples: int
-    predictions: tuple[Prediction, ...]
     started_s: float
     finished_s: float
     resends: int

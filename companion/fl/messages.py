@@ -10,8 +10,8 @@ HEARTBEAT  leader followed (u16, 0 = none), model round held, round worked on, r
            submitted, highest round seen (u32 each)
 MODEL      model round of the weights (u32), then the weights (:func:`wire.encode_weights`);
            RESULT carries the same layout with the aggregated round
-UPDATE     sample count (u32), predicted time to failure and uptime after failure (f64 s each,
-           -1 = no prediction), then the trained weights
+UPDATE     sample count (u32), then the trained weights (the drone's failure forecast travels
+           in its status message, not here)
 APP        tag (u16), then the application's bytes (e.g. the plan, the status)
 POLL       empty: "send your update of this round again"
 =========  =====================================================================================
@@ -42,7 +42,7 @@ Weights = list[npt.NDArray[np.float32]]
 
 _HB = struct.Struct(">HIIII")
 _MODEL = struct.Struct(">I")
-_UPDATE = struct.Struct(">Idd")
+_UPDATE = struct.Struct(">I")
 _APP = struct.Struct(">H")
 
 
@@ -72,16 +72,6 @@ class Heartbeat:
         return cls(*_HB.unpack(payload))
 
 
-@dataclass(frozen=True, slots=True)
-class Prediction:
-    """A participant's predictions sent with its update (seconds; -1 = no prediction)."""
-
-    node_id: int
-    ttf_s: float
-    uptime_s: float
-    n_samples: int
-
-
 def pack_model(model_round: int, weights: Weights) -> bytes:
     """A MODEL / RESULT payload."""
     return _MODEL.pack(model_round) + encode_weights(weights)
@@ -98,15 +88,15 @@ def model_weights(payload: bytes) -> Weights:
     return decode_weights(payload[_MODEL.size :])
 
 
-def pack_update(n_samples: int, ttf_s: float, uptime_s: float, weights: Weights) -> bytes:
+def pack_update(n_samples: int, weights: Weights) -> bytes:
     """An UPDATE payload."""
-    return _UPDATE.pack(int(n_samples), float(ttf_s), float(uptime_s)) + encode_weights(weights)
+    return _UPDATE.pack(int(n_samples)) + encode_weights(weights)
 
 
-def unpack_update(payload: bytes) -> tuple[int, float, float, Weights]:
-    """``(n_samples, ttf_s, uptime_s, weights)`` of an UPDATE payload."""
-    n, ttf_s, uptime_s = _UPDATE.unpack_from(payload, 0)
-    return int(n), float(ttf_s), float(uptime_s), decode_weights(payload[_UPDATE.size :])
+def unpack_update(payload: bytes) -> tuple[int, Weights]:
+    """``(n_samples, weights)`` of an UPDATE payload."""
+    (n,) = _UPDATE.unpack_from(payload, 0)
+    return int(n), decode_weights(payload[_UPDATE.size :])
 
 
 def pack_app(tag: int, payload: bytes) -> bytes:

@@ -13,7 +13,7 @@ initial_weights=[...])``
 * Leader only: ``node.start_round(now_s) -> int`` (raises :class:`NotLeaderError` /
   :class:`RoundInProgressError`).
 * Everyone (the leader trains too): on :class:`TrainRequested`, train on the global model and
-  call ``node.submit_update(weights, n_samples, ttf_s, uptime_s, now_s)``.
+  call ``node.submit_update(weights, n_samples, now_s)``.
 * ``node.broadcast_app(payload, now_s, tag=0)``: an authenticated application message (e.g.
   the composed plan) to every peer, delivered there as :class:`AppMessage`.
 
@@ -72,7 +72,6 @@ from companion.fl.events import (
 from companion.fl.membership import Membership
 from companion.fl.messages import (
     Heartbeat,
-    Prediction,
     Weights,
     model_round_of,
     model_weights,
@@ -92,7 +91,6 @@ __all__ = [
     "LeaderChanged",
     "NoTrainingRequestError",
     "NotLeaderError",
-    "Prediction",
     "RoundCompleted",
     "RoundConfig",
     "RoundError",
@@ -230,8 +228,6 @@ class RoundStats:
 class _Update:
     weights: Weights
     n_samples: int
-    ttf_s: float
-    uptime_s: float
 
 
 @dataclass(slots=True)
@@ -509,17 +505,12 @@ class RoundNode:
         self._result_payload = pack_model(a.round_no, weights)
         self._result_resends = {}
         self.transfer.send_many(self._others, MsgType.RESULT, a.round_no, self._result_payload)
-        preds = tuple(
-            Prediction(i, a.updates[i].ttf_s, a.updates[i].uptime_s, a.updates[i].n_samples)
-            for i in used
-        )
         result = RoundResult(
             round_no=a.round_no,
             weights=self._copy(weights),
             participants=tuple(used),
             stragglers=tuple(sorted(a.expected - set(used))),
             n_samples=sum(a.updates[i].n_samples for i in used),
-            predictions=preds,
             started_s=a.started_s,
             finished_s=now_s,
             resends=a.total_resends,
@@ -537,8 +528,6 @@ class RoundNode:
         self,
         weights: Sequence[npt.ArrayLike],
         n_samples: int,
-        ttf_s: float,
-        uptime_s: float,
         now_s: float,
         *,
         round_no: int | None = None,
@@ -570,10 +559,10 @@ class RoundNode:
         r = self._train_round
         self._train_pending = False
         if self.is_leader and self._active is not None and self._active.round_no == r:
-            self._active.updates[self.node_id] = _Update(arrays, int(n_samples), ttf_s, uptime_s)
+            self._active.updates[self.node_id] = _Update(arrays, int(n_samples))
             self._maybe_complete(now_s)
             return True
-        payload = pack_update(int(n_samples), float(ttf_s), float(uptime_s), arrays)
+        payload = pack_update(int(n_samples), arrays)
         self._submitted = {r: payload}
         if self.leader is not None and not self.is_leader:
             self.transfer.send(self.leader, MsgType.UPDATE, r, payload)
@@ -698,13 +687,13 @@ class RoundNode:
             return
         if msg.sender in a.updates:
             return
-        n, ttf_s, uptime_s, weights = unpack_update(msg.payload)
+        n, weights = unpack_update(msg.payload)
         shapes = [w.shape for w in self.global_weights]
         finite = all(bool(np.all(np.isfinite(w))) for w in weights)
         if [w.shape for w in weights] != shapes or n <= 0 or not finite:
             self._stats.bad_payloads += 1
             return
-        a.updates[msg.sender] = _Update(weights, n, ttf_s, uptime_s)
+        a.updates[msg.sender] = _Update(weights, n)
         a.expected.add(msg.sender)
         self.strategy.admit(str(msg.sender))
         self._maybe_complete(now_s)

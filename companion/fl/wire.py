@@ -3,7 +3,7 @@
 Datagram layout (big-endian), at most ``MAX_DATAGRAM`` = 1,200 bytes::
 
     magic      2  b"FS"
-    version    1  WIRE_VERSION (1)
+    version    1  WIRE_VERSION (2; 2 dropped the forecast from UPDATE)
     msg_type   1  MsgType
     swarm_id   4  the swarm this datagram belongs to
     sender     2  sender node id (1..65535)
@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 MAGIC = b"FS"
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 HEADER = struct.Struct(">2sBBIHIHHQH")
 MAC_LEN = 32
 MAX_DATAGRAM = 1200
@@ -86,7 +86,7 @@ class MsgType(enum.IntEnum):
 
     HEARTBEAT = 1
     MODEL = 2  # leader -> follower: global model, please train
-    UPDATE = 3  # follower -> leader: trained weights + predictions
+    UPDATE = 3  # follower -> leader: trained weights and their sample count
     APP = 4  # application payload (e.g. the plan)
     RESULT = 5  # leader -> all: the aggregated global model
     POLL = 6  # leader -> follower: you have the model, your update did not arrive

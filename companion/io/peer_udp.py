@@ -8,7 +8,7 @@ on_event=handler)``
 * ``await peer.start()`` / ``await peer.close()`` (or ``async with peer:``);
   ``peer.local_address`` after ``start`` (bind port 0 for an OS-chosen port).
 * ``on_event(event)`` for every :data:`~companion.fl.round.RoundEvent` (on the loop).
-* ``peer.start_round()``, ``peer.submit_update(weights, n_samples, ttf_s, uptime_s)``,
+* ``peer.start_round()``, ``peer.submit_update(weights, n_samples)``,
   ``peer.broadcast_app(payload, tag)``: the node's API with ``now`` = ``loop.time()``, followed
   by a transmit and timer re-arm.
 * ``peer.set_peer_address(node_id, (host, port))`` to fill in addresses learned later.
@@ -177,15 +177,11 @@ class PeerLink(LoopEdge[asyncio.DatagramTransport]):
         self,
         weights: Sequence[npt.ArrayLike],
         n_samples: int,
-        ttf_s: float,
-        uptime_s: float,
         *,
         round_no: int | None = None,
     ) -> bool:
         """Answer the pending training request (see :meth:`RoundNode.submit_update`)."""
-        ok = self.node.submit_update(
-            weights, n_samples, ttf_s, uptime_s, self._now(), round_no=round_no
-        )
+        ok = self.node.submit_update(weights, n_samples, self._now(), round_no=round_no)
         self._pump()
         return ok
 

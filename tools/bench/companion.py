@@ -194,7 +194,7 @@ async def round_bench(
                 mine = [w + rng.normal(0, 0.01, w.shape).astype(np.float32) for w in ev.weights]
                 ns = 100 + me
                 sent[(ev.round_no, me)] = (mine, ns)
-                links[me].submit_update(mine, ns, 10.0 * me, 5.0, round_no=ev.round_no)
+                links[me].submit_update(mine, ns, round_no=ev.round_no)
             elif isinstance(ev, RoundCompleted):
                 results.append(ev.result)
             elif isinstance(ev, RoundFailed):

@@ -152,7 +152,7 @@ class Net:
                 w = local_update(nid, r, base)
                 n = n_samples_of(nid)
                 node = self.nodes[nid]
-                if node.submit_update(w, n, 100.0 + nid, 50.0 + nid, self.now_s, round_no=r):
+                if node.submit_update(w, n, self.now_s, round_no=r):
                     self.submitted[(nid, r)] = (w, n)
                 self._handle(nid, self.nodes[nid].handle_timer(self.now_s))
             for nid, node in self.nodes.items():

@@ -73,8 +73,6 @@ def test_election_then_clean_round_everyone_gets_the_aggregate() -> None:
     assert done.result.round_no == r
     assert done.result.participants == (1, 2, 3, 4, 5) and done.result.stragglers == ()
     _assert_correct(net, done)
-    preds = {p.node_id: (p.ttf_s, p.uptime_s) for p in done.result.predictions}
-    assert preds[3] == (103.0, 53.0)
     net.run(net.now_s + 1.0)
     for node in net.nodes.values():
         assert node.model_round == r
@@ -211,7 +209,7 @@ def test_usage_errors_and_app_broadcast() -> None:
     with pytest.raises(NotLeaderError):
         net.nodes[2].start_round(net.now_s)
     with pytest.raises(NoTrainingRequestError):
-        net.nodes[2].submit_update(initial_weights(), 1, 0.0, 0.0, net.now_s)
+        net.nodes[2].submit_update(initial_weights(), 1, net.now_s)
     net.no_train.add(1)
     net.start_round(1)
     with pytest.raises(RoundInProgressError):
@@ -246,8 +244,8 @@ def test_submit_for_a_superseded_round_is_ignored() -> None:
     net.start_round(1)
     net.run(net.now_s + 0.5)
     node2 = net.nodes[2]
-    assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=0) is False
-    assert node2.submit_update(initial_weights(), 5, 1.0, 1.0, net.now_s, round_no=1) is True
+    assert node2.submit_update(initial_weights(), 5, net.now_s, round_no=0) is False
+    assert node2.submit_update(initial_weights(), 5, net.now_s, round_no=1) is True
 
 
 @settings(max_examples=12, deadline=None)

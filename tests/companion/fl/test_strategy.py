@@ -70,6 +70,6 @@ def test_live_round_node_aggregates_through_its_strategy() -> None:
     node = RoundNode(cfg, [np.zeros(2, np.float32)])
     node.handle_timer(0.0)
     r = node.start_round(0.0)
-    node.submit_update([np.ones(2, np.float32)], 3, -1.0, -1.0, 0.1)
+    node.submit_update([np.ones(2, np.float32)], 3, 0.1)
     assert node.strategy.round_id == r and node.strategy.history[-1].used == ("1",)
     assert np.allclose(node.global_weights[0], 1.0)

@@ -193,7 +193,7 @@ async def test_three_peers_run_a_round_over_loopback_udp(loss: float) -> None:
                 rng = np.random.default_rng(node_id)
                 w = [(b + rng.normal(size=b.shape)).astype(np.float32) for b in ev.weights]
                 submitted[node_id] = (w, 10 * node_id)
-                loop.call_soon(links[node_id].submit_update, w, 10 * node_id, 60.0, 30.0)
+                loop.call_soon(links[node_id].submit_update, w, 10 * node_id)
             elif isinstance(ev, RoundCompleted):
                 results.append(ev)
 
