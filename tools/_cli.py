@@ -91,6 +91,14 @@ def run_guarded(fn: Callable[[], int], prog: str) -> int:
         return 2
 
 
+def run_subcommand(parser: argparse.ArgumentParser, argv: Sequence[str] | None, prog: str) -> int:
+    """Parse ``argv`` with ``parser`` (whose sub-commands set ``func``), set up logging and run
+    the chosen sub-command under :func:`run_guarded`."""
+    args = parser.parse_args(argv)
+    setup_logging(args)
+    return run_guarded(lambda: int(args.func(args)), f"{prog} {args.command}")
+
+
 def dispatch(
     prog: str, description: str, subcommands: dict[str, str], argv: Sequence[str] | None = None
 ) -> int:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.cli_common import add_common_options, output, setup_logging
+from companion.cli_common import add_common_options, output
 from companion.core.energy import (
     energy_per_metre_j_m,
     get_profile,
@@ -24,7 +24,7 @@ from companion.core.energy import (
     m_s_to_kmh,
     min_energy_speed_m_s,
 )
-from tools._cli import ToolError, float_list, run_guarded, tool_parser
+from tools._cli import ToolError, float_list, run_subcommand, tool_parser
 
 log = logging.getLogger("tools.energy")
 
@@ -113,9 +113,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser(prog).parse_args(argv)
-    setup_logging(args)
-    return run_guarded(lambda: int(args.func(args)), f"{prog} {args.command}")
+    return run_subcommand(build_parser(prog), argv, prog)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from typing import Any
 
 import networkx as nx
 
-from companion.cli_common import add_common_options, setup_logging
+from companion.cli_common import add_common_options
 from companion.core.energy import LANDING_RESERVE_PCT, get_profile
 from companion.core.model import DeliveryWindow, Request
 from companion.core.requests import (
@@ -49,7 +49,7 @@ from companion.core.skyway_quality import (
 )
 from companion.core.street_graph import is_osm_file, load_csv_street_graph, load_osm
 from companion.paths import data_dir
-from tools._cli import ToolError, float_list, run_guarded, tool_parser
+from tools._cli import ToolError, float_list, run_subcommand, tool_parser
 
 log = logging.getLogger("tools.skyway")
 
@@ -385,9 +385,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Entry point."""
-    args = build_parser(prog).parse_args(argv)
-    setup_logging(args)
-    return run_guarded(lambda: int(args.func(args)), f"{prog} {args.command}")
+    return run_subcommand(build_parser(prog), argv, prog)
 
 
 if __name__ == "__main__":

@@ -12,11 +12,8 @@ files and records why in its :class:`LoadReport`.
 
 ALFA *processed* CSVs carry velocity, angular velocity, linear acceleration and the three nav
 errors only: magnetic field, pressure, temperature, wp_dist, battery and energy are *missing*
-there (``NaN``), never zero. How missing values reach a model is decided in one place,
-:class:`Standardiser`: ``transform`` returns z-scores with missing values imputed at the training
-mean (z = 0) **and** a presence mask (1 = measured), so the model always sees which values were
-imputed; a feature never observed in the training data is switched off entirely (z = 0 and
-mask = 0 at inference too), because a model cannot have learnt anything about it.
+there (``NaN``), never zero; :mod:`companion.features.standardise` decides, in one place, how
+missing values reach a model.
 """
 
 from __future__ import annotations
