@@ -104,18 +104,18 @@ def seed_history(config: Path, run_dir: Path, flights: int, say: Any) -> dict[st
     import shutil
 
     from companion.config import load_config
-    from tools import history
+    from sitl_mock import offline, seed
 
     cfg = load_config(config)
     key = hashlib.sha256()
     key.update(repr([(d.drone_id, d.payload_kg) for d in cfg.drones]).encode())
-    key.update(repr((cfg.profile, cfg.telemetry_hz, flights, history.DEFAULT_SEED)).encode())
-    for mod in ("sitl_mock/signature.py", "tools/history.py"):
+    key.update(repr((cfg.profile, cfg.telemetry_hz, flights, offline.DEFAULT_SEED)).encode())
+    for mod in ("sitl_mock/signature.py", "sitl_mock/offline.py", "companion/app/pilot.py"):
         key.update((REPO / mod).read_bytes())
     cache = runs_dir() / "earlier-flights" / key.hexdigest()[:16]
     t0 = time.monotonic()
-    res = history.seed_folder(config, cache, flights=flights, jobs=2)
-    flown = sum(r[1] for r in res)
+    res = seed.seed_folder(config, cache, flights=flights, jobs=2)
+    flown = sum(r.flown for r in res)
     dst = run_dir / "history"
     dst.mkdir(parents=True, exist_ok=True)
     for d in cfg.drones:

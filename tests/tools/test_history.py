@@ -16,7 +16,9 @@ from companion.core.energy import PAPER_PROFILE
 from companion.features.vectors import FEATURES, FeatureVector
 from companion.predict.predictor import DEFAULT_MODEL_PATH, History, Predictor, concat
 from companion.store.history import FlightHistory
-from tools.history import fly, main, plan_flights, seed_folder
+from sitl_mock.offline import fly, plan_flights
+from sitl_mock.seed import seed_folder
+from tools.history import main
 
 CONFIG = """
 [swarm]
@@ -58,10 +60,10 @@ def test_seeding_is_deterministic_idempotent_and_non_iid(tmp_path: Path) -> None
     cfg = _cfg(tmp_path)
     a, b = tmp_path / "a", tmp_path / "b"
     first = seed_folder(cfg, a, flights=2, duration_s=90.0, jobs=1)
-    assert [(d, n, skip) for d, n, skip, _ in first] == [(1, 2, 0), (2, 2, 0)]
+    assert [(r.drone_id, r.flown, r.skipped) for r in first] == [(1, 2, 0), (2, 2, 0)]
     before = _rows(a / "drone1.sqlite")
     again = seed_folder(cfg, a, flights=2, duration_s=90.0, jobs=1)
-    assert [(n, skip) for _, n, skip, _ in again] == [(0, 2), (0, 2)]  # nothing flown again
+    assert [(r.flown, r.skipped) for r in again] == [(0, 2), (0, 2)]  # nothing flown again
     assert _rows(a / "drone1.sqlite") == before  # no duplicates, nothing changed
     seed_folder(cfg, b, flights=2, duration_s=90.0, jobs=2)
     assert _rows(b / "drone1.sqlite") == before  # same seed: the same vectors, bit for bit

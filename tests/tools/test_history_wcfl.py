@@ -18,7 +18,8 @@ from companion.predict.wcfl import (
     reveal_times,
     simulate_wcfl,
 )
-from tools.history import main, mock_fleet
+from sitl_mock.mock_fleet import mock_fleet
+from tools.history import main
 
 CFG = WcflConfig(drones=2, nodes=3, pretrain_rounds=2, node_rounds=1, local_epochs=10)
 

@@ -8,7 +8,7 @@ the replay's domain check flags, which adds the not-flying test):
   the other three folds only (distances need no trained weights), 10-vector windows (the replay's);
 * the real tlogs (``small.tlog``: a disarmed ArduSub; ``tlog_data_0.tlog``) through the replay's
   ``--predict`` path with the shipped ALFA model;
-* mock-domain flights (``tools.history``'s offline ``sitl_mock`` flights of the demo fleet's
+* mock-domain flights (:mod:`sitl_mock.offline`'s ``sitl_mock`` flights of the demo fleet's
   seed, never trained on) with the mock model on the companion's 5-vector cruise windows, and with
   the shipped ALFA model.
 """
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         _row(f"{name}, shipped model (replay --predict)", zs, warn, share)
 
     if args.drones and args.flights:
-        from tools.history import fly, plan_flights
+        from sitl_mock.offline import fly, plan_flights
 
         mock = Predictor.load(
             Path(__file__).resolve().parents[2] / "companion" / "data" / "predictor_mock.npz"
