@@ -171,7 +171,7 @@ class EnergyWatch:
 
 def telemetry_requests(rate_hz: float) -> tuple[tuple[int, float], ...]:
     """(message id, rate in Hz) the companion asks its vehicle for with SET_MESSAGE_INTERVAL
-    (also used by ``python -m tools.history`` to fly earlier flights the same way)."""
+    (also used by :mod:`sitl_mock.offline` to fly earlier flights the same way)."""
     rate = rate_hz
     return (
         (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, rate),
