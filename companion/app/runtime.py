@@ -1,23 +1,21 @@
-"""The per-drone companion (asyncio edge): wiring, lifecycle, signals.
+"""The per-drone companion's asyncio edge: sockets, clocks, threads and the report file.
 
-One :class:`Companion` per drone. It connects
+One :class:`Companion` per drone wires the edges to its sans-IO
+:class:`~companion.app.core.CompanionCore`, which takes every decision:
 
-* the vehicle link (:class:`companion.io.mavlink_udp.MavlinkLink`, component 191) ->
-  :class:`~companion.app.vehicle.VehicleView`, the feature window
-  (:class:`companion.features.window.FeatureWindow`) -> the durable history
-  (:class:`companion.store.history.FlightHistory`) and the predictor;
+* the vehicle link (:class:`companion.io.mavlink_udp.MavlinkLink`, component 191): its events
+  go to :meth:`CompanionCore.on_link`; the core sends commands through it;
 * the federated peers (:class:`companion.io.peer_udp.PeerLink` over
-  :class:`companion.fl.round.RoundNode`): rounds at the source and at every node while the
-  swarm charges, leader election, and the plan/status messages of
-  :mod:`companion.app.protocol`;
-* the leader's :class:`~companion.app.mission.MissionLeader` (severity + composer) and every
-  companion's :class:`~companion.app.pilot.Pilot` (DO_REPOSITION / DO_CHANGE_SPEED / TAKEOFF /
-  LAND to its own vehicle);
-* status to the ground station from component 191: NAMED_VALUE_FLOAT ``TTF``, ``UPTIME``,
-  ``DLS``, ``SLS``, ``SPEED_CMD`` and STATUSTEXT for decisions.
+  :class:`companion.fl.round.RoundNode`): events go to :meth:`CompanionCore.on_round`; a
+  training request runs in a worker thread and its model goes back to the core;
+* the ground station (UDP): the frames the core leaves in ``gcs_out``;
+* the durable history (:class:`companion.store.history.FlightHistory`), opened here and
+  written by the core;
+* a 10 Hz tick with the one monotonic clock (``loop.time()``).
 
-All decisions are taken on a 10 Hz wall-clock tick; the mission's clock is the vehicle's
-(``time_boot_ms``), so a sped-up mock vehicle speeds the whole mission up.
+Clocks read here, and only here: ``loop.time()`` (the core's clock), the Unix time a flight
+begins (the history) and the round counter's start (replay protection across restarts), and
+``perf_counter`` around telemetry for the feature-latency figure.
 """
 
 from __future__ import annotations
@@ -26,148 +24,29 @@ import asyncio
 import contextlib
 import json
 import logging
-import math
-import resource
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from companion.app.learning import (
-    HEALTHY_TTF_S,
-    FlightLabel,
-    cruise_window,
-    forecast_latest,
-    labelled,
-    predict_latest,
-)
-from companion.app.mission import MissionLeader
-from companion.app.pilot import Pilot, Stage
-from companion.app.protocol import (
-    TAG_PLAN,
-    TAG_STATUS,
-    Plan,
-    ProtocolError,
-    Status,
-    decode_plan,
-    decode_status,
-    encode_plan,
-    encode_status,
-    request_to_dict,
-)
-from companion.app.vehicle import EnergyWatch, VehicleView, telemetry_requests
+from companion.app.core import CompanionCore, old_history, round_config
+from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
-from companion.core.compose import Composer, make_composer
-from companion.core.compose.wording import mission_clock, short_decision
-from companion.core.energy import PROFILES, DroneProfile
-from companion.core.forecast import FailureForecast
-from companion.core.severity import (
-    consumption_pct_per_s,
-    drone_severity,
-    sls,
-    uptime_after_onset_s,
-)
-from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
-from companion.features.labels import LABEL_LOWER
-from companion.features.standardise import stack
-from companion.features.vectors import FEATURES, FeatureVector
-from companion.features.window import FeatureWindow
-from companion.fl.round import (
-    AppMessage,
-    GlobalModelUpdated,
-    LeaderChanged,
-    RoundCompleted,
-    RoundConfig,
-    RoundEvent,
-    RoundFailed,
-    RoundNode,
-    TrainRequested,
-)
+from companion.fl.round import RoundEvent, RoundNode, TrainRequested
 from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import PeerLink
-from companion.link.codec import EndpointConfig, MessageReceived
-from companion.link.commands import CommandFailed
-from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
-from companion.mavlink import names as gcs_names
+from companion.link.codec import EndpointConfig, LinkEvent
 from companion.mavlink.connection import parse_endpoint
-from companion.mavlink.dialect import mavlink2
-from companion.mavlink.names import Event
-from companion.predict.predictor import History, Predictor, load_default_predictor
-from companion.store.history import EnergySample, FlightHistory
+from companion.store.history import FlightHistory
+
+__all__ = ["Companion", "old_history"]
 
 log = logging.getLogger("companion")
 
 TICK_S = 0.1
-STATUS_EVERY_S = 0.4
-PLAN_EVERY_S = 0.4
-GCS_EVERY_S = 1.0
-ROUND_WAIT_S = 10.0
-PEER_STALE_S = 4.0
-LINGER_S = 2.5
-TRAIN_EPOCHS = 10
-NEW_HISTORY_WEIGHT = 2.0
-MAX_OLD_ROWS = 5000
-
-
-@dataclass
-class RoundRecord:
-    """One federated round as the leader saw it."""
-
-    round_no: int
-    node: int
-    ok: bool
-    participants: tuple[int, ...]
-    stragglers: tuple[int, ...]
-    duration_s: float
-    reason: str = ""
-
-
-@dataclass
-class Counters:
-    """What one companion counted (in its report)."""
-
-    telemetry: int = 0
-    features: int = 0
-    energy_samples: int = 0
-    commands_sent: int = 0
-    commands_failed: int = 0
-    link_lost: int = 0
-    link_recovered: int = 0
-    bad_peer_messages: int = 0
-    leader_changes: int = 0
-    feature_latency_s: list[float] = field(default_factory=list)
-
-
-def _mav_gcs(drone_id: int) -> Any:
-    return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
-
-
-def old_history(store: FlightHistory, profile: DroneProfile, payload_kg: float) -> History:
-    """Earlier flights' cruise vectors from the store, labelled (:func:`learning.labelled`):
-    time to the flight's recorded soft failure (exact) and the uptime of a full battery with its
-    multiplier, else a lower bound (the flight ended without one)."""
-    table = store.old_history(FEATURES)
-    if len(table) == 0:
-        return History.empty()
-    known: dict[str, FlightLabel] = {}
-    for lab in store.labels("old", kind="soft_failure"):
-        if lab.flight_id not in known:
-            known[lab.flight_id] = FlightLabel(math.inf, lab.t_s, lab.value)
-    rows = np.asarray(table.flight_id)
-    flights = {}
-    for f in set(table.flight_id):
-        end = float(table.t_s[rows == f].max())
-        k = known.get(f)
-        flights[f] = (
-            FlightLabel(end, None, None) if k is None else FlightLabel(end, k.onset_s, k.multiplier)
-        )
-    h = labelled(table.x, table.t_s, table.flight_id, flights, profile, payload_kg)
-    keep = slice(max(0, h.n - MAX_OLD_ROWS), h.n)  # bound the training time
-    return History(h.x[keep], h.t_s[keep], h.segment[keep], h.y[keep], h.kind[keep])
 
 
 class _GcsProto(asyncio.DatagramProtocol):
@@ -176,7 +55,7 @@ class _GcsProto(asyncio.DatagramProtocol):
 
 
 class Companion:
-    """One drone's companion.
+    """One drone's companion: the core and its asyncio edges.
 
     Parameters
     ----------
@@ -205,81 +84,18 @@ class Companion:
     ) -> None:
         self.cfg = cfg
         self.drone_id = drone_id
-        self.me = cfg.drone(drone_id)
-        self.index = cfg.index_of(drone_id)
-        self.say = say or (lambda s: log.info("%s", s))
+        self.core = CompanionCore(cfg, drone_id, composer=composer, say=say)
+        self.say = self.core.say
         self.run_dir = run_dir
-        self.profile = PROFILES[cfg.profile]
-        self.net: SkywayNetwork = network_or_default(
-            None if cfg.network == "default" else Path(cfg.network)
-        )
-        self.composer_name = composer or cfg.composer
-        self.composer: Composer = make_composer(self.composer_name, self.net, self.profile)
-        truth: list[tuple[float, float] | None] = []
-        if cfg.predictor == "oracle":
-            from sitl_mock.scenario import load_scenario
-
-            assert cfg.scenario is not None
-            sc = load_scenario(cfg.scenario)
-            for d in cfg.drone_ids:
-                sf = sc.drone(d).soft_failure
-                truth.append(None if sf is None else (sf.at_s, sf.multiplier))
-        self.mission = MissionLeader(
-            self.net,
-            self.profile,
-            self.composer,
-            cfg.request,
-            cfg.drone_ids,
-            oracle=cfg.predictor == "oracle",
-            truth_vehicle=truth,
-            horizon_s=cfg.predict_horizon_s,
-        )
-        path = None if cfg.predictor in ("model", "oracle") else cfg.predictor
-        self.predictor: Predictor = load_default_predictor(path)
-        self.view = VehicleView()
-        self.pilot = Pilot(self.net, cfg.cruise_alt_m)
-        self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
-        self.window: FeatureWindow | None = None
-        self.vectors: list[FeatureVector] = []
-        self.last_prediction: tuple[float, float, float] | None = None
-        """The model's raw output: (time to failure, full-battery uptime, vehicle s made at)."""
-        self.forecast: FailureForecast | None = None
-        """This drone's forecast from ``last_prediction``, sent in every status."""
-        self.last_ood_z: float | None = None
-        """RMS z-score of the last prediction's window against the model's training data."""
-        self.plan: Plan = self.mission.initial_plan(0)
-        self.statuses: dict[int, Status] = {}
-        self.status_wall: dict[int, float] = {}
-        self.prediction_log: list[dict[str, Any]] = []
-        """Per composed leg (as the leader): the drones' forecasts it had (for the report)."""
-        self.legs_done = 0
-        self.leg_times: list[dict[str, Any]] = []
-        self.rounds: list[RoundRecord] = []
-        self.decisions_said: set[int] = set()
-        self.counters = Counters()
         self.vehicle_override = vehicle_override
         self.peer_bind_override = peer_bind_override
         self.link: MavlinkLink | None = None
         self.peer: PeerLink | None = None
         self.history: FlightHistory | None = None
-        self._round_for: int | None = None
-        self._round_started_wall: float | None = None
-        self._round_done_for: int | None = None
-        self._gcs: asyncio.DatagramTransport | None = None
-        self._gcs_mav = _mav_gcs(drone_id)
-        self._stop = asyncio.Event()
-        self._done_wall: float | None = None
-        self._last_status = self._last_plan = self._last_gcs = -1e9
-        self._link_lost_at: float | None = None
-        self.flight_id = f"req{cfg.request.request_id}-d{drone_id}"
         self.exit_code = 1
+        self._gcs: asyncio.DatagramTransport | None = None
+        self._stop = asyncio.Event()
         self._tasks: set[asyncio.Task[None]] = set()
-        self._compose_error = ""
-        self._charged_for: int | None = None
-        self._gcs_predicted = False  # the ground station was told of a predicted failure
-        self._gcs_hard = False  # ... of a hard failure
-        self._hopped_for: int | None = None
-        self.old: History = History.empty()
 
     # ================================================================== lifecycle
     def stop(self) -> None:
@@ -288,49 +104,42 @@ class Companion:
 
     async def start(self) -> None:
         """Open the history, the vehicle link, the peer socket and the GCS socket."""
-        cfg = self.cfg
+        cfg, core = self.cfg, self.core
         torch.set_num_threads(1)
         self.history = FlightHistory.open(
             cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id
         )
-        resumed = not self.history.begin_flight(self.flight_id, time.time())
-        self.old = old_history(self.history, self.profile, self.me.payload_kg)
-        if self.old.n:
-            self.say(f"drone {self.drone_id}: {self.old.n} feature vectors of old history")
+        resumed = not self.history.begin_flight(core.flight_id, time.time())
+        core.history = self.history
+        core.old = old_history(self.history, core.profile, core.me.payload_kg)
+        if core.old.n:
+            self.say(f"drone {self.drone_id}: {core.old.n} feature vectors of old history")
         if resumed:
-            self.say(f"drone {self.drone_id}: resuming flight {self.flight_id} from history")
-        telemetry = telemetry_requests(cfg.telemetry_hz)
+            self.say(f"drone {self.drone_id}: resuming flight {core.flight_id} from history")
         ecfg = EndpointConfig(
-            vehicle_sysid=self.drone_id, sign_key_hex=cfg.sign_key_hex, telemetry=telemetry
+            vehicle_sysid=self.drone_id,
+            sign_key_hex=cfg.sign_key_hex,
+            telemetry=telemetry_requests(cfg.telemetry_hz),
         )
-        self.link = MavlinkLink(ecfg, self.vehicle_override or self.me.vehicle, self._on_link)
+        self.link = MavlinkLink(ecfg, self.vehicle_override or core.me.vehicle, self._on_link)
         await self.link.start()
-        rcfg = RoundConfig(
-            node_id=self.drone_id,
-            peers=cfg.drone_ids,
-            swarm_id=cfg.swarm_id,
-            key=cfg.key,
-            counter_start=time.time_ns() // 1000,
-            round_deadline_s=8.0,
-            resend_interval_s=0.5,
-            leader_timeout_s=2.5,
-            peer_timeout_s=2.5,
-            join_wait_s=1.5,
-        )
-        node = RoundNode(rcfg, [w.astype(np.float32) for w in self.predictor.get_weights()])
+        core.link = self.link
+        rcfg = round_config(cfg, self.drone_id, time.time_ns() // 1000)
+        node = RoundNode(rcfg, [w.astype(np.float32) for w in core.predictor.get_weights()])
         peers = {d.drone_id: d.peer for d in cfg.drones if d.drone_id != self.drone_id}
-        bind = self.peer_bind_override or self.me.peer
+        bind = self.peer_bind_override or core.me.peer
         self.peer = PeerLink(node, bind, peers, self._on_round)
         await self.peer.start()
-        await asyncio.get_running_loop().run_in_executor(None, self._warm_up)
+        core.peer = self.peer
+        loop = asyncio.get_running_loop()
+        await loop.run_in_executor(None, core.warm_up)
         if cfg.gcs is not None:
             ep = parse_endpoint(cfg.gcs)
-            loop = asyncio.get_running_loop()
             tr, _ = await loop.create_datagram_endpoint(_GcsProto, remote_addr=(ep.host, ep.port))
             self._gcs = tr
         self.say(
             f"drone {self.drone_id}: companion up (vehicle {self.link.where}, peers on "
-            f"{self.peer.local_address}, composer {self.composer_name}, predictor "
+            f"{self.peer.local_address}, composer {core.composer_name}, predictor "
             f"{cfg.predictor})"
         )
 
@@ -347,6 +156,7 @@ class Companion:
             with contextlib.suppress(Exception):
                 self.history.close()
             self.history = None
+            self.core.history = None
 
     async def run(self, timeout_s: float | None = None) -> int:
         """Run until the mission is done (and this drone landed) or ``timeout_s`` / stop
@@ -357,8 +167,9 @@ class Companion:
         deadline = None if timeout_s is None else loop.time() + timeout_s
         try:
             while not self._stop.is_set():
-                self._tick(loop.time())
-                if self._done_wall is not None and loop.time() - self._done_wall > LINGER_S:
+                self.core.tick(loop.time())
+                self._flush_gcs()
+                if self.core.finished(loop.time()):
                     self.exit_code = 0
                     break
                 if deadline is not None and loop.time() > deadline:
@@ -367,690 +178,56 @@ class Companion:
                     break
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(self._stop.wait(), TICK_S)
-            if self._stop.is_set() and self._done_wall is None:
+            if self._stop.is_set() and self.core.done_mono is None:
                 self.exit_code = 130
         finally:
             self.write_report()
             await self.close()
         return self.exit_code
 
-    # ================================================================== vehicle link
-    def _on_link(self, ev: Any) -> None:
-        if isinstance(ev, MessageReceived):
-            self.counters.telemetry += 1
-            used = self.view.on_message(ev.message, ev.compid)
-            if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
-                self._features(ev.message)
-            if used is None:
-                return
-            if used == "SYS_STATUS":
-                self._energy_sample()
-        elif isinstance(ev, LinkLost):
-            self.counters.link_lost += 1
-            self._link_lost_at = self.view.vehicle_s
-            self.say(
-                f"drone {self.drone_id}: vehicle link lost at {self._clock(self.view.vehicle_s)}"
-            )
-        elif isinstance(ev, LinkRecovered):
-            self.counters.link_recovered += 1
-            gap = ev.gap
-            self.say(f"drone {self.drone_id}: vehicle link back after {gap.duration_s:.1f} s")
-            if self.history is not None:
-                with contextlib.suppress(ValueError):
-                    self.history.add_link_gap(gap.start_s, gap.end_s)
-            self.pilot.command_failed()  # re-send the current command
-        elif isinstance(ev, LinkEstablished):
-            self.say(f"drone {self.drone_id}: vehicle link up")
-        elif isinstance(ev, CommandFailed):
-            self.counters.commands_failed += 1
-            log.info("drone %d: %s", self.drone_id, ev.message)
-            self.pilot.command_failed()
-
-    def _features(self, msg: Any) -> None:
-        if self.window is None or self.view.vehicle_s is None:
-            return
+    # ================================================================== edges -> core
+    def _on_link(self, ev: LinkEvent) -> None:
+        before = self.core.counters.features
         t0 = time.perf_counter()
-        out = self.window.add(msg, self.view.vehicle_s)
-        if not out:
-            return
-        self.counters.feature_latency_s.append(time.perf_counter() - t0)
-        for v in out:
-            self.counters.features += 1
-            self.vectors.append(v)
-            if self.history is not None:
-                self.history.add_features(v.t_s, v.values, names=FEATURES)
-        self._predict(self.predictor)
+        self.core.on_link(ev)
+        if self.core.counters.features != before:
+            self.core.counters.feature_latency_s.append(time.perf_counter() - t0)
+        self._flush_gcs()
 
-    def _predict(self, model: Predictor) -> tuple[float, float, float] | None:
-        """``model``'s prediction from the latest cruise vectors: (time to failure from the
-        newest one, uptime, that vector's vehicle time); kept as ``last_prediction`` and, as
-        this drone's :class:`FailureForecast`, as ``forecast``."""
-        origin = self.window.origin_s if self.window is not None else None
-        try:
-            p = predict_latest(model, self.vectors)
-        except ValueError:
-            return None
-        if p is None or origin is None:
-            return None
-        self.last_prediction = (p.ttf_s, p.uptime_s, origin + p.t_s)
-        self.forecast = forecast_latest(p, self.drone_id, origin, self.profile, self.me.payload_kg)
-        with contextlib.suppress(ValueError):  # distance from the training data, same window
-            self.last_ood_z = model.feature_distance_z(cruise_window(self.vectors))
-        return self.last_prediction
-
-    def _energy_sample(self) -> None:
-        v = self.view
-        if v.vehicle_s is None or v.power_w is None:
-            return
-        self.counters.energy_samples += 1
-        if self.history is not None and self.window is not None:
-            self.history.add_energy(
-                EnergySample(
-                    v.vehicle_s,
-                    v.battery_pct if v.battery_pct is not None else float("nan"),
-                    power_w=v.power_w,
-                    speed_m_s=v.groundspeed_m_s,
-                    payload_kg=self.me.payload_kg,
-                )
-            )
-        if self.pilot.stage is Stage.CRUISE and abs(v.climb_m_s) < 0.3:
-            c = self.watch.sample(
-                v.vehicle_s, v.power_w, v.groundspeed_m_s, self.pilot.commanded_m_s
-            )
-            if c is not None:
-                since = self._clock_short(c.onset_vehicle_s)
-                text = (
-                    f"D{self.drone_id} soft failure confirmed: energy x{c.multiplier:.2f} {since}"
-                )
-                self.say(
-                    f"drone {self.drone_id}: soft failure confirmed from energy: it consumes "
-                    f"x{c.multiplier:.2f} what the energy model predicts, since "
-                    f"{self._clock(c.onset_vehicle_s)}"
-                )
-                self._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
-                self._gcs_event(Event.SOFT_FAILURE_CONFIRMED)
-                if self.history is not None:
-                    origin = self.window.origin_s if self.window is not None else None
-                    at = c.onset_vehicle_s - (origin or 0.0)
-                    self.history.set_label(at, "soft_failure", c.multiplier)
-
-    # ================================================================== peers
     def _on_round(self, ev: RoundEvent) -> None:
-        if isinstance(ev, AppMessage):
-            self._on_app(ev)
-        elif isinstance(ev, TrainRequested):
-            task = asyncio.get_running_loop().create_task(self._train_and_submit(ev))
+        loop = asyncio.get_running_loop()
+        self.core.on_round(ev, loop.time())
+        while self.core.train_requests:
+            req = self.core.train_requests.pop(0)
+            task = loop.create_task(self._train_and_submit(req))
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
-        elif isinstance(ev, GlobalModelUpdated):
-            with contextlib.suppress(ValueError):
-                self.predictor.set_weights([w.astype(np.float64) for w in ev.weights])
-        elif isinstance(ev, RoundCompleted):
-            r = ev.result  # its predictions are not read: forecasts travel in the statuses
-            now_v = self.view.vehicle_s or 0.0
-            self.rounds.append(
-                RoundRecord(
-                    r.round_no,
-                    self._node_now(),
-                    True,
-                    r.participants,
-                    r.stragglers,
-                    r.duration_s,
-                )
-            )
-            self._round_done_for = self._round_for
-            self.say(
-                f"drone {self.drone_id}: federated round {r.round_no} at node "
-                f"{self._node_now()} ({self._clock(now_v)}): {len(r.participants)} updates, "
-                f"{len(r.stragglers)} stragglers, {r.duration_s:.2f} s wall"
-            )
-        elif isinstance(ev, RoundFailed):
-            self.rounds.append(
-                RoundRecord(
-                    ev.round_no,
-                    self._node_now(),
-                    False,
-                    ev.arrived,
-                    ev.stragglers,
-                    0.0,
-                    ev.reason,
-                )
-            )
-            self._round_done_for = self._round_for
-            self.say(f"drone {self.drone_id}: federated round {ev.round_no} failed: {ev.reason}")
-        elif isinstance(ev, LeaderChanged):
-            self.counters.leader_changes += 1
-            who = "me" if ev.is_self else f"drone {ev.new_leader}"
-            self.say(f"drone {self.drone_id}: leader is {who} ({ev.reason})")
-            self._round_for = None
-
-    def _clock(self, vehicle_s: float | None) -> str:
-        """A vehicle time on the mission clock (``T+472 s``), labelled; before the mission
-        clock starts (no leg composed yet), on the vehicle clock (``vehicle clock 8.4 s``)."""
-        if vehicle_s is None:
-            return "T+? s"
-        t0 = self.plan.t0_vehicle_s
-        if t0 is None:
-            return f"vehicle clock {vehicle_s:.1f} s"
-        return mission_clock(vehicle_s - t0)
-
-    def _clock_short(self, vehicle_s: float) -> str:
-        """:meth:`_clock` in a STATUSTEXT's few characters: ``T+472s`` or ``boot+8s``."""
-        t0 = self.plan.t0_vehicle_s
-        return f"boot+{vehicle_s:.0f}s" if t0 is None else f"T+{vehicle_s - t0:.0f}s"
-
-    def _node_now(self) -> int:
-        """The node the swarm is at (or flying to)."""
-        cur = self.plan.current
-        return self.plan.state_node if cur is None else cur.path[-1]
-
-    def _warm_up(self) -> None:
-        """One tiny training step so the first federated round is not slowed by torch's
-        first-call set-up."""
-        model = self.predictor.clone()
-        n = 4
-        h = History(
-            np.zeros((n, len(FEATURES))),
-            np.arange(n, dtype=np.float64),
-            np.zeros(n, dtype=np.int64),
-            np.zeros((n, 2)),
-            np.full((n, 2), LABEL_LOWER, dtype=np.int64),
-        )
-        with contextlib.suppress(ValueError):
-            model.train(History.empty(), h, 1.0, epochs=1)
+        self._flush_gcs()
 
     async def _train_and_submit(self, ev: TrainRequested) -> None:
-        """Train on the global model and this flight's history (in a worker thread, so the
-        links keep running), then answer the round."""
-        n = len(self.vectors)
-        h = self._labelled_history() if n >= 2 else None
-
-        def train() -> Predictor:
-            model = self.predictor.clone()
-            with contextlib.suppress(ValueError):
-                model.set_weights([w.astype(np.float64) for w in ev.weights])
-            if self.old.n or (h is not None and h.n):  # at the source: old history only
-                with contextlib.suppress(ValueError):
-                    model.train(self.old, h, NEW_HISTORY_WEIGHT, epochs=TRAIN_EPOCHS)
-            return model
-
+        """Train in a worker thread (the links keep running), then answer the round."""
         try:
-            model = await asyncio.get_running_loop().run_in_executor(None, train)
+            model = await asyncio.get_running_loop().run_in_executor(None, self.core.train(ev))
         except Exception:
             log.exception("drone %d: local training failed", self.drone_id)
             return
-        weights = [w.astype(np.float32) for w in model.get_weights()]
-        if self.peer is None:
-            return
-        self._predict(model)  # the forecast goes to the leader in the next status
-        try:  # the update's prediction fields are unused (-1: none); see Status.forecast
-            self.peer.submit_update(weights, max(1, n), round_no=ev.round_no)
-        except RuntimeError as exc:  # the round moved on meanwhile
-            log.info("drone %d: update not submitted: %s", self.drone_id, exc)
+        self.core.submit(ev, model)
 
-    def _labelled_history(self) -> History:
-        """This flight's cruise vectors labelled with what is known now (:func:`labelled`): the
-        time to the confirmed failure (exact) and the uptime of a full battery with its measured
-        multiplier, else a lower bound (the drone has not failed so far)."""
-        t, x = stack(self.vectors)
-        c = self.watch.confirmed
-        lab = FlightLabel(float(t[-1]))
-        if c is not None and self.window is not None and self.window.origin_s is not None:
-            lab = FlightLabel(float(t[-1]), c.onset_vehicle_s - self.window.origin_s, c.multiplier)
-        ids = ("new",) * t.size
-        return labelled(x, t, ids, {"new": lab}, self.profile, self.me.payload_kg)
-
-    def _on_app(self, ev: AppMessage) -> None:
-        try:
-            if ev.tag == TAG_STATUS:
-                s = decode_status(ev.payload)
-                if s.drone_id != ev.sender:
-                    raise ProtocolError("status for another drone")
-                self.statuses[s.drone_id] = s
-                self.status_wall[s.drone_id] = time.monotonic()
-            elif ev.tag == TAG_PLAN:
-                self._adopt_plan(decode_plan(ev.payload))
-            else:
-                raise ProtocolError(f"unknown tag {ev.tag}")
-        except ProtocolError as exc:
-            self.counters.bad_peer_messages += 1
-            log.info("drone %d: dropped peer message: %s", self.drone_id, exc)
-
-    def _adopt_plan(self, p: Plan) -> None:
-        mine = self.plan
-        newer = len(p.legs) > len(mine.legs) or (
-            len(p.legs) == len(mine.legs) and p.done and not mine.done
-        )
-        if newer or (len(p.legs) == len(mine.legs) and p.state_node != mine.state_node):
-            self.plan = p
-
-    # ================================================================== the tick
-    def _tick(self, wall: float) -> None:
-        v = self.view
-        self._self_status()
-        node = self.peer.node if self.peer is not None else None
-        if node is not None and node.is_leader and v.vehicle_s is not None:
-            self._lead(wall)
-        self._clear_pad()
-        self._fly(wall)
-        if wall - self._last_status >= STATUS_EVERY_S:
-            self._last_status = wall
-            self._broadcast(TAG_STATUS, encode_status(self.statuses[self.drone_id]))
-        if node is not None and node.is_leader and wall - self._last_plan >= PLAN_EVERY_S:
-            self._last_plan = wall
-            if self.plan.legs or self.plan.done:
-                self._broadcast(TAG_PLAN, encode_plan(self.plan))
-        if wall - self._last_gcs >= GCS_EVERY_S:
-            self._last_gcs = wall
-            self._gcs_status()
-        if self.plan.done and self._done_wall is None and not self.pilot.busy:
-            self._done_wall = wall
-            self.say(
-                f"drone {self.drone_id}: mission complete ({self._clock(self.view.vehicle_s)})"
-            )
-
-    def _self_status(self) -> None:
-        v = self.view
-        ready = False
-        if v.has_position and v.on_ground and not self.pilot.busy:
-            at_dest = self.plan.current is not None and (
-                self.plan.current.path[-1] == self.cfg.request.destination_node
-            )
-            full = v.battery_pct is not None and v.battery_pct >= 99.0 and not v.charging
-            if full:
-                self._charged_for = self.legs_done  # latched: a pad hop does not undo it
-            ready = at_dest or self._charged_for == self.legs_done
-        c = self.watch.confirmed
-        self.statuses[self.drone_id] = Status(
-            self.drone_id,
-            self.legs_done,
-            self.pilot.stage.value,
-            v.battery_pct if v.battery_pct is not None else -1.0,
-            ready,
-            v.vehicle_s if v.vehicle_s is not None else -1.0,
-            None if c is None else (c.onset_vehicle_s, c.multiplier),
-            self.forecast,
-            v.emergency,
-            self.link is not None and self.link.endpoint.health.up,
-            self.pilot.landed_vehicle_s,
-            v.charging,
-        )
-        self.status_wall[self.drone_id] = time.monotonic()
-
-    def _clear_pad(self) -> None:
-        """Charged and another drone at this node waits for a pad: hop off ours (once)."""
-        k = self.legs_done
-        if (
-            self._charged_for != k
-            or self._hopped_for == k
-            or self.pilot.busy
-            or self.pilot.leg is None
-            or not self.view.on_ground
-            or self.plan.done
-        ):
-            return
-        live = set(self._live())
-        waiting = [
-            s.drone_id
-            for s in self.statuses.values()
-            if s.drone_id != self.drone_id
-            and s.drone_id in live
-            and s.legs_done == k
-            and s.phase in ("landed", "idle")
-            and not s.ready
-            and not s.charging
-            and 0.0 <= s.battery_pct < 99.0
-        ]
-        if waiting:
-            self._hopped_for = k
-            self.pilot.start_hop()
-            self.say(
-                f"drone {self.drone_id}: charged at {self._clock(self.view.vehicle_s)}; clearing"
-                f" the pad for drone {waiting[0]}"
-            )
-
-    def _live(self) -> list[int]:
-        now = time.monotonic()
-        return [d for d in self.cfg.drone_ids if now - self.status_wall.get(d, -1e9) < PEER_STALE_S]
-
-    def _lead(self, wall: float) -> None:
-        plan = self.plan
-        if plan.done:
-            return
-        k = len(plan.legs)
-        live = self._live()
-        everyone_seen = all(d in self.statuses for d in self.cfg.drone_ids)
-        if not everyone_seen or not live:
-            return
-        landed = all(self.statuses[d].legs_done >= k for d in live)
-        if not landed:
-            return
-        # federated round at this node while the swarm charges (not at the destination)
-        at_dest = plan.current is not None and (
-            plan.current.path[-1] == self.cfg.request.destination_node
-        )
-        if self._round_done_for != k and not at_dest:
-            assert self.peer is not None
-            if self._round_for != k:
-                try:
-                    self.peer.start_round()
-                    self._round_for = k
-                    self._round_started_wall = wall
-                except RuntimeError as exc:
-                    log.info("drone %d: round not started: %s", self.drone_id, exc)
-                    return
-            started = self._round_started_wall or wall
-            if wall - started < ROUND_WAIT_S:
-                return
-            self._round_done_for = k  # give up waiting; keep the last global model
-        if not all(self.statuses[d].ready for d in live):
-            return
-        v_now = self.view.vehicle_s
-        assert v_now is not None
-        try:
-            nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
-        except ValueError as exc:
-            if str(exc) != self._compose_error:
-                self._compose_error = str(exc)
-                self.say(f"drone {self.drone_id}: composition failed: {exc}")
-                self._statustext(f"D{self.drone_id} no plan: {exc}"[:50])
-                self._gcs_event(Event.NO_PLAN)
-            return
-        self._compose_error = ""
-        if len(nxt.legs) > len(plan.legs):
-            self.prediction_log.append(
-                {
-                    "leg": len(plan.legs),
-                    "node": nxt.legs[-1].path[0],
-                    "vehicle_s": v_now,
-                    "model": self._forecasts_seen(),
-                }
-            )
-        first = plan.t0_vehicle_s is None and nxt.t0_vehicle_s is not None
-        self.plan = nxt
-        self._last_plan = -1e9
-        if first and nxt.t0_vehicle_s is not None:
-            w = self.cfg.request.window
-            self.say(
-                f"drone {self.drone_id} (leader): mission clock starts: T+0 s = vehicle clock "
-                f"{nxt.t0_vehicle_s:.1f} s (time since boot); the delivery window is "
-                f"T+{w.start_s:.0f}-{w.end_s:.0f} s"
-            )
-        if nxt.done:
-            downs = [s.landed_at_s for s in self.statuses.values() if s.landed_at_s is not None]
-            at = self._clock_short(max(downs) if downs else v_now)
-            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node} {at}")
-            self._gcs_event(Event.DELIVERY_COMPLETE)
-            last = f" (the last drone down at {self._clock(max(downs))})" if downs else ""
-            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination{last}")
-            return
-        leg = nxt.legs[-1]
-        route = "-".join(map(str, leg.path))
-        self.say(
-            f"drone {self.drone_id} (leader): leg {leg.index + 1} {route}, composed at "
-            f"{self._clock(v_now)}: {leg.reason}"
-        )
-        for note in leg.corrections:
-            self.say(f"drone {self.drone_id} (leader): correction: {note}")
-        self._statustext(short_decision(self.drone_id, leg.index + 1, leg.path, leg.reason))
-
-    def _fly(self, wall: float) -> None:
-        v = self.view
-        if v.vehicle_s is None or not v.has_position:
-            return
-        leg = self.plan.current
-        if leg is not None and self.legs_done < leg.index:
-            # restarted mid-mission: the earlier legs were flown before the restart
-            self.say(f"drone {self.drone_id}: resuming at leg {leg.index + 1} of the plan")
-            self.legs_done = leg.index
-        if (
-            leg is not None
-            and leg.index == self.legs_done
-            and not self.pilot.busy
-            and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
-        ):
-            if self.window is None:
-                # origin: mission time 0 (in the plan), so a restarted companion keeps the
-                # same time base in the history
-                t0 = self.plan.t0_vehicle_s
-                self.window = FeatureWindow(origin_s=t0 if t0 is not None else v.vehicle_s)
-            self.pilot.start_leg(leg, v.vehicle_s, v)
-            self.leg_times.append({"leg": leg.index, "start_vehicle_s": v.vehicle_s})
-            self._gcs_event(Event.LEG_STARTED)
-            if self.history is not None:
-                self.history.begin_segment(
-                    leg.index, str(leg.path[0]), str(leg.path[-1]), v.vehicle_s
-                )
-            self.say(
-                f"drone {self.drone_id}: flying leg {leg.index + 1} "
-                f"{'-'.join(map(str, leg.path))} from {self._clock(v.vehicle_s)}"
-            )
-        if (
-            self.pilot.leg is not None
-            and self.pilot.stage is Stage.LANDED
-            and self.legs_done == self.pilot.leg.index
-        ):
-            self.legs_done = self.pilot.leg.index + 1
-            lv = self.pilot.landed_vehicle_s
-            if self.leg_times:
-                self.leg_times[-1]["landed_vehicle_s"] = lv
-                self.leg_times[-1]["battery_pct"] = v.battery_pct
-            if self.history is not None and lv is not None:
-                self.history.end_segment(self.pilot.leg.index, lv)
-            self._gcs_event(Event.LEG_DONE)
-            self.say(
-                f"drone {self.drone_id}: landed at node {self.pilot.leg.path[-1]} at "
-                f"{self._clock(lv if lv is not None else v.vehicle_s)} "
-                f"(battery {v.battery_pct:.0f} %)"
-            )
-        assert self.link is not None
-        for spec in self.pilot.step(v, v.vehicle_s, wall):
-            self.counters.commands_sent += 1
-            self.link.send_command(spec, supersede=True)
-
-    # ================================================================== outputs
-    def _broadcast(self, tag: int, payload: bytes) -> None:
-        if self.peer is not None:
-            self.peer.broadcast_app(payload, tag)
-
-    def _send_gcs(self, msg: Any) -> None:
+    def _flush_gcs(self) -> None:
+        out, self.core.gcs_out = self.core.gcs_out, []
         if self._gcs is None:
             return
-        with contextlib.suppress(OSError):
-            self._gcs.sendto(msg.pack(self._gcs_mav))
+        for data in out:
+            with contextlib.suppress(OSError):
+                self._gcs.sendto(data)
 
-    def _statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_INFO) -> None:
-        raw = text.encode()[:50]
-        if self.link is not None:
-            self.link.send_statustext(text[:50], severity)
-        self._send_gcs(mavlink2.MAVLink_statustext_message(severity, raw))
-
-    def _forecasts_seen(self) -> dict[str, list[float]]:
-        """Per drone the forecast its status carries, ``[ttf_s, multiplier, made_at_vehicle_s]``
-        (for the report; a forecast beyond the horizon, "no failure predicted", has the time to
-        failure :data:`HEALTHY_TTF_S`)."""
-        out: dict[str, list[float]] = {}
-        for d, st in sorted(self.statuses.items()):
-            f = st.forecast
-            if f is None:
-                continue
-            ttf = f.ttf_s if f.gated(self.cfg.predict_horizon_s) is not None else HEALTHY_TTF_S
-            out[str(d)] = [ttf, f.multiplier, f.made_at_vehicle_s]
-        return out
-
-    def severities(self) -> tuple[float, float]:
-        """This drone's DLS and the swarm's SLS on the current leg at base speed, from the
-        battery and forecasts the leg was composed with (0 if none)."""
-        leg = self.plan.current
-        if leg is None or not leg.forecasts or self.plan.done:
-            return 0.0, 0.0
-        dist = sum(d * v for d, v in leg.phases)
-        vb = self.profile.base_speed_m_s
-        sev = []
-        mine = 0.0
-        for i, d in enumerate(self.cfg.drone_ids):
-            f = leg.forecasts[i] if i < len(leg.forecasts) else None
-            if f is None:
-                continue
-            payload = self.cfg.request.packages_kg[i]
-            battery = self.plan.state_battery_pct[i]
-            s = drone_severity(d, self.profile, payload, vb, dist, battery, f[0], f[1])
-            if s.failure_in_segment:
-                sev.append(s)
-                if d == self.drone_id:
-                    mine = s.dls
-        return mine, sls(sev)
-
-    def acted_forecast(self) -> tuple[FailureForecast, float] | None:
-        """This drone's forecast as the swarm acts upon it now, aged to now, with the uptime
-        after its onset shown to the ground station: confirmed from energy (failing now, at the
-        commanded speed on the battery left), else the forecast the current leg was composed
-        with (aged from the leg's take-off; uptime from the battery it was composed with)."""
-        now = self.view.vehicle_s or 0.0
-        c = self.watch.confirmed
-        if c is not None:
-            v = self.pilot.commanded_m_s or self.profile.base_speed_m_s
-            rate = consumption_pct_per_s(self.profile, v, self.me.payload_kg) * c.multiplier
-            left = self.view.battery_pct if self.view.battery_pct is not None else 100.0
-            return FailureForecast(self.drone_id, 0.0, c.multiplier, now), max(0.0, left) / rate
-        leg = self.plan.current
-        if leg is not None and self.index < len(leg.forecasts):
-            p = leg.forecasts[self.index]
-            start = self.pilot.leg_start_vehicle_s
-            if p is not None and start is not None:
-                battery = self.plan.state_battery_pct[self.index]
-                up = uptime_after_onset_s(self.profile, self.me.payload_kg, battery, p[0], p[1])
-                return FailureForecast(self.drone_id, p[0], p[1], start).aged(now), up
-        return None
-
-    def _gcs_event(self, event: Event) -> None:
-        """Tell the ground station ``event`` (NAMED_VALUE_INT ``EVENT``; programs read this,
-        people read the STATUSTEXT sent beside it)."""
-        boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
-        self._send_gcs(
-            mavlink2.MAVLink_named_value_int_message(
-                boot, gcs_names.KEY_EVENT.encode(), int(event.value)
-            )
-        )
-
-    def _mission_progress(self) -> dict[str, float]:
-        """Leg k of n, the next node and the distance to it, and the mission clock with the
-        planned arrival and the delivery window (all seconds since mission time 0)."""
-        out: dict[str, float] = {}
-        req = self.cfg.request
-        out[gcs_names.KEY_WINDOW_START_S] = req.window.start_s
-        out[gcs_names.KEY_WINDOW_END_S] = req.window.end_s
-        plan = self.plan
-        v = self.view
-        if plan.t0_vehicle_s is not None and v.vehicle_s is not None:
-            out[gcs_names.KEY_MISSION_S] = v.vehicle_s - plan.t0_vehicle_s
-        leg = plan.current
-        out[gcs_names.KEY_LEGS] = float(len(plan.legs))
-        if leg is None:
-            out[gcs_names.KEY_LEG] = 0.0
-            return out
-        out[gcs_names.KEY_LEG] = float(leg.index + 1)
-        pl = self.pilot
-        flying = pl.leg is not None and pl.leg.index == leg.index and pl.busy
-        j = min(pl.waypoint, len(leg.path) - 1) if flying and pl.stage is Stage.CRUISE else -1
-        nxt = leg.path[j]
-        out[gcs_names.KEY_NEXT_NODE] = float(nxt)
-        if v.lat_deg is not None and v.lon_deg is not None:
-            n = self.net.node(nxt)
-            out[gcs_names.KEY_NODE_DIST] = haversine_m(v.lat_deg, v.lon_deg, n.lat_deg, n.lon_deg)
-        out[gcs_names.KEY_LEG_ETA_S] = leg.expected_arrival_s
-        if leg.path[-1] == req.destination_node:
-            out[gcs_names.KEY_ETA_S] = leg.expected_arrival_s
-        return out
-
-    def _gcs_events_from_state(self, acted: tuple[FailureForecast, float] | None) -> None:
-        """Prediction and hard-failure events, sent when the state changes."""
-        predicted = acted is not None and self.watch.confirmed is None
-        if predicted and not self._gcs_predicted:
-            self._gcs_event(Event.SOFT_FAILURE_PREDICTED)
-        elif self._gcs_predicted and not predicted and self.watch.confirmed is None:
-            self._gcs_event(Event.PREDICTION_WITHDRAWN)
-        self._gcs_predicted = predicted
-        hard = bool(self.view.emergency)
-        if hard and not self._gcs_hard:
-            self._gcs_event(Event.HARD_FAILURE)
-        self._gcs_hard = hard
-
-    def _gcs_status(self) -> None:
-        boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
-        values: dict[str, float] = {}
-        acted = self.acted_forecast()
-        if acted is not None:  # what the swarm acts upon (a confirmed or accepted forecast)
-            values["TTF"], values["UPTIME"] = acted[0].ttf_s, acted[1]
-        if self.last_prediction is not None:  # the federated model's raw output
-            values["MTTF"] = self.last_prediction[0]
-            values["MUPTIME"] = self.last_prediction[1]
-        dls_v, sls_v = self.severities()
-        values["DLS"] = dls_v
-        values["SLS"] = sls_v
-        values["SPEED_CMD"] = self.pilot.commanded_m_s or 0.0
-        if self.last_ood_z is not None:  # inf (nothing the model knows measured) -> 999
-            values[gcs_names.KEY_OOD] = min(self.last_ood_z, 999.0)
-        values.update(self._mission_progress())
-        self._gcs_events_from_state(acted)
-        self._send_gcs(
-            mavlink2.MAVLink_heartbeat_message(
-                mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3
-            )
-        )
-        for name, value in values.items():
-            if not math.isfinite(value):
-                continue
-            if self.link is not None:
-                self.link.send_named_value_float(name, value)
-            self._send_gcs(
-                mavlink2.MAVLink_named_value_float_message(boot, name.encode(), float(value))
-            )
-
+    # ================================================================== report
     def report(self) -> dict[str, Any]:
         """This companion's part of the delivery report."""
-        ru = resource.getrusage(resource.RUSAGE_SELF)
-        lat = sorted(self.counters.feature_latency_s)
-        c = self.watch.confirmed
-        node = self.peer.node if self.peer is not None else None
-        link_stats: dict[str, Any] = {}
+        rep = self.core.report()
         if self.link is not None:
-            link_stats = {
-                "frames_in": self.link.endpoint.stats.frames_in,
-                "bad_frames": self.link.endpoint.stats.bad_frames,
-                "reconnects": self.link.reconnects,
-            }
-        wire: dict[str, Any] = {}
-        if node is not None:
-            ws = node.wire.stats
-            wire = {"datagrams_in": ws.datagrams_in, "rejected": ws.rejected, "forged": ws.forged}
-        return {
-            "drone_id": self.drone_id,
-            "composer": self.composer_name,
-            "predictor": self.cfg.predictor,
-            "request": request_to_dict(self.cfg.request),
-            "plan": json.loads(encode_plan(self.plan)),
-            "is_leader": bool(node is not None and node.is_leader),
-            "legs": self.leg_times,
-            "legs_done": self.legs_done,
-            "confirmed_failure": None if c is None else asdict(c),
-            "last_prediction": self.last_prediction,
-            "model_predictions_used": self.prediction_log,
-            "rounds": [asdict(r) for r in self.rounds],
-            "counters": {
-                k: v for k, v in asdict(self.counters).items() if k != "feature_latency_s"
-            },
-            "feature_latency_ms": {
-                "n": len(lat),
-                "p50": 1e3 * lat[len(lat) // 2] if lat else None,
-                "p99": 1e3 * lat[min(len(lat) - 1, int(len(lat) * 0.99))] if lat else None,
-            },
-            "cpu_s": ru.ru_utime + ru.ru_stime,
-            "max_rss_mb": ru.ru_maxrss / 1024.0,
-            "link": link_stats,
-            "wire": wire,
-            "energy_ratio_last": self.watch.last_ratio,
-        }
+            rep["link"]["reconnects"] = self.link.reconnects
+        return rep
 
     def write_report(self) -> None:
         """Write ``companion<ID>.json`` into the run folder (if any)."""

@@ -62,7 +62,7 @@ async def test_live_and_offline_compose_the_same_legs(tmp_path: Path) -> None:
     assert abs(plan["state_time_s"] - (offline.delivery_s or 0.0)) < 1e-6
     # every drone really flew the route and landed at the destination
     for c in run.companions.values():
-        assert c.legs_done == len(plan["legs"])
+        assert c.core.legs_done == len(plan["legs"])
     # the truth the mock recorded matches the scenario
     d2 = next(d for d in run.truth["drones"] if d["sysid"] == 2)
     assert d2["soft_failures"][0]["multiplier"] == 1.6

@@ -8,18 +8,18 @@ from typing import Any
 
 import pytest
 
-from companion.app.runtime import Companion
+from companion.app.core import CompanionCore
 from companion.config import loads_config
 from companion.mavlink.names import KEY_OOD
 from tests.companion._app_harness import swarm_toml
 
 
-def _companion(tmp_path: Path) -> Companion:
+def _companion(tmp_path: Path) -> CompanionCore:
     text = swarm_toml(
         2, (0.5, 0.5), 3, (0.0, 2000.0), predictor="model", history_dir=tmp_path / "h"
     )
     cfg = loads_config(text, base_dir=tmp_path)
-    return Companion(cfg, 1, run_dir=tmp_path / "r", say=lambda s: None)
+    return CompanionCore(cfg, 1, say=lambda s: None)
 
 
 @pytest.mark.parametrize(("z", "sent"), [(None, None), (1.25, 1.25), (math.inf, 999.0)])

@@ -65,11 +65,13 @@ async def test_leader_killed_mid_flight_is_replaced_and_delivery_completes(
     ) -> None:
         leader = comps[1]
         # wait until leg 1 is being flown by everyone, then kill the leader's companion
-        await _wait_for(lambda: all(c.pilot.stage is Stage.CRUISE for c in comps.values()), 40.0)
+        await _wait_for(
+            lambda: all(c.core.pilot.stage is Stage.CRUISE for c in comps.values()), 40.0
+        )
         assert leader.peer is not None and leader.peer.node.is_leader
         tasks[1].cancel()  # killed: its sockets go silent
         await asyncio.gather(tasks[1], return_exceptions=True)
-        events["killed_at_leg"] = len(leader.plan.legs)
+        events["killed_at_leg"] = len(leader.core.plan.legs)
         await _wait_for(lambda: comps[2].peer is not None and comps[2].peer.node.is_leader, 10.0)
         events["new_leader"] = 2
         # a supervisor restarts it; it resumes the flight from the peers' plan
@@ -86,13 +88,13 @@ async def test_leader_killed_mid_flight_is_replaced_and_delivery_completes(
     assert plan["done"], run.lines[-30:]
     assert len(plan["legs"]) >= 2
     assert plan["leader"] == 2  # leg 2 and the end were decided by the replacement
-    assert all(c.legs_done == len(plan["legs"]) for c in run.companions.values())
+    assert all(c.core.legs_done == len(plan["legs"]) for c in run.companions.values())
     assert all(code == 0 for code in run.codes.values()), run.codes
     assert any("resuming at leg" in ln or "resuming flight" in ln for ln in run.lines)
     assert all(d["hard_failure_s"] is None for d in run.truth["drones"])
     # the default predictor (model + confirmation from energy): the offline simulator fed the
     # failure as measured in flight makes the same decisions, across the change of leader
-    c = run.companions[3].watch.confirmed
+    c = run.companions[3].core.watch.confirmed
     assert c is not None and abs(c.multiplier - 1.6) < 0.05
     t0 = plan["t0_vehicle_s"]
     known = (None, None, Degradation(c.onset_vehicle_s - t0, c.multiplier))
@@ -143,9 +145,9 @@ async def test_signed_vehicle_link_loss_mid_segment_reconnects_and_flight_contin
         h: Harness, comps: dict[int, Companion], tasks: dict[int, asyncio.Task[int]]
     ) -> None:
         c = comps[1]
-        await _wait_for(lambda: c.counters.link_lost > 0, 40.0)
-        seen["stage_at_loss"] = c.pilot.stage
-        seen["alt_at_loss"] = c.view.rel_alt_m
+        await _wait_for(lambda: c.core.counters.link_lost > 0, 40.0)
+        seen["stage_at_loss"] = c.core.pilot.stage
+        seen["alt_at_loss"] = c.core.view.rel_alt_m
 
     run = await run_live(tmp_path, cfg, scenario, speedup=speedup, timeout_s=60.0, during=during)
     c1 = run.companions[1]
@@ -153,9 +155,10 @@ async def test_signed_vehicle_link_loss_mid_segment_reconnects_and_flight_contin
     assert c1.link is not None and c1.link.endpoint.config.sign_key_hex == key
     st = c1.link.endpoint.stats
     assert st.frames_in > 100 and st.bad_signature == 0 and st.unsigned_rejected == 0
-    assert c1.counters.link_lost >= 1 and c1.counters.link_recovered == c1.counters.link_lost
+    lost = c1.core.counters.link_lost
+    assert lost >= 1 and c1.core.counters.link_recovered == lost
     plan = run.plan()
-    assert plan["done"] and c1.legs_done == 1
+    assert plan["done"] and c1.core.legs_done == 1
     assert all(code == 0 for code in run.codes.values()), run.codes
     # the gap is in the durable history (4-6 s of wall time, the link loss)
     from companion.store.history import FlightHistory
@@ -179,9 +182,9 @@ async def test_one_pad_stop_charges_first_come_first_served_and_completes(
     plan = run.plan()
     assert plan["done"], run.lines[-30:]
     assert [leg["path"][-1] for leg in plan["legs"]] == [97, 122]
-    assert all(c.legs_done == 2 for c in run.companions.values())
+    assert all(c.core.legs_done == 2 for c in run.companions.values())
     assert all(code == 0 for code in run.codes.values()), run.codes
-    assert sum(c.pilot.hops for c in run.companions.values()) >= 2  # two pads handed over
+    assert sum(c.core.pilot.hops for c in run.companions.values()) >= 2  # two pads handed over
     for d in run.truth["drones"]:
         at_97 = [e for e in d["charging"] if e["node"] == 97]
         assert any(e["event"] == "full" for e in at_97), d["charging"]

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pytest
 
+from companion.app.core import CompanionCore
 from companion.app.protocol import Plan, PlannedLeg
-from companion.app.runtime import Companion
 from companion.config import loads_config
 from companion.core.forecast import FailureForecast
 from companion.core.skyway import haversine_m
@@ -19,14 +18,13 @@ from tests.companion._app_harness import swarm_toml
 
 
 class _Capture:
-    def __init__(self) -> None:
-        self.sent: list[bytes] = []
+    def __init__(self, core: CompanionCore) -> None:
+        self.core = core
+        core.gcs_enabled = True
 
-    def sendto(self, data: bytes, addr: Any = None) -> None:
-        self.sent.append(bytes(data))
-
-    def close(self) -> None:
-        pass
+    @property
+    def sent(self) -> list[bytes]:
+        return self.core.gcs_out
 
     def take(self) -> tuple[dict[str, float], list[int]]:
         """(NAMED_VALUE_FLOAT values, EVENT codes) sent since the last take."""
@@ -44,12 +42,11 @@ class _Capture:
         return values, events
 
 
-def _companion(tmp_path: Path) -> tuple[Companion, _Capture]:
+def _companion(tmp_path: Path) -> tuple[CompanionCore, _Capture]:
     toml = swarm_toml(3, (0.3, 0.4, 0.5), 63, (200.0, 400.0), history_dir=tmp_path,
                       predictor="model")  # fmt: skip
-    c = Companion(loads_config(toml), 1, say=lambda s: None)
-    cap = _Capture()
-    c._gcs = cap  # type: ignore[assignment]
+    c = CompanionCore(loads_config(toml), 1, say=lambda s: None)
+    cap = _Capture(c)
     return c, cap
 
 
