@@ -1,0 +1,1 @@
+"""In-memory simulation of a whole swarm (companions, vehicles, network)."""
