@@ -29,7 +29,6 @@ import contextlib
 import json
 import logging
 import math
-import resource
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -958,7 +957,6 @@ class CompanionCore:
 
     def report(self) -> dict[str, Any]:
         """This companion's part of the delivery report."""
-        ru = resource.getrusage(resource.RUSAGE_SELF)
         lat = sorted(self.counters.feature_latency_s)
         c = self.watch.confirmed
         node = self.peer.node if self.peer is not None else None
@@ -993,8 +991,6 @@ class CompanionCore:
                 "p50": 1e3 * lat[len(lat) // 2] if lat else None,
                 "p99": 1e3 * lat[min(len(lat) - 1, int(len(lat) * 0.99))] if lat else None,
             },
-            "cpu_s": ru.ru_utime + ru.ru_stime,
-            "max_rss_mb": ru.ru_maxrss / 1024.0,
             "link": link_stats,
             "wire": wire,
             "energy_ratio_last": self.watch.last_ratio,

@@ -24,6 +24,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import resource
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -225,6 +226,9 @@ class Companion:
     def report(self) -> dict[str, Any]:
         """This companion's part of the delivery report."""
         rep = self.core.report()
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        rep["cpu_s"] = ru.ru_utime + ru.ru_stime
+        rep["max_rss_mb"] = ru.ru_maxrss / 1024.0
         if self.link is not None:
             rep["link"]["reconnects"] = self.link.reconnects
         return rep

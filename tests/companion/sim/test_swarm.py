@@ -29,7 +29,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> InMemorySwarm:
     run = tmp_path_factory.mktemp("demo")
     sc = resolve_scenario("demo")
     write_run_config(REPO / "companion/configs/demo_swarm.toml", run / "swarm.toml", 0, run, sc)
-    seed_history(run / "swarm.toml", run, 6, lambda s: None)
+    seed_history(run / "swarm.toml", run, 4, lambda s: None)  # as make demo
     sw = InMemorySwarm(load_config(run / "swarm.toml"), load_scenario(sc))
     sw.run(1500.0)
     sw.close()
