@@ -29,14 +29,14 @@ import contextlib
 import json
 import logging
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
+from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
     FlightLabel,
@@ -46,7 +46,9 @@ from companion.app.learning import (
     predict_latest,
 )
 from companion.app.mission import MissionLeader
+from companion.app.old_history import old_history
 from companion.app.pilot import Pilot, Stage
+from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
     TAG_PLAN,
     TAG_STATUS,
@@ -59,19 +61,18 @@ from companion.app.protocol import (
     encode_status,
     request_to_dict,
 )
+from companion.app.records import Counters, RoundRecord
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.wording import mission_clock, short_decision
-from companion.core.energy import PROFILES, DroneProfile
+from companion.core.energy import PROFILES
 from companion.core.forecast import FailureForecast
 from companion.core.severity import (
     consumption_pct_per_s,
-    drone_severity,
-    sls,
     uptime_after_onset_s,
 )
-from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
+from companion.core.skyway import SkywayNetwork, network_or_default
 from companion.features.labels import LABEL_LOWER
 from companion.features.standardise import stack
 from companion.features.vectors import FEATURES, FeatureVector
@@ -81,23 +82,35 @@ from companion.fl.round import (
     GlobalModelUpdated,
     LeaderChanged,
     RoundCompleted,
-    RoundConfig,
     RoundEvent,
     RoundFailed,
-    RoundNode,
     TrainRequested,
 )
-from companion.link.codec import LinkEvent, MavlinkEndpoint, MessageReceived
-from companion.link.commands import CommandFailed, CommandSpec
+from companion.link.codec import LinkEvent, MessageReceived
+from companion.link.commands import CommandFailed
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
 from companion.mavlink import names as gcs_names
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.names import Event
 from companion.predict.predictor import History, Predictor, load_default_predictor
-from companion.store.history import EnergySample, FlightHistory
+from companion.store.history import EnergySample
+
+__all__ = [
+    "TICK_S",
+    "CompanionCore",
+    "Counters",
+    "PeerPort",
+    "RoundRecord",
+    "Store",
+    "VehiclePort",
+    "old_history",
+    "round_config",
+]
 
 log = logging.getLogger("companion")
 
+TICK_S = 0.1
+"""The decision tick the edges call :meth:`CompanionCore.tick` at (monotonic s)."""
 STATUS_EVERY_S = 0.4
 PLAN_EVERY_S = 0.4
 GCS_EVERY_S = 1.0
@@ -106,114 +119,10 @@ PEER_STALE_S = 4.0
 LINGER_S = 2.5
 TRAIN_EPOCHS = 10
 NEW_HISTORY_WEIGHT = 2.0
-MAX_OLD_ROWS = 5000
-
-
-@dataclass
-class RoundRecord:
-    """One federated round as the leader saw it."""
-
-    round_no: int
-    node: int
-    ok: bool
-    participants: tuple[int, ...]
-    stragglers: tuple[int, ...]
-    duration_s: float
-    reason: str = ""
-
-
-@dataclass
-class Counters:
-    """What one companion counted (in its report)."""
-
-    telemetry: int = 0
-    features: int = 0
-    energy_samples: int = 0
-    commands_sent: int = 0
-    commands_failed: int = 0
-    link_lost: int = 0
-    link_recovered: int = 0
-    bad_peer_messages: int = 0
-    leader_changes: int = 0
-    feature_latency_s: list[float] = field(default_factory=list)
-
-
-class VehiclePort(Protocol):
-    """What the core sends to its own vehicle (:class:`companion.io.mavlink_udp.MavlinkLink`
-    live; :class:`companion.sim.swarm.SimVehicleLink` in memory)."""
-
-    @property
-    def endpoint(self) -> MavlinkEndpoint:
-        """The sans-IO endpoint (its link health and frame counts)."""
-        ...
-
-    def send_command(self, spec: CommandSpec, *, supersede: bool = False) -> int:
-        """Send a COMMAND_LONG/INT (retried by the endpoint)."""
-        ...
-
-    def send_statustext(self, text: str, severity: int = 6) -> None:
-        """Send a STATUSTEXT from the companion's component."""
-        ...
-
-    def send_named_value_float(self, name: str, value: float) -> None:
-        """Send a NAMED_VALUE_FLOAT from the companion's component."""
-        ...
-
-
-class PeerPort(Protocol):
-    """What the core asks of its federated node (:class:`companion.io.peer_udp.PeerLink` live;
-    :class:`companion.sim.swarm.SimPeer` in memory): the node's API at the edge's time."""
-
-    @property
-    def node(self) -> RoundNode:
-        """The sans-IO round machine."""
-        ...
-
-    def start_round(self) -> int:
-        """Leader: start a round now."""
-        ...
-
-    def submit_update(
-        self, weights: Sequence[npt.ArrayLike], n_samples: int, *, round_no: int | None = None
-    ) -> bool:
-        """Answer the pending training request."""
-        ...
-
-    def broadcast_app(self, payload: bytes, tag: int = 0) -> None:
-        """Send an application payload to every peer."""
-        ...
-
-
-Store = FlightHistory
-"""The durable history the core writes to (``None``: keep nothing)."""
 
 
 def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
-
-
-def old_history(store: FlightHistory, profile: DroneProfile, payload_kg: float) -> History:
-    """Earlier flights' cruise vectors from the store, labelled (:func:`learning.labelled`):
-    time to the flight's recorded soft failure (exact) and the uptime of a full battery with its
-    multiplier, else a lower bound (the flight ended without one)."""
-    table = store.old_history(FEATURES)
-    if len(table) == 0:
-        return History.empty()
-    known: dict[str, FlightLabel] = {}
-    for lab in store.labels("old", kind="soft_failure"):
-        if lab.flight_id not in known:
-            known[lab.flight_id] = FlightLabel(math.inf, lab.t_s, lab.value)
-    rows = np.asarray(table.flight_id)
-    flights = {}
-    for f in set(table.flight_id):
-        end = float(table.t_s[rows == f].max())
-        k = known.get(f)
-        flights[f] = (
-            FlightLabel(end, None, None) if k is None else FlightLabel(end, k.onset_s, k.multiplier)
-        )
-    h = labelled(table.x, table.t_s, table.flight_id, flights, profile, payload_kg)
-    keep = slice(max(0, h.n - MAX_OLD_ROWS), h.n)  # bound the training time
-    return History(h.x[keep], h.t_s[keep], h.segment[keep], h.y[keep], h.kind[keep])
 
 
 class CompanionCore:
@@ -829,25 +738,7 @@ class CompanionCore:
     def severities(self) -> tuple[float, float]:
         """This drone's DLS and the swarm's SLS on the current leg at base speed, from the
         battery and forecasts the leg was composed with (0 if none)."""
-        leg = self.plan.current
-        if leg is None or not leg.forecasts or self.plan.done:
-            return 0.0, 0.0
-        dist = sum(d * v for d, v in leg.phases)
-        vb = self.profile.base_speed_m_s
-        sev = []
-        mine = 0.0
-        for i, d in enumerate(self.cfg.drone_ids):
-            f = leg.forecasts[i] if i < len(leg.forecasts) else None
-            if f is None:
-                continue
-            payload = self.cfg.request.packages_kg[i]
-            battery = self.plan.state_battery_pct[i]
-            s = drone_severity(d, self.profile, payload, vb, dist, battery, f[0], f[1])
-            if s.failure_in_segment:
-                sev.append(s)
-                if d == self.drone_id:
-                    mine = s.dls
-        return mine, sls(sev)
+        return leg_severities(self.plan, self.cfg, self.profile, self.drone_id)
 
     def acted_forecast(self) -> tuple[FailureForecast, float] | None:
         """This drone's forecast as the swarm acts upon it now, aged to now, with the uptime
@@ -882,34 +773,7 @@ class CompanionCore:
         )
 
     def _mission_progress(self) -> dict[str, float]:
-        """Leg k of n, the next node and the distance to it, and the mission clock with the
-        planned arrival and the delivery window (all seconds since mission time 0)."""
-        out: dict[str, float] = {}
-        req = self.cfg.request
-        out[gcs_names.KEY_WINDOW_START_S] = req.window.start_s
-        out[gcs_names.KEY_WINDOW_END_S] = req.window.end_s
-        plan = self.plan
-        v = self.view
-        if plan.t0_vehicle_s is not None and v.vehicle_s is not None:
-            out[gcs_names.KEY_MISSION_S] = v.vehicle_s - plan.t0_vehicle_s
-        leg = plan.current
-        out[gcs_names.KEY_LEGS] = float(len(plan.legs))
-        if leg is None:
-            out[gcs_names.KEY_LEG] = 0.0
-            return out
-        out[gcs_names.KEY_LEG] = float(leg.index + 1)
-        pl = self.pilot
-        flying = pl.leg is not None and pl.leg.index == leg.index and pl.busy
-        j = min(pl.waypoint, len(leg.path) - 1) if flying and pl.stage is Stage.CRUISE else -1
-        nxt = leg.path[j]
-        out[gcs_names.KEY_NEXT_NODE] = float(nxt)
-        if v.lat_deg is not None and v.lon_deg is not None:
-            n = self.net.node(nxt)
-            out[gcs_names.KEY_NODE_DIST] = haversine_m(v.lat_deg, v.lon_deg, n.lat_deg, n.lon_deg)
-        out[gcs_names.KEY_LEG_ETA_S] = leg.expected_arrival_s
-        if leg.path[-1] == req.destination_node:
-            out[gcs_names.KEY_ETA_S] = leg.expected_arrival_s
-        return out
+        return mission_progress(self.cfg.request, self.plan, self.view, self.pilot, self.net)
 
     def _gcs_events_from_state(self, acted: tuple[FailureForecast, float] | None) -> None:
         """Prediction and hard-failure events, sent when the state changes."""
@@ -999,21 +863,3 @@ class CompanionCore:
     def finished(self, mono_s: float) -> bool:
         """Mission complete for this drone and the last statuses had time to go out."""
         return self.done_mono is not None and mono_s - self.done_mono > LINGER_S
-
-
-def round_config(cfg: SwarmConfig, drone_id: int, counter_start: int) -> RoundConfig:
-    """The live round's settings for ``drone_id`` (``counter_start``: the replay counter's
-    first value, microseconds of Unix time live so a restarted node is not taken for a
-    replay)."""
-    return RoundConfig(
-        node_id=drone_id,
-        peers=cfg.drone_ids,
-        swarm_id=cfg.swarm_id,
-        key=cfg.key,
-        counter_start=counter_start,
-        round_deadline_s=8.0,
-        resend_interval_s=0.5,
-        leader_timeout_s=2.5,
-        peer_timeout_s=2.5,
-        join_wait_s=1.5,
-    )

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from companion.app.core import CompanionCore, old_history, round_config
+from companion.app.core import TICK_S, CompanionCore, old_history, round_config
 from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
 from companion.fl.round import RoundEvent, RoundNode, TrainRequested
@@ -46,8 +46,6 @@ from companion.store.history import FlightHistory
 __all__ = ["Companion", "old_history"]
 
 log = logging.getLogger("companion")
-
-TICK_S = 0.1
 
 
 class _GcsProto(asyncio.DatagramProtocol):

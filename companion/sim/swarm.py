@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from companion.app.core import CompanionCore, old_history, round_config
+from companion.app.core import TICK_S, CompanionCore, old_history, round_config
 from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
 from companion.core.skyway import network_or_default
@@ -186,7 +186,10 @@ class InMemorySwarm:
         self.link_down: dict[int, list[tuple[float, float]]] = {}
         """Per drone the vehicle-link outages, (from, to) in simulated s."""
         self.drones: dict[int, _Drone] = {d: self._make(d, 1) for d in cfg.drone_ids}
-        self._last_tick = -1e9
+        n = len(cfg.drone_ids)
+        self._next_tick = {d: TICK_S * i / n for i, d in enumerate(cfg.drone_ids)}
+        """Per drone its next tick (monotonic s): the ticks are staggered over the period, as
+        separate processes' ticks are, so no follower always waits one whole tick for a plan."""
 
     @property
     def mono_s(self) -> float:
@@ -269,13 +272,13 @@ class InMemorySwarm:
                 continue
             for rev in to.peer.node.receive(data, mono):
                 to.core.on_round(rev, mono)
-        tick = mono - self._last_tick >= 0.1
-        if tick:
-            self._last_tick = mono
         for did, d in self.drones.items():
             if not d.alive:
                 continue
-            if tick:
+            if mono >= self._next_tick[did]:
+                self._next_tick[did] += TICK_S * max(
+                    1, int((mono - self._next_tick[did]) / TICK_S) + 1
+                )
                 d.core.tick(mono)
             while d.core.train_requests:
                 req = d.core.train_requests.pop(0)
