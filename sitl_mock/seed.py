@@ -123,7 +123,7 @@ def seed_folder(
 
 def load_seeded(out: Path, config: Path) -> dict[int, History]:
     """Each drone's old history (labelled, cruise vectors) from a seeded folder."""
-    from companion.app.runtime import old_history
+    from companion.app.old_history import old_history
     from companion.config import load_config
     from companion.core.energy import PROFILES
     from companion.store.history import FlightHistory

@@ -43,7 +43,7 @@ from companion.link.codec import EndpointConfig, LinkEvent
 from companion.mavlink.connection import parse_endpoint
 from companion.store.history import FlightHistory
 
-__all__ = ["Companion", "old_history"]
+__all__ = ["Companion"]
 
 log = logging.getLogger("companion")
 

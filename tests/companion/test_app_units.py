@@ -231,7 +231,7 @@ def test_plan_dataclass_state() -> None:
 
 def test_old_history_is_labelled_from_the_store(tmp_path: Path) -> None:
     from companion.app.learning import uptime_full_s
-    from companion.app.runtime import old_history
+    from companion.app.old_history import old_history
     from companion.features.labels import LABEL_EXACT, LABEL_LOWER, LABEL_UNKNOWN
     from companion.features.vectors import FEATURES, IDX
     from companion.store.history import FlightHistory

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from companion.app.learning import model_inputs_only, predict_latest
-from companion.app.runtime import old_history
+from companion.app.old_history import old_history
 from companion.core.energy import PAPER_PROFILE
 from companion.features.vectors import FEATURES, FeatureVector
 from companion.predict.predictor import DEFAULT_MODEL_PATH, History, Predictor, concat
