@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("tools.train", "rebuild the shipped ALFA predictor"),
     "history": ("tools.history", "drones' earlier flights: seed, show, train, wcfl"),
     "demo": ("tools.demo", "the live end-to-end demo (mock swarm, companions, ground monitor)"),
+    "swarm-demo": ("tools.swarm_demo", "the demo's delivery in memory (companion cores, mock "
+                   "vehicles, a lossy network; no sockets)"),
     "bench": ("tools.bench.__main__", "benchmarks that print figures (composer, mock, "
               "companion, replay)"),
 }  # fmt: skip
