@@ -745,6 +745,14 @@ class FleetReducer:
         total = lost + received
         return 100.0 * lost / total if total else 0.0
 
+    def battery_of(self, sysid: int) -> tuple[float | None, float | None] | None:
+        """``(battery %, battery V)`` of vehicle ``sysid`` now (``None``: unknown system or a
+        ground station). Cheap: no snapshot is built (replay calls it per battery message)."""
+        s = self._systems.get(sysid)
+        if s is None or s.is_gcs:
+            return None
+        return s.battery_pct, s.battery_v
+
     def system_ids(self) -> tuple[int, ...]:
         """Systems seen so far, sorted."""
         return tuple(sorted(self._systems))

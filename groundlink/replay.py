@@ -34,7 +34,6 @@ OOD_WARN_SHARE: Final = 0.1
 """A system gets the out-of-domain warning when at least this share of its predictions is
 outside the model's domain."""
 PROGRESS_EVERY_FRAMES: Final = 1024
-_MISSING: Final[Any] = object()
 
 
 @dataclass(frozen=True)
@@ -104,7 +103,7 @@ class ReplaySession:
         self._prev_s = now_s
         self.reducer.apply(frame, now_s)
         if frame.msgid in BATTERY_MSGIDS:
-            self._battery(frame.sysid, now_s)
+            self._battery(frame.sysid)
         if self.predictor is not None:
             points = self.predictor.feed(frame, now_s)
             if points:
@@ -123,19 +122,11 @@ class ReplaySession:
         if self.predictor is not None:
             self.predictions.extend(self.predictor.finish())
 
-    def _battery(self, sysid: int, now_s: float) -> None:
-        # The reducer's own per-system record (same package): a full snapshot per battery
-        # message would cost ~15 % of the replay; the snapshot is the fallback.
-        live = getattr(self.reducer, "_systems", {}).get(sysid)
-        pct = getattr(live, "battery_pct", _MISSING)
-        volts = getattr(live, "battery_v", _MISSING)
-        if pct is _MISSING or volts is _MISSING:
-            state = next(
-                (s for s in self.reducer.snapshot(now_s).systems if s.sysid == sysid), None
-            )
-            if state is None or state.is_gcs:
-                return
-            pct, volts = state.battery_pct, state.battery_v
+    def _battery(self, sysid: int) -> None:
+        known = self.reducer.battery_of(sysid)
+        if known is None:
+            return
+        pct, volts = known
         if pct is None and volts is None:
             return
         self.battery.append(BatteryPoint(sysid, round(self.timeline_s, 3), pct, volts))
