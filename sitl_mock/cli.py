@@ -21,6 +21,13 @@ from companion.core.skyway import SkywayError, network_or_default
 from companion.mavlink.connection import EndpointError, parse_endpoint
 from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario, ScenarioError, load_scenario
+from sitl_mock.serial_edge import (
+    SerialSpec,
+    SerialSpecError,
+    VehicleSerialLink,
+    attach_serial,
+    parse_serial_spec,
+)
 from sitl_mock.server import Swarm, SwarmConfig
 
 PROG = "sitl-mock"
@@ -60,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "DIR/ground_truth.json with --record)")  # fmt: skip
     p.add_argument("--autopilot", choices=[a.value for a in Autopilot], default="ardupilot",
                    help="which autopilot to imitate (ardupilot)")  # fmt: skip
+    p.add_argument("--serial", action="append", default=[], metavar="N=pty[:LINK]|N=DEV,BAUD",
+                   help="vehicle N's companion link on a new pseudo-terminal (its path is "
+                   "printed; :LINK adds a symlink) or a serial device, instead of UDP; "
+                   "repeatable (docs/connecting.md)")  # fmt: skip
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--status-every", type=float, default=5.0, metavar="S",
                    help="log a status line every S wall seconds (5; 0 = never)")  # fmt: skip
@@ -128,9 +139,28 @@ def make_config(args: argparse.Namespace) -> SwarmConfig:
     )
 
 
-async def _run(config: SwarmConfig, duration: float | None, status_every: float) -> int:
+async def _open_serial(swarm: Swarm, serial: Sequence[SerialSpec]) -> list[VehicleSerialLink]:
+    """Attach the ``--serial`` links (closing the swarm if one fails); print each path."""
+    try:
+        links = await attach_serial(swarm, serial)
+    except BaseException:
+        swarm.close()
+        raise
+    for link in links:
+        log.info("%s", link.describe())
+        print(f"serial: vehicle {link.spec.sysid} {link.path}", flush=True)
+    return links
+
+
+async def _run(
+    config: SwarmConfig,
+    duration: float | None,
+    status_every: float,
+    serial: Sequence[SerialSpec] = (),
+) -> int:
     swarm = Swarm(config)
     await swarm.start()
+    links = await _open_serial(swarm, serial)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
@@ -145,7 +175,11 @@ async def _run(config: SwarmConfig, duration: float | None, status_every: float)
     def status(s: Swarm) -> None:
         log.info("%s", s.status_line())
 
-    await swarm.run(duration, status if status_every > 0 else None, status_every or 5.0)
+    try:
+        await swarm.run(duration, status if status_every > 0 else None, status_every or 5.0)
+    finally:
+        for link in links:
+            link.close()
     dropped = {
         k: sum(v.stats.as_dict()[k] for v in swarm.vehicles)
         for k in ("bad_frames", "truncated", "bad_signature", "other_target", "unknown_msgid",
@@ -169,9 +203,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def command() -> int:
         config = make_config(args)
-        return asyncio.run(_run(config, args.duration, args.status_every))
+        serial = [parse_serial_spec(x) for x in args.serial]
+        return asyncio.run(_run(config, args.duration, args.status_every, serial))
 
-    return run_reporting_errors(PROG, command, (CliError, ScenarioError))
+    return run_reporting_errors(PROG, command, (CliError, ScenarioError, SerialSpecError))
 
 
 if __name__ == "__main__":

@@ -71,6 +71,7 @@ class LoopEdge(Generic[T]):
         self._transport: T | None = None
         self._closing = False
         self._reopen_task: asyncio.Task[None] | None = None
+        self._last_reopen_error = ""
 
     @property
     def reopen_delay_s(self) -> float:
@@ -114,13 +115,22 @@ class LoopEdge(Generic[T]):
             self._reopen_task = self._loop.create_task(self._reopen())
 
     async def _reopen(self) -> None:
+        """Re-open every ``reopen_delay_s``; a failure is logged once per distinct reason (one
+        line per change of state, not one per attempt)."""
         while not self._closing and self._transport is None:
             await asyncio.sleep(self.reopen_delay_s)
             try:
                 await self._open()
-                self._reopened()
             except OSError as exc:
-                self._log.debug("%s: %s; retrying", self._label(), exc)
+                reason = str(exc)
+                if reason != self._last_reopen_error:
+                    self._log.warning("%s: %s; retrying", self._label(), reason)
+                    self._last_reopen_error = reason
+                else:
+                    self._log.debug("%s: %s; retrying", self._label(), reason)
+                continue
+            self._last_reopen_error = ""
+            self._reopened()
 
     async def _close_io(self) -> None:
         self._closing = True

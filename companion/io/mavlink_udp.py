@@ -1,4 +1,5 @@
-"""Thin asyncio edge: runs a :class:`~companion.link.codec.MavlinkEndpoint` over UDP or TCP.
+"""Thin asyncio edge: runs a :class:`~companion.link.codec.MavlinkEndpoint` over UDP, TCP or a
+serial port.
 
 API
 ---
@@ -16,11 +17,20 @@ API
 * ``link.local_address`` (after ``start``), ``link.endpoint`` (the core, for stats/health).
 
 Transports: ``udpin`` binds and answers whoever spoke last (like ``mavutil``); ``udpout``
-sends to the given address; ``tcp`` connects as a client. The clock is ``loop.time()``; with a
-signing key the Unix epoch offset is filled in at ``start``. Reconnecting is automatic: a UDP
-socket that dies is re-created, a TCP connection that drops is retried every
-``reconnect_s``; the core meanwhile declares the link lost after 3 s and recovers (with the gap
-recorded) when heartbeats return.
+sends to the given address (the companion speaks first: its 1 Hz HEARTBEAT starts at ``start``,
+before anything is heard, which is what a router's UDP server endpoint needs to learn where we
+are); ``tcp`` connects as a client; ``serial`` (``serial:/dev/ttyAMA0:921600``, MAVProxy's
+``/dev/ttyUSB0,57600``) opens the device with pyserial, non-blocking and exclusive, at the
+endpoint's baud (:mod:`companion.io.serial_port`). ``tcpin`` is refused with a one-line error.
+
+The clock is ``loop.time()``; with a signing key the Unix epoch offset is filled in at
+``start``. Reconnecting is automatic: a UDP socket that dies is re-created; a TCP connection that
+drops, or a serial device that goes away (USB unplugged: a read error or end of file), is closed
+and re-opened every ``reconnect_s``, with one log line per change of state (lost, still failing
+for a new reason, re-opened). A serial device or TCP server that is not there at ``start`` is
+waited for the same way; a serial device we may not open (permission, busy, not a tty) raises
+:class:`~companion.io.serial_port.SerialPortError` at ``start``. The core meanwhile declares the
+link lost after 3 s and recovers (with the gap recorded) when heartbeats return.
 """
 
 from __future__ import annotations
@@ -34,6 +44,7 @@ from typing import Any
 
 from companion.io._edge import Addr, DatagramForwarder, LoopEdge, deliver
 from companion.io._timer import LoopTimer
+from companion.io.serial_port import SerialChannel, SerialPortError, open_serial
 from companion.link.codec import EndpointConfig, LinkEvent, MavlinkEndpoint
 from companion.link.commands import (
     CommandAccepted,
@@ -67,7 +78,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     config : EndpointConfig
         Core settings.
     where : Endpoint or str
-        Connection string (``udpin:``, ``udpout:``, ``tcp:``).
+        Connection string (``udpin:``, ``udpout:``, ``tcp:``, ``serial:``, ``/dev/X,BAUD``).
     on_event : callable
         Receives every link event.
     reconnect_s : float
@@ -86,9 +97,11 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     ) -> None:
         super().__init__()
         self.where = parse_endpoint(where) if isinstance(where, str) else where
-        if self.where.scheme in ("serial", "tcpin"):
-            kind = "serial links" if self.where.scheme == "serial" else "tcpin (listening TCP)"
-            raise EndpointError(f"{kind} are not supported by this edge (use udpin, udpout or tcp)")
+        if self.where.scheme == "tcpin":
+            raise EndpointError(
+                "tcpin (listening TCP) is not supported by the vehicle link "
+                "(use udpin, udpout, tcp or serial)"
+            )
         self.config = config
         self.endpoint = MavlinkEndpoint(config)
         self.on_event = on_event
@@ -110,6 +123,12 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         self._timer = LoopTimer(self._loop, self._on_timer)
         try:
             await self._open()
+        except SerialPortError as exc:
+            if not exc.not_found:
+                raise
+            log.warning("%s: %s; retrying every %g s", self._label(), exc, self.reconnect_s)
+            self._last_reopen_error = str(exc)
+            self._schedule_reopen()
         except OSError:
             if self.where.scheme != "tcp":
                 raise
@@ -125,6 +144,15 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             transport, _ = await loop.create_datagram_endpoint(
                 self._udp_protocol, local_addr=(w.host, w.port)
             )
+        elif w.scheme == "serial":
+            port = open_serial(w.device, w.baud)
+            transport = SerialChannel.from_port(
+                loop,
+                port,
+                lambda data: self._on_bytes(data, None, datagram=False),
+                self._on_serial_lost,
+            )
+            self.endpoint.reset_stream()
         elif w.scheme == "udpout":
             transport, _ = await loop.create_datagram_endpoint(
                 self._udp_protocol, remote_addr=(w.host, w.port)
@@ -137,6 +165,10 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         sock = transport.get_extra_info("sockname")
         if sock is not None:
             self.local_address = (str(sock[0]), int(sock[1]))
+
+    def _on_serial_lost(self, reason: str) -> None:
+        log.warning("%s lost (%s); re-opening every %g s", self._label(), reason, self.reconnect_s)
+        self._on_lost()
 
     def _udp_protocol(self) -> DatagramForwarder:
         return DatagramForwarder(
@@ -184,7 +216,9 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             return
         try:
             # (selector datagram transports are not DatagramTransport subclasses at runtime)
-            if self.where.scheme == "tcp":
+            if isinstance(t, SerialChannel):
+                t.write_frames(data)
+            elif self.where.scheme == "tcp":
                 t.write(b"".join(data))  # type: ignore[attr-defined]
             elif self.where.scheme == "udpout":
                 for d in data:

@@ -113,7 +113,7 @@ async def test_udp_command_denied_raises() -> None:
         transport.close()
 
 
-async def test_udpin_answers_the_sender_and_serial_is_refused() -> None:
+async def test_udpin_answers_the_sender_and_tcpin_is_refused() -> None:
     events: list[LinkEvent] = []
     link = MavlinkLink(fast(), "udpin:127.0.0.1:0", events.append)
     loop = asyncio.get_running_loop()
@@ -129,8 +129,6 @@ async def test_udpin_answers_the_sender_and_serial_is_refused() -> None:
             await _wait_for(lambda: any(m.get_type() == "HEARTBEAT" for m in vehicle.received))
         finally:
             transport.close()
-    with pytest.raises(EndpointError, match="serial links are not supported"):
-        MavlinkLink(EndpointConfig(), "serial:/dev/null", lambda e: None)
     with pytest.raises(EndpointError, match="tcpin"):
         MavlinkLink(EndpointConfig(), "tcpin:127.0.0.1:0", lambda e: None)
 
