@@ -19,8 +19,8 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install $(PIP_FLAGS) -c constraints.txt -e '.[dev]'
 	@touch $(STAMP)
 
-demo: $(STAMP)  ## run the main job end to end (MONITOR=1: the live ground monitor in this terminal)
-	$(PY) -m tools.demo --data $(DATA)$(if $(MONITOR), --monitor)
+demo: $(STAMP)  ## run the main job end to end (MONITOR=1: the live monitor; DEMO_ARGS="--serial-drone 2 --autopilot px4")
+	$(PY) -m tools.demo --data $(DATA)$(if $(MONITOR), --monitor)$(if $(DEMO_ARGS), $(DEMO_ARGS))
 
 test: $(STAMP)  ## run the whole test suite and the docstring examples of the packages
 	$(PY) -m pytest

@@ -36,6 +36,7 @@ from companion.cli_common import add_common_options, error_line, log_message, se
 from companion.paths import runs_dir
 from sitl_mock.scenario import SCENARIOS_DIR
 from tools._cli import ToolError, run_guarded
+from tools.demo_links import describe_links, mock_link_args, pty_link, use_serial
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "companion" / "configs"
@@ -501,6 +502,11 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
         f"T+{w0:.0f}-{w1:.0f} s"
     )
     p(f"composer {rep['composer']}, predictor {rep['predictor']}")
+    meta = rep.get("meta", {})
+    if meta.get("links"):
+        vehicles = {int(k): str(v) for k, v in meta["links"].items()}
+        p(f"mock autopilot {meta.get('autopilot', 'ardupilot')}; links: "
+          f"{describe_links(vehicles)}", "  ")  # fmt: skip
     p(f"route: {' - '.join(map(str, rep['route']))}   ({rep['stops']} stop(s))")
     p("legs (planned, then as flown; the reason the leader gave):")
     for leg in rep["legs"]:
@@ -601,6 +607,8 @@ def _run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise ToolError(str(exc)) from None
     check_payloads(args.config, args.scenario)
+    if args.serial_drone is not None and not 1 <= args.serial_drone <= n:
+        raise ToolError(f"--serial-drone must be 1..{n} (the configuration has {n} drones)")
     started = time.monotonic()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.run_dir or (runs_dir() / stamp)).resolve()
@@ -608,6 +616,11 @@ def _run(args: argparse.Namespace) -> int:
     offset = choose_offset(n, args.port_offset)
     cfg_path = run_dir / "swarm.toml"
     write_run_config(args.config, cfg_path, offset, run_dir, args.scenario.resolve())
+    serial_link = None
+    if args.serial_drone is not None:
+        serial_link = pty_link(run_dir, args.serial_drone)
+        use_serial(cfg_path, args.serial_drone, serial_link)
+    links = {d.drone_id: d.vehicle for d in load_config(cfg_path).drones}
     gcs = GCS_PORT + offset
     out = Commentary(run_dir / "demo.log")
     clock: dict[str, float | None] = {"t0": None}
@@ -617,6 +630,7 @@ def _run(args: argparse.Namespace) -> int:
 
     say(f"run folder {run_dir}; ports: vehicles {VEHICLE_BASE + offset}+, peers "
         f"{PEER_BASE + offset}+, ground station {gcs}")  # fmt: skip
+    say(f"mock autopilot {args.autopilot}; links: {describe_links(links)}")
     why_not = want_tui(
         args.monitor, sys.stdin.isatty(), sys.stdout.isatty(), os.environ.get("TERM")
     )
@@ -631,6 +645,8 @@ def _run(args: argparse.Namespace) -> int:
         "started_unix_s": time.time(),
         "scenario": str(args.scenario),
         "live_monitor": why_not is None,
+        "autopilot": args.autopilot,
+        "links": {str(k): v for k, v in links.items()},
     }
     monitor_argv = [_py(), "-m", "groundlink.cli", "monitor", "--listen",
                     f"udpin:127.0.0.1:{gcs}", "--duration", str(args.timeout + 120.0)]  # fmt: skip
@@ -690,6 +706,7 @@ def _run(args: argparse.Namespace) -> int:
                 "10",
                 "--duration",
                 str((args.timeout + 60.0) * args.speedup),
+                *mock_link_args(args.serial_drone, serial_link, args.autopilot),
             ],
             run_dir / "sitl_mock.log",
             relay=True,
@@ -779,6 +796,11 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         default=4,
         help="earlier flights per drone flown offline as old history (4; 0 = none)",
     )
+    p.add_argument("--serial-drone", type=int, metavar="N",
+                   help="fly drone N's vehicle over a pty serial link (the mock exposes it on a "
+                   "pseudo-terminal, that companion uses serial:PATH:921600)")  # fmt: skip
+    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="the autopilot the mock imitates (ardupilot)")  # fmt: skip
     p.add_argument("--monitor", action="store_true",
                    help="show the live ground monitor (groundlink monitor, textual) in this "
                    "terminal while the swarm flies; the report follows when it is quit (without "
