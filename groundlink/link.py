@@ -3,8 +3,10 @@
 Connection strings are parsed by :func:`companion.mavlink.connection.parse_endpoint` (the project's
 one grammar: MAVProxy and MAVSDK forms, re-exported here). This edge opens ``udpin`` (listen for
 UDP datagrams; port 0: any free port), ``udpout`` (send UDP datagrams; replies are received too),
-``tcp`` (connect to a TCP server) and ``tcpin`` (accept TCP clients); ``serial`` is refused with
-a one-line :class:`EndpointError`. :func:`open_link` is the asyncio edge.
+``tcp`` (connect to a TCP server), ``tcpin`` (accept TCP clients) and ``serial`` (a flight
+controller's USB port or a telemetry radio, through pyserial as the companion opens it:
+:mod:`companion.io.serial_port`; a device that goes away is logged once and not re-opened, so
+``record``/``monitor`` then stop receiving). :func:`open_link` is the asyncio edge.
 
 A link remembers the address every (system, component) was heard from (:meth:`Link.note_system`,
 called by whoever parses the chunks), so a ground command goes to that vehicle's autopilot only
@@ -17,9 +19,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import socket
 from typing import Final
 
+from companion.io.serial_port import SerialChannel, open_serial
 from companion.mavlink.connection import Endpoint, EndpointError, parse_endpoint
 
 __all__ = ["Endpoint", "EndpointError", "Link", "open_link", "parse_endpoint"]
@@ -48,6 +52,7 @@ class Link:
         self._peer: tuple[str, int] | None = None
         self._writers: list[asyncio.StreamWriter] = []
         self._server: asyncio.Server | None = None
+        self._serial: SerialChannel | None = None
         self._tasks: set[asyncio.Task[None]] = set()
 
     def _push(self, data: bytes, source: tuple[str, int] | None = None) -> None:
@@ -105,6 +110,10 @@ class Link:
 
     def send(self, data: bytes) -> None:
         """Send ``data`` to the peer(s); silently nothing if no peer is known yet."""
+        if self._serial is not None:
+            self._serial.write_frames([data])
+            self.sent_bytes += len(data)
+            return
         if self._udp is not None:
             if self.endpoint.scheme == "udpout":
                 self._udp.sendto(data)
@@ -131,6 +140,8 @@ class Link:
         """Close sockets and reader tasks."""
         if self._udp is not None:
             self._udp.close()
+        if self._serial is not None:
+            self._serial.close()
         for task in list(self._tasks):
             task.cancel()
         for writer in self._writers:
@@ -189,17 +200,22 @@ async def open_link(endpoint: Endpoint) -> Link:
 
     Raises
     ------
-    EndpointError
-        For a kind this edge cannot open yet (serial).
     OSError
-        If the socket cannot be opened (port in use, host unknown, connection refused).
+        If the socket cannot be opened (port in use, host unknown, connection refused), or
+        :class:`~companion.io.serial_port.SerialPortError` (one line: not found, permission
+        denied and the dialout group, busy) for a serial device.
     """
-    if endpoint.scheme == "serial":
-        raise EndpointError(
-            f"serial links are not supported yet ({endpoint}); use udpin, udpout, tcp or tcpin"
-        )
     loop = asyncio.get_running_loop()
     link = Link(endpoint)
+    if endpoint.scheme == "serial":
+        port = open_serial(endpoint.device, endpoint.baud)
+
+        def lost(reason: str) -> None:
+            logging.getLogger("groundlink").warning("serial link %s lost: %s", endpoint, reason)
+
+        link._serial = SerialChannel.from_port(loop, port, link._push, lost)
+        link.local_address = (endpoint.device, endpoint.baud)
+        return link
     if endpoint.scheme == "udpin":
         transport, _ = await loop.create_datagram_endpoint(
             lambda: _Datagrams(link), local_addr=(endpoint.host, endpoint.port)

@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import os
+import tty
+from pathlib import Path
 
 import pytest
 
+from companion.io.serial_port import SerialPortError
 from groundlink.link import Endpoint, EndpointError, open_link, parse_endpoint
 
 
@@ -55,6 +60,29 @@ async def test_tcp_round_trip() -> None:
         await asyncio.sleep(0)
 
 
-async def test_serial_is_refused_with_one_line() -> None:
-    with pytest.raises(EndpointError, match="serial links are not supported"):
-        await open_link(parse_endpoint("/dev/ttyUSB0,57600"))
+async def test_serial_round_trip_over_a_pty(tmp_path: Path) -> None:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    try:
+        link = await open_link(parse_endpoint(f"{os.ttyname(slave)},57600"))
+        try:
+            assert link.local_address == (os.ttyname(slave), 57600)
+            os.write(master, b"\xfd" + bytes(20))
+            assert await link.recv(5.0) == b"\xfd" + bytes(20)
+            link.send(b"\xfeabc")
+            got = b""
+            for _ in range(500):
+                with contextlib.suppress(BlockingIOError):
+                    got += os.read(master, 100)
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            assert got == b"\xfeabc" and link.sent_bytes == 4
+        finally:
+            await link.close()
+    finally:
+        os.close(master)
+        os.close(slave)
+    with pytest.raises(SerialPortError, match="not found"):
+        await open_link(parse_endpoint(f"serial:{tmp_path / 'none'}:57600"))
