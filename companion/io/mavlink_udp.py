@@ -67,7 +67,7 @@ class _Tcp(asyncio.Protocol):
         self.owner._on_bytes(data, None, datagram=False)
 
     def connection_lost(self, exc: Exception | None) -> None:
-        self.owner._on_lost()
+        self.owner._on_stream_lost(f"connection closed: {exc}" if exc else "connection closed")
 
 
 class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
@@ -107,13 +107,24 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         self.on_event = on_event
         self.reconnect_s = reconnect_s
         self.reconnects = 0
+        self.dropped_frames_out = 0
+        """Frames a serial device could not take (its bounded write buffer was full)."""
         self._remote: Addr | None = None
         self._waiters: dict[int, asyncio.Future[CommandAccepted]] = {}
         self.local_address: Addr | None = None
 
     # ------------------------------------------------------------------ lifecycle
     async def start(self) -> None:
-        """Open the socket (TCP: first connection attempt; retried in the background)."""
+        """Open the socket or device (a TCP server or serial device that is not there yet is
+        retried in the background).
+
+        Raises
+        ------
+        SerialPortError
+            A serial device that may not be opened (permission denied, busy, not a tty).
+        OSError
+            A UDP socket that cannot be bound or connected.
+        """
         self._loop = asyncio.get_running_loop()
         if self.config.sign_key_hex and self.config.signing_epoch_unix_s == 0.0:
             self.config = dataclasses.replace(
@@ -150,7 +161,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
                 loop,
                 port,
                 lambda data: self._on_bytes(data, None, datagram=False),
-                self._on_serial_lost,
+                self._on_stream_lost,
             )
             self.endpoint.reset_stream()
         elif w.scheme == "udpout":
@@ -166,8 +177,12 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         if sock is not None:
             self.local_address = (str(sock[0]), int(sock[1]))
 
-    def _on_serial_lost(self, reason: str) -> None:
-        log.warning("%s lost (%s); re-opening every %g s", self._label(), reason, self.reconnect_s)
+    def _on_stream_lost(self, reason: str) -> None:
+        """A TCP connection or serial device went away: one log line, then re-open."""
+        if not self._closing:
+            log.warning(
+                "%s lost (%s); re-opening every %g s", self._label(), reason, self.reconnect_s
+            )
         self._on_lost()
 
     def _udp_protocol(self) -> DatagramForwarder:
@@ -217,7 +232,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         try:
             # (selector datagram transports are not DatagramTransport subclasses at runtime)
             if isinstance(t, SerialChannel):
-                t.write_frames(data)
+                self.dropped_frames_out += t.write_frames(data)
             elif self.where.scheme == "tcp":
                 t.write(b"".join(data))  # type: ignore[attr-defined]
             elif self.where.scheme == "udpout":
