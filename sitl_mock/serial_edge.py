@@ -59,6 +59,11 @@ log = logging.getLogger(__name__)
 
 Addr = tuple[str, int]
 
+PTY_BUFFER_BYTES = 8192
+"""What the mock queues for a pty nobody reads (beyond the kernel's own buffer): a UART's
+transmitter does not wait for a reader, so a companion that (re)opens the pty gets at most a
+fraction of a second of old frames, not minutes of them."""
+
 
 class SerialSpecError(ValueError):
     """A ``--serial`` value could not be understood (one line)."""
@@ -255,7 +260,13 @@ class VehicleSerialLink:
             link.symlink_to(self.path)
         assert self._loop is not None
         self.channel = SerialChannel(
-            self._loop, master, self._on_bytes, self._on_lost, device=self.path, baud=0
+            self._loop,
+            master,
+            self._on_bytes,
+            self._on_lost,
+            device=self.path,
+            baud=0,
+            max_buffer_bytes=PTY_BUFFER_BYTES,
         )
 
     def _open_device(self) -> None:
