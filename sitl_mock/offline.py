@@ -22,6 +22,7 @@ import math
 import random
 from dataclasses import dataclass
 
+from companion.app.autopilot import AutopilotIdentity
 from companion.app.pilot import Pilot
 from companion.app.protocol import PlannedLeg
 from companion.app.vehicle import VehicleView, telemetry_requests
@@ -30,6 +31,7 @@ from companion.core.skyway import SkywayNetwork, SkywayNode, default_network, of
 from companion.features.window import FeatureWindow
 from companion.link.codec import EndpointConfig, MavlinkEndpoint, MessageReceived
 from companion.link.commands import CommandFailed
+from companion.link.setpoints import PositionTarget
 from companion.mavlink import decode
 from companion.mavlink.dialect import mavlink2
 from sitl_mock.scenario import DroneSpec, SoftFailureSpec
@@ -180,8 +182,9 @@ def fly(f: EarlierFlight, profile_name: str = "paper", telemetry_hz: float = 2.0
     telemetry = (*telemetry_requests(telemetry_hz), *((mid, -1.0) for mid in _NOT_READ))
     link = MavlinkEndpoint(EndpointConfig(vehicle_sysid=f.drone_id, telemetry=telemetry))
     view = VehicleView()
+    ident = AutopilotIdentity()
     turns = turn_points(f, home)
-    pilot = Pilot(turns, cruise_alt_m=CRUISE_ALT_M)
+    pilot = Pilot(turns, cruise_alt_m=CRUISE_ALT_M, identity=ident)
     leg = PlannedLeg(
         index=0,
         path=tuple(n.node_id for n in turns.nodes),
@@ -205,19 +208,23 @@ def fly(f: EarlierFlight, profile_name: str = "paper", telemetry_hz: float = 2.0
             pilot.start_leg(leg, t, view)
             started = True
         if started:
-            for spec in pilot.step(view, t, t):
-                link.send_command(spec, t, supersede=True)
+            for act in pilot.step(view, t, t):
+                if isinstance(act, PositionTarget):
+                    link.send_position_target(act, t)
+                else:
+                    link.send_command(act, t, supersede=True)
         for data in link.datagrams_to_send(t):
             vehicle.receive(data, t)
         for frame in vehicle.datagrams_to_send(t):
             for ev in link.feed(frame, t):
                 if isinstance(ev, CommandFailed):
                     failed += 1
-                    pilot.command_failed()
+                    pilot.command_failed(ev.spec, ev.result, ev.at_s)
                 if not isinstance(ev, MessageReceived):
                     continue
                 msg = ev.message
                 view.on_message(msg, ev.compid)
+                ident.on_message(msg, ev.compid)
                 for vec in win.add(msg, t):
                     vectors.append((vec.t_s, tuple(vec.values)))
                 if ev.type == "SYS_STATUS" and started and t >= TAKEOFF_S:

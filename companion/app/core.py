@@ -29,13 +29,14 @@ import contextlib
 import json
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from companion.app.autopilot import AutopilotIdentity
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -87,8 +88,9 @@ from companion.fl.round import (
     TrainRequested,
 )
 from companion.link.codec import LinkEvent, MessageReceived
-from companion.link.commands import CommandFailed
+from companion.link.commands import CommandFailed, CommandSpec
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.link.setpoints import PositionTarget
 from companion.mavlink import names as gcs_names
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.names import Event
@@ -186,7 +188,9 @@ class CompanionCore:
             predictor = load_default_predictor(path)
         self.predictor: Predictor = predictor
         self.view = VehicleView()
-        self.pilot = Pilot(self.net, cfg.cruise_alt_m)
+        self.autopilot = AutopilotIdentity()
+        """Who the autopilot is (HEARTBEAT, AUTOPILOT_VERSION): the pilot's flow follows it."""
+        self.pilot = Pilot(self.net, cfg.cruise_alt_m, identity=self.autopilot)
         self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
@@ -237,6 +241,7 @@ class CompanionCore:
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
             used = self.view.on_message(ev.message, ev.compid)
+            self.autopilot.on_message(ev.message, ev.compid)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
                 self._features(ev.message)
             if used is None:
@@ -256,12 +261,15 @@ class CompanionCore:
                 with contextlib.suppress(ValueError):
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
+            self.autopilot.link_up()
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
+            self.autopilot.link_up()
         elif isinstance(ev, CommandFailed):
             self.counters.commands_failed += 1
             log.info("drone %d: %s", self.drone_id, ev.message)
-            self.pilot.command_failed()
+            self._send(self.autopilot.command_failed(ev.spec, ev.result))
+            self.pilot.command_failed(ev.spec, ev.result, ev.at_s)
 
     def _features(self, msg: Any) -> None:
         if self.window is None or self.view.vehicle_s is None:
@@ -491,6 +499,8 @@ class CompanionCore:
         if node is not None and node.is_leader and self.view.vehicle_s is not None:
             self._lead(wall)
         self._clear_pad()
+        if self.link is not None:
+            self._send(self.autopilot.requests())
         self._fly(wall)
         if wall - self._last_status >= STATUS_EVERY_S:
             self._last_status = wall
@@ -702,10 +712,19 @@ class CompanionCore:
                 f"{self._clock(lv if lv is not None else v.vehicle_s)} "
                 f"(battery {v.battery_pct:.0f} %)"
             )
+        self._send(self.pilot.step(v, v.vehicle_s, wall))
+
+    def _send(self, actions: Sequence[CommandSpec | PositionTarget]) -> None:
+        """Send the pilot's (or the identity's) commands and setpoint messages."""
+        if not actions:
+            return
         assert self.link is not None
-        for spec in self.pilot.step(v, v.vehicle_s, wall):
-            self.counters.commands_sent += 1
-            self.link.send_command(spec, supersede=True)
+        for act in actions:
+            if isinstance(act, PositionTarget):
+                self.link.send_position_target(act)
+            else:
+                self.counters.commands_sent += 1
+                self.link.send_command(act, supersede=True)
 
     # ================================================================== outputs
     def _broadcast(self, tag: int, payload: bytes) -> None:

@@ -11,20 +11,35 @@ leaves). Commands are re-sent when the
 vehicle does not do what was asked within ``resend_wall_s`` of wall time (after a link loss,
 a refused command, a restart of the companion); a leg can be resumed mid-air.
 
-``step(view, vehicle_s, wall_s)`` returns the :class:`~companion.link.commands.CommandSpec`
-objects to send now; the edge sends them and calls :meth:`Pilot.command_failed` on a final
-failure.
+How each step is spoken to the autopilot is the job of its flight flow
+(:mod:`companion.app.flow`), chosen from HEARTBEAT.autopilot as the
+:class:`~companion.app.autopilot.AutopilotIdentity` the pilot is given reports it (ArduPilot:
+GUIDED mode, 0 in unused params, SET_POSITION_TARGET_GLOBAL_INT once DO_REPOSITION is
+UNSUPPORTED; PX4: Takeoff / Hold / Land with AMSL altitudes; generic MAVLink otherwise). A
+setpoint stream is re-sent every ``setpoint_every_wall_s``.
+
+ARM refused (DENIED, FAILED, TEMPORARILY_REJECTED: "PreArm: Need 3D Fix") is retried after 1, 2,
+4, 8, 8, ... s of wall time (:mod:`companion.app.arm_retry`); :attr:`Pilot.last_refusal` and
+:attr:`Pilot.arm_refusals` tell the core about it.
+
+``step(view, vehicle_s, wall_s)`` returns the :data:`~companion.app.flow.Action` objects to send
+now (commands, and :class:`~companion.link.setpoints.PositionTarget` messages); the edge sends
+them and calls :meth:`Pilot.command_failed` with the command and its result on a final failure.
 """
 
 from __future__ import annotations
 
 import enum
 
+from companion.app.arm_retry import REFUSALS, ArmBackoff, ArmRefusal
+from companion.app.autopilot import AutopilotIdentity
+from companion.app.flow import Action, FlightFlow, flow_for
 from companion.app.protocol import PlannedLeg
 from companion.app.vehicle import VehicleView
 from companion.core.flight_phases import DEFAULT_PHASES, brake_distance_m
 from companion.core.skyway import SkywayNetwork, haversine_m
 from companion.link import commands as cmds
+from companion.link.commands import CommandSpec
 
 
 class Stage(enum.Enum):
@@ -52,8 +67,19 @@ class Pilot:
         cruise_alt_m: float = DEFAULT_PHASES.cruise_alt_m,
         overfly_m: float = 40.0,
         resend_wall_s: float = 2.0,
+        identity: AutopilotIdentity | None = None,
+        setpoint_every_wall_s: float = 1.0,
     ) -> None:
         self.net = net
+        self.identity = identity if identity is not None else AutopilotIdentity()
+        """The autopilot's identity (fed by the caller); the flow follows it."""
+        self.flow: FlightFlow = flow_for(self.identity.autopilot)
+        self._flow_key = (self.identity.autopilot, self.identity.changes)
+        self.setpoint_every_wall_s = setpoint_every_wall_s
+        self._last_setpoint_wall = -1e9
+        self.arm_backoff = ArmBackoff()
+        self._sent: set[int] = set()
+        self._stage_sent: tuple[int, ...] = ()
         self.cruise_alt_m = cruise_alt_m
         self.overfly_m = overfly_m
         self.resend_wall_s = resend_wall_s
@@ -103,9 +129,43 @@ class Pilot:
         self.stage = Stage.ARM
         self._force = True
 
-    def command_failed(self) -> None:
-        """A command finally failed: re-send at the next step."""
-        self._force = True
+    def command_failed(
+        self, spec: CommandSpec | None = None, result: int | None = None, at_s: float = 0.0
+    ) -> None:
+        """A command finally failed (``spec`` None: re-send everything, e.g. link back).
+
+        ARM refused (``result`` DENIED / FAILED / TEMPORARILY_REJECTED at ``at_s``, wall time)
+        waits for the back-off; a failure that makes the flow change its way (DO_REPOSITION
+        UNSUPPORTED, NAV_LAND refused) or no answer re-sends at the next step; other refusals
+        wait for the usual re-send interval (no re-send storm at the ACK rate).
+        """
+        if spec is None:
+            self._force = True
+            return
+        if spec.command not in self._sent:
+            return  # not the pilot's (e.g. the AUTOPILOT_VERSION request)
+        arming = spec.command == cmds.MAV_CMD_COMPONENT_ARM_DISARM and spec.params[0] == 1.0
+        if arming and result is not None and result in REFUSALS:
+            ref = self.arm_backoff.refused(result, at_s)
+            self.log.append(
+                f"ARM {ref.result_name} (refusal {ref.attempt}), retry in {ref.retry_in_s:g} s"
+            )
+            return
+        if self.flow.refused(spec, result):
+            self.log.append(f"{self.flow.name} flow: {spec.name} {result} -> fallback")
+            self._force = True
+        elif result is None:
+            self._force = True
+
+    @property
+    def last_refusal(self) -> ArmRefusal | None:
+        """The latest refused ARM (result, time, attempt), if any."""
+        return self.arm_backoff.last
+
+    @property
+    def arm_refusals(self) -> int:
+        """How many ARMs were refused so far."""
+        return self.arm_backoff.refusals
 
     @property
     def busy(self) -> bool:
@@ -148,16 +208,45 @@ class Pilot:
             return True
         return False
 
-    def _goto(self, vehicle_s: float) -> list[cmds.CommandSpec]:
+    def _goto(self, vehicle_s: float, wall_s: float, *, refresh: bool = False) -> list[Action]:
         assert self.leg is not None
         v = self._speed(vehicle_s)
         self.commanded_m_s = v
         lat, lon = self._node_pos(self.leg.path[self.waypoint])
-        return [cmds.change_speed(v), cmds.reposition(lat, lon, self.cruise_alt_m, speed_m_s=v)]
+        self._last_setpoint_wall = wall_s
+        acts = self.flow.goto(lat, lon, self.cruise_alt_m, v, self.identity, refresh=refresh)
+        return self._note(acts)
+
+    def _note(self, acts: list[Action]) -> list[Action]:
+        for a in acts:
+            if isinstance(a, CommandSpec):
+                self._sent.add(a.command)
+        return acts
+
+    def _stage_send(self, acts: list[Action], wall_s: float) -> list[Action]:
+        """``acts`` now if they differ from the last sent in this stage, or when due."""
+        key = tuple(a.command if isinstance(a, CommandSpec) else -1 for a in acts)
+        if not acts:
+            return []
+        if key != self._stage_sent:
+            self._force = True
+        if self._due(wall_s):
+            self._stage_sent = key
+            return self._note(acts)
+        return []
+
+    def _sync_flow(self) -> None:
+        key = (self.identity.autopilot, self.identity.changes)
+        if key != self._flow_key:
+            self._flow_key = key
+            self.flow = flow_for(self.identity.autopilot)
+            self._force = True
+            self.log.append(f"flight flow: {self.flow.name}")
 
     # ------------------------------------------------------------------ step
-    def step(self, view: VehicleView, vehicle_s: float, wall_s: float) -> list[cmds.CommandSpec]:
-        """Commands to send now for the current leg."""
+    def step(self, view: VehicleView, vehicle_s: float, wall_s: float) -> list[Action]:
+        """What to send now for the current leg (commands and setpoint messages)."""
+        self._sync_flow()
         leg = self.leg
         if leg is None or self.stage in (Stage.IDLE, Stage.LANDED):
             return []
@@ -169,10 +258,14 @@ class Pilot:
             self._force = True
         if self.stage is Stage.ARM:
             if view.armed:
+                self.arm_backoff.armed()
                 self.stage = Stage.TAKEOFF
+                self._stage_sent = ()
                 self._force = True
+            elif self.arm_backoff.waiting(wall_s):
+                return []
             elif self._due(wall_s):
-                return [cmds.arm()]
+                return self._note(self.flow.arm(self.identity))
             else:
                 return []
         if self.stage is Stage.TAKEOFF:
@@ -188,13 +281,13 @@ class Pilot:
                 self.stage = Stage.ARM
                 self._force = True
                 return []
-            elif view.on_ground and self._due(wall_s):
-                return [cmds.takeoff(target)]
+            elif view.on_ground:
+                return self._stage_send(self.flow.takeoff(target, self.identity), wall_s)
             else:
                 return []
         if self.stage is Stage.CRUISE:
             last = len(leg.path) - 1
-            out: list[cmds.CommandSpec] = []
+            out: list[Action] = []
             d = self._dist_to(view, leg.path[self.waypoint])
             # overfly radius: at least overfly_m, more when the steps are far apart in vehicle
             # time (a sped-up vehicle), so an inner node is not missed between two steps
@@ -223,7 +316,12 @@ class Pilot:
                 if self._force or (stalled and self._due(wall_s)):
                     self._force = False
                     self._last_sent_wall = wall_s
-                    out = self._goto(vehicle_s)
+                    out = self._goto(vehicle_s, wall_s)
+                elif (
+                    self.flow.streams_setpoints
+                    and wall_s - self._last_setpoint_wall >= self.setpoint_every_wall_s
+                ):
+                    out = self._goto(vehicle_s, wall_s, refresh=True)
                 return out
         if self.stage is Stage.LAND:
             if view.on_ground:
@@ -238,5 +336,5 @@ class Pilot:
                 self._force = False
                 self._last_sent_wall = wall_s
                 lat, lon = self._node_pos(leg.path[-1])
-                return [cmds.land(lat, lon)]
+                return self._note(self.flow.land(lat, lon, self.identity))
         return []

@@ -16,6 +16,7 @@ from companion.config import SwarmConfig
 from companion.fl.round import RoundConfig, RoundNode
 from companion.link.codec import MavlinkEndpoint
 from companion.link.commands import CommandSpec
+from companion.link.setpoints import PositionTarget
 from companion.store.history import FlightHistory
 
 __all__ = ["PeerPort", "Store", "VehiclePort", "round_config"]
@@ -32,6 +33,10 @@ class VehiclePort(Protocol):
 
     def send_command(self, spec: CommandSpec, *, supersede: bool = False) -> int:
         """Send a COMMAND_LONG/INT (retried by the endpoint)."""
+        ...
+
+    def send_position_target(self, target: PositionTarget) -> None:
+        """Send a SET_POSITION_TARGET_GLOBAL_INT to the vehicle (a message, not retried)."""
         ...
 
     def send_statustext(self, text: str, severity: int = 6) -> None:

@@ -41,6 +41,7 @@ from companion.link.commands import (
     CommandFailedError,
     CommandSpec,
 )
+from companion.link.setpoints import PositionTarget
 from companion.mavlink.connection import Endpoint, EndpointError, parse_endpoint
 
 __all__ = ["MavlinkLink"]
@@ -243,6 +244,11 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     def send_message(self, msg: Any) -> None:
         """Queue a pymavlink message built with ``link.endpoint.mav.<name>_encode``."""
         self.endpoint.send_message(msg, self._now())
+        self._pump()
+
+    def send_position_target(self, target: PositionTarget) -> None:
+        """Queue a SET_POSITION_TARGET_GLOBAL_INT to the vehicle."""
+        self.endpoint.send_position_target(target, self._now())
         self._pump()
 
     def send_named_value_float(self, name: str, value: float) -> None:

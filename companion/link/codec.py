@@ -16,7 +16,8 @@ API
 * ``ep.datagrams_to_send(now_s) -> list[bytes]``: frames to transmit (also runs the timers;
   events they raise are returned by the next ``feed``/``handle_timer``).
 * ``ep.send_command(spec, now_s, supersede=False) -> int`` (see :mod:`companion.link.commands`),
-  ``ep.send_message(msg)``, ``ep.send_named_value_float(name, value, now_s)``,
+  ``ep.send_message(msg)``, ``ep.send_position_target(target, now_s)``
+  (SET_POSITION_TARGET_GLOBAL_INT), ``ep.send_named_value_float(name, value, now_s)``,
   ``ep.send_statustext(text, severity)``, ``ep.request_telemetry(now_s)``.
 
 Events: :class:`MessageReceived` (every accepted frame, with the pymavlink message), the link
@@ -53,6 +54,7 @@ from companion.link.health import (
     LinkHealth,
     LinkRecovered,
 )
+from companion.link.setpoints import PositionTarget, position_target_message
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.framing import Framer
 
@@ -468,6 +470,12 @@ class MavlinkEndpoint:
         handle = self.commands.submit(spec, now_s, supersede=supersede)
         self._flush_commands(now_s)
         return handle
+
+    def send_position_target(self, target: PositionTarget, now_s: float) -> None:
+        """Queue a SET_POSITION_TARGET_GLOBAL_INT to the vehicle (component 1)."""
+        tsys = self.health.vehicle_sysid or self.sysid
+        boot_ms = self.time_boot_ms(now_s)
+        self.send_message(position_target_message(target, tsys, 1, boot_ms), now_s)
 
     def request_telemetry(self, now_s: float) -> list[int]:
         """SET_MESSAGE_INTERVAL for every entry of ``config.telemetry``; returns the handles."""

@@ -29,6 +29,7 @@ from companion.core.skyway import network_or_default
 from companion.fl.round import RoundNode
 from companion.link.codec import EndpointConfig, MavlinkEndpoint
 from companion.link.commands import CommandSpec
+from companion.link.setpoints import PositionTarget
 from companion.store.history import FlightHistory
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm as MockSwarm
@@ -91,6 +92,10 @@ class SimVehicleLink:
     def send_command(self, spec: CommandSpec, *, supersede: bool = False) -> int:
         """Queue a command (retried by the endpoint)."""
         return self.endpoint.send_command(spec, self._clock(), supersede=supersede)
+
+    def send_position_target(self, target: PositionTarget) -> None:
+        """Queue a SET_POSITION_TARGET_GLOBAL_INT."""
+        self.endpoint.send_position_target(target, self._clock())
 
     def send_statustext(self, text: str, severity: int = 6) -> None:
         """Queue a STATUSTEXT."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from companion.app.flow import Action
 from companion.app.mission import MissionLeader
 from companion.app.pilot import Pilot, Stage
 from companion.app.protocol import (
@@ -32,6 +33,7 @@ from companion.link.commands import (
     MAV_CMD_DO_REPOSITION,
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
+    CommandSpec,
 )
 from companion.mavlink.dialect import mavlink2
 
@@ -133,6 +135,12 @@ def _view(**kw: float) -> VehicleView:
     return v
 
 
+def _specs(acts: list[Action]) -> list[CommandSpec]:
+    """The pilot's actions, all commands in the generic flow."""
+    assert all(isinstance(a, CommandSpec) for a in acts)
+    return [a for a in acts if isinstance(a, CommandSpec)]
+
+
 def _stage(p: Pilot) -> Stage:
     return p.stage  # (defeats mypy's narrowing across steps)
 
@@ -142,32 +150,32 @@ def test_pilot_flies_a_leg_with_standard_commands() -> None:
     pilot = Pilot(NET, cruise_alt_m=20.0)
     v = _view()
     pilot.start_leg(leg, 0.0, v)
-    assert _stage(pilot) is Stage.WAIT and pilot.step(v, 2.0, 0.0) == []
-    cmds = pilot.step(v, 6.0, 0.1)
+    assert _stage(pilot) is Stage.WAIT and _specs(pilot.step(v, 2.0, 0.0)) == []
+    cmds = _specs(pilot.step(v, 6.0, 0.1))
     assert [c.command for c in cmds] == [MAV_CMD_COMPONENT_ARM_DISARM]
-    assert pilot.step(v, 6.1, 0.2) == []  # not re-sent before the resend interval
-    assert [c.command for c in pilot.step(v, 6.2, 3.0)] == [MAV_CMD_COMPONENT_ARM_DISARM]
+    assert _specs(pilot.step(v, 6.1, 0.2)) == []  # not re-sent before the resend interval
+    assert [c.command for c in _specs(pilot.step(v, 6.2, 3.0))] == [MAV_CMD_COMPONENT_ARM_DISARM]
     v.armed = True
-    cmds = pilot.step(v, 7.0, 3.1)
+    cmds = _specs(pilot.step(v, 7.0, 3.1))
     assert [c.command for c in cmds] == [MAV_CMD_NAV_TAKEOFF] and cmds[0].params[6] == 20.0
     v.landed_state, v.rel_alt_m = M.MAV_LANDED_STATE_IN_AIR, 19.0
-    cmds = pilot.step(v, 15.0, 3.2)
+    cmds = _specs(pilot.step(v, 15.0, 3.2))
     assert [c.command for c in cmds] == [MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_DO_REPOSITION]
     assert cmds[0].params[1] == 29.0 and pilot.waypoint == 1
     n18 = NET.node(18)
     v.lat_deg, v.lon_deg, v.groundspeed_m_s = n18.lat_deg, n18.lon_deg, 29.0
-    cmds = pilot.step(v, 40.0, 3.3)  # overfly node 18: next waypoint, same speed
+    cmds = _specs(pilot.step(v, 40.0, 3.3))  # overfly node 18: next waypoint, same speed
     assert pilot.waypoint == 2 and cmds[1].command == MAV_CMD_DO_REPOSITION
-    cmds = pilot.step(v, 70.0, 3.4)  # first phase over: the second speed
+    cmds = _specs(pilot.step(v, 70.0, 3.4))  # first phase over: the second speed
     assert cmds[0].command == MAV_CMD_DO_CHANGE_SPEED and cmds[0].params[1] == 25.0
     n118 = NET.node(118)
     v.lat_deg, v.lon_deg, v.groundspeed_m_s = n118.lat_deg, n118.lon_deg, 0.2
-    cmds = pilot.step(v, 120.0, 3.5)
+    cmds = _specs(pilot.step(v, 120.0, 3.5))
     assert _stage(pilot) is Stage.LAND and [c.command for c in cmds] == [MAV_CMD_NAV_LAND]
     v.climb_m_s = -1.0
-    assert pilot.step(v, 125.0, 9.0) == []  # descending: no re-send
+    assert _specs(pilot.step(v, 125.0, 9.0)) == []  # descending: no re-send
     v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
-    pilot.step(v, 140.0, 3.7)
+    _specs(pilot.step(v, 140.0, 3.7))
     assert _stage(pilot) is Stage.LANDED and pilot.landed_vehicle_s == 140.0
     assert not pilot.busy
 
@@ -315,13 +323,13 @@ def test_pilot_pad_hop_lifts_off_and_lands_without_a_new_leg() -> None:
     assert _stage(p) is Stage.LANDED and p.landed_vehicle_s == 100.0
     p.start_hop()
     assert p.busy and p.hops == 1
-    assert [c.command for c in p.step(v, 101.0, 0.0)] == [MAV_CMD_COMPONENT_ARM_DISARM]
+    assert [c.command for c in _specs(p.step(v, 101.0, 0.0))] == [MAV_CMD_COMPONENT_ARM_DISARM]
     v.armed = True
-    cmds = p.step(v, 102.0, 0.1)
+    cmds = _specs(p.step(v, 102.0, 0.1))
     assert [c.command for c in cmds] == [MAV_CMD_NAV_TAKEOFF] and cmds[0].params[6] == 3.0
     v.landed_state, v.rel_alt_m = M.MAV_LANDED_STATE_IN_AIR, 2.8
-    assert [c.command for c in p.step(v, 104.0, 0.2)] == [MAV_CMD_NAV_LAND]
+    assert [c.command for c in _specs(p.step(v, 104.0, 0.2))] == [MAV_CMD_NAV_LAND]
     v.landed_state = M.MAV_LANDED_STATE_ON_GROUND
-    p.step(v, 110.0, 0.3)
+    _specs(p.step(v, 110.0, 0.3))
     assert _stage(p) is Stage.LANDED and not p.hopping
     assert p.landed_vehicle_s == 100.0  # the leg's landing time is kept
