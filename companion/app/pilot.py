@@ -147,6 +147,7 @@ class Pilot:
         arming = spec.command == cmds.MAV_CMD_COMPONENT_ARM_DISARM and spec.params[0] == 1.0
         if arming and result is not None and result in REFUSALS:
             ref = self.arm_backoff.refused(result, at_s)
+            self._force = True  # re-sent as soon as the back-off is over
             self.log.append(
                 f"ARM {ref.result_name} (refusal {ref.attempt}), retry in {ref.retry_in_s:g} s"
             )

@@ -31,6 +31,7 @@ from companion.link.codec import EndpointConfig, MavlinkEndpoint
 from companion.link.commands import CommandSpec
 from companion.link.setpoints import PositionTarget
 from companion.store.history import FlightHistory
+from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm as MockSwarm
 from sitl_mock.server import SwarmConfig as MockConfig
@@ -154,6 +155,8 @@ class InMemorySwarm:
         Progress lines, ``(drone_id, line)``.
     use_history : bool
         Open ``history_dir/drone<ID>.sqlite`` (old history in, this flight out).
+    autopilot : Autopilot
+        Which autopilot the mock vehicles imitate (``sitl-mock --autopilot``).
     """
 
     def __init__(
@@ -166,6 +169,7 @@ class InMemorySwarm:
         say: Callable[[int, str], None] | None = None,
         use_history: bool = True,
         step_s: float = 0.05,
+        autopilot: Autopilot = Autopilot.ARDUPILOT,
     ) -> None:
         self.cfg = cfg
         self.speedup = speedup
@@ -183,6 +187,7 @@ class InMemorySwarm:
             speedup=speedup,
             gcs=None,
             sign_key=sign,
+            autopilot=autopilot,
         )
         self.mock = MockSwarm(mcfg, epoch_unix_s=EPOCH_UNIX_S)
         self.vehicles: dict[int, Vehicle] = {v.sysid: v for v in self.mock.vehicles}

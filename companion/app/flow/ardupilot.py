@@ -46,7 +46,7 @@ MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: Final = 1.0
 
 def guided() -> CommandSpec:
     """DO_SET_MODE GUIDED (p1 custom-mode flag, p2 4, 0 elsewhere)."""
-    return set_mode(COPTER_GUIDED)
+    return set_mode(float(COPTER_GUIDED))
 
 
 def takeoff(alt_rel_m: float) -> CommandSpec:
@@ -127,7 +127,7 @@ class ArduPilotFlow(FlightFlow):
     def land(self, lat_deg: float, lon_deg: float, ident: AutopilotIdentity) -> list[Action]:
         """NAV_LAND at the pad, or DO_SET_MODE LAND once NAV_LAND was refused."""
         if self.land_by_mode:
-            return [] if ident.mode == "LAND" else [set_mode(COPTER_LAND)]
+            return [] if ident.mode == "LAND" else [set_mode(float(COPTER_LAND))]
         return [land(lat_deg, lon_deg)]
 
     def refused(self, spec: CommandSpec, result: int | None) -> bool:
