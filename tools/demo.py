@@ -110,7 +110,9 @@ def seed_history(config: Path, run_dir: Path, flights: int, say: Any) -> dict[st
     key = hashlib.sha256()
     key.update(repr([(d.drone_id, d.payload_kg) for d in cfg.drones]).encode())
     key.update(repr((cfg.profile, cfg.telemetry_hz, flights, offline.DEFAULT_SEED)).encode())
-    for mod in ("sitl_mock/signature.py", "sitl_mock/offline.py", "companion/app/pilot.py"):
+    mods = ["sitl_mock/signature.py", "sitl_mock/offline.py", "companion/app/pilot.py"]
+    mods += sorted(str(p.relative_to(REPO)) for p in (REPO / "companion/app/flow").glob("*.py"))
+    for mod in mods:
         key.update((REPO / mod).read_bytes())
     cache = runs_dir() / "earlier-flights" / key.hexdigest()[:16]
     t0 = time.monotonic()
@@ -680,6 +682,8 @@ def _run(args: argparse.Namespace) -> int:
                 str(args.scenario.resolve()),
                 "--speedup",
                 str(args.speedup),
+                "--autopilot",
+                args.autopilot,
                 "--base-port",
                 str(VEHICLE_BASE + offset),
                 "--gcs",
@@ -765,6 +769,8 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=None, help="shared data folder (not needed by the live demo)")
     p.add_argument("--speedup", type=float, default=15.0, help="mock speed-up (15)")
+    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="which autopilot the mock imitates (ardupilot)")  # fmt: skip
     p.add_argument("--timeout", type=float, default=170.0, help="wall-time bound in s (170)")
     p.add_argument("--composer", help="override the composer (default from the config)")
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="swarm configuration")
