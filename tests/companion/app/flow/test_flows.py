@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import pytest
 
@@ -15,7 +16,7 @@ from companion.link.setpoints import PositionTarget, position_target_message
 from tests.companion.app._pilot_kit import AP, PX4, identity, version
 
 
-def _only_commands(acts: list[object]) -> list[CommandSpec]:
+def _only_commands(acts: Sequence[object]) -> list[CommandSpec]:
     assert all(isinstance(a, CommandSpec) for a in acts)
     return [a for a in acts if isinstance(a, CommandSpec)]
 
