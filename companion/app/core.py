@@ -269,7 +269,10 @@ class CompanionCore:
             self.counters.commands_failed += 1
             log.info("drone %d: %s", self.drone_id, ev.message)
             self._send(self.autopilot.command_failed(ev.spec, ev.result))
+            seen = len(self.pilot.log)
             self.pilot.command_failed(ev.spec, ev.result, ev.at_s)
+            for line in self.pilot.log[seen:]:  # ARM refusals, flow fallbacks
+                self.say(f"drone {self.drone_id}: {line}")
 
     def _features(self, msg: Any) -> None:
         if self.window is None or self.view.vehicle_s is None:

@@ -153,7 +153,8 @@ class Pilot:
             )
             return
         if self.flow.refused(spec, result):
-            self.log.append(f"{self.flow.name} flow: {spec.name} {result} -> fallback")
+            why = "no answer" if result is None else cmds.result_name(result)
+            self.log.append(f"{spec.name} {why}: the {self.flow.name} flow falls back")
             self._force = True
         elif result is None:
             self._force = True
