@@ -105,6 +105,7 @@ class Pilot:
         self.leg_start_vehicle_s = vehicle_s
         self.landed_vehicle_s = None
         self._phase_idx = 0
+        self._stage_sent = ()
         self._force = True
         if view.on_ground and self._dist_to(view, leg.path[-1]) < 30.0:
             self.stage = Stage.LANDED  # resumed after landing at the leg's end
@@ -127,6 +128,7 @@ class Pilot:
         self.hopping = True
         self.hops += 1
         self.stage = Stage.ARM
+        self._stage_sent = ()
         self._force = True
 
     def command_failed(
@@ -266,10 +268,8 @@ class Pilot:
                 self._force = True
             elif self.arm_backoff.waiting(wall_s):
                 return []
-            elif self._due(wall_s):
-                return self._note(self.flow.arm(self.identity))
             else:
-                return []
+                return self._stage_send(self.flow.arm(self.identity), wall_s)
         if self.stage is Stage.TAKEOFF:
             target = HOP_ALT_M if self.hopping else self.cruise_alt_m
             if self.hopping and not view.on_ground and view.rel_alt_m >= target - 0.5:
@@ -281,6 +281,7 @@ class Pilot:
                 self._force = True
             elif not view.armed:
                 self.stage = Stage.ARM
+                self._stage_sent = ()
                 self._force = True
                 return []
             elif view.on_ground:
@@ -305,7 +306,7 @@ class Pilot:
             if self.waypoint < last and d < radius:
                 self.waypoint += 1
                 self._force = True
-            elif self.waypoint == last and d < 3.0 and view.groundspeed_m_s < 1.0:
+            elif self.waypoint == last and d < self.flow.arrive_m and view.groundspeed_m_s < 1.0:
                 self.stage = Stage.LAND
                 self.commanded_m_s = None
                 self._force = True

@@ -65,14 +65,16 @@ def _at_pad(pilot: Pilot, v: VehicleView, t: float) -> list[CommandSpec]:
 def test_ardupilot_sets_guided_before_arm_and_takeoff() -> None:
     pilot, v = _pilot(AP, "STABILIZE")
     acts = commands(pilot.step(v, 0.0, 0.0))
-    assert [(a.command, a.params) for a in acts] == [
-        (176, (1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0)),  # DO_SET_MODE custom GUIDED
-        (400, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
-    ]
-    v.armed = True
-    assert names(pilot.step(v, 0.3, 0.3)) == ["DO_SET_MODE"]  # still STABILIZE: no takeoff
+    assert [(a.command, a.params) for a in acts] == [(176, (1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    assert pilot.step(v, 0.2, 0.2) == []  # no ARM before the HEARTBEAT says GUIDED
     set_mode_of(pilot.identity, "GUIDED")
-    assert names(pilot.step(v, 0.4, 0.4)) == ["NAV_TAKEOFF"]
+    acts = commands(pilot.step(v, 0.3, 0.3))
+    assert [(a.command, a.params) for a in acts] == [(400, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    v.armed = True
+    set_mode_of(pilot.identity, "STABILIZE")  # reverted: GUIDED again, no takeoff
+    assert names(pilot.step(v, 0.4, 0.4)) == ["DO_SET_MODE"]
+    set_mode_of(pilot.identity, "GUIDED")
+    assert names(pilot.step(v, 0.5, 0.5)) == ["NAV_TAKEOFF"]
 
 
 @covers("AP_ZERO_UNUSED_PARAMS", "companion")

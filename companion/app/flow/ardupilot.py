@@ -14,6 +14,7 @@ What ArduPilot and MAVSDK prescribe, and what the flow sends:
   NAV_TAKEOFF p4..p6 crashed an ArduCopter 4.0 SITL with a floating point exception. Every
   COMMAND_LONG/INT of this flow has 0 wherever ArduPilot does not define the parameter
   (NAV_TAKEOFF p1..p6, DO_REPOSITION p3/p4, NAV_LAND p1..p4 and p7).
+  ArduCopter is armed only once its HEARTBEAT says GUIDED (a mode change can revert).
 * **Go-to.** DO_REPOSITION as COMMAND_INT (GLOBAL_RELATIVE_ALT_INT, p2 =
   MAV_DO_REPOSITION_FLAGS_CHANGE_MODE). Older ArduCopter (4.0) answers it UNSUPPORTED: the flow
   then steers by SET_POSITION_TARGET_GLOBAL_INT (frame 6, position-only type mask 3576, "Copter
@@ -73,6 +74,9 @@ class ArduPilotFlow(FlightFlow):
     """ArduCopter as it really behaves (see the module docstring)."""
 
     name = "ardupilot"
+    arrive_m = 1.5
+    """ArduCopter 4.0 ignores NAV_LAND's lat/lon and lands where it is: land only once over the
+    pad (the SITL stops 0.5 m from a position target)."""
 
     def __init__(self) -> None:
         self.reposition_unsupported = False
@@ -94,9 +98,13 @@ class ArduPilotFlow(FlightFlow):
         return ident.mode == "GUIDED"
 
     def arm(self, ident: AutopilotIdentity) -> list[Action]:
-        """DO_SET_MODE GUIDED (unless in GUIDED) then ARM."""
-        pre: list[Action] = [] if self._in_guided(ident) else [guided()]
-        return [*pre, cmds.arm()]
+        """ARM once the HEARTBEAT says GUIDED; DO_SET_MODE GUIDED until then.
+
+        A real ArduCopter 4.0 SITL accepted GUIDED 0.6 s after boot, reported it in one
+        HEARTBEAT and fell back to STABILIZE; an ARM sent with the mode change then armed in
+        STABILIZE. So the mode is confirmed from HEARTBEAT.custom_mode before ARM.
+        """
+        return [cmds.arm()] if self._in_guided(ident) else [guided()]
 
     def takeoff(self, alt_rel_m: float, ident: AutopilotIdentity) -> list[Action]:
         """NAV_TAKEOFF once the vehicle reports GUIDED; DO_SET_MODE GUIDED until then."""

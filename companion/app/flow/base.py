@@ -45,6 +45,8 @@ class FlightFlow:
     """How one autopilot is flown (the base class is the generic MAVLink flow)."""
 
     name = "generic"
+    arrive_m = 3.0
+    """Within this of the last node (and slow) the pilot lands."""
 
     @property
     def streams_setpoints(self) -> bool:

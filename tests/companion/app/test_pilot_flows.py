@@ -79,10 +79,13 @@ def test_arm_timeout_is_resent_at_once_not_backed_off() -> None:
 def test_ardupilot_takeoff_waits_for_guided_then_flies_and_lands() -> None:
     pilot, v = _arm_pilot(AP, "STABILIZE")
     ident = pilot.identity
-    assert names(pilot.step(v, 0.0, 0.0)) == ["DO_SET_MODE", "COMPONENT_ARM_DISARM"]
-    v.armed = True
-    assert names(pilot.step(v, 0.5, 0.5)) == ["DO_SET_MODE"]
+    assert names(pilot.step(v, 0.0, 0.0)) == ["DO_SET_MODE"]  # GUIDED first, confirmed
     assert pilot.step(v, 0.6, 0.6) == []
+    set_mode_of(ident, "GUIDED")
+    assert names(pilot.step(v, 0.65, 0.65)) == ["COMPONENT_ARM_DISARM"]  # at once
+    v.armed = True
+    set_mode_of(ident, "STABILIZE")  # the mode change reverted (seen on ArduCopter 4.0)
+    assert names(pilot.step(v, 0.66, 0.66)) == ["DO_SET_MODE"]
     set_mode_of(ident, "GUIDED")
     acts = commands(pilot.step(v, 0.7, 0.7))
     assert [a.command for a in acts] == [cmds.MAV_CMD_NAV_TAKEOFF]
