@@ -30,7 +30,7 @@ import json
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -61,8 +61,11 @@ from companion.app.protocol import (
     encode_status,
     request_to_dict,
 )
+from companion.app.readiness import readiness_requests
+from companion.app.reboot import ChangeKind, VehicleChange, disarmed_in_flight
 from companion.app.records import Counters, RoundRecord
 from companion.app.vehicle import EnergyWatch, VehicleView
+from companion.app.vehicle_watch import Notice, VehicleWatch
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.wording import mission_clock, short_decision
@@ -72,7 +75,7 @@ from companion.core.severity import (
     consumption_pct_per_s,
     uptime_after_onset_s,
 )
-from companion.core.skyway import SkywayNetwork, network_or_default
+from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
 from companion.features.labels import LABEL_LOWER
 from companion.features.standardise import stack
 from companion.features.vectors import FEATURES, FeatureVector
@@ -86,6 +89,7 @@ from companion.fl.round import (
     RoundFailed,
     TrainRequested,
 )
+from companion.link import commands as cmds
 from companion.link.codec import LinkEvent, MessageReceived
 from companion.link.commands import CommandFailed
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
@@ -186,7 +190,9 @@ class CompanionCore:
             predictor = load_default_predictor(path)
         self.predictor: Predictor = predictor
         self.view = VehicleView()
-        self.pilot = Pilot(self.net, cfg.cruise_alt_m)
+        self.pilot = self._new_pilot()
+        self.vwatch = VehicleWatch(drone_id, cfg.ready_timeout_s)
+        """Readiness (the departure gate) and reboot/replacement of the vehicle."""
         self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
@@ -230,13 +236,20 @@ class CompanionCore:
         self._gcs_predicted = False  # the ground station was told of a predicted failure
         self._gcs_hard = False  # ... of a hard failure
         self._hopped_for: int | None = None
+        self._asked_readiness = False  # EKF_STATUS_REPORT asked of this boot of the autopilot
+        self._disarmed_since: float | None = None
+        self._resume_wait_s: float | None = None
 
     # ================================================================== vehicle link
     def on_link(self, ev: LinkEvent | CommandFailed) -> None:
         """One event of the vehicle link (telemetry, link lost/recovered, a failed command)."""
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
+            if ev.compid == 1:
+                self._watch_message(ev)
             used = self.view.on_message(ev.message, ev.compid)
+            while self.view.changes:
+                self._vehicle_change(self.view.changes.pop(0), ev.at_s)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
                 self._features(ev.message)
             if used is None:
@@ -256,6 +269,7 @@ class CompanionCore:
                 with contextlib.suppress(ValueError):
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
+            self._asked_readiness = False
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
         elif isinstance(ev, CommandFailed):
@@ -328,6 +342,121 @@ class CompanionCore:
                     origin = self.window.origin_s if self.window is not None else None
                     at = c.onset_vehicle_s - (origin or 0.0)
                     self.history.set_label(at, "soft_failure", c.multiplier)
+
+    # ================================================================== readiness, vehicle changes
+    def _new_pilot(self) -> Pilot:
+        return Pilot(self.net, self.cfg.cruise_alt_m)
+
+    @property
+    def stopped(self) -> str | None:
+        """Why the mission stopped for this companion (a readiness timeout, a replaced vehicle,
+        the leader's abort); ``None`` while it did not."""
+        return self.vwatch.stopped
+
+    def _watch_message(self, ev: MessageReceived) -> None:
+        """An autopilot message for the readiness check and the identity watch; the first
+        heartbeat of each boot asks for the autopilot's own readiness telemetry."""
+        msg = ev.message
+        ch = self.vwatch.on_message(msg, ev.sysid, ev.at_s)
+        if ch is not None:
+            self._vehicle_change(ch, ev.at_s)
+        if self._asked_readiness or msg.get_type() != "HEARTBEAT" or self.link is None:
+            return
+        ap = int(msg.autopilot)
+        if ap == mavlink2.MAV_AUTOPILOT_INVALID:
+            return
+        self._asked_readiness = True
+        for mid, hz in readiness_requests(ap, self.cfg.telemetry_hz):
+            self.link.send_command(cmds.set_message_interval(mid, hz))
+
+    def _tell(self, notices: list[Notice]) -> None:
+        for n in notices:
+            self.say(n.line)
+            self._statustext(n.text[:50], n.severity)
+            self._gcs_event(n.event)
+
+    def _vehicle_change(self, ch: VehicleChange, now_s: float) -> None:
+        """A reboot or replacement: told, recorded; the interrupted leg (if any) is flown again
+        by a fresh pilot once the vehicle is ready (:mod:`companion.app.vehicle_watch`)."""
+        if ch.vehicle_s is None:
+            ch = replace(ch, vehicle_s=self.view.vehicle_s)
+        busy = self.pilot.busy
+        self._tell(self.vwatch.on_change(ch, now_s, busy))
+        if ch.kind in (ChangeKind.REBOOTED, ChangeKind.AUTOPILOT_CHANGED):
+            self._asked_readiness = False  # the restarted autopilot forgot every interval
+            if self.link is not None:
+                self.link.endpoint.request_telemetry(now_s)
+        if busy and self.vwatch.stopped is None:
+            old = self.pilot
+            waited = 0.0
+            if old.leg_start_vehicle_s is not None and self.view.vehicle_s is not None:
+                waited = self.view.vehicle_s - old.leg_start_vehicle_s
+            left = old.leg.wait_before_s - waited if old.leg is not None else 0.0
+            self._resume_wait_s = max(0.0, left) if old.stage is Stage.WAIT else 0.0
+            self.pilot = self._new_pilot()
+            self.pilot.hops = old.hops
+
+    def _check_disarmed(self) -> None:
+        """Disarmed on the ground while the pilot cruises or lands away from the pad, for a
+        vehicle second: a :class:`ChangeKind.DISARMED_IN_FLIGHT`."""
+        v, pl = self.view, self.pilot
+        if pl.leg is None or v.vehicle_s is None or v.lat_deg is None or v.lon_deg is None:
+            self._disarmed_since = None
+            return
+        end = self.net.node(pl.leg.path[-1])
+        dist = haversine_m(v.lat_deg, v.lon_deg, end.lat_deg, end.lon_deg)
+        cruise, land = pl.stage is Stage.CRUISE, pl.stage is Stage.LAND
+        if not disarmed_in_flight(cruise, land, v.armed, v.on_ground, dist):
+            self._disarmed_since = None
+            return
+        if self._disarmed_since is None:
+            self._disarmed_since = v.vehicle_s
+        elif v.vehicle_s - self._disarmed_since >= 1.0:
+            self._disarmed_since = None
+            detail = (
+                f"disarmed on the ground {dist:.0f} m from node {end.node_id} while the pilot "
+                f"was in {pl.stage.value}"
+            )
+            self._vehicle_change(
+                VehicleChange(ChangeKind.DISARMED_IN_FLIGHT, detail, v.vehicle_s), self.mono_s
+            )
+
+    def _watch_vehicle(self, is_leader: bool) -> None:
+        """Readiness gate, vehicle changes seen from the tick, and stopping the mission."""
+        link = self.link
+        if link is not None:
+            ep = link.endpoint
+            ch = self.vwatch.identity.on_foreign_frames(ep.stats.other_system, ep.health.up)
+            if ch is not None:
+                self._vehicle_change(ch, self.mono_s)
+        self._check_disarmed()
+        departed = bool(self.plan.legs)
+        self._tell(self.vwatch.step(self.mono_s, self.view.vehicle_s, departed))
+        abort = str(self.plan.extra.get("abort", ""))
+        if abort and self.vwatch.stopped is None:
+            self.vwatch.stopped = abort
+            self.say(f"drone {self.drone_id}: mission aborted by the leader: {abort}")
+        if not is_leader or self.plan.done:
+            return
+        why = self.vwatch.stopped or next(
+            (st.stopped for d, st in sorted(self.statuses.items()) if st.stopped), ""
+        )
+        if why:
+            extra = {**self.plan.extra, "abort": why}
+            self.plan = replace(self.plan, done=True, note=f"aborted: {why}", extra=extra)
+            self._last_plan = -1e9
+            if self.vwatch.stopped is None:
+                self.vwatch.stopped = why
+            self.say(f"drone {self.drone_id} (leader): mission aborted: {why}")
+            self._statustext(f"D{self.drone_id} mission aborted: {why}"[:50], 3)
+            self._gcs_event(Event.MISSION_ABORTED)
+
+    def _vehicle_ready_blocks(self) -> bool:
+        """The vehicle's readiness holds the drone back: before the departure, and while a
+        wait after a reboot runs."""
+        if self.plan.legs and not self.vwatch.holding:
+            return False
+        return not self.vwatch.last.ready
 
     # ================================================================== peers
     def on_round(self, ev: RoundEvent, mono_s: float) -> None:
@@ -486,8 +615,9 @@ class CompanionCore:
         """Take every decision due at monotonic time ``mono_s`` (call at about 10 Hz)."""
         wall = mono_s
         self.mono_s = max(self.mono_s, mono_s)
-        self._self_status()
         node = self.peer.node if self.peer is not None else None
+        self._watch_vehicle(node is not None and node.is_leader)
+        self._self_status()
         if node is not None and node.is_leader and self.view.vehicle_s is not None:
             self._lead(wall)
         self._clear_pad()
@@ -502,11 +632,11 @@ class CompanionCore:
         if wall - self._last_gcs >= GCS_EVERY_S:
             self._last_gcs = wall
             self._gcs_status()
-        if self.plan.done and self.done_mono is None and not self.pilot.busy:
+        stop = self.vwatch.stopped
+        if (self.plan.done or stop) and self.done_mono is None and not self.pilot.busy:
             self.done_mono = wall
-            self.say(
-                f"drone {self.drone_id}: mission complete ({self._clock(self.view.vehicle_s)})"
-            )
+            what = "mission complete" if stop is None else "mission stopped"
+            self.say(f"drone {self.drone_id}: {what} ({self._clock(self.view.vehicle_s)})")
 
     def _self_status(self) -> None:
         v = self.view
@@ -519,6 +649,8 @@ class CompanionCore:
             if full:
                 self._charged_for = self.legs_done  # latched: a pad hop does not undo it
             ready = at_dest or self._charged_for == self.legs_done
+        blocked = self._vehicle_ready_blocks()
+        ready = ready and not blocked and self.vwatch.stopped is None
         c = self.watch.confirmed
         self.statuses[self.drone_id] = Status(
             self.drone_id,
@@ -533,6 +665,8 @@ class CompanionCore:
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
             v.charging,
+            self.vwatch.last.reason if blocked else "",
+            self.vwatch.stopped or "",
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -667,7 +801,14 @@ class CompanionCore:
             and leg.index == self.legs_done
             and not self.pilot.busy
             and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
+            and not self.vwatch.holding
+            and self.vwatch.stopped is None
         ):
+            if self._resume_wait_s is not None:  # the leg a vehicle change interrupted
+                leg = replace(leg, wait_before_s=self._resume_wait_s)
+                self._resume_wait_s = None
+                self.vwatch.resume_needed = False
+                self.say(f"drone {self.drone_id}: resuming leg {leg.index + 1} after the change")
             if self.window is None:
                 # origin: mission time 0 (in the plan), so a restarted companion keeps the
                 # same time base in the history
@@ -858,6 +999,8 @@ class CompanionCore:
             "link": link_stats,
             "wire": wire,
             "energy_ratio_last": self.watch.last_ratio,
+            "readiness": self.vwatch.report(),
+            "abort": self.plan.extra.get("abort"),
         }
 
     def finished(self, mono_s: float) -> bool:

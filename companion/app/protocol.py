@@ -42,7 +42,10 @@ class Status:
     ``ready``: landed at its node and charged (or at the destination); ``failure``: a soft
     failure confirmed from energy ``(onset vehicle s, multiplier)``; ``forecast``: the
     predictor's latest forecast for this drone, as made (not gated or aged: the leader does
-    both, once, when it composes).
+    both, once, when it composes); ``not_ready``: while the vehicle is not ready to depart
+    (:mod:`companion.app.readiness`), the one-line reason (``""`` otherwise); ``stopped``: the
+    reason this companion stopped the mission (a readiness timeout, a replaced vehicle), for
+    the leader to abort the plan.
     """
 
     drone_id: int
@@ -57,6 +60,8 @@ class Status:
     link_up: bool = True
     landed_at_s: float | None = None
     charging: bool = False
+    not_ready: str = ""
+    stopped: str = ""
 
 
 @dataclass(frozen=True)
@@ -209,6 +214,8 @@ def decode_status(data: bytes) -> Status:
             bool(d.get("link_up", True)),
             None if d.get("landed_at_s") is None else float(d["landed_at_s"]),
             bool(d.get("charging", False)),
+            str(d.get("not_ready", "")),
+            str(d.get("stopped", "")),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

@@ -169,7 +169,10 @@ class Companion:
                 self.core.tick(loop.time())
                 self._flush_gcs()
                 if self.core.finished(loop.time()):
-                    self.exit_code = 0
+                    stopped = self.core.stopped
+                    self.exit_code = 0 if stopped is None else 4
+                    if stopped is not None:
+                        self.say(f"drone {self.drone_id}: error: {stopped}")
                     break
                 if deadline is not None and loop.time() > deadline:
                     self.say(f"drone {self.drone_id}: timeout after {timeout_s:g} s of wall time")

@@ -3,7 +3,8 @@ soft-failure confirmation from energy.
 
 :class:`VehicleView` folds MAVLink messages into the latest armed state, position, speeds,
 battery and landed state; times are *vehicle* seconds (``time_boot_ms``), which follow the
-vehicle's (possibly sped-up) clock.
+vehicle's (possibly sped-up) clock, kept continuous across a reboot of the autopilot by
+:class:`~companion.app.reboot.BootClock` (the reboots detected wait in ``VehicleView.changes``).
 
 :class:`EnergyWatch` is the paper's online confirmation: while the drone cruises (level, at its
 commanded speed), its measured battery power ``ec`` (SYS_STATUS voltage × current) is compared
@@ -20,6 +21,7 @@ import statistics
 from dataclasses import dataclass
 from typing import Any
 
+from companion.app.reboot import BootClock, VehicleChange
 from companion.core.energy import DroneProfile, power_w
 from companion.mavlink import decode
 from companion.mavlink.dialect import mavlink2
@@ -45,6 +47,9 @@ class VehicleView:
         self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
         self.heartbeats = 0
         self.messages = 0
+        self.clock = BootClock()
+        self.changes: list[VehicleChange] = []
+        """Reboots detected from ``time_boot_ms``, for the core to take."""
 
     @property
     def on_ground(self) -> bool:
@@ -61,9 +66,10 @@ class VehicleView:
     def _boot(self, m: Any) -> None:
         t = getattr(m, "time_boot_ms", None)
         if isinstance(t, int) and t > 0:
-            s = t / 1000.0
-            if self.vehicle_s is None or s > self.vehicle_s:
-                self.vehicle_s = s
+            change = self.clock.on_boot_ms(t)
+            if change is not None:
+                self.changes.append(change)
+            self.vehicle_s = self.clock.vehicle_s
 
     def on_message(self, m: Any, compid: int) -> str | None:
         """Fold one message in; returns its type if used."""
@@ -171,7 +177,10 @@ class EnergyWatch:
 
 def telemetry_requests(rate_hz: float) -> tuple[tuple[int, float], ...]:
     """(message id, rate in Hz) the companion asks its vehicle for with SET_MESSAGE_INTERVAL
-    (also used by :mod:`sitl_mock.offline` to fly earlier flights the same way)."""
+    (also used by :mod:`sitl_mock.offline` to fly earlier flights the same way). GPS_RAW_INT is
+    for readiness (:mod:`companion.app.readiness`); ArduPilot's EKF_STATUS_REPORT is asked for
+    by the core once the autopilot is known (:func:`~companion.app.readiness.readiness_requests`).
+    """
     rate = rate_hz
     return (
         (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, rate),
@@ -182,4 +191,5 @@ def telemetry_requests(rate_hz: float) -> tuple[tuple[int, float], ...]:
         (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, rate * 2),
         (mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, rate),
         (mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, rate),
+        (mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT, rate),
     )

@@ -99,6 +99,15 @@ class Event(IntEnum):
     DELIVERY_COMPLETE = 7
     NO_PLAN = 8
     OUT_OF_DOMAIN = 9
+    NOT_READY = 10
+    """The vehicle is not ready to depart (the reason goes alongside as STATUSTEXT)."""
+    VEHICLE_READY = 11
+    VEHICLE_REBOOTED = 12
+    """The autopilot restarted (``time_boot_ms`` went backwards) or was disarmed in flight."""
+    VEHICLE_REPLACED = 13
+    """Another autopilot (type or system id) answers on the vehicle link."""
+    MISSION_ABORTED = 14
+    """The mission stopped with a reason (a readiness timeout, a replaced vehicle)."""
 
     @property
     def label(self) -> str:
