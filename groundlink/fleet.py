@@ -486,6 +486,10 @@ _EVENT_SEVERITY: Final = {
     gn.Event.HARD_FAILURE: 2,
     gn.Event.NO_PLAN: 4,
     gn.Event.OUT_OF_DOMAIN: 4,
+    gn.Event.NOT_READY: 4,
+    gn.Event.VEHICLE_REBOOTED: 4,
+    gn.Event.VEHICLE_REPLACED: 3,
+    gn.Event.MISSION_ABORTED: 3,
 }
 """MAV_SEVERITY of each companion event in the log (others: 6, info)."""
 

@@ -354,6 +354,24 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
             "pre_mission_wall_s": None if t0 is None else round(t0 / float(meta["speedup"]), 2),
         },
         "hard_failures": hard,
+        "abort": plan.get("extra", {}).get("abort"),
+        "readiness": {
+            str(i): _readiness_summary(c.get("readiness") or {}) for i, c in sorted(comps.items())
+        },
+    }
+
+
+def _readiness_summary(r: dict[str, Any]) -> dict[str, Any]:
+    """A companion's readiness record for the report: how long each wait took, the reasons it
+    showed, the vehicle changes (reboots, replacements) and why it stopped, if it did."""
+    return {
+        "waits_s": r.get("waits_s", []),
+        "reasons": [x.get("reason", "") for x in r.get("reasons", []) if x.get("reason")],
+        "autopilot_text": r.get("autopilot_text", ""),
+        "vehicle_changes": [
+            f"{c.get('kind')}: {c.get('detail')}" for c in r.get("vehicle_changes", [])
+        ],
+        "stopped": r.get("stopped"),
     }
 
 
@@ -485,6 +503,11 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
     r = rep["request"]
     w0, w1 = rep["window_s"]
     t0 = rep.get("t0_vehicle_s")
+    if rep.get("abort"):
+        p(f"MISSION ABORTED: {rep['abort']}", "  ")
+    for d, rd in sorted((rep.get("readiness") or {}).items()):
+        for change in rd.get("vehicle_changes", []):
+            p(f"drone {d}: vehicle {change}", "  ")
     speedup = float(rep.get("meta", {}).get("speedup") or 1.0)
     if t0 is not None:
         p(

@@ -129,6 +129,27 @@ def test_soft_failure_confirmed_from_companion_event() -> None:
     ]
 
 
+def test_readiness_and_reboot_events_are_logged_with_their_severity() -> None:
+    r = FleetReducer()
+    feed(r, Vehicle(2), heartbeat(), T0)
+    cc = Vehicle(2, 191)
+    feed(r, cc, event(Event.NOT_READY), T0)
+    feed(
+        r, cc, m.MAVLink_statustext_message(4, b"D2 not ready: GPS: no 3D fix (fix 1, 0 sats)"), T0
+    )
+    feed(r, cc, event(Event.VEHICLE_REBOOTED), T0 + 1)
+    feed(r, cc, event(Event.MISSION_ABORTED), T0 + 2)
+    s = r.snapshot(T0 + 2)
+    assert [(e.severity, e.text) for e in s.log] == [
+        (4, "event: not ready"),
+        (4, "D2 not ready: GPS: no 3D fix (fix 1, 0 sats)"),
+        (4, "event: vehicle rebooted"),
+        (3, "event: mission aborted"),
+    ]
+    comp = s.systems[0].companion
+    assert comp is not None and comp.last_event == "mission aborted"
+
+
 def test_statustext_words_raise_no_alert_they_go_to_the_log() -> None:
     r = FleetReducer()
     feed(r, Vehicle(4), heartbeat(), T0)

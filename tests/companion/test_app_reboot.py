@@ -1,0 +1,79 @@
+"""Reboot and replacement detection (companion.app.reboot) and the continuous vehicle clock."""
+
+from __future__ import annotations
+
+from companion.app.reboot import (
+    BootClock,
+    ChangeKind,
+    IdentityWatch,
+    disarmed_in_flight,
+)
+from companion.app.vehicle import VehicleView
+from companion.mavlink.dialect import mavlink2 as M
+from tests.companion import mavmsgs as mm
+
+
+def test_time_boot_ms_going_back_is_a_reboot_and_vehicle_time_stays_continuous() -> None:
+    c = BootClock()
+    for ms in (100_000, 100_500, 101_000):
+        assert c.on_boot_ms(ms) is None
+    ch = c.on_boot_ms(1_200)
+    assert ch is not None and ch.kind is ChangeKind.REBOOTED
+    assert ch.vehicle_s == 101.0
+    assert c.vehicle_s == 101.0  # the reboot's down time is not counted
+    c.on_boot_ms(3_200)
+    assert c.vehicle_s == 103.0
+    assert c.reboots == 1
+
+
+def test_small_backward_steps_are_not_a_reboot() -> None:
+    c = BootClock()
+    c.on_boot_ms(50_000)
+    assert c.on_boot_ms(49_200) is None  # reordered / sampled a little earlier
+    assert c.vehicle_s == 50.0
+
+
+def test_the_32_bit_wrap_is_not_a_reboot() -> None:
+    c = BootClock()
+    c.on_boot_ms(2**32 - 500)
+    assert c.on_boot_ms(400) is None
+    assert c.vehicle_s is not None and abs(c.vehicle_s - (2**32 + 400) / 1000.0) < 1e-6
+
+
+def test_vehicle_view_keeps_its_clock_across_a_reboot_and_queues_the_change() -> None:
+    v = VehicleView()
+    v.on_message(mm.attitude(600_000), 1)
+    v.on_message(mm.attitude(2_000), 1)
+    assert v.vehicle_s == 600.0
+    assert [c.kind for c in v.changes] == [ChangeKind.REBOOTED]
+    v.on_message(mm.attitude(12_000), 1)
+    assert v.vehicle_s == 610.0
+
+
+def test_identity_change_of_autopilot_or_system_id() -> None:
+    w = IdentityWatch()
+    assert w.on_heartbeat(2, M.MAV_AUTOPILOT_ARDUPILOTMEGA, M.MAV_TYPE_QUADROTOR) is None
+    assert w.on_heartbeat(2, M.MAV_AUTOPILOT_ARDUPILOTMEGA, M.MAV_TYPE_QUADROTOR) is None
+    ch = w.on_heartbeat(2, M.MAV_AUTOPILOT_PX4, M.MAV_TYPE_QUADROTOR)
+    assert ch is not None and ch.kind is ChangeKind.AUTOPILOT_CHANGED and ch.replaced
+    ch = w.on_heartbeat(7, M.MAV_AUTOPILOT_PX4, M.MAV_TYPE_QUADROTOR)
+    assert ch is not None and ch.kind is ChangeKind.SYSID_CHANGED
+
+
+def test_frames_of_another_system_while_ours_is_silent_mean_a_replacement_once() -> None:
+    w = IdentityWatch()
+    w.on_heartbeat(2, M.MAV_AUTOPILOT_ARDUPILOTMEGA, M.MAV_TYPE_QUADROTOR)
+    assert w.on_foreign_frames(0, link_up=True) is None
+    assert w.on_foreign_frames(5, link_up=False) is None  # the outage begins
+    assert w.on_foreign_frames(10, link_up=False) is None
+    ch = w.on_foreign_frames(30, link_up=False)
+    assert ch is not None and ch.kind is ChangeKind.SYSID_CHANGED
+    assert w.on_foreign_frames(90, link_up=False) is None  # once
+
+
+def test_disarmed_in_flight() -> None:
+    assert disarmed_in_flight(True, False, armed=False, on_ground=True, pad_dist_m=500.0)
+    assert disarmed_in_flight(False, True, armed=False, on_ground=True, pad_dist_m=200.0)
+    assert not disarmed_in_flight(False, True, armed=False, on_ground=True, pad_dist_m=2.0)
+    assert not disarmed_in_flight(True, False, armed=True, on_ground=False, pad_dist_m=500.0)
+    assert not disarmed_in_flight(False, False, armed=False, on_ground=True, pad_dist_m=500.0)
