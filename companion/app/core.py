@@ -64,6 +64,7 @@ from companion.app.protocol import (
 from companion.app.readiness import readiness_requests
 from companion.app.reboot import ChangeKind, VehicleChange, disarmed_in_flight
 from companion.app.records import Counters, RoundRecord
+from companion.app.telemetry_watch import TelemetryWatch
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.app.vehicle_watch import Notice, VehicleWatch
 from companion.config import SwarmConfig
@@ -239,6 +240,8 @@ class CompanionCore:
         self._asked_readiness = False  # EKF_STATUS_REPORT asked of this boot of the autopilot
         self._disarmed_since: float | None = None
         self._resume_wait_s: float | None = None
+        self.telemetry = TelemetryWatch()
+        """Requested telemetry that has not arrived (re-requested; given up -> not sent)."""
 
     # ================================================================== vehicle link
     def on_link(self, ev: LinkEvent | CommandFailed) -> None:
@@ -246,6 +249,7 @@ class CompanionCore:
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
             if ev.compid == 1:
+                self.telemetry.on_message(int(ev.message.get_msgId()))
                 self._watch_message(ev)
             used = self.view.on_message(ev.message, ev.compid)
             while self.view.changes:
@@ -270,10 +274,17 @@ class CompanionCore:
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
             self._asked_readiness = False
+            self._telemetry_requested(ev.at_s)
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
+            self._telemetry_requested(ev.at_s)
         elif isinstance(ev, CommandFailed):
             self.counters.commands_failed += 1
+            if ev.spec.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL and ev.result is not None:
+                self.telemetry.on_refused(int(ev.spec.params[0]))
+                self.vwatch.readiness.not_sent = set(self.telemetry.given_up)
+                log.info("drone %d: %s", self.drone_id, ev.message)
+                return
             log.info("drone %d: %s", self.drone_id, ev.message)
             self.pilot.command_failed()
 
@@ -366,8 +377,24 @@ class CompanionCore:
         if ap == mavlink2.MAV_AUTOPILOT_INVALID:
             return
         self._asked_readiness = True
-        for mid, hz in readiness_requests(ap, self.cfg.telemetry_hz):
+        extra = readiness_requests(ap, self.cfg.telemetry_hz)
+        for mid, hz in extra:
             self.link.send_command(cmds.set_message_interval(mid, hz))
+        self.telemetry.requested(extra, ev.at_s)
+
+    def _telemetry_requested(self, now_s: float) -> None:
+        """The endpoint has just asked for its telemetry (link up or back)."""
+        if self.link is not None:
+            self.telemetry.requested(self.link.endpoint.config.telemetry, now_s)
+
+    def _re_request(self) -> None:
+        """Ask again for requested telemetry that did not come; readiness learns what will
+        not come."""
+        due = self.telemetry.due(self.mono_s)
+        if self.link is not None:
+            for mid, hz in due:
+                self.link.send_command(cmds.set_message_interval(mid, hz))
+        self.vwatch.readiness.not_sent = set(self.telemetry.given_up)
 
     def _tell(self, notices: list[Notice]) -> None:
         for n in notices:
@@ -384,8 +411,10 @@ class CompanionCore:
         self._tell(self.vwatch.on_change(ch, now_s, busy))
         if ch.kind in (ChangeKind.REBOOTED, ChangeKind.AUTOPILOT_CHANGED):
             self._asked_readiness = False  # the restarted autopilot forgot every interval
+            self.telemetry.restart()
             if self.link is not None:
                 self.link.endpoint.request_telemetry(now_s)
+                self._telemetry_requested(now_s)
         if busy and self.vwatch.stopped is None:
             old = self.pilot
             waited = 0.0
@@ -423,6 +452,7 @@ class CompanionCore:
 
     def _watch_vehicle(self, is_leader: bool) -> None:
         """Readiness gate, vehicle changes seen from the tick, and stopping the mission."""
+        self._re_request()
         link = self.link
         if link is not None:
             ep = link.endpoint

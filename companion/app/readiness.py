@@ -29,10 +29,14 @@ Signals and what blocks (sources in brackets):
   being true; the measurable signals above (and the PREARM_CHECK bit) decide.
 
 Signals a vehicle never sends do not block: each of SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE
-and (ArduPilot) EKF_STATUS_REPORT blocks as "waiting for ..." only during the first
-``absent_after_s`` (monotonic) after the first autopilot heartbeat; not seen by then, it is taken
-as not sent (PX4 sends no EKF_STATUS_REPORT; some vehicles no EXTENDED_SYS_STATE). Once seen, a
-signal is judged by its latest value. A sensor bit that is not "present" does not block either.
+and (ArduPilot) EKF_STATUS_REPORT blocks as "waiting for ..." until it arrives, or until it is
+known not to come: the vehicle refused to stream it, or it did not come after the companion's
+last re-request (:mod:`companion.app.telemetry_watch`; the core puts those message ids in
+:attr:`ReadinessCheck.not_sent`), or, as a backstop, ``absent_after_s`` (monotonic) after the
+first autopilot heartbeat. PX4 is not asked for EKF_STATUS_REPORT (it has none). Once seen, a
+signal is judged by its latest value. A sensor bit that is not "present" *and* "enabled" does
+not block either (ArduCopter 4.0 reports its XY/Z position controllers present, not enabled and
+not healthy in STABILIZE; it never sets the PREARM_CHECK bit).
 
 Times are the caller's monotonic seconds; nothing here reads a clock.
 """
@@ -56,7 +60,7 @@ __all__ = [
 
 M = mavlink2
 
-ABSENT_AFTER_S: Final = 3.0
+ABSENT_AFTER_S: Final = 10.0
 """Monotonic seconds after the first heartbeat a signal not seen yet is taken as not sent."""
 
 FLIGHT_SENSORS: Final[dict[int, str]] = {
@@ -148,6 +152,8 @@ class ReadinessCheck:
         self.landed_state: int | None = None
         self.text = ""
         self.text_s: float | None = None
+        self.not_sent: set[int] = set()
+        """Message ids known not to come (refused, or given up after re-requests)."""
 
     def on_message(self, m: Any, now_s: float) -> bool:
         """Fold one message of the autopilot in (the caller passes component 1 only); returns
@@ -182,9 +188,12 @@ class ReadinessCheck:
             return False
         return True
 
-    def _waiting(self, now_s: float) -> bool:
+    def _waiting(self, now_s: float, msg_id: int) -> bool:
+        """A signal not seen yet may still come."""
         first = self.first_heartbeat_s
-        return first is not None and now_s - first < self.absent_after_s
+        if msg_id in self.not_sent or first is None:
+            return False
+        return now_s - first < self.absent_after_s
 
     def blockers(self, now_s: float) -> list[str]:
         """What blocks now, one short phrase each (empty: ready)."""
@@ -194,10 +203,9 @@ class ReadinessCheck:
         if self.system_status not in _OK_STATES:
             word = _STATE_WORDS.get(self.system_status, f"state {self.system_status}")
             out.append(f"autopilot: {word}")
-        wait = self._waiting(now_s)
         s = self.sensors
         if s is None:
-            if wait:
+            if self._waiting(now_s, M.MAVLINK_MSG_ID_SYS_STATUS):
                 out.append("waiting for SYS_STATUS")
         else:
             bad = s.unhealthy_sensors
@@ -208,7 +216,7 @@ class ReadinessCheck:
                 out.append("autopilot: pre-arm checks failing")
         g = self.gps
         if g is None:
-            if wait:
+            if self._waiting(now_s, M.MAVLINK_MSG_ID_GPS_RAW_INT):
                 out.append("waiting for GPS_RAW_INT")
         elif g.fix_type < M.GPS_FIX_TYPE_3D_FIX:
             sats = "?" if g.satellites is None else str(g.satellites)
@@ -216,12 +224,12 @@ class ReadinessCheck:
         if self.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA:
             f = self.ekf_flags
             if f is None:
-                if wait:
+                if self._waiting(now_s, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT):
                     out.append("waiting for EKF_STATUS_REPORT")
             else:
                 out.extend(_ekf_blockers(f))
         if self.landed_state is None:
-            if wait:
+            if self._waiting(now_s, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
                 out.append("waiting for EXTENDED_SYS_STATE")
         elif self.landed_state == M.MAV_LANDED_STATE_UNDEFINED:
             out.append("landed state unknown")

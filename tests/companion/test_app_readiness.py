@@ -130,3 +130,49 @@ def test_gate_times_out_once_with_a_one_line_error_naming_the_drone() -> None:
     out = g.step(bad, 120.0).timed_out
     assert out == "drone 2 not ready after 120 s: GPS: no 3D fix; autopilot: PreArm: Need 3D Fix"
     assert g.step(bad, 121.0).timed_out is None
+
+
+def test_what_a_real_arducopter_4_0_sitl_sends_is_read_right() -> None:
+    """Values probed on ArduCopter V4.0.0-dev SITL (docs/companion.md "Readiness"): SYS_STATUS
+    with position controllers present but not enabled, no PREARM_CHECK bit; GPS fix 6 from the
+    start; EKF flags 0x0, then 0xA5 (constant position mode), then 0x33F once it uses GPS."""
+    r = ReadinessCheck()
+    r.on_message(mm.heartbeat(M.MAV_STATE_STANDBY), 0.0)
+    r.on_message(mm.sys_status(health=0x3719C2F, present=0x361FC2F), 0.6)
+    r.on_message(mm.gps(M.GPS_FIX_TYPE_RTK_FIXED, 10), 0.6)
+    r.on_message(mm.landed(), 0.6)
+    r.on_message(mm.ekf(0x0), 0.8)
+    assert r.check(0.8).reason == "EKF: not initialised"
+    r.on_message(mm.ekf(0xA5), 1.1)
+    r.on_message(mm.text("PreArm: Need 3D Fix"), 3.3)
+    assert r.check(3.3).reason == (
+        "EKF: velocity, position not ok; EKF: constant position mode; "
+        "autopilot: PreArm: Need 3D Fix"
+    )
+    r.on_message(mm.ekf(0x33F), 7.9)
+    assert r.check(7.9).ready
+
+
+def test_enabled_flags_differ_from_present_ones() -> None:
+    """SYS_STATUS sends present and enabled separately: only enabled sensors are judged."""
+    r = ReadinessCheck()
+    _all_good(r)
+    gps = M.MAV_SYS_STATUS_SENSOR_GPS
+    r.on_message(
+        mm.wire(
+            M.MAVLink_sys_status_message(
+                mm.SENSORS, mm.SENSORS & ~gps, mm.SENSORS & ~gps, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+        ),
+        1.0,
+    )
+    assert r.check(1.0).ready
+
+
+def test_a_signal_known_not_to_come_does_not_block() -> None:
+    r = ReadinessCheck(absent_after_s=10.0)
+    for m in (mm.heartbeat(), mm.sys_status(), mm.gps(), mm.landed()):
+        r.on_message(m, 0.0)
+    assert r.check(1.0).reason == "waiting for EKF_STATUS_REPORT"
+    r.not_sent.add(M.MAVLINK_MSG_ID_EKF_STATUS_REPORT)  # the vehicle refused the stream
+    assert r.check(1.0).ready
