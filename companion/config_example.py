@@ -64,6 +64,9 @@ cruise_alt_m = 30              # cruise altitude above the pads, m (2..500)
 energy_epsilon = 0.2           # a failure is confirmed when consumption >= (1 + this) x model
 history_dir = "history"        # where each drone keeps its SQLite flight history
 telemetry_hz = 2               # telemetry rate asked of the vehicle, Hz (0.1..50)
+ready_timeout_s = 120          # longest wait for the vehicle to be ready to depart (GPS, EKF,
+                               # sensors), s from its first heartbeat (1..3600); then the
+                               # mission stops with the drone's reason
 
 # The delivery: from node `source` to node `destination` of the network, delivered inside
 # [window_start_s, window_end_s] seconds after take-off. Each drone carries one package.

@@ -79,6 +79,10 @@ class DepartureGate:
         self.since_s = None
         self.start(now_s, why)
 
+    def cancel(self) -> None:
+        """End the running wait without an outcome (it no longer applies)."""
+        self.since_s, self.reason = None, ""
+
     def step(self, r: Readiness, now_s: float) -> GateStep:
         """Fold the readiness at ``now_s``."""
         if self.since_s is None:

@@ -140,6 +140,8 @@ class VehicleWatch:
         self.last = r
         if not departed and self._departure_started and not r.ready:
             self.gate.start(now_s, "departure")  # not ready again before leaving: a new wait
+        if departed and self.gate.waiting and self.gate.why == "departure":
+            self.gate.cancel()  # the swarm left (a companion restarted mid-mission adopted it)
         if self.stopped is not None or not self.gate.waiting:
             return []
         st = self.gate.step(r, now_s)

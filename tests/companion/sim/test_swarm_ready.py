@@ -15,6 +15,7 @@ from companion.mavlink.dialect import mavlink2 as M
 from companion.sim.swarm import InMemorySwarm
 from sitl_mock import telemetry
 from sitl_mock.scenario import load_scenario
+from sitl_mock.vehicle import Vehicle
 from tests.companion._app_harness import swarm_toml
 
 SCENARIO_2 = """
@@ -119,3 +120,19 @@ def test_a_vehicle_reboot_mid_leg_is_detected_and_the_leg_resumed(tmp_path: Path
     assert any(ln.startswith("drone 2: vehicle rebooted") for ln in sw.lines)
     assert any("resuming leg 1 after the change" in ln for ln in sw.lines)
     assert c2.view.vehicle_s is not None and c2.view.vehicle_s > before
+
+
+@pytest.mark.skipif(
+    not hasattr(Vehicle, "reboot"),
+    reason="TODO(integrator): Vehicle.reboot(now_s) (MAV_CMD 246, the strict mock) not merged",
+)
+def test_a_mock_reboot_on_the_pad_before_departure_is_waited_out(tmp_path: Path) -> None:
+    sw = _swarm(tmp_path)
+    sw.run(2000.0, stop=lambda s: s.core(2).vwatch.last.ready)
+    getattr(sw.vehicles[2], "reboot")(sw.sim_s)  # noqa: B009 (not on this branch's mock yet)
+    sw.run(3000.0)
+    sw.close()
+    c1, c2 = sw.core(1), sw.core(2)
+    assert c1.plan.done and c1.stopped is None, sw.lines[-20:]
+    assert [c["kind"] for c in c2.report()["readiness"]["vehicle_changes"]] == ["rebooted"]
+    assert all(sw.core(d).legs_done == 1 for d in (1, 2))
