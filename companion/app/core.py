@@ -462,6 +462,8 @@ class CompanionCore:
         self._check_disarmed()
         departed = bool(self.plan.legs)
         self._tell(self.vwatch.step(self.mono_s, self.view.vehicle_s, departed))
+        arming = self.pilot.stage is Stage.ARM
+        self._tell(self.vwatch.refusals(arming, self.view.vehicle_s))
         abort = str(self.plan.extra.get("abort", ""))
         if abort and self.vwatch.stopped is None:
             self.vwatch.stopped = abort

@@ -73,6 +73,10 @@ class VehicleWatch:
         self.resume_needed = False
         """An interrupted leg must be flown again once ready (the core clears it)."""
         self._departure_started = False
+        self.refused: list[dict[str, Any]] = []
+        """The autopilot's refusal texts while the pilot was arming (for the report)."""
+        self._refusal_s: float | None = None
+        self._refusal_text = ""
         self.last = Readiness(False, "no heartbeat from the autopilot")
 
     # ------------------------------------------------------------------ inputs
@@ -171,6 +175,28 @@ class VehicleWatch:
             out.extend(self.stop(st.timed_out))
         return out
 
+    def refusals(self, arming: bool, vehicle_s: float | None) -> list[Notice]:
+        """While the pilot asks the vehicle to arm (``arming``), each new refusal text of the
+        autopilot (``PreArm: ...``, ``Arming denied ...``) is told once; it goes in the report
+        (``refused``) too."""
+        r = self.readiness
+        if not arming or not r.text or r.text_s == self._refusal_s:
+            return []
+        self._refusal_s = r.text_s
+        if r.text == self._refusal_text:
+            return []
+        self._refusal_text = r.text
+        self.refused.append({"vehicle_s": vehicle_s, "text": r.text})
+        d = self.drone_id
+        return [
+            Notice(
+                f"drone {d}: the autopilot refuses to arm: {r.text}",
+                f"D{d} {r.text}",
+                Event.NOT_READY,
+                M.MAV_SEVERITY_WARNING,
+            )
+        ]
+
     def report(self) -> dict[str, Any]:
         """The readiness part of the report."""
         return {
@@ -180,5 +206,6 @@ class VehicleWatch:
             "waits_s": [{"why": w, "took_s": t} for w, t in self.gate.waited_s],
             "reasons": self.reasons,
             "vehicle_changes": self.changes,
+            "refused": self.refused,
             "stopped": self.stopped,
         }

@@ -48,3 +48,19 @@ def test_another_system_id_stops_the_mission_with_the_reason() -> None:
     assert [n.event for n in notes] == [Event.VEHICLE_REPLACED, Event.MISSION_ABORTED]
     assert w.stopped == "drone 3 vehicle replaced: system id 3 -> 7 on the vehicle link"
     assert w.report()["vehicle_changes"][0]["kind"] == "system id changed"
+
+
+def test_refusals_while_arming_are_told_once_per_text() -> None:
+    w = VehicleWatch(3, ready_timeout_s=5.0)
+    w.on_message(mm.text("PreArm: Need 3D Fix"), 3, 1.0)
+    assert w.refusals(False, 10.0) == []  # not arming: readiness shows it
+    out = w.refusals(True, 10.0)
+    assert [n.line for n in out] == ["drone 3: the autopilot refuses to arm: PreArm: Need 3D Fix"]
+    w.on_message(mm.text("PreArm: Need 3D Fix"), 3, 2.0)  # repeated: not told again
+    assert w.refusals(True, 11.0) == []
+    w.on_message(mm.text("Arm: Throttle too high"), 3, 3.0)
+    assert len(w.refusals(True, 12.0)) == 1
+    assert [r["text"] for r in w.report()["refused"]] == [
+        "PreArm: Need 3D Fix",
+        "Arm: Throttle too high",
+    ]

@@ -54,6 +54,10 @@ def test_good_config_sorted_by_id_and_packages_follow() -> None:
     assert cfg.request.packages_kg == (0.5, 0.4)
     assert cfg.drone(2).peer == ("127.0.0.1", 15541)
     assert cfg.gcs == "udpout:127.0.0.1:14550"
+    assert cfg.ready_timeout_s == 120.0  # the default
+    assert (
+        loads_config(GOOD.replace("id = 3", "id = 3\nready_timeout_s = 30")).ready_timeout_s == 30
+    )
     with pytest.raises(ConfigError, match="drone 9 is not in the file"):
         cfg.drone(9)
 
@@ -83,6 +87,8 @@ def test_good_config_sorted_by_id_and_packages_follow() -> None:
         ('peer = "127.0.0.1:15541"', 'peer = "127.0.0.1:15540"', "drone.peer"),
         ("payload_kg = 0.4", "payload_kg = -1", "drone[1].payload_kg"),
         ("payload_kg = 0.4", "mass = 3", "drone[1].mass"),
+        ('composer = "greedy"', "ready_timeout_s = 0", "swarm.ready_timeout_s"),
+        ('composer = "greedy"', 'ready_timeout_s = "long"', "swarm.ready_timeout_s"),
     ],
 )
 def test_invalid_values_name_the_key(old: str, new: str, key: str) -> None:
