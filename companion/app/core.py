@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -47,7 +48,7 @@ from companion.app.learning import (
 )
 from companion.app.mission import MissionLeader
 from companion.app.old_history import old_history
-from companion.app.pilot import Pilot, Stage
+from companion.app.pilot import Stage
 from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
     TAG_PLAN,
@@ -61,12 +62,8 @@ from companion.app.protocol import (
     encode_status,
     request_to_dict,
 )
-from companion.app.readiness import readiness_requests
-from companion.app.reboot import ChangeKind, VehicleChange, disarmed_in_flight
 from companion.app.records import Counters, RoundRecord
-from companion.app.telemetry_watch import TelemetryWatch
 from companion.app.vehicle import EnergyWatch, VehicleView
-from companion.app.vehicle_watch import Notice, VehicleWatch
 from companion.config import SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.wording import mission_clock, short_decision
@@ -76,7 +73,7 @@ from companion.core.severity import (
     consumption_pct_per_s,
     uptime_after_onset_s,
 )
-from companion.core.skyway import SkywayNetwork, haversine_m, network_or_default
+from companion.core.skyway import SkywayNetwork, network_or_default
 from companion.features.labels import LABEL_LOWER
 from companion.features.standardise import stack
 from companion.features.vectors import FEATURES, FeatureVector
@@ -90,7 +87,6 @@ from companion.fl.round import (
     RoundFailed,
     TrainRequested,
 )
-from companion.link import commands as cmds
 from companion.link.codec import LinkEvent, MessageReceived
 from companion.link.commands import CommandFailed
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
@@ -130,7 +126,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore:
+class CompanionCore(VehicleWatchMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -192,8 +188,6 @@ class CompanionCore:
         self.predictor: Predictor = predictor
         self.view = VehicleView()
         self.pilot = self._new_pilot()
-        self.vwatch = VehicleWatch(drone_id, cfg.ready_timeout_s)
-        """Readiness (the departure gate) and reboot/replacement of the vehicle."""
         self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
@@ -237,11 +231,7 @@ class CompanionCore:
         self._gcs_predicted = False  # the ground station was told of a predicted failure
         self._gcs_hard = False  # ... of a hard failure
         self._hopped_for: int | None = None
-        self._asked_readiness = False  # EKF_STATUS_REPORT asked of this boot of the autopilot
-        self._disarmed_since: float | None = None
-        self._resume_wait_s: float | None = None
-        self.telemetry = TelemetryWatch()
-        """Requested telemetry that has not arrived (re-requested; given up -> not sent)."""
+        self._init_vehicle_watch()
 
     # ================================================================== vehicle link
     def on_link(self, ev: LinkEvent | CommandFailed) -> None:
@@ -249,11 +239,9 @@ class CompanionCore:
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
             if ev.compid == 1:
-                self.telemetry.on_message(int(ev.message.get_msgId()))
                 self._watch_message(ev)
             used = self.view.on_message(ev.message, ev.compid)
-            while self.view.changes:
-                self._vehicle_change(self.view.changes.pop(0), ev.at_s)
+            self._take_view_changes(ev.at_s)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
                 self._features(ev.message)
             if used is None:
@@ -273,20 +261,15 @@ class CompanionCore:
                 with contextlib.suppress(ValueError):
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
-            self._asked_readiness = False
-            self._telemetry_requested(ev.at_s)
+            self._telemetry_requested(ev.at_s, recovered=True)
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
             self._telemetry_requested(ev.at_s)
         elif isinstance(ev, CommandFailed):
             self.counters.commands_failed += 1
-            if ev.spec.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL and ev.result is not None:
-                self.telemetry.on_refused(int(ev.spec.params[0]))
-                self.vwatch.readiness.not_sent = set(self.telemetry.given_up)
-                log.info("drone %d: %s", self.drone_id, ev.message)
-                return
             log.info("drone %d: %s", self.drone_id, ev.message)
-            self.pilot.command_failed()
+            if not self._stream_refused(ev):
+                self.pilot.command_failed()
 
     def _features(self, msg: Any) -> None:
         if self.window is None or self.view.vehicle_s is None:
@@ -353,142 +336,6 @@ class CompanionCore:
                     origin = self.window.origin_s if self.window is not None else None
                     at = c.onset_vehicle_s - (origin or 0.0)
                     self.history.set_label(at, "soft_failure", c.multiplier)
-
-    # ================================================================== readiness, vehicle changes
-    def _new_pilot(self) -> Pilot:
-        return Pilot(self.net, self.cfg.cruise_alt_m)
-
-    @property
-    def stopped(self) -> str | None:
-        """Why the mission stopped for this companion (a readiness timeout, a replaced vehicle,
-        the leader's abort); ``None`` while it did not."""
-        return self.vwatch.stopped
-
-    def _watch_message(self, ev: MessageReceived) -> None:
-        """An autopilot message for the readiness check and the identity watch; the first
-        heartbeat of each boot asks for the autopilot's own readiness telemetry."""
-        msg = ev.message
-        ch = self.vwatch.on_message(msg, ev.sysid, ev.at_s)
-        if ch is not None:
-            self._vehicle_change(ch, ev.at_s)
-        if self._asked_readiness or msg.get_type() != "HEARTBEAT" or self.link is None:
-            return
-        ap = int(msg.autopilot)
-        if ap == mavlink2.MAV_AUTOPILOT_INVALID:
-            return
-        self._asked_readiness = True
-        extra = readiness_requests(ap, self.cfg.telemetry_hz)
-        for mid, hz in extra:
-            self.link.send_command(cmds.set_message_interval(mid, hz))
-        self.telemetry.requested(extra, ev.at_s)
-
-    def _telemetry_requested(self, now_s: float) -> None:
-        """The endpoint has just asked for its telemetry (link up or back)."""
-        if self.link is not None:
-            self.telemetry.requested(self.link.endpoint.config.telemetry, now_s)
-
-    def _re_request(self) -> None:
-        """Ask again for requested telemetry that did not come; readiness learns what will
-        not come."""
-        due = self.telemetry.due(self.mono_s)
-        if self.link is not None:
-            for mid, hz in due:
-                self.link.send_command(cmds.set_message_interval(mid, hz))
-        self.vwatch.readiness.not_sent = set(self.telemetry.given_up)
-
-    def _tell(self, notices: list[Notice]) -> None:
-        for n in notices:
-            self.say(n.line)
-            self._statustext(n.text[:50], n.severity)
-            self._gcs_event(n.event)
-
-    def _vehicle_change(self, ch: VehicleChange, now_s: float) -> None:
-        """A reboot or replacement: told, recorded; the interrupted leg (if any) is flown again
-        by a fresh pilot once the vehicle is ready (:mod:`companion.app.vehicle_watch`)."""
-        if ch.vehicle_s is None:
-            ch = replace(ch, vehicle_s=self.view.vehicle_s)
-        busy = self.pilot.busy
-        self._tell(self.vwatch.on_change(ch, now_s, busy))
-        if ch.kind in (ChangeKind.REBOOTED, ChangeKind.AUTOPILOT_CHANGED):
-            self._asked_readiness = False  # the restarted autopilot forgot every interval
-            self.telemetry.restart()
-            if self.link is not None:
-                self.link.endpoint.request_telemetry(now_s)
-                self._telemetry_requested(now_s)
-        if busy and self.vwatch.stopped is None:
-            old = self.pilot
-            waited = 0.0
-            if old.leg_start_vehicle_s is not None and self.view.vehicle_s is not None:
-                waited = self.view.vehicle_s - old.leg_start_vehicle_s
-            left = old.leg.wait_before_s - waited if old.leg is not None else 0.0
-            self._resume_wait_s = max(0.0, left) if old.stage is Stage.WAIT else 0.0
-            self.pilot = self._new_pilot()
-            self.pilot.hops = old.hops
-
-    def _check_disarmed(self) -> None:
-        """Disarmed on the ground while the pilot cruises or lands away from the pad, for a
-        vehicle second: a :class:`ChangeKind.DISARMED_IN_FLIGHT`."""
-        v, pl = self.view, self.pilot
-        if pl.leg is None or v.vehicle_s is None or v.lat_deg is None or v.lon_deg is None:
-            self._disarmed_since = None
-            return
-        end = self.net.node(pl.leg.path[-1])
-        dist = haversine_m(v.lat_deg, v.lon_deg, end.lat_deg, end.lon_deg)
-        cruise, land = pl.stage is Stage.CRUISE, pl.stage is Stage.LAND
-        if not disarmed_in_flight(cruise, land, v.armed, v.on_ground, dist):
-            self._disarmed_since = None
-            return
-        if self._disarmed_since is None:
-            self._disarmed_since = v.vehicle_s
-        elif v.vehicle_s - self._disarmed_since >= 1.0:
-            self._disarmed_since = None
-            detail = (
-                f"disarmed on the ground {dist:.0f} m from node {end.node_id} while the pilot "
-                f"was in {pl.stage.value}"
-            )
-            self._vehicle_change(
-                VehicleChange(ChangeKind.DISARMED_IN_FLIGHT, detail, v.vehicle_s), self.mono_s
-            )
-
-    def _watch_vehicle(self, is_leader: bool) -> None:
-        """Readiness gate, vehicle changes seen from the tick, and stopping the mission."""
-        self._re_request()
-        link = self.link
-        if link is not None:
-            ep = link.endpoint
-            ch = self.vwatch.identity.on_foreign_frames(ep.stats.other_system, ep.health.up)
-            if ch is not None:
-                self._vehicle_change(ch, self.mono_s)
-        self._check_disarmed()
-        departed = bool(self.plan.legs)
-        self._tell(self.vwatch.step(self.mono_s, self.view.vehicle_s, departed))
-        arming = self.pilot.stage is Stage.ARM
-        self._tell(self.vwatch.refusals(arming, self.view.vehicle_s))
-        abort = str(self.plan.extra.get("abort", ""))
-        if abort and self.vwatch.stopped is None:
-            self.vwatch.stopped = abort
-            self.say(f"drone {self.drone_id}: mission aborted by the leader: {abort}")
-        if not is_leader or self.plan.done:
-            return
-        why = self.vwatch.stopped or next(
-            (st.stopped for d, st in sorted(self.statuses.items()) if st.stopped), ""
-        )
-        if why:
-            extra = {**self.plan.extra, "abort": why}
-            self.plan = replace(self.plan, done=True, note=f"aborted: {why}", extra=extra)
-            self._last_plan = -1e9
-            if self.vwatch.stopped is None:
-                self.vwatch.stopped = why
-            self.say(f"drone {self.drone_id} (leader): mission aborted: {why}")
-            self._statustext(f"D{self.drone_id} mission aborted: {why}"[:50], 3)
-            self._gcs_event(Event.MISSION_ABORTED)
-
-    def _vehicle_ready_blocks(self) -> bool:
-        """The vehicle's readiness holds the drone back: before the departure, and while a
-        wait after a reboot runs."""
-        if self.plan.legs and not self.vwatch.holding:
-            return False
-        return not self.vwatch.last.ready
 
     # ================================================================== peers
     def on_round(self, ev: RoundEvent, mono_s: float) -> None:
