@@ -155,8 +155,8 @@ class VehicleWatchMixin:
             self.pilot.hops = old.hops
 
     def _check_disarmed(self) -> None:
-        """Disarmed on the ground while the pilot cruises or lands away from the pad, for a
-        vehicle second: a :class:`ChangeKind.DISARMED_IN_FLIGHT`."""
+        """Disarmed on the ground while the pilot cruises (for a vehicle second) or lands away
+        from the pad (at once): a :class:`ChangeKind.DISARMED_IN_FLIGHT`."""
         v, pl = self.view, self.pilot
         if pl.leg is None or v.vehicle_s is None or v.lat_deg is None or v.lon_deg is None:
             self._disarmed_since = None
@@ -169,7 +169,8 @@ class VehicleWatchMixin:
             return
         if self._disarmed_since is None:
             self._disarmed_since = v.vehicle_s
-        elif v.vehicle_s - self._disarmed_since >= 1.0:
+        # landing away from the pad: at once (the pilot would take the touchdown as landed)
+        if land or v.vehicle_s - self._disarmed_since >= 1.0:
             self._disarmed_since = None
             detail = (
                 f"disarmed on the ground {dist:.0f} m from node {end.node_id} while the pilot "

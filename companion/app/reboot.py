@@ -123,6 +123,9 @@ class IdentityWatch:
         self.autopilot: int | None = None
         self.vehicle_type: int | None = None
         self._foreign_base: int | None = None
+        self._seen_up: int | None = None
+        self.shared = False
+        """Other systems were heard while ours was up too (their frames mean nothing)."""
 
     def on_heartbeat(self, sysid: int, autopilot: int, vehicle_type: int) -> VehicleChange | None:
         """One autopilot HEARTBEAT (component 1, autopilot not INVALID)."""
@@ -146,9 +149,16 @@ class IdentityWatch:
     def on_foreign_frames(self, other_system_total: int, link_up: bool) -> VehicleChange | None:
         """The endpoint's count of frames from other system ids, while our vehicle's link is
         down: :data:`FOREIGN_FRAMES` more of them than when it went down is a replacement
-        (reported once per outage)."""
+        (reported once per outage). A link that carries other systems while ours is up too (a
+        mavlink-router hub, a shared radio) is shared: there the sign means nothing and is
+        not used."""
         if link_up or self.sysid is None:
+            if self._seen_up is not None and other_system_total > self._seen_up:
+                self.shared = True
+            self._seen_up = other_system_total
             self._foreign_base = None
+            return None
+        if self.shared:
             return None
         if self._foreign_base is None:
             self._foreign_base = other_system_total

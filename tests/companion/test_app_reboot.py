@@ -71,6 +71,16 @@ def test_frames_of_another_system_while_ours_is_silent_mean_a_replacement_once()
     assert w.on_foreign_frames(90, link_up=False) is None  # once
 
 
+def test_on_a_shared_link_other_systems_do_not_mean_a_replacement() -> None:
+    w = IdentityWatch()
+    w.on_heartbeat(2, M.MAV_AUTOPILOT_ARDUPILOTMEGA, M.MAV_TYPE_QUADROTOR)
+    w.on_foreign_frames(100, link_up=True)
+    w.on_foreign_frames(180, link_up=True)  # a router hub: other drones heard all along
+    assert w.shared
+    w.on_foreign_frames(180, link_up=False)
+    assert w.on_foreign_frames(500, link_up=False) is None
+
+
 def test_disarmed_in_flight() -> None:
     assert disarmed_in_flight(True, False, armed=False, on_ground=True, pad_dist_m=500.0)
     assert disarmed_in_flight(False, True, armed=False, on_ground=True, pad_dist_m=200.0)

@@ -4,92 +4,17 @@ the sans-IO CompanionCore fed the messages a real autopilot sends."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
-from companion.app.core import CompanionCore
-from companion.config import loads_config
-from companion.link.codec import EndpointConfig, MessageReceived
-from companion.mavlink.dialect import decode_frame
 from companion.mavlink.dialect import mavlink2 as M
 from companion.mavlink.names import Event
-from companion.sim.swarm import SimVehicleLink
-from groundlink.tlog import StreamParser
 from tests.companion import mavmsgs as mm
-from tests.companion._app_harness import swarm_toml
+from tests.companion.core_rig import Rig
 from tests.conformance.rows import covers
-
-
-class _Rig:
-    """One companion core (drone 1 of 2) with an in-memory vehicle link, fed by hand."""
-
-    def __init__(self, tmp: Path) -> None:
-        toml = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp, predictor="model")
-        self.lines: list[str] = []
-        self.core = CompanionCore(loads_config(toml), 1, say=self.lines.append)
-        self.core.gcs_enabled = True
-        self.now_s = 0.0
-        self.link = SimVehicleLink(EndpointConfig(vehicle_sysid=1), lambda: self.now_s)
-        self.core.link = self.link
-
-    def feed(self, *msgs: Any) -> None:
-        for m in msgs:
-            self.core.on_link(MessageReceived(m, 1, 1, self.now_s))
-
-    def tick(self, dt_s: float = 0.1) -> None:
-        self.now_s += dt_s
-        self.core.tick(self.now_s)
-
-    def position(self) -> Any:
-        return mm.wire(
-            M.MAVLink_global_position_int_message(
-                int(self.now_s * 1000) + 1000, 407580000, -739855000, 0, 0, 0, 0, 0, 0
-            )
-        )
-
-    def good(self, autopilot: int = M.MAV_AUTOPILOT_ARDUPILOTMEGA) -> list[Any]:
-        return [
-            mm.heartbeat(autopilot=autopilot),
-            mm.wire(
-                M.MAVLink_sys_status_message(
-                    mm.SENSORS, mm.SENSORS, mm.SENSORS, 0, 16000, 0, 100, 0, 0, 0, 0, 0, 0
-                )
-            ),
-            mm.gps(),
-            mm.ekf(),
-            mm.landed(),
-            self.position(),
-        ]
-
-    @property
-    def status(self) -> Any:
-        return self.core.statuses[1]
-
-    def ground(self) -> tuple[list[int], list[str]]:
-        """(EVENT codes, STATUSTEXTs) sent to the ground station since the last call."""
-        events, texts = [], []
-        for f in StreamParser().feed(b"".join(self.core.gcs_out), 0):
-            msg = decode_frame(f.raw)
-            if msg.get_type() == "NAMED_VALUE_INT":
-                events.append(int(msg.value))
-            elif msg.get_type() == "STATUSTEXT":
-                texts.append(str(msg.text))
-        self.core.gcs_out.clear()
-        return events, texts
-
-    def sent_intervals(self) -> list[int]:
-        """Message ids asked for with SET_MESSAGE_INTERVAL on the vehicle link."""
-        out = []
-        for data in self.link.endpoint.datagrams_to_send(self.now_s):
-            for f in StreamParser().feed(data, 0):
-                msg = decode_frame(f.raw)
-                if msg.get_type() == "COMMAND_LONG" and msg.command == 511:
-                    out.append(int(msg.param1))
-        return out
 
 
 @covers("PREARM_NEED_3D_FIX", "companion")
 def test_waits_for_a_3d_fix_and_surfaces_the_autopilots_text(tmp_path: Path) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     r.feed(*r.good(), mm.gps(M.GPS_FIX_TYPE_2D_FIX, 4), mm.text("PreArm: Need 3D Fix"))
     r.tick()
     assert not r.status.ready
@@ -110,7 +35,7 @@ def test_waits_for_a_3d_fix_and_surfaces_the_autopilots_text(tmp_path: Path) -> 
 
 @covers("AP_EKF_STATUS", "companion")
 def test_needs_attitude_velocity_and_absolute_position_from_the_ekf(tmp_path: Path) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     r.feed(*r.good(), mm.ekf(M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_CONST_POS_MODE))
     r.tick()
     assert r.status.not_ready == "EKF: position not ok; EKF: constant position mode"
@@ -121,7 +46,7 @@ def test_needs_attitude_velocity_and_absolute_position_from_the_ekf(tmp_path: Pa
 
 
 def test_px4_is_not_asked_for_the_ekf_report_nor_blocked_without_it(tmp_path: Path) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     msgs = [m for m in r.good(M.MAV_AUTOPILOT_PX4) if m.get_type() != "EKF_STATUS_REPORT"]
     r.feed(*msgs)
     r.tick()
@@ -131,7 +56,7 @@ def test_px4_is_not_asked_for_the_ekf_report_nor_blocked_without_it(tmp_path: Pa
 
 @covers("SYS_STATUS_HEALTH", "companion")
 def test_a_present_enabled_unhealthy_gps_or_ahrs_blocks(tmp_path: Path) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     bad = mm.SENSORS & ~(M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS)
     r.feed(*r.good(), mm.sys_status(health=bad))
     r.tick()
@@ -144,7 +69,7 @@ def test_a_present_enabled_unhealthy_gps_or_ahrs_blocks(tmp_path: Path) -> None:
 
 @covers("LANDED_STATE", "companion")
 def test_the_landed_state_must_be_known(tmp_path: Path) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     r.feed(*r.good(), mm.landed(M.MAV_LANDED_STATE_UNDEFINED))
     r.tick()
     assert r.status.not_ready == "landed state unknown"
@@ -157,7 +82,7 @@ def test_the_landed_state_must_be_known(tmp_path: Path) -> None:
 def test_a_reboot_is_detected_the_clock_stays_continuous_and_readiness_is_awaited(
     tmp_path: Path,
 ) -> None:
-    r = _Rig(tmp_path)
+    r = Rig(tmp_path)
     r.feed(*r.good(), mm.attitude(500_000))
     r.tick()
     assert r.status.ready and r.core.view.vehicle_s == 500.0
