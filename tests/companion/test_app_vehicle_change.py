@@ -57,5 +57,5 @@ def test_disarmed_on_the_ground_while_cruising_is_re_planned(tmp_path: Path) -> 
     # the vehicle is ready (nothing else changed): a fresh pilot flies the leg again at once,
     # from the ground where the vehicle is
     assert c.pilot is not old
-    assert c.pilot.leg == leg and c.pilot.stage is Stage.ARM
+    assert c.pilot.leg == leg and c.pilot.stage.value == Stage.ARM.value
     assert any("resuming leg 1 after the change" in ln for ln in r.lines)
