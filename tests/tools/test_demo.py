@@ -112,6 +112,10 @@ def test_demo_runs_end_to_end_and_writes_the_report(tmp_path: Path) -> None:
     assert len(leg["statustext"]) <= 50 and leg["statustext"].startswith("D")
     assert leg["takeoff_mission_s"] is not None and leg["landed_mission_s"] is not None
     assert rep["mission_clock"]["t0_vehicle_s"] == rep["t0_vehicle_s"] > 0
+    # every drone waited for its vehicle's readiness before the departure, none stopped
+    assert rep["abort"] is None and sorted(rep["readiness"]) == ["1", "2"]
+    for rd in rep["readiness"].values():
+        assert [w["why"] for w in rd["waits_s"]] == ["departure"] and rd["stopped"] is None
     assert rep["meta"]["scenario"] == str(tmp_path / "scenario.toml")
     assert rep["drones"][0]["true_soft_failure_vehicle_s"] == 20.0
     d1 = rep["drones"][0]
