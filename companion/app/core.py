@@ -30,13 +30,14 @@ import json
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from companion.app.autopilot import AutopilotIdentity
+from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -48,7 +49,7 @@ from companion.app.learning import (
 )
 from companion.app.mission import MissionLeader
 from companion.app.old_history import old_history
-from companion.app.pilot import Pilot, Stage
+from companion.app.pilot import Stage
 from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
     TAG_PLAN,
@@ -127,7 +128,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore:
+class CompanionCore(VehicleWatchMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -190,7 +191,7 @@ class CompanionCore:
         self.view = VehicleView()
         self.autopilot = AutopilotIdentity()
         """Who the autopilot is (HEARTBEAT, AUTOPILOT_VERSION): the pilot's flow follows it."""
-        self.pilot = Pilot(self.net, cfg.cruise_alt_m, identity=self.autopilot)
+        self.pilot = self._new_pilot()
         self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
@@ -234,14 +235,18 @@ class CompanionCore:
         self._gcs_predicted = False  # the ground station was told of a predicted failure
         self._gcs_hard = False  # ... of a hard failure
         self._hopped_for: int | None = None
+        self._init_vehicle_watch()
 
     # ================================================================== vehicle link
     def on_link(self, ev: LinkEvent | CommandFailed) -> None:
         """One event of the vehicle link (telemetry, link lost/recovered, a failed command)."""
         if isinstance(ev, MessageReceived):
             self.counters.telemetry += 1
+            if ev.compid == 1:
+                self._watch_message(ev)
             used = self.view.on_message(ev.message, ev.compid)
             self.autopilot.on_message(ev.message, ev.compid)
+            self._take_view_changes(ev.at_s)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
                 self._features(ev.message)
             if used is None:
@@ -262,17 +267,20 @@ class CompanionCore:
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
             self.autopilot.link_up()
+            self._telemetry_requested(ev.at_s, recovered=True)
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
             self.autopilot.link_up()
+            self._telemetry_requested(ev.at_s)
         elif isinstance(ev, CommandFailed):
             self.counters.commands_failed += 1
             log.info("drone %d: %s", self.drone_id, ev.message)
             self._send(self.autopilot.command_failed(ev.spec, ev.result))
-            seen = len(self.pilot.log)
-            self.pilot.command_failed(ev.spec, ev.result, ev.at_s)
-            for line in self.pilot.log[seen:]:  # ARM refusals, flow fallbacks
-                self.say(f"drone {self.drone_id}: {line}")
+            if not self._stream_refused(ev):
+                seen = len(self.pilot.log)
+                self.pilot.command_failed(ev.spec, ev.result, ev.at_s)
+                for line in self.pilot.log[seen:]:  # ARM refusals, flow fallbacks
+                    self.say(f"drone {self.drone_id}: {line}")
 
     def _features(self, msg: Any) -> None:
         if self.window is None or self.view.vehicle_s is None:
@@ -497,8 +505,9 @@ class CompanionCore:
         """Take every decision due at monotonic time ``mono_s`` (call at about 10 Hz)."""
         wall = mono_s
         self.mono_s = max(self.mono_s, mono_s)
-        self._self_status()
         node = self.peer.node if self.peer is not None else None
+        self._watch_vehicle(node is not None and node.is_leader)
+        self._self_status()
         if node is not None and node.is_leader and self.view.vehicle_s is not None:
             self._lead(wall)
         self._clear_pad()
@@ -515,11 +524,11 @@ class CompanionCore:
         if wall - self._last_gcs >= GCS_EVERY_S:
             self._last_gcs = wall
             self._gcs_status()
-        if self.plan.done and self.done_mono is None and not self.pilot.busy:
+        stop = self.vwatch.stopped
+        if (self.plan.done or stop) and self.done_mono is None and not self.pilot.busy:
             self.done_mono = wall
-            self.say(
-                f"drone {self.drone_id}: mission complete ({self._clock(self.view.vehicle_s)})"
-            )
+            what = "mission complete" if stop is None else "mission stopped"
+            self.say(f"drone {self.drone_id}: {what} ({self._clock(self.view.vehicle_s)})")
 
     def _self_status(self) -> None:
         v = self.view
@@ -532,6 +541,8 @@ class CompanionCore:
             if full:
                 self._charged_for = self.legs_done  # latched: a pad hop does not undo it
             ready = at_dest or self._charged_for == self.legs_done
+        blocked = self._vehicle_ready_blocks()
+        ready = ready and not blocked and self.vwatch.stopped is None
         c = self.watch.confirmed
         self.statuses[self.drone_id] = Status(
             self.drone_id,
@@ -546,6 +557,8 @@ class CompanionCore:
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
             v.charging,
+            self.vwatch.last.reason if blocked else "",
+            self.vwatch.stopped or "",
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -680,7 +693,14 @@ class CompanionCore:
             and leg.index == self.legs_done
             and not self.pilot.busy
             and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
+            and not self.vwatch.holding
+            and self.vwatch.stopped is None
         ):
+            if self._resume_wait_s is not None:  # the leg a vehicle change interrupted
+                leg = replace(leg, wait_before_s=self._resume_wait_s)
+                self._resume_wait_s = None
+                self.vwatch.resume_needed = False
+                self.say(f"drone {self.drone_id}: resuming leg {leg.index + 1} after the change")
             if self.window is None:
                 # origin: mission time 0 (in the plan), so a restarted companion keeps the
                 # same time base in the history
@@ -880,6 +900,8 @@ class CompanionCore:
             "link": link_stats,
             "wire": wire,
             "energy_ratio_last": self.watch.last_ratio,
+            "readiness": self.vwatch.report(),
+            "abort": self.plan.extra.get("abort"),
         }
 
     def finished(self, mono_s: float) -> bool:
