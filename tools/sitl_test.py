@@ -37,7 +37,13 @@ from companion.core.skyway import default_network
 from companion.mavlink.modes import COPTER_MODES
 from companion.paths import runs_dir
 from tools._cli import ToolError, run_guarded
-from tools.sitl.layout import Home, Instance, arducopter_argv, plan_instances
+from tools.sitl.layout import (
+    Home,
+    Instance,
+    arducopter_argv,
+    instance_defaults,
+    plan_instances,
+)
 from tools.sitl.summary import DroneResult, distance_m, drone_result, format_table, summary_dict
 from tools.sitl.summary import verdict as all_landed
 from tools.sitl.swarm_config import DEMO_SWARM, LegRequest, swarm_config_toml
@@ -177,13 +183,17 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
     )
     sitls: list[Child] = []
     comps: list[Child] = []
-    watchers = [TruthWatcher() for _ in instances]
+    watchers = [TruthWatcher(inst.sysid) for inst in instances]
     stop = asyncio.Event()
     tasks: list[asyncio.Task[None]] = []
     t0 = time.monotonic()
     try:
+        base = None if args.defaults is None else args.defaults.read_text()
         for inst in instances:
-            argv = arducopter_argv(args.arducopter, inst, args.defaults, args.speedup)
+            inst.workdir.mkdir(parents=True, exist_ok=True)
+            defaults = inst.workdir / "defaults.parm"
+            defaults.write_text(instance_defaults(base, inst.sysid))
+            argv = arducopter_argv(args.arducopter, inst, defaults, args.speedup)
             sitls.append(Child(f"sitl{inst.index}", argv, inst.workdir, inst.workdir / "sitl.log"))
         await _wait_listening(sitls, instances, t0 + 20.0)
         say(f"n={n}: {n} SITL instance(s) listening on {[i.tcp_port for i in instances]}")
@@ -280,6 +290,8 @@ def _results(
             report = json.loads(report_path.read_text())
         lines = c.lines()
         notes = []
+        if not any("vehicle link up" in ln for ln in lines):
+            notes.append("the companion never logged 'vehicle link up'")
         if c.p.returncode not in (None, 0, -signal.SIGINT, 130):
             tail = next((ln for ln in reversed(lines) if "error" in ln.lower()), "")
             notes.append(f"companion exited {c.p.returncode}{': ' + tail if tail else ''}")

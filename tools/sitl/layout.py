@@ -31,6 +31,7 @@ __all__ = [
     "Home",
     "Instance",
     "arducopter_argv",
+    "instance_defaults",
     "offset_deg",
     "plan_instances",
 ]
@@ -76,6 +77,11 @@ class Instance:
     def watch_port(self) -> int:
         """SERIAL1, the watcher's link."""
         return BASE_TCP_PORT + WATCH_PORT_OFFSET + PORT_STRIDE * self.index
+
+    @property
+    def sysid(self) -> int:
+        """The system id given to this instance (``SYSID_THISMAV``): drone ``i + 1``."""
+        return self.index + 1
 
     @property
     def vehicle(self) -> str:
@@ -130,3 +136,21 @@ def arducopter_argv(
         argv += ["--defaults", str(defaults)]
     argv.append(f"-I{inst.index}")
     return argv
+
+
+def instance_defaults(base_text: str | None, sysid: int) -> str:
+    """This instance's defaults file: ``base_text`` (e.g. ``copter.parm``) + ``SYSID_THISMAV``.
+
+    Every SITL boots with SYSID_THISMAV = 1 and this 4.0 build has no ``--sysid`` option; a
+    companion expects its drone id as the vehicle's system id, so each instance gets its own
+    defaults file with the id appended (the autotest copter.parm does not set it).
+
+    >>> instance_defaults("FRAME_CLASS 1\\n", 3)
+    'FRAME_CLASS 1\\nSYSID_THISMAV 3\\n'
+    >>> instance_defaults(None, 1)
+    'SYSID_THISMAV 1\\n'
+    """
+    if not 1 <= sysid <= 255:
+        raise ValueError(f"system id must be 1..255, got {sysid}")
+    head = (base_text or "").rstrip("\n")
+    return (head + "\n" if head else "") + f"SYSID_THISMAV {sysid}\n"

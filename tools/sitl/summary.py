@@ -134,6 +134,8 @@ class DroneResult:
     max_ground_speed_m_s: float
     reason: str
     """One line: ``"landed 0.3 m from node 18's pad"`` or why not."""
+    heartbeats: int = 0
+    """Autopilot HEARTBEATs the watcher heard (0: it never reached the vehicle)."""
     prearm: tuple[str, ...] = ()
     """The autopilot's distinct PreArm texts, in order."""
 
@@ -223,6 +225,7 @@ def drone_result(
         max_rel_alt_m=truth.max_rel_alt_m,
         max_ground_speed_m_s=truth.max_ground_speed_m_s,
         reason=reason,
+        heartbeats=truth.heartbeats,
         prearm=prearm,
     )
 

@@ -215,12 +215,11 @@ class TruthWatcher:
             self._autopilot = int(msg.autopilot)
             self._mode = int(msg.custom_mode)
             self._armed = bool(msg.base_mode & _ARMED)
-            self._update_flight(now_s)
         elif msgid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             boot = msg.time_boot_ms / 1000.0
             if self._boot is not None and boot < self._boot - 1.0:
                 self._reboots += 1
-                self._seen.clear()  # a reboot forgets the message intervals
+                self._seen = {msgid}  # a reboot forgets the message intervals
             self._boot = boot
             if self._first_boot is None:
                 self._first_boot = boot
@@ -228,10 +227,9 @@ class TruthWatcher:
             self._rel = msg.relative_alt / 1000.0
             self._max_alt = max(self._max_alt, self._rel)
             self._max_gs = max(self._max_gs, math.hypot(msg.vx, msg.vy) / 100.0)
-            self._update_flight(now_s)
+            self._update_flight(now_s)  # on the position sample: it carries the vehicle time
         elif msgid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             self._landed_state = int(msg.landed_state)
-            self._update_flight(now_s)
         elif msgid == M.MAVLINK_MSG_ID_STATUSTEXT and len(self._texts) < MAX_TEXTS:
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("latin-1")
             self._texts.append((self._boot, int(msg.severity), text.rstrip("\x00")))
