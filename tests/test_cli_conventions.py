@@ -56,6 +56,7 @@ COMMANDS: list[tuple[str, str, list[str], list[str]]] = [
     ("python -m tools.demo", "tools.demo", [], ["--speedup", "0"]),
     ("python -m tools.swarm_demo", "tools.swarm_demo", [], ["--speedup", "0"]),
     ("python -m tools.sitl_test", "tools.sitl_test", [], ["--drones", "0"]),
+    ("python -m tools.sitl_probe", "tools.sitl_probe", [], ["boot", "--port", "1"]),
     ("python -m tools.experiments", "tools.experiments.__main__", [],
      ["prediction", "--train", "/nonexistent"]),
     ("python -m tools.experiments composition", "tools.experiments.__main__", ["composition"],
