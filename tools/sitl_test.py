@@ -147,6 +147,13 @@ async def watch(port: int, watcher: TruthWatcher, stop: asyncio.Event) -> None:
                 await writer.wait_closed()
 
 
+def companion_argv(config: Path, drone: int, run_dir: Path, timeout_s: float) -> list[str]:
+    """``companion run`` for one drone (its own ``--timeout`` ends it before the harness's)."""
+    return [sys.executable, "-m", "companion.cli", "run", "--config", str(config),
+            "--drone", str(drone), "--run-dir", str(run_dir),
+            "--timeout", f"{timeout_s:g}"]  # fmt: skip
+
+
 def drone_state(t: Truth, pad: tuple[float, float]) -> str:
     """A short progress word for one drone."""
     if not t.heartbeats:
@@ -199,9 +206,7 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
         say(f"n={n}: {n} SITL instance(s) listening on {[i.tcp_port for i in instances]}")
         for inst in instances:
             drone = inst.index + 1
-            argv = [sys.executable, "-m", "companion.cli", "run", "--config", str(cfg_path),
-                    "--drone", str(drone), "--run-dir", str(run_dir),
-                    "--timeout", f"{max(10.0, args.timeout - 10.0):g}"]  # fmt: skip
+            argv = companion_argv(cfg_path, drone, run_dir, max(10.0, args.timeout - 10.0))
             comps.append(
                 Child(f"companion{drone}", argv, run_dir, run_dir / f"companion{drone}.log")
             )
@@ -338,7 +343,7 @@ def _run(args: argparse.Namespace) -> int:
             "speedup": args.speedup,
             "source": args.source,
             "destination": args.destination,
-            "drones": n,
+            "n_drones": n,
             "wall_s": round(time.monotonic() - t0, 1),
         }
         (run_dir / "summary.json").write_text(json.dumps(summary_dict(results, meta), indent=1))

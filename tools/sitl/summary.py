@@ -263,5 +263,11 @@ def format_table(results: Sequence[DroneResult]) -> str:
 
 
 def summary_dict(results: Sequence[DroneResult], meta: dict[str, Any]) -> dict[str, Any]:
-    """The JSON summary: ``meta`` (command, versions, timings), ``ok`` and one entry per drone."""
+    """The JSON summary: ``meta`` (command, binary, timings), ``ok`` and one entry per drone.
+
+    >>> sorted(summary_dict([], {"n_drones": 0}))
+    ['drones', 'n_drones', 'ok']
+    """
+    if "ok" in meta or "drones" in meta:
+        raise ValueError("meta must not carry 'ok' or 'drones'")
     return {**meta, "ok": verdict(results), "drones": [asdict(r) for r in results]}

@@ -155,10 +155,16 @@ def test_table_and_json_carry_every_drone() -> None:
     assert len(table) == 4 and table[1].split()[:4] == ["1", "0", "40.0", "8.0"]
     assert table[1].endswith("yes") and table[2].endswith("NO")
     assert table[3] == bad.reason
-    data = json.loads(json.dumps(summary_dict([good, bad], {"drones": 2})))
+    data = json.loads(json.dumps(summary_dict([good, bad], {"n_drones": 2})))
+    assert data["n_drones"] == 2
     assert data["ok"] is False and [d["drone_id"] for d in data["drones"]] == [1, 2]
     assert data["drones"][0]["landing_error_m"] == 0.0
 
 
 def test_distance_is_the_great_circle() -> None:
     assert distance_m(40.746922, -73.97122, *PAD) == pytest.approx(1574.0, abs=0.1)
+
+
+def test_meta_cannot_hide_the_verdict() -> None:
+    with pytest.raises(ValueError, match="must not carry"):
+        summary_dict([], {"ok": True})
