@@ -47,6 +47,7 @@ from tools.sitl.layout import (
 from tools.sitl.summary import DroneResult, distance_m, drone_result, format_table, summary_dict
 from tools.sitl.summary import verdict as all_landed
 from tools.sitl.swarm_config import DEMO_SWARM, LegRequest, swarm_config_toml
+from tools.sitl.tap import CommandTap
 from tools.sitl.watch import Truth, TruthWatcher
 
 PROG = "python -m tools.sitl_test"
@@ -147,6 +148,33 @@ async def watch(port: int, watcher: TruthWatcher, stop: asyncio.Event) -> None:
                 await writer.wait_closed()
 
 
+async def relay(vehicle_port: int, tap: CommandTap) -> asyncio.Server:
+    """``--tap``: a loopback TCP relay to SITL's SERIAL0 on a free port, both directions fed to
+    ``tap``. One companion connection at a time, as SERIAL0 itself."""
+    loop = asyncio.get_running_loop()
+
+    async def pump(r: asyncio.StreamReader, w: asyncio.StreamWriter, up: bool) -> None:
+        try:
+            while data := await r.read(65536):
+                (tap.from_companion if up else tap.from_vehicle)(data, loop.time())
+                w.write(data)
+                await w.drain()
+        except OSError:
+            pass
+        finally:
+            w.close()
+
+    async def client(cr: asyncio.StreamReader, cw: asyncio.StreamWriter) -> None:
+        try:
+            vr, vw = await asyncio.open_connection("127.0.0.1", vehicle_port)
+        except OSError:
+            cw.close()  # the SITL is gone: the companion sees a refused link, as without the tap
+            return
+        await asyncio.gather(pump(cr, vw, True), pump(vr, cw, False))
+
+    return await asyncio.start_server(client, "127.0.0.1", 0)
+
+
 def companion_argv(config: Path, drone: int, run_dir: Path, timeout_s: float) -> list[str]:
     """``companion run`` for one drone (its own ``--timeout`` ends it before the harness's)."""
     return [sys.executable, "-m", "companion.cli", "run", "--config", str(config),
@@ -183,11 +211,13 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_path = run_dir / "swarm.toml"
     request = LegRequest(args.source, args.destination, 0.0, args.window_end_s)
+    taps = [CommandTap() for _ in instances] if args.tap else []
+    relays = [await relay(inst.tcp_port, tap) for inst, tap in zip(instances, taps, strict=True)]
+    vehicles = [f"tcp:127.0.0.1:{r.sockets[0].getsockname()[1]}" for r in relays] or None
     cfg_path.write_text(
-        swarm_config_toml(
-            DEMO_SWARM.read_text(), instances, free_udp_ports(n), run_dir / "history", request
-        )
-    )
+        swarm_config_toml(DEMO_SWARM.read_text(), instances, free_udp_ports(n),
+                          run_dir / "history", request, vehicles)
+    )  # fmt: skip
     sitls: list[Child] = []
     comps: list[Child] = []
     watchers = [TruthWatcher(inst.sysid) for inst in instances]
@@ -222,7 +252,9 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
             await asyncio.gather(*tasks, return_exceptions=True)
         for s in sitls:
             s.stop(signal.SIGTERM, 2.0)
-    return _results(args, instances, watchers, comps, sitls, pad, run_dir)
+        for r in relays:
+            r.close()
+    return _results(args, instances, watchers, comps, sitls, pad, run_dir, taps)
 
 
 async def _wait_listening(sitls: list[Child], instances: Sequence[Instance], until: float) -> None:
@@ -285,9 +317,17 @@ def _results(
     sitls: list[Child],
     pad: tuple[float, float],
     run_dir: Path,
+    taps: Sequence[CommandTap] = (),
 ) -> list[DroneResult]:
     out = []
     for inst, w, c, s in zip(instances, watchers, comps, sitls, strict=False):
+        tapped = taps[inst.index].findings() if taps else []
+        if taps:
+            cmds = taps[inst.index].commands()
+            t_first = cmds[0].wall_s if cmds else 0.0
+            lines_out = [f"+{x.wall_s - t_first:.2f} s {x.via} {x.name} {x.params} mode={x.mode} "
+                         f"result={x.result}" for x in cmds]  # fmt: skip
+            (run_dir / f"tap{inst.index + 1}.log").write_text("\n".join(lines_out) + "\n")
         drone = inst.index + 1
         report_path = run_dir / f"companion{drone}.json"
         report = None
@@ -300,6 +340,7 @@ def _results(
         if c.p.returncode not in (None, 0, -signal.SIGINT, 130):
             tail = next((ln for ln in reversed(lines) if "error" in ln.lower()), "")
             notes.append(f"companion exited {c.p.returncode}{': ' + tail if tail else ''}")
+        notes += [f"sent {f}" for f in tapped]
         out.append(
             drone_result(drone, inst.index, w.truth(), report, pad, f"node {args.destination}",
                          args.speedup, lines, s.lines(), notes=notes)
@@ -408,6 +449,12 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         "--progress-s", type=float, default=10.0, help="wall seconds between progress lines (10)"
     )
     p.add_argument("--run-dir", type=Path, help="run folder (default runs/sitl-<timestamp>)")
+    p.add_argument(
+        "--tap",
+        action="store_true",
+        help="relay each companion's link through a loopback tap that records its "
+        "commands and the ACKs (tap<ID>.log; failing drones' reasons name them)",
+    )
     add_common_options(p)
     return p  # fmt: skip
 

@@ -108,6 +108,7 @@ def swarm_config_toml(
     peer_ports: Sequence[int],
     history_dir: Path,
     request: LegRequest,
+    vehicles: Sequence[str] | None = None,
 ) -> str:
     """The swarm TOML for one companion per instance.
 
@@ -123,6 +124,8 @@ def swarm_config_toml(
         The companions' history directory (absolute: inside the run directory).
     request
         The one-leg request.
+    vehicles
+        Connection strings replacing the instances' own (``--tap`` puts a relay in between).
 
     Raises
     ------
@@ -133,6 +136,9 @@ def swarm_config_toml(
 
     if len(peer_ports) != len(instances):
         raise ValueError(f"{len(instances)} instances but {len(peer_ports)} peer ports")
+    links = list(vehicles) if vehicles is not None else [inst.vehicle for inst in instances]
+    if len(links) != len(instances):
+        raise ValueError(f"{len(instances)} instances but {len(links)} vehicle links")
     data = tomllib.loads(template_text)
     sw = data.get("swarm", {})
     swarm = {k: sw[k] for k in KEPT_SWARM_KEYS if k in sw}
@@ -144,7 +150,7 @@ def swarm_config_toml(
         {
             "id": inst.index + 1,
             "payload_kg": payloads[i % len(payloads)],
-            "vehicle": inst.vehicle,
+            "vehicle": links[i],
             "peer": f"127.0.0.1:{port}",
         }
         for i, (inst, port) in enumerate(zip(instances, peer_ports, strict=True))

@@ -73,3 +73,12 @@ def test_toml_strings_are_escaped_and_non_finite_numbers_refused() -> None:
     assert tomllib.loads(text) == {"s": {"p": 'C:\\dir "x"', "n": 1.5, "b": True}}
     with pytest.raises(ValueError, match="finite"):
         dumps_toml({"s": {"x": float("nan")}}, {})
+
+
+def test_tapped_vehicles_replace_the_instances_links(tmp_path: Path) -> None:
+    inst = plan_instances(2, Home(40.0, -73.0), tmp_path)
+    links = ["tcp:127.0.0.1:40001", "tcp:127.0.0.1:40002"]
+    text = swarm_config_toml(DEMO_SWARM.read_text(), inst, [31000, 31001], tmp_path, REQ, links)
+    assert [d.vehicle for d in loads_config(text, "x").drones] == links
+    with pytest.raises(ValueError, match="2 instances but 1 vehicle links"):
+        swarm_config_toml(DEMO_SWARM.read_text(), inst, [31000, 31001], tmp_path, REQ, links[:1])
