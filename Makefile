@@ -25,12 +25,12 @@ demo: $(STAMP)  ## run the main job end to end (MONITOR=1: the live ground monit
 test: $(STAMP)  ## run the whole test suite and the docstring examples of the packages
 	$(PY) -m pytest
 
-sitl-test:  ## fly 1 and 3 companions on real ArduCopter SITL (ARDUCOPTER=/path [SITL_DEFAULTS=copter.parm])
+sitl-test:  ## fly 1 and 3 companions on real ArduCopter SITL (ARDUCOPTER=/path [SITL_DEFAULTS=copter.parm] [SITL_TAP=1])
 ifeq ($(strip $(ARDUCOPTER)),)
 	@echo "sitl-test: skipped: set ARDUCOPTER=/path/to/arducopter (and SITL_DEFAULTS=/path/copter.parm)"
 else
 	@$(MAKE) --no-print-directory $(STAMP)
-	$(PY) -m tools.sitl_test --arducopter "$(ARDUCOPTER)" $(if $(SITL_DEFAULTS),--defaults "$(SITL_DEFAULTS)") --drones 1 --drones 3
+	$(PY) -m tools.sitl_test --arducopter "$(ARDUCOPTER)" $(if $(SITL_DEFAULTS),--defaults "$(SITL_DEFAULTS)") $(if $(SITL_TAP),--tap) --drones 1 --drones 3
 endif
 
 lint: $(STAMP)  ## ruff and mypy --strict

@@ -212,7 +212,7 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
     cfg_path = run_dir / "swarm.toml"
     request = LegRequest(args.source, args.destination, 0.0, args.window_end_s)
     taps = [CommandTap() for _ in instances] if args.tap else []
-    relays = [await relay(inst.tcp_port, tap) for inst, tap in zip(instances, taps, strict=True)]
+    relays = [await relay(inst.tcp_port, taps[inst.index]) for inst in instances if taps]
     vehicles = [f"tcp:127.0.0.1:{r.sockets[0].getsockname()[1]}" for r in relays] or None
     cfg_path.write_text(
         swarm_config_toml(DEMO_SWARM.read_text(), instances, free_udp_ports(n),
@@ -361,6 +361,7 @@ def _interrupt(signum: int, frame: object) -> None:
 def _run(args: argparse.Namespace) -> int:
     say = _say(args)
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored (`cmd &`)
     if args.arducopter is None:
         print(SKIP_LINE, flush=True)
         return 0
