@@ -260,7 +260,7 @@ def _run(args: argparse.Namespace) -> int:
             tmp = tempfile.TemporaryDirectory(prefix="sitl-probe-")
             node = default_network().node(0)
             inst = Instance(args.instance, Home(node.lat_deg, node.lon_deg, GROUND_AMSL_M),
-                            Path(tmp.name))  # fmt: skip
+                            Path(tmp.name), drone=1)  # fmt: skip
             argv = arducopter_argv(args.arducopter, inst, args.defaults, args.speedup)
             child = Child("sitl", argv, inst.workdir, inst.workdir / "sitl.log")
             end = time.monotonic() + 20

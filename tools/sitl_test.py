@@ -203,7 +203,8 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
     net = default_network()
     src, dst = net.node(args.source), net.node(args.destination)
     pad = (dst.lat_deg, dst.lon_deg)
-    instances = plan_instances(n, Home(src.lat_deg, src.lon_deg, GROUND_AMSL_M), run_dir)
+    home = Home(src.lat_deg, src.lon_deg, GROUND_AMSL_M)
+    instances = plan_instances(n, home, run_dir, first=args.first_instance)
     for inst in instances:
         for port in (inst.tcp_port, inst.watch_port):
             if not _tcp_free(port):
@@ -212,7 +213,7 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
     cfg_path = run_dir / "swarm.toml"
     request = LegRequest(args.source, args.destination, 0.0, args.window_end_s)
     taps = [CommandTap() for _ in instances] if args.tap else []
-    relays = [await relay(inst.tcp_port, taps[inst.index]) for inst in instances if taps]
+    relays = [await relay(inst.tcp_port, tap) for inst, tap in zip(instances, taps, strict=False)]
     vehicles = [f"tcp:127.0.0.1:{r.sockets[0].getsockname()[1]}" for r in relays] or None
     cfg_path.write_text(
         swarm_config_toml(DEMO_SWARM.read_text(), instances, free_udp_ports(n),
@@ -234,13 +235,13 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
             sitls.append(Child(f"sitl{inst.index}", argv, inst.workdir, inst.workdir / "sitl.log"))
         await _wait_listening(sitls, instances, t0 + 20.0)
         say(f"n={n}: {n} SITL instance(s) listening on {[i.tcp_port for i in instances]}")
-        for inst in instances:
-            drone = inst.index + 1
+        for i, inst in enumerate(instances):
+            drone = inst.drone
             argv = companion_argv(cfg_path, drone, run_dir, max(10.0, args.timeout - 10.0))
             comps.append(
                 Child(f"companion{drone}", argv, run_dir, run_dir / f"companion{drone}.log")
             )
-            tasks.append(asyncio.create_task(watch(inst.watch_port, watchers[inst.index], stop)))
+            tasks.append(asyncio.create_task(watch(inst.watch_port, watchers[i], stop)))
         await _until_done(args, comps, sitls, watchers, pad, t0, say)
     finally:
         stop.set()
@@ -320,15 +321,15 @@ def _results(
     taps: Sequence[CommandTap] = (),
 ) -> list[DroneResult]:
     out = []
-    for inst, w, c, s in zip(instances, watchers, comps, sitls, strict=False):
-        tapped = taps[inst.index].findings() if taps else []
+    for i, (inst, w, c, s) in enumerate(zip(instances, watchers, comps, sitls, strict=False)):
+        tapped = taps[i].findings() if taps else []
         if taps:
-            cmds = taps[inst.index].commands()
+            cmds = taps[i].commands()
             t_first = cmds[0].wall_s if cmds else 0.0
             lines_out = [f"+{x.wall_s - t_first:.2f} s {x.via} {x.name} {x.params} mode={x.mode} "
                          f"result={x.result}" for x in cmds]  # fmt: skip
-            (run_dir / f"tap{inst.index + 1}.log").write_text("\n".join(lines_out) + "\n")
-        drone = inst.index + 1
+            (run_dir / f"tap{inst.drone}.log").write_text("\n".join(lines_out) + "\n")
+        drone = inst.drone
         report_path = run_dir / f"companion{drone}.json"
         report = None
         with contextlib.suppress(OSError, ValueError):
@@ -348,7 +349,7 @@ def _results(
     # when fewer companions started than instances (a start-up error), judge the rest too
     for inst, w in list(zip(instances, watchers, strict=True))[len(comps) :]:
         out.append(
-            drone_result(inst.index + 1, inst.index, w.truth(), None, pad,
+            drone_result(inst.drone, inst.index, w.truth(), None, pad,
                          f"node {args.destination}", args.speedup, notes=["never started"])
         )  # fmt: skip
     return out
@@ -359,9 +360,17 @@ def _interrupt(signum: int, frame: object) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    say = _say(args)
-    signal.signal(signal.SIGTERM, _interrupt)
+    before = signal.signal(signal.SIGTERM, _interrupt), signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored (`cmd &`)
+    try:
+        return _runs(args)
+    finally:
+        signal.signal(signal.SIGTERM, before[0])
+        signal.signal(signal.SIGINT, before[1])
+
+
+def _runs(args: argparse.Namespace) -> int:
+    say = _say(args)
     if args.arducopter is None:
         print(SKIP_LINE, flush=True)
         return 0
@@ -431,6 +440,13 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         help="companions/instances in one run; repeat for several runs (default 1)",
     )
     p.add_argument("--speedup", type=float, default=5.0, help="SITL --speedup (5)")
+    p.add_argument(
+        "--first-instance",
+        type=int,
+        default=0,
+        metavar="K",
+        help="first SITL -I (TCP 5760+10K; 0), to keep clear of another SITL",
+    )
     p.add_argument("--source", type=int, default=0, help="source node (0)")
     p.add_argument("--destination", type=int, default=18, help="destination node (18)")
     p.add_argument(
@@ -466,6 +482,9 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     setup_logging(args)
     if any(not 1 <= n <= 10 for n in args.drones or [1]):
         error_line(prog, "--drones must be 1..10")
+        return 2
+    if any(not 0 <= args.first_instance <= 20 - n for n in args.drones or [1]):
+        error_line(prog, "--first-instance + --drones must stay within SITL -I0..19")
         return 2
     if not 0.0 < args.speedup <= 20.0 or args.timeout <= 0:
         error_line(prog, "--speedup must be in (0, 20] and --timeout positive")

@@ -70,3 +70,41 @@ def test_one_companion_flies_node_0_to_18_on_real_sitl(tmp_path: Path) -> None:
     assert drone["heartbeats"] > 0, "the watcher never heard the SITL on SERIAL1"
     assert p.returncode == 0, drone["reason"]
     assert drone["landing_error_m"] <= 5.0
+
+
+FAKE_SITL = """#!{python}
+import os, sys, time
+open("pid", "w").write(str(os.getpid()))
+print("Serial port 0 on TCP port 5930")
+print("Waiting for connection ....", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_run_without_a_flight_is_judged_and_every_process_stopped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import tools.sitl_test as harness
+
+    fake = tmp_path / "arducopter"
+    fake.write_text(FAKE_SITL.format(python=sys.executable))
+    fake.chmod(0o755)
+    said = "drone 1: MAV_CMD_NAV_TAKEOFF (22) failed: FAILED by the vehicle after 1 attempt"
+    monkeypatch.setattr(
+        harness, "companion_argv", lambda *a: [sys.executable, "-c", f"print({said!r})"]
+    )
+    run = tmp_path / "run"
+    code = main(["--arducopter", str(fake), "--first-instance", "17", "--timeout", "30",
+                 "--settle-s", "0", "--run-dir", str(run), "-q"])  # fmt: skip
+    assert code == 1
+    summary = json.loads((run / "n1" / "summary.json").read_text())
+    (drone,) = summary["drones"]
+    assert summary["ok"] is False and summary["n_drones"] == 1
+    assert drone["reason"].startswith("drone 1 never departed: NAV_TAKEOFF FAILED x1; ")
+    assert "the watcher never heard the vehicle" in drone["reason"]
+    assert "SYSID_THISMAV 1" in (run / "n1" / "sitl17" / "defaults.parm").read_text()
+    assert 'vehicle = "tcp:127.0.0.1:5930"' in (run / "n1" / "swarm.toml").read_text()
+    pid = int((run / "n1" / "sitl17" / "pid").read_text())
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)  # stopped and reaped
+    assert "never departed" in capsys.readouterr().out

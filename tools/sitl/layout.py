@@ -62,11 +62,13 @@ class Home:
 
 @dataclass(frozen=True)
 class Instance:
-    """One SITL instance: its ``-I`` index, ports, home and working directory."""
+    """One SITL instance: its ``-I`` index, ports, home, working directory and drone."""
 
     index: int
     home: Home
     workdir: Path
+    drone: int = 1
+    """The drone (companion) flying it: its id is also the instance's system id."""
 
     @property
     def tcp_port(self) -> int:
@@ -80,8 +82,8 @@ class Instance:
 
     @property
     def sysid(self) -> int:
-        """The system id given to this instance (``SYSID_THISMAV``): drone ``i + 1``."""
-        return self.index + 1
+        """The system id given to this instance (``SYSID_THISMAV``): its drone's id."""
+        return self.drone
 
     @property
     def vehicle(self) -> str:
@@ -97,9 +99,10 @@ def offset_deg(lat_deg: float, east_m: float, north_m: float) -> tuple[float, fl
 
 
 def plan_instances(
-    n: int, pad: Home, run_dir: Path, spacing_m: float = 3.0
+    n: int, pad: Home, run_dir: Path, spacing_m: float = 3.0, first: int = 0
 ) -> tuple[Instance, ...]:
-    """``n`` instances ``-I0..n-1`` with homes ``spacing_m`` apart eastwards from ``pad``.
+    """``n`` instances ``-I first..first+n-1`` (drones 1..n), homes ``spacing_m`` apart
+    eastwards from ``pad``.
 
     Parameters
     ----------
@@ -108,17 +111,20 @@ def plan_instances(
     pad
         Instance 0's home (the source node's pad).
     run_dir
-        Instance ``i`` runs in ``run_dir / f"sitl{i}"``.
+        Instance ``-I k`` runs in ``run_dir / f"sitl{k}"``.
     spacing_m
         East offset between neighbouring homes, so the simulated copters do not start on one spot.
+    first
+        The first ``-I`` (ports from ``5760 + 10 first``), to keep clear of another SITL.
     """
-    if not 1 <= n <= 20:
-        raise ValueError(f"instances must be 1..20, got {n}")
+    if n < 1 or first < 0 or first + n > 20:
+        raise ValueError(f"instances must be within -I0..19, got {n} from -I{first}")
     out = []
     for i in range(n):
         dlat, dlon = offset_deg(pad.lat_deg, i * spacing_m, 0.0)
         home = Home(pad.lat_deg + dlat, pad.lon_deg + dlon, pad.alt_amsl_m, pad.heading_deg)
-        out.append(Instance(i, home, run_dir / f"sitl{i}"))
+        k = first + i
+        out.append(Instance(k, home, run_dir / f"sitl{k}", drone=i + 1))
     return tuple(out)
 
 

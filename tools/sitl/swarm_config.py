@@ -117,7 +117,7 @@ def swarm_config_toml(
     template_text
         A swarm file to start from (normally :data:`DEMO_SWARM`'s text).
     instances
-        The SITL instances; drone ``i + 1`` flies instance ``i`` over ``tcp:127.0.0.1:5760+10i``.
+        The SITL instances; drone ``inst.drone`` flies ``inst`` over ``tcp:127.0.0.1:5760+10I``.
     peer_ports
         One free loopback UDP port per drone for the federated peers.
     history_dir
@@ -148,7 +148,7 @@ def swarm_config_toml(
     payloads = [float(d.get("payload_kg", 0.5)) for d in data.get("drone", [])] or [0.5]
     drones = [
         {
-            "id": inst.index + 1,
+            "id": inst.drone,
             "payload_kg": payloads[i % len(payloads)],
             "vehicle": links[i],
             "peer": f"127.0.0.1:{port}",

@@ -32,10 +32,19 @@ def test_every_instance_has_its_own_directory_and_a_nearby_distinct_home(tmp_pat
     assert gaps == pytest.approx([3.0, 3.0], abs=0.01)
 
 
-@pytest.mark.parametrize("n", [0, 21])
-def test_instance_count_is_bounded(n: int, tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match=r"1\.\.20"):
-        plan_instances(n, PAD, tmp_path)
+@pytest.mark.parametrize(("n", "first"), [(0, 0), (21, 0), (3, 18), (1, -1)])
+def test_instances_stay_within_the_sitl_range(n: int, first: int, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"-I0\.\.19"):
+        plan_instances(n, PAD, tmp_path, first=first)
+
+
+def test_a_first_instance_moves_the_ports_but_not_the_drone_ids(tmp_path: Path) -> None:
+    inst = plan_instances(2, PAD, tmp_path, first=17)
+    assert [(i.index, i.drone, i.sysid, i.tcp_port) for i in inst] == [
+        (17, 1, 1, 5930),
+        (18, 2, 2, 5940),
+    ]
+    assert [i.workdir.name for i in inst] == ["sitl17", "sitl18"]
 
 
 def test_argv_is_the_documented_start_command(tmp_path: Path) -> None:
