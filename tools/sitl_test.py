@@ -97,7 +97,10 @@ class Child:
 
 
 def _tcp_free(port: int) -> bool:
+    """Nobody listens on ``port`` (connections of a previous run in TIME_WAIT do not count:
+    SITL binds with SO_REUSEADDR, so does this check)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("0.0.0.0", port))
         except OSError:
@@ -167,10 +170,9 @@ async def relay(vehicle_port: int, tap: CommandTap) -> asyncio.Server:
     async def client(cr: asyncio.StreamReader, cw: asyncio.StreamWriter) -> None:
         try:
             vr, vw = await asyncio.open_connection("127.0.0.1", vehicle_port)
-        except OSError:
-            cw.close()  # the SITL is gone: the companion sees a refused link, as without the tap
-            return
-        await asyncio.gather(pump(cr, vw, True), pump(vr, cw, False))
+            await asyncio.gather(pump(cr, vw, True), pump(vr, cw, False))
+        except (OSError, asyncio.CancelledError):  # SITL gone (refused), or the run is over
+            cw.close()
 
     return await asyncio.start_server(client, "127.0.0.1", 0)
 
