@@ -34,9 +34,10 @@ from companion.mavlink.dialect import MESSAGE_TYPES, decode_frame, mavlink2
 from companion.mavlink.framing import Framer
 from tools._cli import ToolError, run_guarded
 from tools.sitl.layout import Home, Instance, arducopter_argv
+from tools.sitl.procs import Child
 from tools.sitl.summary import distance_m
 from tools.sitl.timeline import Timeline, result_name
-from tools.sitl_test import GROUND_AMSL_M, READY_LINE, Child
+from tools.sitl_test import GROUND_AMSL_M, READY_LINE
 
 PROG = "python -m tools.sitl_probe"
 M = mavlink2
