@@ -23,6 +23,7 @@ from sitl_mock.common import (
     lon_e7,
 )
 from sitl_mock.modes import Autopilot, Behaviour
+from sitl_mock.routing import REPLY, Link
 
 if TYPE_CHECKING:
     from sitl_mock.vehicle import Vehicle
@@ -41,6 +42,8 @@ class Mission:
     upload_count: int = 0
     upload_items: list[Any] = field(default_factory=list)
     upload_peer: tuple[int, int] = (0, 0)
+    upload_link: Link | None = None
+    """The link the upload came in on (requests and the final ack go there)."""
     upload_deadline_s: float | None = None
     upload_retries: int = 0
 
@@ -56,7 +59,8 @@ def mission_current(v: Vehicle) -> None:
         state = M.MISSION_STATE_COMPLETE
     else:
         state = M.MISSION_STATE_NOT_STARTED
-    v._emit(M.MAVLink_mission_current_message(min(m.current, 65535), len(m.items), state, 0))
+    msg = M.MAVLink_mission_current_message(min(m.current, 65535), len(m.items), state, 0)
+    v._emit(msg, to=None)
 
 
 def check_upload_timeout(v: Vehicle) -> None:
@@ -66,8 +70,10 @@ def check_upload_timeout(v: Vehicle) -> None:
         upload_retry(v)
 
 
-def mission_ack(v: Vehicle, peer: tuple[int, int], result: int, mission_type: int = 0) -> None:
-    v._emit(M.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
+def mission_ack(
+    v: Vehicle, peer: tuple[int, int], result: int, mission_type: int = 0, to: Link | None = REPLY
+) -> None:
+    v._emit(M.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type), to=to)
 
 
 def on_mission_count(v: Vehicle, m: Any) -> None:
@@ -90,6 +96,7 @@ def on_mission_count(v: Vehicle, m: Any) -> None:
     mi.upload_count = m.count
     mi.upload_items = []
     mi.upload_peer = peer
+    mi.upload_link = v._link
     mi.upload_retries = 0
     request_item(v, 0)
 
@@ -97,7 +104,8 @@ def on_mission_count(v: Vehicle, m: Any) -> None:
 def request_item(v: Vehicle, seq: int) -> None:
     mi = v.mission
     p = mi.upload_peer
-    v._emit(M.MAVLink_mission_request_int_message(p[0], p[1], seq, M.MAV_MISSION_TYPE_MISSION))
+    msg = M.MAVLink_mission_request_int_message(p[0], p[1], seq, M.MAV_MISSION_TYPE_MISSION)
+    v._emit(msg, to=mi.upload_link)
     mi.upload_deadline_s = v._t + v.config.protocol_timeout_s
 
 
@@ -106,7 +114,7 @@ def upload_retry(v: Vehicle) -> None:
     mi.upload_retries += 1
     if mi.upload_retries > 5:
         mi.upload_deadline_s = None
-        mission_ack(v, mi.upload_peer, M.MAV_MISSION_OPERATION_CANCELLED)
+        mission_ack(v, mi.upload_peer, M.MAV_MISSION_OPERATION_CANCELLED, to=mi.upload_link)
         return
     request_item(v, len(mi.upload_items))
 
@@ -131,7 +139,7 @@ def on_mission_item(v: Vehicle, m: Any) -> None:
         result = M.MAV_MISSION_INVALID_PARAM6_Y
     if result is not None:
         mi.upload_deadline_s = None
-        mission_ack(v, mi.upload_peer, result)
+        mission_ack(v, mi.upload_peer, result, to=mi.upload_link)
         return
     mi.upload_items.append(
         M.MAVLink_mission_item_int_message(
@@ -152,7 +160,7 @@ def on_mission_item(v: Vehicle, m: Any) -> None:
     mi.current = 0
     mi.running = False
     mi.reached_sent = -1
-    mission_ack(v, mi.upload_peer, M.MAV_MISSION_ACCEPTED)
+    mission_ack(v, mi.upload_peer, M.MAV_MISSION_ACCEPTED, to=mi.upload_link)
 
 
 def on_mission_request_list(v: Vehicle, m: Any) -> None:
@@ -206,7 +214,7 @@ def start_mission(v: Vehicle) -> None:
 def mission_reached(v: Vehicle, seq: int) -> None:
     if v.mission.reached_sent != seq:
         v.mission.reached_sent = seq
-        v._emit(M.MAVLink_mission_item_reached_message(seq))
+        v._emit(M.MAVLink_mission_item_reached_message(seq), to=None)
 
 
 def begin_item(v: Vehicle) -> None:

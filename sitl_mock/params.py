@@ -7,6 +7,7 @@ The ``on_param_*`` functions are the vehicle's parameter-protocol handlers.
 Examples
 --------
 >>> from sitl_mock.modes import Autopilot
+from sitl_mock.routing import REPLY, Link
 >>> t = ParamTable.for_autopilot(Autopilot.PX4, sysid=2, cruise_m_s=10.0, capacity_mah=4480)
 >>> t.set("MPC_XY_CRUISE", 12.0)
 True
@@ -24,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 from companion.core.flight_phases import DEFAULT_PHASES
 from sitl_mock.common import M, finite
 from sitl_mock.modes import Autopilot
+from sitl_mock.routing import REPLY, Link
 
 if TYPE_CHECKING:
     from sitl_mock.vehicle import Vehicle
@@ -169,8 +171,8 @@ class ParamTable:
 # === the parameter protocol ===
 
 
-def param_value(v: Vehicle, name: str) -> None:
-    """Emit PARAM_VALUE for ``name``."""
+def param_value(v: Vehicle, name: str, to: Link | None = REPLY) -> None:
+    """Emit PARAM_VALUE for ``name`` (to the requesting link unless ``to`` says otherwise)."""
     i = v.params.index(name)
     assert i is not None
     v._emit(
@@ -180,7 +182,8 @@ def param_value(v: Vehicle, name: str) -> None:
             M.MAV_PARAM_TYPE_REAL32,
             len(v.params),
             i,
-        )
+        ),
+        to=to,
     )
 
 
@@ -214,4 +217,6 @@ def on_param_set(v: Vehicle, m: Any) -> None:
         if name in ("WPNAV_SPEED", "MPC_XY_CRUISE"):
             v.pm.set_speed(v.params.cruise_m_s())
         v._apply_rate_params()
-    param_value(v, name)
+        param_value(v, name, to=None)  # a changed value is announced on every link
+        return
+    param_value(v, name)  # refused: the requester gets the unchanged value

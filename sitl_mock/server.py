@@ -1,9 +1,11 @@
 """The asyncio edge: one UDP socket per vehicle, one shared world, a simulated clock.
 
-Vehicle ``i`` (system id ``i``) binds its own UDP socket and sends every frame to its companion
+Vehicle ``i`` (system id ``i``) binds its own UDP socket and sends its telemetry to its companion
 at ``companion_host:base_port + i - 1`` (PX4's multi-vehicle convention), to the ground station
-address if any, and to every address that has sent it a datagram (so whoever commands it gets the
-replies). The simulated clock runs ``speedup`` times faster than wall time; all telemetry
+address if any, and to every address that has sent it a datagram; answers (COMMAND_ACK,
+requested messages, PARAM_VALUE replies, the mission protocol) go only to the address the
+request came from, as a real autopilot answers on the receiving channel (:mod:`sitl_mock.routing`).
+The simulated clock runs ``speedup`` times faster than wall time; all telemetry
 timestamps are simulated.
 """
 
@@ -117,7 +119,7 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
         peer = (str(addr[0]), int(addr[1]))
         now = self.clock.now()
         try:
-            accepted = self.vehicle.receive(data, now)
+            accepted = self.vehicle.receive(data, now, src=peer)
         except Exception:  # a bug must not take the swarm down: log, count, carry on
             self.internal_errors += 1
             log.exception("vehicle %d: error handling a datagram", self.vehicle.sysid)
@@ -147,7 +149,7 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
     def flush(self, now: float) -> int:
         """Advance the vehicle to ``now`` and send its frames; returns the number sent."""
         try:
-            frames = self.vehicle.datagrams_to_send(now)
+            frames = self.vehicle.addressed_to_send(now)
         except Exception:
             self.internal_errors += 1
             if self.internal_errors <= 5:
@@ -158,10 +160,10 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
         dests = self.fixed + self.peers
         us = self._unix_us(now)
         for f in frames:
-            for d in dests:
-                self.transport.sendto(f, d)
+            for d in dests if f.to is None else (cast(tuple[str, int], f.to),):
+                self.transport.sendto(f.data, d)
             if self.tlog is not None:
-                self.tlog.write(us, f)
+                self.tlog.write(us, f.data)
         return len(frames)
 
 

@@ -49,6 +49,7 @@ from sitl_mock.dynamics import Limits, PointMass, Wind
 from sitl_mock.missions import Mission
 from sitl_mock.modes import INITIAL_MODE, Autopilot, Behaviour, behaviour_of, mode_name
 from sitl_mock.params import ParamTable
+from sitl_mock.routing import REPLY, Link, Outgoing
 from sitl_mock.scenario import DroneSpec, GroundTruth, SoftFailureSpec
 from sitl_mock.stats import Stats
 from sitl_mock.telemetry import DEFAULT_INTERVALS_S, Streams
@@ -200,7 +201,9 @@ class Vehicle:
         self.multiplier = 1.0
         self.stats = Stats()
         self.mission = Mission()
-        self._outbox: list[bytes] = []
+        self._outbox: list[Outgoing] = []
+        self._link: Link | None = None
+        """The link of the datagram being handled (replies go there), None otherwise."""
         self.streams = Streams(start_s)
         self._last_cmd: dict[tuple[int, int], tuple[int, tuple[float, ...], int]] = {}
         self._yaw_rad = 0.0
@@ -229,9 +232,27 @@ class Vehicle:
 
     # === public sans-IO interface ===============================================================
 
-    def receive(self, data: bytes, now_s: float) -> int:
-        """Handle one datagram received at ``now_s``; returns how many messages were accepted."""
+    def receive(self, data: bytes, now_s: float, src: Link | None = None) -> int:
+        """Handle one datagram received at ``now_s``; returns how many messages were accepted.
+
+        Parameters
+        ----------
+        data
+            One datagram (whole MAVLink frames).
+        now_s
+            Simulated time.
+        src
+            The edge's name for the link it came in on; COMMAND_ACKs and other answers to
+            what it holds are addressed to it (:mod:`sitl_mock.routing`). ``None``: to every link.
+        """
         self.step(now_s)
+        self._link = src
+        try:
+            return self._receive(data, now_s)
+        finally:
+            self._link = None
+
+    def _receive(self, data: bytes, now_s: float) -> int:
         self.stats.datagrams_in += 1
         if self.spec.link_down(now_s):
             self.stats.link_dropped_in += 1
@@ -271,7 +292,14 @@ class Vehicle:
         return accepted
 
     def datagrams_to_send(self, now_s: float) -> list[bytes]:
-        """Advance to ``now_s`` and return the frames (one MAVLink frame each) to send."""
+        """Advance to ``now_s`` and return every frame (one MAVLink frame each) to send.
+
+        For an edge with a single link; an edge with several uses :meth:`addressed_to_send`.
+        """
+        return [o.data for o in self.addressed_to_send(now_s)]
+
+    def addressed_to_send(self, now_s: float) -> list[Outgoing]:
+        """Advance to ``now_s`` and return the frames to send, each with the link it is for."""
         self.step(now_s)
         out, self._outbox = self._outbox, []
         if out and self.spec.link_down(now_s):
@@ -349,19 +377,22 @@ class Vehicle:
     def _unix_us(self) -> int:
         return round((self.epoch_unix_s + self._t) * 1e6)
 
-    def _emit(self, msg: Any) -> None:
+    def _emit(self, msg: Any, to: Link | None = REPLY) -> None:
+        """Queue ``msg`` for link ``to`` (REPLY: the link being handled; None: every link)."""
+        link = self._link if to is REPLY else to
         tx = self._tx
         if tx.signing.sign_outgoing:
             stamp = int((self.epoch_unix_s + self._t - SIGNING_EPOCH_UNIX_S) * 1e5)
             tx.signing.timestamp = max(tx.signing.timestamp, stamp)
         buf = msg.pack(tx)
         tx.seq = (tx.seq + 1) % 256
-        self._outbox.append(bytes(buf))
+        self._outbox.append(Outgoing(bytes(buf), link))
         self.stats.messages_out += 1
         self.stats.bytes_out += len(buf)
 
     def _status_text(self, severity: int, text: str) -> None:
-        self._emit(M.MAVLink_statustext_message(severity, text[:50].encode("ascii", "replace")))
+        text_b = text[:50].encode("ascii", "replace")
+        self._emit(M.MAVLink_statustext_message(severity, text_b), to=None)
 
     def _apply_rate_params(self) -> None:
         lim = self.pm.limits
