@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-from sitl_mock import flight, missions, telemetry
+from sitl_mock import flight, missions, prearm, telemetry
 from sitl_mock.common import (
     INT32_MAX,
     MAX_ALT_M,
@@ -109,6 +109,9 @@ def cmd_arm(v: Vehicle, cmd: Cmd) -> Result:
         if v.hard_failed or v.battery.empty:
             return M.MAV_RESULT_FAILED, None
         if not v.armed:
+            refused = prearm.arm_refusal(v, force)
+            if refused is not None:
+                return refused, None
             v.armed = True
             v.landed_at_s = None  # auto-disarm applies after a landing only
         return M.MAV_RESULT_ACCEPTED, None
@@ -283,7 +286,7 @@ def cmd_rtl(v: Vehicle, cmd: Cmd) -> Result:
 
 def cmd_request_message(v: Vehicle, cmd: Cmd) -> Result:
     mid = cmd.params[0]
-    if not finite(mid) or int(mid) not in telemetry.PRODUCERS:
+    if not finite(mid) or not telemetry.produces(v, int(mid)):
         return M.MAV_RESULT_DENIED, None
     msg_id = int(mid)
 
@@ -306,7 +309,7 @@ def cmd_message_interval(v: Vehicle, cmd: Cmd) -> Result:
     if not finite(mid_f, us):
         return malformed(v, cmd, "interval params")
     mid = int(mid_f)
-    if mid not in telemetry.PRODUCERS:
+    if not telemetry.produces(v, mid):
         return M.MAV_RESULT_DENIED, None
     if not v.streams.set_interval_us(mid, us, v._t):
         return M.MAV_RESULT_DENIED, None

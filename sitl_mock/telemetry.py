@@ -24,7 +24,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from companion.core.energy import G_M_S2, power_w
-from sitl_mock import missions, signature
+from sitl_mock import health, missions, signature
 from sitl_mock.common import (
     GROUND_AMSL_M,
     HOVER_AIRSPEED_M_S,
@@ -36,7 +36,7 @@ from sitl_mock.common import (
     lon_e7,
     mm_i32,
 )
-from sitl_mock.modes import Autopilot, Behaviour
+from sitl_mock.modes import Autopilot
 
 if TYPE_CHECKING:
     from sitl_mock.vehicle import Vehicle
@@ -55,27 +55,13 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 0.5,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
+    M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 0.5,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: 0.0,
 }
 
-_SENSORS = (
-    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | M.MAV_SYS_STATUS_SENSOR_GPS
-    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | M.MAV_SYS_STATUS_SENSOR_BATTERY
-)
-_PREARM = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 _CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -87,11 +73,28 @@ _CAPABILITIES = (
 _EARTH_MAG_NED_GAUSS = (0.20, -0.04, 0.45)  # about New York
 
 
+ARDUPILOT_ONLY = frozenset({M.MAVLINK_MSG_ID_EKF_STATUS_REPORT})
+"""Messages of ArduPilot's dialect that the PX4 flavour neither streams nor sends on request."""
+
+
+def default_intervals(autopilot: Autopilot) -> dict[int, float]:
+    """Default stream intervals of an autopilot (s; 0 = only on request)."""
+    if autopilot is Autopilot.ARDUPILOT:
+        return dict(DEFAULT_INTERVALS_S)
+    return {m: iv for m, iv in DEFAULT_INTERVALS_S.items() if m not in ARDUPILOT_ONLY}
+
+
+def produces(v: Vehicle, mid: int) -> bool:
+    """Whether vehicle ``v`` sends message ``mid`` (streamed or on request)."""
+    return mid in PRODUCERS and not (v.autopilot is Autopilot.PX4 and mid in ARDUPILOT_ONLY)
+
+
 class Streams:
     """Each message's telemetry interval and the simulated time it is next due."""
 
-    def __init__(self, start_s: float) -> None:
-        self.intervals_s = dict(DEFAULT_INTERVALS_S)
+    def __init__(self, start_s: float, defaults: dict[int, float] | None = None) -> None:
+        self.defaults = dict(DEFAULT_INTERVALS_S if defaults is None else defaults)
+        self.intervals_s = dict(self.defaults)
         self.next_due_s = {mid: start_s for mid, iv in self.intervals_s.items() if iv > 0.0}
         self.min_due_s = start_s
 
@@ -106,7 +109,7 @@ class Streams:
             self.next_due_s.pop(mid, None)
             return True
         if us == 0.0:
-            iv = DEFAULT_INTERVALS_S.get(mid, 0.0)
+            iv = self.defaults.get(mid, 0.0)
         elif 1.0 <= us <= 100e6:
             iv = max(PHYSICS_DT_S, us / 1e6)
         else:
@@ -141,51 +144,6 @@ def send_message(v: Vehicle, mid: int) -> bool:
         return False
     fn(v)
     return True
-
-
-def heartbeat(v: Vehicle) -> None:
-    base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-    if v.behaviour is not Behaviour.HOLD or v.autopilot is Autopilot.PX4:
-        base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
-    if v.behaviour is Behaviour.MISSION:
-        base |= M.MAV_MODE_FLAG_AUTO_ENABLED
-    if v.armed:
-        base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-    if v.hard_failed:
-        status = M.MAV_STATE_EMERGENCY
-    elif v.battery.remaining_pct < 10.0 and v.in_air:
-        status = M.MAV_STATE_CRITICAL
-    elif v.armed or v.in_air:
-        status = M.MAV_STATE_ACTIVE
-    else:
-        status = M.MAV_STATE_STANDBY
-    ap = (
-        M.MAV_AUTOPILOT_ARDUPILOTMEGA if v.autopilot is Autopilot.ARDUPILOT else M.MAV_AUTOPILOT_PX4
-    )
-    v._emit(M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, ap, base, v.custom_mode, status, 3))
-
-
-def sys_status(v: Vehicle) -> None:
-    b = v.battery
-    health = _SENSORS if not v.hard_failed else _SENSORS & ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-    prearm = _PREARM if (not v.hard_failed and not b.empty) else 0
-    v._emit(
-        M.MAVLink_sys_status_message(
-            _SENSORS | _PREARM,
-            _SENSORS | _PREARM,
-            health | prearm,
-            250,
-            clamp_int(b.voltage_v * 1000.0, 0, 65534),
-            clamp_int(b.current_a * 100.0, -32768, 32767),
-            clamp_int(b.remaining_pct, 0, 100),
-            0,
-            v.stats.bad_frames & 0xFFFF,
-            0,
-            0,
-            0,
-            0,
-        )
-    )
 
 
 def battery_status(v: Vehicle) -> None:
@@ -408,25 +366,6 @@ def extended_sys_state(v: Vehicle) -> None:
     v._emit(M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_MC, landed))
 
 
-def gps_raw_int(v: Vehicle) -> None:
-    lat, lon = v._latlon()
-    pm = v.pm
-    v._emit(
-        M.MAVLink_gps_raw_int_message(
-            v._unix_us(),
-            M.GPS_FIX_TYPE_3D_FIX,
-            lat_e7(lat),
-            lon_e7(lon),
-            mm_i32(GROUND_AMSL_M + pm.up_m),
-            80,
-            120,
-            clamp_int(pm.ground_speed_m_s * 100.0, 0, 65534),
-            clamp_int(math.degrees(pm.course_rad()) % 360.0 * 100.0, 0, 35999),
-            14,
-        )
-    )
-
-
 def home_position(v: Vehicle) -> None:
     v._emit(
         M.MAVLink_home_position_message(
@@ -473,8 +412,8 @@ def system_time(v: Vehicle) -> None:
 
 
 PRODUCERS: dict[int, Callable[[Vehicle], None]] = {
-    M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
-    M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    M.MAVLINK_MSG_ID_HEARTBEAT: health.heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: health.sys_status,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     M.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
     M.MAVLINK_MSG_ID_ATTITUDE: attitude,
@@ -484,7 +423,8 @@ PRODUCERS: dict[int, Callable[[Vehicle], None]] = {
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: health.gps_raw_int,
+    M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: health.ekf_status_report,
     M.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,

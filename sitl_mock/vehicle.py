@@ -32,7 +32,7 @@ from typing import Any
 from companion.core.energy import G_M_S2, PROFILES, DroneProfile, power_w
 from companion.core.skyway import local_ne_m, offset_deg
 from companion.mavlink.framing import Framer
-from sitl_mock import commands, flight, missions, params, telemetry
+from sitl_mock import commands, flight, missions, params, prearm, telemetry
 from sitl_mock.battery import Battery
 from sitl_mock.commands import INJECTED_MULTIPLIER
 from sitl_mock.common import (
@@ -49,10 +49,11 @@ from sitl_mock.dynamics import Limits, PointMass, Wind
 from sitl_mock.missions import Mission
 from sitl_mock.modes import INITIAL_MODE, Autopilot, Behaviour, behaviour_of, mode_name
 from sitl_mock.params import ParamTable
+from sitl_mock.readiness import Readiness
 from sitl_mock.routing import REPLY, Link, Outgoing
 from sitl_mock.scenario import DroneSpec, GroundTruth, SoftFailureSpec
 from sitl_mock.stats import Stats
-from sitl_mock.telemetry import DEFAULT_INTERVALS_S, Streams
+from sitl_mock.telemetry import DEFAULT_INTERVALS_S, Streams, default_intervals
 from sitl_mock.world import World
 
 __all__ = [
@@ -119,8 +120,18 @@ class VehicleConfig:
     cruise_m_s: float | None = None
     """Default horizontal speed (None: the profile's base speed)."""
     limits: Limits | None = None
+    strict: bool = True
+    """Behave as strictly as the real stack (GUIDED-only takeoff and NaN rules on ArduPilot,
+    the pre-arm period, mission item 0 = home, AUTO needing a takeoff item, position targets
+    in GUIDED only); False: the old forgiving mock (no pre-arm period either)."""
+    prearm_s: float = 10.0
+    """Simulated seconds from boot until GPS fix, EKF and pre-arm checks are good (0: at once)."""
+    reposition_supported: bool = True
+    """False: answer DO_REPOSITION with UNSUPPORTED, as ArduCopter 4.0 and older do."""
 
     def __post_init__(self) -> None:
+        if not (0.0 <= self.prearm_s < 1e6):
+            raise VehicleError(f"the pre-arm period must be 0..1e6 s, got {self.prearm_s!r}")
         if not 1 <= self.sysid <= 255:
             raise VehicleError(f"system id must be 1..255, got {self.sysid}")
         if self.sign_key is not None and len(self.sign_key) != 32:
@@ -173,6 +184,12 @@ class Vehicle:
         self.home_lat_deg = config.home_lat_deg
         self.home_lon_deg = config.home_lon_deg
         self.boot_s = start_s
+        """Where the physics clock starts (fixed); see ``booted_at_s`` for the autopilot's boot."""
+        self.booted_at_s = start_s
+        """When the simulated autopilot last (re)booted: ``time_boot_ms`` counts from here."""
+        self.readiness = Readiness(config.prearm_s if config.strict else 0.0)
+        self.prearm_said_s = start_s
+        """When the failing pre-arm checks were last announced (ArduPilot repeats them)."""
         self._t = start_s
         self._steps = 0
         self.rng = random.Random(config.seed * 1009 + config.sysid)
@@ -204,7 +221,7 @@ class Vehicle:
         self._outbox: list[Outgoing] = []
         self._link: Link | None = None
         """The link of the datagram being handled (replies go there), None otherwise."""
-        self.streams = Streams(start_s)
+        self.streams = Streams(start_s, default_intervals(config.autopilot))
         self._last_cmd: dict[tuple[int, int], tuple[int, tuple[float, ...], int]] = {}
         self._yaw_rad = 0.0
         self._att = (0.0, 0.0, 0.0)
@@ -214,6 +231,7 @@ class Vehicle:
         self._pad_logged = False
         self._full_logged = False
         self._warned: dict[str, int] = {}
+        self._text_id = 0
         self._tx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx.robust_parsing = True
@@ -322,6 +340,7 @@ class Vehicle:
             self._t = self.boot_s + self._steps * PHYSICS_DT_S
             flight.physics(self, PHYSICS_DT_S)
             telemetry.tick(self)
+            prearm.announce(self)
             missions.check_upload_timeout(self)
             self.stats.physics_steps += 1
 
@@ -372,7 +391,17 @@ class Vehicle:
         return local_ne_m(self.home_lat_deg, self.home_lon_deg, lat_deg, lon_deg)
 
     def _boot_ms(self) -> int:
-        return max(0, round((self._t - self.boot_s) * 1000.0)) & 0xFFFFFFFF
+        return max(0, round(self.since_boot_s * 1000.0)) & 0xFFFFFFFF
+
+    @property
+    def since_boot_s(self) -> float:
+        """Simulated seconds since the autopilot (re)booted."""
+        return self._t - self.booted_at_s
+
+    @property
+    def strict(self) -> bool:
+        """Imitate the real stack's refusals (:attr:`VehicleConfig.strict`)."""
+        return self.config.strict
 
     def _unix_us(self) -> int:
         return round((self.epoch_unix_s + self._t) * 1e6)
@@ -391,8 +420,16 @@ class Vehicle:
         self.stats.bytes_out += len(buf)
 
     def _status_text(self, severity: int, text: str) -> None:
-        text_b = text[:50].encode("ascii", "replace")
-        self._emit(M.MAVLink_statustext_message(severity, text_b), to=None)
+        """STATUSTEXT to every link; a text over 50 characters goes in chunks (MAVLink 2
+        ``id`` / ``chunk_seq``, as PX4 and ArduPilot send long texts)."""
+        data = text.encode("ascii", "replace")
+        if len(data) <= 50:
+            self._emit(M.MAVLink_statustext_message(severity, data), to=None)
+            return
+        self._text_id = self._text_id % 65535 + 1
+        for seq, i in enumerate(range(0, len(data), 50)):
+            chunk = M.MAVLink_statustext_message(severity, data[i : i + 50], self._text_id, seq)
+            self._emit(chunk, to=None)
 
     def _apply_rate_params(self) -> None:
         lim = self.pm.limits

@@ -80,6 +80,8 @@ class Gcs:
 
 
 def make_vehicle(**kw: Any) -> tuple[Vehicle, World]:
+    """A strict vehicle at HOME; ready at once unless ``prearm_s`` is given (boot-time tests)."""
+    kw.setdefault("prearm_s", 0.0)
     world = kw.pop("world", None) or World(small_network())
     cfg = VehicleConfig(sysid=kw.pop("sysid", 1), home_lat_deg=HOME[0], home_lon_deg=HOME[1], **kw)
     return Vehicle(cfg, world, epoch_unix_s=1.7e9), world

@@ -53,6 +53,17 @@ async def connect(port: int) -> tuple[Mavsdk, Any]:
     return md, system
 
 
+async def armable(tel: TelemetryAsync) -> None:
+    """Wait (bounded) until MAVSDK's health says the vehicle may arm, as MAVSDK's examples do."""
+
+    async def wait() -> None:
+        async for h in tel.subscribe_health():
+            if h.is_armable and h.is_global_position_ok and h.is_home_position_ok:
+                return
+
+    await asyncio.wait_for(wait(), TIMEOUT_S)
+
+
 async def fly_one(swarm: Swarm, index: int, north_m: float) -> None:
     vehicle = swarm.vehicles[index]
     md, system = await connect(swarm.config.base_port + index)
@@ -64,6 +75,7 @@ async def fly_one(swarm: Swarm, index: int, north_m: float) -> None:
         pos = await first(tel.subscribe_position())
         s = vehicle.state()
         assert haversine_m(pos.latitude_deg, pos.longitude_deg, s.lat_deg, s.lon_deg) < 1.0
+        await armable(tel)  # the mock's pre-arm period (GPS fix, EKF) ends first
         await asyncio.wait_for(act.arm(), TIMEOUT_S)
         assert vehicle.armed
         await asyncio.wait_for(act.set_takeoff_altitude(12.0), TIMEOUT_S)

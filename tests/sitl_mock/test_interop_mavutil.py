@@ -18,7 +18,7 @@ pytestmark = pytest.mark.usefixtures("mavutil_v2")
 M = mavutil.mavlink
 
 
-def _recv(conn: Any, kind: str, cond: str | None = None, timeout: float = 20.0) -> Any:
+def _recv(conn: Any, kind: str | list[str], cond: str | None = None, timeout: float = 20.0) -> Any:
     msg = conn.recv_match(type=kind, blocking=True, timeout=timeout, condition=cond)
     assert msg is not None, f"no {kind} within {timeout} s"
     return msg
@@ -32,12 +32,21 @@ def _ack(conn: Any, command: int) -> int:
     return int(msg.result)
 
 
-def _fly(port: int, swarm: Swarm) -> dict[str, float]:
+def _fly(port: int, swarm: Swarm) -> dict[str, Any]:
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250)
     try:
         hb = conn.wait_heartbeat(timeout=10)
         assert hb is not None and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
         ts, tc = conn.target_system, conn.target_component
+        # as on a real ArduCopter: arming is refused until the GPS has a 3D fix
+        conn.mav.command_long_send(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        texts: list[str] = []
+        while (m := _recv(conn, ["STATUSTEXT", "COMMAND_ACK"])).get_type() == "STATUSTEXT":
+            texts.append(m.text)  # the reasons come before the ACK
+        early = m.result
+        _recv(conn, "GPS_RAW_INT", "GPS_RAW_INT.fix_type >= 3")
+        conn.mav.command_long_send(ts, tc, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)
+        assert _ack(conn, M.MAV_CMD_DO_SET_MODE) == M.MAV_RESULT_ACCEPTED  # GUIDED
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         assert _ack(conn, M.MAV_CMD_COMPONENT_ARM_DISARM) == M.MAV_RESULT_ACCEPTED
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 15)
@@ -59,6 +68,8 @@ def _fly(port: int, swarm: Swarm) -> dict[str, float]:
         unsupported = _ack(conn, 4242)
         gp2 = _recv(conn, "GLOBAL_POSITION_INT", "abs(GLOBAL_POSITION_INT.vy) < 1")
         return {
+            "early_arm": early,
+            "prearm_texts": texts,
             "groundspeed": hud.groundspeed,
             "unsupported": unsupported,
             "moved_m": haversine_m(gp.lat / 1e7, gp.lon / 1e7, gp2.lat / 1e7, gp2.lon / 1e7),
@@ -77,6 +88,8 @@ async def test_mavutil_client_flies_the_vehicle(tmp_path: Path) -> None:
     async with running_swarm(count=1, speedup=10.0, record_dir=tmp_path) as swarm:
         port = swarm.config.base_port
         out = await asyncio.wait_for(asyncio.to_thread(_fly, port, swarm), timeout=60.0)
+    assert out["early_arm"] == M.MAV_RESULT_FAILED
+    assert "PreArm: Need 3D Fix" in out["prearm_texts"]
     assert out["groundspeed"] <= 9.01
     assert out["unsupported"] == M.MAV_RESULT_UNSUPPORTED
     assert out["moved_m"] > 300.0

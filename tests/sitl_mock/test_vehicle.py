@@ -82,7 +82,10 @@ def test_heartbeat_fields(autopilot: Autopilot, ap_id: int, mode: int) -> None:
     assert hb.system_status == M.MAV_STATE_STANDBY
     gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     hb = gcs.last("HEARTBEAT", gcs.run(1.5))
-    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == M.MAV_STATE_ACTIVE
+    # ArduCopter reports STANDBY while landed even when armed (vehicle_system_status tests
+    # land_complete); PX4 reports ACTIVE once armed
+    armed_status = M.MAV_STATE_STANDBY if autopilot is Autopilot.ARDUPILOT else M.MAV_STATE_ACTIVE
+    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == armed_status
 
 
 def test_companion_flow_fly_to_node_land_and_charge() -> None:
