@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-from sitl_mock import flight, missions, prearm, telemetry
+from sitl_mock import flight, missions, nan_rules, prearm, telemetry
 from sitl_mock.common import (
     INT32_MAX,
     MAX_ALT_M,
@@ -81,7 +81,13 @@ def command(v: Vehicle, cmd: Cmd) -> None:
         ack(v, cmd, last[2])  # a retry of a command already executed: same answer
         return
     handler = COMMANDS.get(cmd.command)
-    if handler is None:
+    bad = None
+    if v.strict and handler is not None:
+        ardupilot = v.autopilot is Autopilot.ARDUPILOT
+        bad = nan_rules.bad_nan_param(ardupilot, cmd.frame, cmd.command, cmd.params)
+    if bad is not None:
+        result, after = malformed(v, cmd, f"NaN in param{bad}")
+    elif handler is None:
         v._count("unsupported_command", f"command {cmd.command}")
         result = M.MAV_RESULT_UNSUPPORTED
         after = None
@@ -153,11 +159,27 @@ def cmd_set_mode(v: Vehicle, cmd: Cmd) -> Result:
     return M.MAV_RESULT_ACCEPTED, None
 
 
+AP_GUIDED = 4
+"""ArduCopter's GUIDED ``custom_mode``."""
+AP_USER_TAKEOFF_MODES = frozenset({AP_GUIDED, 5, 16})
+"""ArduCopter modes with a user takeoff that navigates: GUIDED, LOITER, POSHOLD
+(``Mode::has_user_takeoff(must_navigate)``; NAV_TAKEOFF's param3 = 0 asks for navigation)."""
+
+
 def cmd_takeoff(v: Vehicle, cmd: Cmd) -> Result:
+    """NAV_TAKEOFF; strict ArduPilot: only in a mode with a user takeoff, else FAILED.
+
+    ArduCopter's ``Mode::do_user_takeoff`` returns false (MAV_RESULT_FAILED) when disarmed,
+    not landed, in a mode without user takeoff (STABILIZE, AUTO, LAND, RTL...) or when the
+    altitude is not above the vehicle; it sends no STATUSTEXT for it (ArduCopter 4.0 source).
+    """
     z = cmd.params[6]
     if v.hard_failed:
         return M.MAV_RESULT_FAILED, None
     if not v.armed:
+        return M.MAV_RESULT_FAILED, None
+    ap = v.autopilot is Autopilot.ARDUPILOT
+    if ap and v.strict and not v.in_air and v.custom_mode not in AP_USER_TAKEOFF_MODES:
         return M.MAV_RESULT_FAILED, None
     if v.in_air:
         return (
@@ -172,7 +194,10 @@ def cmd_takeoff(v: Vehicle, cmd: Cmd) -> Result:
         rel = v.params.takeoff_alt_m()
     if not 0.5 <= rel <= MAX_ALT_M:
         return M.MAV_RESULT_DENIED, None
-    if v.autopilot is Autopilot.PX4 or v.behaviour is not Behaviour.MISSION:
+    keep_mode = ap and v.behaviour is Behaviour.MISSION
+    if ap and v.strict:
+        keep_mode = v.custom_mode != AP_GUIDED  # LOITER / POSHOLD climb in their own mode
+    if not keep_mode:
         flight.set_behaviour(v, Behaviour.TAKEOFF)
     flight.takeoff(v, rel)
     return M.MAV_RESULT_ACCEPTED, None
@@ -198,7 +223,19 @@ def target_latlon(v: Vehicle, cmd: Cmd) -> tuple[float, float] | str | None:
 
 
 def cmd_reposition(v: Vehicle, cmd: Cmd) -> Result:
+    """DO_REPOSITION (COMMAND_INT or COMMAND_LONG).
+
+    With ``reposition_supported`` False it is UNSUPPORTED (ArduCopter 4.0 and older). Strict
+    ArduPilot: outside GUIDED it needs param2's MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, else
+    DENIED (``GCS_MAVLINK_Copter::handle_command_int_do_reposition``).
+    """
+    if not v.config.reposition_supported:
+        return M.MAV_RESULT_UNSUPPORTED, None
     speed, z = cmd.params[0], cmd.params[6]
+    if v.strict and v.autopilot is Autopilot.ARDUPILOT and v.custom_mode != AP_GUIDED:
+        flags = cmd.params[1]
+        if not (finite(flags) and int(flags) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE):
+            return M.MAV_RESULT_DENIED, None
     target = target_latlon(v, cmd)
     if target == "bad":
         return M.MAV_RESULT_DENIED, None
@@ -384,6 +421,10 @@ COMMANDS: dict[int, Callable[[Vehicle, Cmd], Result]] = {
 
 
 def on_position_target(v: Vehicle, m: Any) -> None:
+    """SET_POSITION_TARGET_GLOBAL_INT (position only); strict ArduPilot: only in GUIDED
+    (``GCS_MAVLINK_Copter::handle_message`` ignores it in other modes)."""
+    if v.strict and v.autopilot is Autopilot.ARDUPILOT and v.custom_mode != AP_GUIDED:
+        return
     if m.type_mask & 0b111:
         return  # position ignored: velocity/acceleration targets are not supported
     lat, lon = m.lat_int / 1e7, m.lon_int / 1e7

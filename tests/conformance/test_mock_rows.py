@@ -3,11 +3,19 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import pytest
+
+from companion.core.skyway import offset_deg
+from sitl_mock.common import GROUND_AMSL_M, Phase
 from sitl_mock.modes import Autopilot
 from tests.conformance.rows import covers
-from tests.sitl_mock.helpers import Gcs, M, make_vehicle
+from tests.sitl_mock.helpers import HOME, Gcs, M, make_vehicle
+
+POSITION_ONLY = 0b110111111000
+"""SET_POSITION_TARGET type mask: position only (velocity, acceleration, yaw ignored)."""
 
 
 def _texts(msgs: list[Any]) -> list[str]:
@@ -142,3 +150,195 @@ def test_heartbeat_system_status_during_boot() -> None:
     g = Gcs(px4)
     assert g.last("HEARTBEAT", g.run(0.5)).system_status == M.MAV_STATE_BOOT
     assert g.last("HEARTBEAT", g.run(2.0)).system_status == M.MAV_STATE_STANDBY
+
+
+def _reposition(gcs: Gcs, north_m: float, rel_alt_m: float, flags: int = 1) -> int:
+    lat, lon = offset_deg(HOME[0], HOME[1], north_m, 0.0)
+    return gcs.command_int(
+        M.MAV_CMD_DO_REPOSITION, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -1, flags, 0, math.nan,
+        round(lat * 1e7), round(lon * 1e7), rel_alt_m,
+    )  # fmt: skip
+
+
+def _up(gcs: Gcs, alt_m: float = 15.0) -> None:
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    z = alt_m if gcs.v.autopilot is Autopilot.ARDUPILOT else GROUND_AMSL_M + alt_m
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, z) == M.MAV_RESULT_ACCEPTED
+    gcs.run(alt_m / 2.0 + 8.0)
+    assert gcs.v.phase is Phase.AIRBORNE
+
+
+@covers("AP_TAKEOFF_GUIDED_ONLY", "mock")
+def test_ardupilot_takeoff_fails_outside_guided_and_flies_in_guided() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    assert v.state().mode == "STABILIZE"
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 15) == M.MAV_RESULT_FAILED
+    gcs.run(2.0)
+    assert v.phase is Phase.LANDED
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED  # GUIDED
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 15) == M.MAV_RESULT_ACCEPTED
+    gcs.run(15.0)
+    assert v.phase is Phase.AIRBORNE and v.pm.up_m == pytest.approx(15.0, abs=0.3)
+    assert v.state().mode == "GUIDED"
+
+
+@covers("AP_ZERO_UNUSED_PARAMS", "mock")
+def test_ardupilot_command_long_nan_is_denied_and_counted_zero_is_flown() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    before = v.stats.malformed
+    nan = math.nan
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, 15) == M.MAV_RESULT_DENIED
+    assert v.stats.malformed == before + 1 and v.phase is Phase.LANDED
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 15) == M.MAV_RESULT_ACCEPTED
+    gcs.run(12.0)
+    # NAV_LAND with NaN lat/lon as COMMAND_LONG: denied too; zeros land where it is
+    assert gcs.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, nan, nan, nan, 0) == M.MAV_RESULT_DENIED
+    assert v.stats.malformed == before + 2
+    # COMMAND_INT: NaN in DO_REPOSITION's yaw is defined; NaN in z is not
+    assert _reposition(gcs, 50.0, 20.0) == M.MAV_RESULT_ACCEPTED
+    assert _reposition(gcs, 50.0, nan) == M.MAV_RESULT_DENIED
+    assert v.stats.malformed == before + 3
+
+
+def test_px4_accepts_nan_where_px4_defines_it() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    nan = math.nan
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    takeoff = gcs.command(M.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, GROUND_AMSL_M + 12)
+    assert takeoff == M.MAV_RESULT_ACCEPTED
+    gcs.run(15.0)
+    assert _reposition(gcs, 40.0, 20.0) == M.MAV_RESULT_ACCEPTED  # yaw NaN
+    assert gcs.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, nan, nan, nan, nan) == M.MAV_RESULT_ACCEPTED
+    assert v.stats.malformed == 0
+
+
+@covers("AP_REPOSITION_FALLBACK", "mock")
+def test_old_ardupilot_answers_reposition_unsupported_and_flies_targets_in_guided() -> None:
+    v, _ = make_vehicle(reposition_supported=False)
+    gcs = Gcs(v)
+    _up(gcs)
+    assert _reposition(gcs, 80.0, 20.0) == M.MAV_RESULT_UNSUPPORTED
+    lat, lon = offset_deg(HOME[0], HOME[1], 80.0, 0.0)
+    target = M.MAVLink_set_position_target_global_int_message(
+        0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY,
+        round(lat * 1e7), round(lon * 1e7), 20.0, 0, 0, 0, 0, 0, 0, 0, 0,
+    )  # fmt: skip
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 5) == M.MAV_RESULT_ACCEPTED  # LOITER
+    gcs.send(target)
+    gcs.run(5.0)
+    assert v.pm.target_north_m == pytest.approx(0.0, abs=0.5)  # ignored outside GUIDED
+    gcs.guided()
+    gcs.send(target)
+    gcs.run(40.0)
+    assert v.pm.north_m == pytest.approx(80.0, abs=1.0) and v.pm.up_m == pytest.approx(20.0, 0.1)
+
+
+def test_ardupilot_reposition_outside_guided_needs_the_change_mode_flag() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    _up(gcs)
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 5) == M.MAV_RESULT_ACCEPTED  # LOITER
+    assert _reposition(gcs, 30.0, 20.0, flags=0) == M.MAV_RESULT_DENIED
+    assert _reposition(gcs, 30.0, 20.0, flags=1) == M.MAV_RESULT_ACCEPTED
+    assert v.state().mode == "GUIDED"
+
+
+@covers("AP_CHANGE_SPEED", "mock")
+def test_change_speed_sets_the_guided_ground_speed() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    _up(gcs)
+    assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 6.0, -1) == M.MAV_RESULT_ACCEPTED
+    assert _reposition(gcs, 300.0, 15.0) == M.MAV_RESULT_ACCEPTED
+    gcs.run(20.0)
+    assert v.pm.ground_speed_m_s == pytest.approx(6.0, abs=0.1)
+
+
+@covers("AP_LAND", "mock")
+def test_ardupilot_nav_land_or_land_mode_lands_where_it_is() -> None:
+    for how in ("command", "mode"):
+        v, _ = make_vehicle()
+        gcs = Gcs(v)
+        _up(gcs)
+        assert _reposition(gcs, 40.0, 15.0) == M.MAV_RESULT_ACCEPTED
+        gcs.run(20.0)
+        if how == "command":
+            assert gcs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+        else:
+            assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 9) == M.MAV_RESULT_ACCEPTED
+        assert v.state().mode == "LAND"
+        gcs.run(30.0)
+        assert v.phase is Phase.LANDED and v.pm.north_m == pytest.approx(40.0, abs=1.0)
+
+
+@covers("PX4_TAKEOFF", "mock")
+def test_px4_takeoff_flies_auto_takeoff_then_holds() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    takeoff = gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, GROUND_AMSL_M + 12)
+    assert takeoff == M.MAV_RESULT_ACCEPTED
+    assert v.state().mode == "AUTO.TAKEOFF"
+    gcs.run(15.0)
+    assert v.state().mode == "AUTO.LOITER" and v.pm.up_m == pytest.approx(12.0, abs=0.3)
+
+
+@covers("PX4_REPOSITION_HOLD", "mock")
+def test_px4_reposition_flies_in_hold() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    _up(gcs)
+    assert _reposition(gcs, 60.0, 15.0) == M.MAV_RESULT_ACCEPTED
+    assert v.state().mode == "AUTO.LOITER"
+    gcs.run(30.0)
+    assert v.pm.north_m == pytest.approx(60.0, abs=1.0)
+
+
+@covers("PX4_LAND", "mock")
+def test_px4_nav_land_flies_auto_land() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    _up(gcs)
+    assert gcs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+    assert v.state().mode == "AUTO.LAND"
+    gcs.run(30.0)
+    assert v.phase is Phase.LANDED
+
+
+@covers("PX4_MODE_ENCODING", "mock")
+def test_px4_custom_mode_is_main_and_sub_mode_shifted() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    assert gcs.last("HEARTBEAT", gcs.run(1.5)).custom_mode == (4 << 16) | (3 << 24)  # Hold
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4, 6) == M.MAV_RESULT_ACCEPTED  # AUTO.LAND
+    assert gcs.last("HEARTBEAT", gcs.run(1.5)).custom_mode == (4 << 16) | (6 << 24)
+
+
+@covers("LANDED_STATE", "mock")
+def test_extended_sys_state_says_on_ground_then_in_air() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    assert gcs.last("EXTENDED_SYS_STATE", gcs.run(1.5)).landed_state == (
+        M.MAV_LANDED_STATE_ON_GROUND
+    )
+    _up(gcs)
+    assert gcs.last("EXTENDED_SYS_STATE", gcs.run(1.5)).landed_state == M.MAV_LANDED_STATE_IN_AIR
+
+
+@covers("FLOW_FROM_HEARTBEAT", "mock")
+def test_heartbeat_autopilot_and_autopilot_version_capabilities() -> None:
+    for autopilot, ap_id in ((Autopilot.ARDUPILOT, 3), (Autopilot.PX4, 12)):
+        v, _ = make_vehicle(autopilot=autopilot)
+        gcs = Gcs(v)
+        assert gcs.last("HEARTBEAT", gcs.run(1.5)).autopilot == ap_id
+        assert gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+        caps = gcs.last("AUTOPILOT_VERSION").capabilities
+        assert caps & M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        assert caps & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2

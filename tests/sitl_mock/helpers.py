@@ -66,6 +66,11 @@ class Gcs:
         )
         return self.ack(command)
 
+    def guided(self) -> None:
+        """ArduPilot: DO_SET_MODE GUIDED (4), as before a real ArduCopter takeoff; PX4: nothing."""
+        if self.v.autopilot.value == "ardupilot":
+            assert self.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED
+
     def ack(self, command: int) -> int:
         for m in self.run(0.1):
             if m.get_type() == "COMMAND_ACK" and m.command == command:

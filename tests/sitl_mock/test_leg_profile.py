@@ -45,6 +45,7 @@ def test_a_leg_pad_to_pad_matches_the_planned_time_and_energy(speed_kmh: float) 
     speed = speed_kmh / 3.6
     start_j = v.battery.consumed_j
     # as the companion's pilot flies a leg: arm, take off, speed + reposition, land
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
     t_takeoff = gcs.t
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, fp.cruise_alt_m) == 0

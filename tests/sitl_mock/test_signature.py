@@ -16,6 +16,7 @@ from tests.sitl_mock.helpers import Gcs, M, make_vehicle
 def _cruise(spec: DroneSpec, until_s: float) -> tuple[Gcs, list[Any]]:
     v, world = make_vehicle(spec=spec)
     gcs = Gcs(v)
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20.0) == 0
     gcs.run(15.0)

@@ -23,6 +23,7 @@ ACCEPTED, DENIED, FAILED, UNSUPPORTED = (
 
 
 def airborne(gcs: Gcs, alt_m: float = 20.0) -> None:
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     # ArduPilot takes param7 above home, PX4 above mean sea level
     z = alt_m if gcs.v.autopilot is Autopilot.ARDUPILOT else GROUND_AMSL_M + alt_m
@@ -168,6 +169,7 @@ def test_command_errors_unsupported_denied_failed() -> None:
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == FAILED  # not armed
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 7) == DENIED
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5000) == DENIED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 500.0, -1) == DENIED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 9, 5.0, -1) == DENIED
@@ -183,6 +185,7 @@ def test_command_errors_unsupported_denied_failed() -> None:
 def test_retried_command_is_idempotent() -> None:
     v, _ = make_vehicle()
     gcs = Gcs(v)
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == ACCEPTED
     gcs.run(3.0)
