@@ -181,7 +181,7 @@ def test_ardupilot_takeoff_fails_outside_guided_and_flies_in_guided() -> None:
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED  # GUIDED
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 15) == M.MAV_RESULT_ACCEPTED
     gcs.run(15.0)
-    assert v.phase is Phase.AIRBORNE and v.pm.up_m == pytest.approx(15.0, abs=0.3)
+    assert v.state().phase is Phase.AIRBORNE and v.pm.up_m == pytest.approx(15.0, abs=0.3)
     assert v.state().mode == "GUIDED"
 
 
