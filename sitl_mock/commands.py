@@ -154,6 +154,8 @@ def cmd_set_mode(v: Vehicle, cmd: Cmd) -> Result:
         v.behaviour = behaviour
         flight.takeoff(v, v.params.takeoff_alt_m())
         return M.MAV_RESULT_ACCEPTED, None
+    if behaviour is Behaviour.MISSION and missions.auto_refused(v):
+        return M.MAV_RESULT_FAILED, None
     v.custom_mode = mode
     flight.enter(v, behaviour)
     return M.MAV_RESULT_ACCEPTED, None
@@ -389,7 +391,7 @@ def cmd_inject_failure(v: Vehicle, cmd: Cmd) -> Result:
 
 
 def cmd_mission_start(v: Vehicle, cmd: Cmd) -> Result:
-    if not v.mission.items or v.hard_failed or not v.armed:
+    if not v.mission.items or v.hard_failed or not v.armed or missions.auto_refused(v):
         return M.MAV_RESULT_FAILED, None
     flight.set_behaviour(v, Behaviour.MISSION)
     first = cmd.params[0]

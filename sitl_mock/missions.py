@@ -3,6 +3,14 @@
 Upload (MISSION_COUNT, then MISSION_REQUEST_INT / MISSION_ITEM_INT with retries on a simulated
 timeout), download, clear and set-current; :func:`start_mission`, :func:`run_mission` (per physics
 step) and :func:`begin_item` fly the stored items. Every function takes the vehicle explicitly.
+
+Strict ArduPilot, as ArduCopter does (ArduPilot Mission Protocol docs: "ArduPilot uses the first
+item as home"; ``AP_Mission``): item 0 is overwritten with home on upload (so it downloads as
+home) and never flown, a mission starts at item 1, and switching to AUTO / MISSION_START armed
+on the ground without a takeoff as the first navigation command fails with the CRITICAL text
+"Auto: Missing Takeoff Cmd" (``ModeAuto::init``), as does AUTO with no item but home. PX4 takes
+off by itself (to MIS_TAKEOFF_ALT) when a mission is started on the ground without a takeoff
+item (PX4 Mission mode docs).
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from sitl_mock import flight
 from sitl_mock.common import (
     AMSL_FRAMES,
+    GROUND_AMSL_M,
     RELATIVE_FRAMES,
     M,
     Phase,
@@ -46,6 +55,8 @@ class Mission:
     """The link the upload came in on (requests and the final ack go there)."""
     upload_deadline_s: float | None = None
     upload_retries: int = 0
+    auto_takeoff: bool = False
+    """PX4 is climbing by itself before the first mission item."""
 
 
 def mission_current(v: Vehicle) -> None:
@@ -155,6 +166,8 @@ def on_mission_item(v: Vehicle, m: Any) -> None:
         request_item(v, len(mi.upload_items))
         return
     mi.items = mi.upload_items
+    if strict_ardupilot(v):
+        mi.items[0] = home_item(v)
     mi.upload_items = []
     mi.upload_deadline_s = None
     mi.current = 0
@@ -201,13 +214,71 @@ def on_mission_set_current(v: Vehicle, m: Any) -> None:
         mission_current(v)
 
 
+MISSING_TAKEOFF = "Auto: Missing Takeoff Cmd"
+
+
+def strict_ardupilot(v: Vehicle) -> bool:
+    """The vehicle imitates ArduPilot's mission rules."""
+    return v.strict and v.autopilot is Autopilot.ARDUPILOT
+
+
+def home_item(v: Vehicle) -> Any:
+    """ArduPilot's item 0: home, AMSL (MAV_FRAME_GLOBAL)."""
+    return M.MAVLink_mission_item_int_message(
+        v.sysid, 1, 0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+        lat_e7(v.home_lat_deg), lon_e7(v.home_lon_deg), GROUND_AMSL_M, 0,
+    )  # fmt: skip
+
+
+_NAV = {
+    M.MAV_CMD_NAV_WAYPOINT,
+    M.MAV_CMD_NAV_TAKEOFF,
+    M.MAV_CMD_NAV_LAND,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    M.MAV_CMD_NAV_LOITER_TIME,
+    M.MAV_CMD_NAV_LOITER_UNLIM,
+}
+
+
+def starts_with_takeoff(v: Vehicle) -> bool:
+    """The first navigation command after home is a takeoff (``starts_with_takeoff_cmd``)."""
+    for it in v.mission.items[1:]:
+        if it.command in _NAV:
+            return bool(it.command == M.MAV_CMD_NAV_TAKEOFF)
+    return False
+
+
+def auto_refused(v: Vehicle) -> bool:
+    """Strict ArduPilot refuses AUTO now (after saying why); always False on PX4."""
+    if not strict_ardupilot(v):
+        return False
+    if len(v.mission.items) <= 1:
+        return True  # only home: ModeAuto::init fails without a text
+    if v.armed and not v.in_air and not starts_with_takeoff(v):
+        v._status_text(M.MAV_SEVERITY_CRITICAL, MISSING_TAKEOFF)
+        return True
+    return False
+
+
 def start_mission(v: Vehicle) -> None:
     mi = v.mission
-    if mi.current >= len(mi.items):
-        mi.current = 0
+    first = 1 if strict_ardupilot(v) else 0
+    if mi.current >= len(mi.items) or mi.current < first:
+        mi.current = first
     mi.running = True
     mi.hold_until_s = None
     mi.reached_sent = -1
+    mi.auto_takeoff = False
+    first_item = mi.items[mi.current] if mi.current < len(mi.items) else None
+    if (
+        v.autopilot is Autopilot.PX4
+        and not v.in_air
+        and first_item is not None
+        and first_item.command != M.MAV_CMD_NAV_TAKEOFF
+    ):
+        mi.auto_takeoff = True  # PX4 climbs to MIS_TAKEOFF_ALT first
+        flight.takeoff(v, v.params.takeoff_alt_m())
+        return
     begin_item(v)
 
 
@@ -262,6 +333,11 @@ def item_ne(v: Vehicle, it: Any) -> tuple[float, float]:
 
 def run_mission(v: Vehicle) -> None:
     mi = v.mission
+    if mi.auto_takeoff:
+        if v.phase is Phase.AIRBORNE:
+            mi.auto_takeoff = False
+            begin_item(v)
+        return
     if mi.current >= len(mi.items):
         mi.running = False
         return

@@ -342,3 +342,72 @@ def test_heartbeat_autopilot_and_autopilot_version_capabilities() -> None:
         caps = gcs.last("AUTOPILOT_VERSION").capabilities
         assert caps & M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         assert caps & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def _upload(gcs: Gcs, items: list[tuple[int, float, float, float]]) -> None:
+    """Upload (command, lat_deg, lon_deg, rel_alt_m) items, as a ground station does."""
+    rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    gcs.send(M.MAVLink_mission_count_message(1, 1, len(items), 0))
+    for _ in items:
+        req = gcs.last("MISSION_REQUEST_INT", gcs.run(0.1))
+        cmd, lat, lon, z = items[req.seq]
+        x, y = round(lat * 1e7), round(lon * 1e7)
+        gcs.send(
+            M.MAVLink_mission_item_int_message(1, 1, req.seq, rel, cmd, 0, 1, 0, 0, 0, 0, x, y, z)
+        )
+    assert gcs.last("MISSION_ACK", gcs.run(0.1)).type == M.MAV_MISSION_ACCEPTED
+
+
+def _download(gcs: Gcs, seq: int) -> Any:
+    gcs.send(M.MAVLink_mission_request_int_message(1, 1, seq, 0))
+    return gcs.last("MISSION_ITEM_INT", gcs.run(0.1))
+
+
+@covers("AP_MISSION_ITEM0_HOME", "mock")
+def test_ardupilot_item_0_becomes_home_and_is_never_flown() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    a = offset_deg(HOME[0], HOME[1], 200.0, 0.0)
+    b = offset_deg(HOME[0], HOME[1], 0.0, 150.0)
+    wp = M.MAV_CMD_NAV_WAYPOINT
+    _upload(gcs, [(wp, *a, 20.0), (M.MAV_CMD_NAV_TAKEOFF, 0, 0, 15.0), (wp, *b, 20.0)])
+    item0 = _download(gcs, 0)
+    assert (item0.x, item0.y) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7))
+    assert item0.frame == M.MAV_FRAME_GLOBAL
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
+    msgs = gcs.run(60.0)
+    assert [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"] == [1, 2]
+    north = [m.x for m in msgs if m.get_type() == "LOCAL_POSITION_NED"]
+    assert max(north) < 5.0  # never went to the first uploaded waypoint
+    assert v.pm.east_m == pytest.approx(150.0, abs=2.5)  # within the acceptance radius
+
+
+@covers("AP_AUTO_NEEDS_TAKEOFF", "mock")
+def test_ardupilot_refuses_auto_on_the_ground_without_a_takeoff_item() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    b = offset_deg(HOME[0], HOME[1], 0.0, 150.0)
+    _upload(gcs, [(M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0), (M.MAV_CMD_NAV_WAYPOINT, *b, 20.0)])
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    gcs.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 3, *[0] * 5))
+    msgs = gcs.run(0.1)
+    assert _texts(msgs) == ["Auto: Missing Takeoff Cmd"]
+    assert gcs.last("COMMAND_ACK", msgs).result == M.MAV_RESULT_FAILED
+    assert v.state().mode == "STABILIZE"
+    assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_FAILED
+    gcs.run(5.0)
+    assert v.phase is Phase.LANDED
+
+
+@covers("AP_AUTO_NEEDS_TAKEOFF", "mock")
+def test_px4_mission_without_takeoff_item_takes_off_by_itself() -> None:
+    v, _ = make_vehicle(autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    b = offset_deg(HOME[0], HOME[1], 0.0, 150.0)
+    _upload(gcs, [(M.MAV_CMD_NAV_WAYPOINT, *b, 20.0)])
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
+    gcs.run(60.0)
+    assert v.pm.east_m == pytest.approx(150.0, abs=2.5) and v.pm.up_m == pytest.approx(20.0, 0.1)

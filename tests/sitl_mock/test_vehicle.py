@@ -276,7 +276,8 @@ def test_mission_upload_download_and_fly() -> None:
     gcs = Gcs(v)
     lat, lon = node1(world)
     rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-    items = [
+    items = [  # ArduPilot: item 0 is home (overwritten on upload)
+        (M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0.0),
         (M.MAV_CMD_NAV_TAKEOFF, 0, 0, 15.0),
         (M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0.0),
         (M.MAV_CMD_NAV_WAYPOINT, round(lat * 1e7), round(lon * 1e7), 25.0),
@@ -292,14 +293,14 @@ def test_mission_upload_download_and_fly() -> None:
         )
     assert gcs.last("MISSION_ACK", gcs.run(0.1)).type == M.MAV_MISSION_ACCEPTED
     gcs.send(M.MAVLink_mission_request_list_message(1, 1, 0))
-    assert gcs.last("MISSION_COUNT", gcs.run(0.1)).count == 4
-    gcs.send(M.MAVLink_mission_request_int_message(1, 1, 2, 0))
+    assert gcs.last("MISSION_COUNT", gcs.run(0.1)).count == 5
+    gcs.send(M.MAVLink_mission_request_int_message(1, 1, 3, 0))
     assert gcs.last("MISSION_ITEM_INT", gcs.run(0.1)).command == M.MAV_CMD_NAV_WAYPOINT
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == ACCEPTED
     msgs = gcs.run(120.0)
     reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
-    assert reached == [0, 2, 3]
+    assert reached == [1, 3, 4]
     assert max(m.groundspeed for m in msgs if m.get_type() == "VFR_HUD") == pytest.approx(11.0)
     assert v.state().node_id == 1 and v.phase is Phase.LANDED
     assert any(m.get_type() == "MISSION_CURRENT" for m in msgs)
