@@ -1,13 +1,22 @@
-"""A few real autopilot parameters, with their units and ranges, for the parameter protocol.
+"""Typed autopilot parameters and the parameter protocol of the mock vehicle.
 
-Values are floats on the wire (``MAV_PARAM_TYPE_REAL32``); setting one outside its range or a
-read-only one is rejected (the vehicle answers with the unchanged value, as autopilots do).
-The ``on_param_*`` functions are the vehicle's parameter-protocol handlers.
+The tables are in :mod:`sitl_mock.param_defs` (real names, MAV_PARAM_TYPEs and defaults).
+On the wire PARAM_VALUE / PARAM_SET carry a float, encoded as each stack does (MAVLink
+Parameter Protocol, "Parameter encoding"):
+
+* ArduPilot, C-cast (``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST``): the float holds the
+  numeric value (an INT16 1 is sent as 1.0);
+* PX4, bytewise (``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE``): the float's four bytes
+  hold the little-endian int32 (an INT32 1 is sent as the float whose bytes are 01 00 00 00).
+
+Setting a value outside its range, outside its integer type, not integral for an integer type,
+or a read-only one is rejected: the vehicle answers with the unchanged value (to the requester
+only); an accepted change is announced on every link. The ``on_param_*`` functions are the
+vehicle's parameter-protocol handlers.
 
 Examples
 --------
 >>> from sitl_mock.modes import Autopilot
-from sitl_mock.routing import REPLY, Link
 >>> t = ParamTable.for_autopilot(Autopilot.PX4, sysid=2, cruise_m_s=10.0, capacity_mah=4480)
 >>> t.set("MPC_XY_CRUISE", 12.0)
 True
@@ -15,45 +24,41 @@ True
 False
 >>> t.get("MPC_XY_CRUISE")
 12.0
+>>> wire = t.encode("MAV_SYS_ID")
+>>> struct.pack("<f", wire)
+b'\\x02\\x00\\x00\\x00'
+>>> t.decode("MAV_SYS_ID", wire)
+2.0
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+import struct
 from typing import TYPE_CHECKING, Any
 
 from companion.core.flight_phases import DEFAULT_PHASES
-from sitl_mock.common import M, finite
+from sitl_mock import param_defs
+from sitl_mock.common import M
 from sitl_mock.modes import Autopilot
+from sitl_mock.param_defs import INT_RANGE, Airframe, ParamSpec
 from sitl_mock.routing import REPLY, Link
 
 if TYPE_CHECKING:
     from sitl_mock.vehicle import Vehicle
 
-_CLIMB_M_S = DEFAULT_PHASES.climb_rate_m_s
-"""Default climb rate (the planners' leg profile)."""
-_DESCENT_M_S = DEFAULT_PHASES.descent_rate_m_s
-"""Default descent rate (the planners' leg profile)."""
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter's name, range and meaning."""
-
-    name: str
-    min_value: float
-    max_value: float
-    readonly: bool = False
-    doc: str = ""
+__all__ = ["ParamSpec", "ParamTable"]
 
 
 class ParamTable:
-    """Named parameters in a fixed order (the index of PARAM_VALUE)."""
+    """Named, typed parameters in a fixed order (the index of PARAM_VALUE)."""
 
-    def __init__(self, specs: list[ParamSpec], values: dict[str, float]) -> None:
+    def __init__(self, specs: list[ParamSpec], bytewise: bool = False) -> None:
         self.specs = specs
+        self.bytewise = bytewise
+        """PX4's encoding of integers on the wire (else ArduPilot's C cast)."""
         self._index = {s.name: i for i, s in enumerate(specs)}
-        self.values = {s.name: float(values[s.name]) for s in specs}
+        self.values = {s.name: float(round(s.default) if s.is_int else s.default) for s in specs}
 
     @classmethod
     def for_autopilot(
@@ -65,47 +70,17 @@ class ParamTable:
         max_speed_m_s: float = 33.0,
     ) -> ParamTable:
         """The parameters of an ArduPilot Copter or a PX4 multicopter."""
+        a = Airframe(
+            sysid=sysid,
+            cruise_m_s=cruise_m_s,
+            climb_m_s=DEFAULT_PHASES.climb_rate_m_s,
+            descent_m_s=DEFAULT_PHASES.descent_rate_m_s,
+            capacity_mah=capacity_mah,
+            max_speed_m_s=max_speed_m_s,
+        )
         if autopilot is Autopilot.ARDUPILOT:
-            specs = [
-                ParamSpec("SYSID_THISMAV", 1, 255, readonly=True, doc="system id"),
-                ParamSpec("WPNAV_SPEED", 20, max_speed_m_s * 100, doc="cruise speed, cm/s"),
-                ParamSpec("WPNAV_SPEED_UP", 10, 1000, doc="climb rate, cm/s"),
-                ParamSpec("WPNAV_SPEED_DN", 10, 500, doc="descent rate, cm/s"),
-                ParamSpec("RTL_ALT", 200, 300000, doc="return altitude, cm"),
-                ParamSpec("BATT_CAPACITY", 0, 1_000_000, doc="battery capacity, mAh"),
-                ParamSpec("DISARM_DELAY", 0, 127, doc="auto-disarm after landing, s"),
-            ]
-            values = {
-                "SYSID_THISMAV": sysid,
-                "WPNAV_SPEED": cruise_m_s * 100,
-                "WPNAV_SPEED_UP": _CLIMB_M_S * 100,
-                "WPNAV_SPEED_DN": _DESCENT_M_S * 100,
-                "RTL_ALT": 3000,
-                "BATT_CAPACITY": capacity_mah,
-                "DISARM_DELAY": 2,
-            }
-        else:
-            specs = [
-                ParamSpec("MAV_SYS_ID", 1, 255, readonly=True, doc="system id"),
-                ParamSpec("MPC_XY_CRUISE", 3, max_speed_m_s, doc="cruise speed, m/s"),
-                ParamSpec("MPC_Z_VEL_MAX_UP", 0.5, 10, doc="climb rate, m/s"),
-                ParamSpec("MPC_Z_VEL_MAX_DN", 0.5, 5, doc="descent rate, m/s"),
-                ParamSpec("MIS_TAKEOFF_ALT", 0, 500, doc="default take-off altitude, m"),
-                ParamSpec("RTL_RETURN_ALT", 0, 3000, doc="return altitude, m"),
-                ParamSpec("BAT1_CAPACITY", -1, 1_000_000, doc="battery capacity, mAh"),
-                ParamSpec("COM_DISARM_LAND", -1, 20, doc="auto-disarm after landing, s"),
-            ]
-            values = {
-                "MAV_SYS_ID": sysid,
-                "MPC_XY_CRUISE": cruise_m_s,
-                "MPC_Z_VEL_MAX_UP": _CLIMB_M_S,
-                "MPC_Z_VEL_MAX_DN": _DESCENT_M_S,
-                "MIS_TAKEOFF_ALT": 2.5,
-                "RTL_RETURN_ALT": 30.0,
-                "BAT1_CAPACITY": capacity_mah,
-                "COM_DISARM_LAND": 2.0,
-            }
-        return cls(specs, values)
+            return cls(param_defs.ardupilot(a))
+        return cls(param_defs.px4(a), bytewise=True)
 
     def __len__(self) -> int:
         return len(self.specs)
@@ -118,20 +93,46 @@ class ParamTable:
         """Name at an index, ``None`` if out of range."""
         return self.specs[index].name if 0 <= index < len(self.specs) else None
 
+    def spec(self, name: str) -> ParamSpec:
+        """A parameter's spec (``KeyError`` if unknown)."""
+        return self.specs[self._index[name]]
+
     def get(self, name: str) -> float:
         """A parameter's value (``KeyError`` if unknown)."""
         return self.values[name]
 
     def set(self, name: str, value: float) -> bool:
-        """Set if known, writable and in range; returns whether the value was taken."""
+        """Set if known, writable, in range (and integral for an integer); whether it was taken."""
         i = self._index.get(name)
-        if i is None:
+        if i is None or not math.isfinite(value):
             return False
         spec = self.specs[i]
         if spec.readonly or not (spec.min_value <= value <= spec.max_value):
             return False
+        if spec.is_int:
+            lo, hi = INT_RANGE[spec.ptype]
+            if value != round(value) or not lo <= value <= hi:
+                return False
         self.values[name] = float(value)
         return True
+
+    def encode(self, name: str) -> float:
+        """The wire float of a parameter (C cast, or PX4's bytewise int32)."""
+        value = self.values[name]
+        if self.bytewise and self.spec(name).is_int:
+            (wire,) = struct.unpack("<f", struct.pack("<i", int(value)))
+            return float(wire)
+        return value
+
+    def decode(self, name: str, wire: float) -> float:
+        """The value a PARAM_SET's float means for this parameter (NaN: not a number)."""
+        if self.bytewise and self.spec(name).is_int:
+            try:
+                (value,) = struct.unpack("<i", struct.pack("<f", wire))
+            except (OverflowError, struct.error):
+                return math.nan
+            return float(value)
+        return wire
 
     # --- meaning, independent of the autopilot's naming ----------------------------------------
 
@@ -167,22 +168,22 @@ class ParamTable:
         """Auto-disarm delay after landing (negative or 0: never)."""
         return self.values.get("DISARM_DELAY", self.values.get("COM_DISARM_LAND", 2.0))
 
+    def preflight_disarm_s(self) -> float:
+        """Auto-disarm delay when armed on the ground without taking off (0 or less: never)."""
+        return self.values.get("DISARM_DELAY", self.values.get("COM_DISARM_PRFLT", 10.0))
+
 
 # === the parameter protocol ===
 
 
 def param_value(v: Vehicle, name: str, to: Link | None = REPLY) -> None:
     """Emit PARAM_VALUE for ``name`` (to the requesting link unless ``to`` says otherwise)."""
-    i = v.params.index(name)
+    t = v.params
+    i = t.index(name)
     assert i is not None
+    spec = t.specs[i]
     v._emit(
-        M.MAVLink_param_value_message(
-            name.encode("ascii"),
-            v.params.get(name),
-            M.MAV_PARAM_TYPE_REAL32,
-            len(v.params),
-            i,
-        ),
+        M.MAVLink_param_value_message(name.encode("ascii"), t.encode(name), spec.ptype, len(t), i),
         to=to,
     )
 
@@ -213,7 +214,8 @@ def on_param_set(v: Vehicle, m: Any) -> None:
     if v.params.index(name) is None:
         v._count("malformed", f"unknown parameter {name!r}")
         return
-    if finite(m.param_value) and v.params.set(name, float(m.param_value)):
+    value = v.params.decode(name, float(m.param_value))
+    if v.params.set(name, value):
         if name in ("WPNAV_SPEED", "MPC_XY_CRUISE"):
             v.pm.set_speed(v.params.cruise_m_s())
         v._apply_rate_params()

@@ -389,9 +389,14 @@ def autopilot_version(v: Vehicle) -> None:
         sw = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
     else:
         sw = (1 << 24) | (15 << 16) | (0 << 8) | 255  # 1.15.0
+    encoding = (
+        M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        if v.autopilot is Autopilot.ARDUPILOT
+        else M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    )  # how PARAM_VALUE carries integers (sitl_mock.params); MAVSDK's param plugin reads it
     v._emit(
         M.MAVLink_autopilot_version_message(
-            _CAPABILITIES,
+            _CAPABILITIES | encoding,
             sw,
             0,
             0,

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 import pytest
@@ -411,3 +412,92 @@ def test_px4_mission_without_takeoff_item_takes_off_by_itself() -> None:
     assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
     gcs.run(60.0)
     assert v.pm.east_m == pytest.approx(150.0, abs=2.5) and v.pm.up_m == pytest.approx(20.0, 0.1)
+
+
+def _params(gcs: Gcs) -> dict[str, Any]:
+    gcs.send(M.MAVLink_param_request_list_message(gcs.v.sysid, 1))
+    return {m.param_id: m for m in gcs.run(0.1) if m.get_type() == "PARAM_VALUE"}
+
+
+@covers("TYPED_PARAMS", "mock")
+def test_ardupilot_params_have_real_names_types_and_c_cast_values() -> None:
+    v, _ = make_vehicle(sysid=7)
+    gcs = Gcs(v)
+    p = _params(gcs)
+    want = {
+        "SYSID_THISMAV": (M.MAV_PARAM_TYPE_INT16, 7.0),
+        "ARMING_CHECK": (M.MAV_PARAM_TYPE_INT32, 1.0),  # no "Arming checks disabled"
+        "FENCE_ENABLE": (M.MAV_PARAM_TYPE_INT8, 0.0),  # no fence to breach
+        "FENCE_TYPE": (M.MAV_PARAM_TYPE_INT8, 7.0),
+        "FENCE_ACTION": (M.MAV_PARAM_TYPE_INT8, 1.0),
+        "FENCE_ALT_MAX": (M.MAV_PARAM_TYPE_REAL32, 100.0),
+        "FENCE_RADIUS": (M.MAV_PARAM_TYPE_REAL32, 300.0),
+        "BATT_MONITOR": (M.MAV_PARAM_TYPE_INT8, 4.0),
+        "BATT_LOW_VOLT": (M.MAV_PARAM_TYPE_REAL32, 10.5),
+        "RTL_ALT": (M.MAV_PARAM_TYPE_INT16, 1500.0),
+        "DISARM_DELAY": (M.MAV_PARAM_TYPE_INT8, 10.0),
+        "WPNAV_ACCEL": (M.MAV_PARAM_TYPE_REAL32, 100.0),
+    }
+    for name, (ptype, value) in want.items():
+        assert (p[name].param_type, p[name].param_value) == (ptype, value), name
+    for name in ("BATT_CAPACITY", "WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN"):
+        assert name in p
+    assert {m.param_count for m in p.values()} == {len(p)}
+    assert sorted(m.param_index for m in p.values()) == list(range(len(p)))
+
+
+@covers("TYPED_PARAMS", "mock")
+def test_px4_params_have_real_names_types_and_bytewise_integers() -> None:
+    v, _ = make_vehicle(sysid=3, autopilot=Autopilot.PX4)
+    gcs = Gcs(v)
+    p = _params(gcs)
+
+    def as_int(m: Any) -> int:
+        return int(struct.unpack("<i", struct.pack("<f", m.param_value))[0])
+
+    assert p["MAV_SYS_ID"].param_type == M.MAV_PARAM_TYPE_INT32 and as_int(p["MAV_SYS_ID"]) == 3
+    for name, value in (("NAV_DLL_ACT", 0), ("NAV_RCL_ACT", 2), ("COM_ARM_WO_GPS", 1),
+                        ("COM_RC_IN_MODE", 3)):  # fmt: skip
+        assert p[name].param_type == M.MAV_PARAM_TYPE_INT32 and as_int(p[name]) == value, name
+    for name in ("MPC_XY_CRUISE", "MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN",
+                 "NAV_ACC_RAD", "MIS_TAKEOFF_ALT"):  # fmt: skip
+        assert p[name].param_type == M.MAV_PARAM_TYPE_REAL32, name
+    assert p["NAV_ACC_RAD"].param_value == pytest.approx(10.0)
+    # setting an INT32 bytewise
+    wire = struct.unpack("<f", struct.pack("<i", 1))[0]
+    gcs.send(M.MAVLink_param_set_message(3, 1, b"NAV_DLL_ACT", wire, M.MAV_PARAM_TYPE_INT32))
+    assert as_int(gcs.last("PARAM_VALUE", gcs.run(0.1))) == 1
+    assert v.params.get("NAV_DLL_ACT") == 1.0
+
+
+def test_param_set_rejects_read_only_out_of_range_and_non_integral() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    for name, value in ((b"SYSID_THISMAV", 9.0), (b"FENCE_ENABLE", 3.0), (b"RTL_ALT", 1500.5)):
+        gcs.send(M.MAVLink_param_set_message(1, 1, name, value, M.MAV_PARAM_TYPE_INT32))
+        reply = gcs.last("PARAM_VALUE", gcs.run(0.1))
+        assert reply.param_value == v.params.get(name.decode()) != value
+
+
+def test_autopilot_version_says_how_params_are_encoded() -> None:
+    for autopilot, bit in (
+        (Autopilot.ARDUPILOT, M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST),
+        (Autopilot.PX4, M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE),
+    ):
+        v, _ = make_vehicle(autopilot=autopilot)
+        gcs = Gcs(v)
+        assert gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+        caps = gcs.last("AUTOPILOT_VERSION").capabilities
+        assert caps & bit
+        other = M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST ^ (
+            M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        )
+        assert not caps & (other & ~bit)
+
+
+def test_arming_check_0_skips_the_prearm_checks_on_ardupilot() -> None:
+    v, _ = make_vehicle(prearm_s=10.0)
+    gcs = Gcs(v)
+    gcs.send(M.MAVLink_param_set_message(1, 1, b"ARMING_CHECK", 0.0, M.MAV_PARAM_TYPE_INT32))
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED

@@ -17,6 +17,7 @@ from tests.sitl_mock.swarm_fixture import running_swarm
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 
 T = TypeVar("T")
@@ -111,3 +112,27 @@ async def test_two_vehicles_each_reachable_by_its_own_mavsdk() -> None:
         a, b = swarm.vehicles
         assert a.pm.north_m == pytest.approx(120.0, abs=1.0)
         assert b.pm.north_m == pytest.approx(60.0, abs=1.0)
+
+
+@pytest.mark.parametrize(
+    ("autopilot", "sysid_param", "cruise_param"),
+    [(Autopilot.ARDUPILOT, "SYSID_THISMAV", "WPNAV_SPEED"), (Autopilot.PX4, "MAV_SYS_ID",
+      "MPC_XY_CRUISE")],
+)  # fmt: skip
+async def test_mavsdk_param_plugin_reads_typed_params(
+    autopilot: Autopilot, sysid_param: str, cruise_param: str
+) -> None:
+    """ArduPilot's C-cast and PX4's bytewise integer encoding, as MAVSDK decodes them."""
+    async with running_swarm(count=1, speedup=10.0, autopilot=autopilot) as swarm:
+        md, system = await connect(swarm.config.base_port)
+        try:
+            param = ParamAsync(system)
+            sysid = await asyncio.wait_for(param.get_param_int(sysid_param), TIMEOUT_S)
+            assert sysid == swarm.vehicles[0].sysid
+            cruise = await asyncio.wait_for(param.get_param_float(cruise_param), TIMEOUT_S)
+            assert cruise == pytest.approx(swarm.vehicles[0].params.get(cruise_param))
+            if autopilot is Autopilot.ARDUPILOT:
+                check = await asyncio.wait_for(param.get_param_int("ARMING_CHECK"), TIMEOUT_S)
+                assert check == 1
+        finally:
+            md.destroy()
