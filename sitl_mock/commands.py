@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-from sitl_mock import flight, missions, nan_rules, prearm, telemetry
+from sitl_mock import flight, missions, nan_rules, prearm, reboot, telemetry
 from sitl_mock.common import (
     INT32_MAX,
     MAX_ALT_M,
@@ -119,7 +119,8 @@ def cmd_arm(v: Vehicle, cmd: Cmd) -> Result:
             if refused is not None:
                 return refused, None
             v.armed = True
-            v.landed_at_s = None  # auto-disarm applies after a landing only
+            v.landed_at_s = None  # auto-disarm applies after a landing ...
+            v.armed_at_s = v._t if not v.in_air else None  # ... or without a takeoff
         return M.MAV_RESULT_ACCEPTED, None
     if v.in_air and v.phase is not Phase.FALLING:
         if not force:
@@ -403,7 +404,16 @@ def cmd_mission_start(v: Vehicle, cmd: Cmd) -> Result:
     return M.MAV_RESULT_ACCEPTED, None
 
 
+def cmd_reboot(v: Vehicle, cmd: Cmd) -> Result:
+    """PREFLIGHT_REBOOT_SHUTDOWN: ACK first, then the simulated autopilot restarts."""
+    refused = reboot.refusal(v, cmd.params[0])
+    if refused is not None:
+        return refused, None
+    return M.MAV_RESULT_ACCEPTED, partial(reboot.reboot, v)
+
+
 COMMANDS: dict[int, Callable[[Vehicle, Cmd], Result]] = {
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: cmd_reboot,
     M.MAV_CMD_COMPONENT_ARM_DISARM: cmd_arm,
     M.MAV_CMD_DO_SET_MODE: cmd_set_mode,
     M.MAV_CMD_NAV_TAKEOFF: cmd_takeoff,

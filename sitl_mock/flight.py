@@ -46,6 +46,13 @@ def ground(v: Vehicle, dt: float) -> None:
         delay = v.params.disarm_delay_s()
         if delay > 0 and v._t - v.landed_at_s >= delay:
             v.armed = False
+    if v.armed and v.armed_at_s is not None and v.strict:
+        # ArduCopter disarms DISARM_DELAY s after arming without a takeoff, PX4 after
+        # COM_DISARM_PRFLT (ArduCopter motors.cpp auto_disarm_check; PX4 Commander)
+        delay = v.params.preflight_disarm_s()
+        if delay > 0 and v._t - v.armed_at_s >= delay:
+            v.armed = False
+            v.armed_at_s = None
     if v.world.has_pad(v.sysid):
         if not v._pad_logged:
             v._pad_logged = True
@@ -270,6 +277,7 @@ def enter(v: Vehicle, behaviour: Behaviour) -> None:
 
 def takeoff(v: Vehicle, rel_alt_m: float) -> None:
     """Leave the node (releasing its pad) and climb to ``rel_alt_m``."""
+    v.armed_at_s = None
     if v.world.node_of(v.sysid) is not None:
         node = v.world.node_of(v.sysid)
         v.world.leave(v.sysid)

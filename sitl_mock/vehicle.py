@@ -32,7 +32,7 @@ from typing import Any
 from companion.core.energy import G_M_S2, PROFILES, DroneProfile, power_w
 from companion.core.skyway import local_ne_m, offset_deg
 from companion.mavlink.framing import Framer
-from sitl_mock import commands, flight, missions, params, prearm, telemetry
+from sitl_mock import commands, flight, missions, params, prearm, reboot, telemetry
 from sitl_mock.battery import Battery
 from sitl_mock.commands import INJECTED_MULTIPLIER
 from sitl_mock.common import (
@@ -211,6 +211,10 @@ class Vehicle:
         self.behaviour = behaviour_of(self.autopilot, self.custom_mode) or Behaviour.HOLD
         self.phase = Phase.LANDED
         self.landed_at_s: float | None = None
+        self.armed_at_s: float | None = None
+        """When it was armed on the ground and has not taken off since (auto-disarm)."""
+        self.reboots = 0
+        """How many times the simulated autopilot restarted (:meth:`reboot`)."""
         self.land_target: tuple[float, float] | None = None
         self.rtl_stage = 0
         self.soft: SoftFailureSpec | None = None
@@ -343,6 +347,16 @@ class Vehicle:
             prearm.announce(self)
             missions.check_upload_timeout(self)
             self.stats.physics_steps += 1
+
+    def reboot(self, now_s: float) -> None:
+        """Restart the simulated autopilot at ``now_s`` (a brown-out; :mod:`sitl_mock.reboot`).
+
+        ``time_boot_ms`` starts again from 0, it is disarmed in its initial mode, the pre-arm
+        period runs again and streams are back to their defaults; in the air this is a hard
+        failure. MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (246) with param1 = 1 does the same.
+        """
+        self.step(now_s)
+        reboot.reboot(self)
 
     @property
     def now_s(self) -> float:

@@ -501,3 +501,55 @@ def test_arming_check_0_skips_the_prearm_checks_on_ardupilot() -> None:
     gcs.send(M.MAVLink_param_set_message(1, 1, b"ARMING_CHECK", 0.0, M.MAV_PARAM_TYPE_INT32))
     gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+
+
+@covers("REBOOT", "mock")
+def test_reboot_restarts_the_autopilot_from_time_boot_0() -> None:
+    v, _ = make_vehicle(prearm_s=10.0)
+    gcs = Gcs(v)
+    gcs.run(20.0)
+    assert gcs.last("ATTITUDE").time_boot_ms > 19_000
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 200_000) == 0
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    # refused while armed, as ArduPilot does (no force)
+    assert gcs.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_FAILED
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
+    assert gcs.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 7) == M.MAV_RESULT_UNSUPPORTED
+    gcs.send(
+        M.MAVLink_command_long_message(1, 1, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, *[0] * 6)
+    )
+    msgs = gcs.run(3.0)
+    ack = next(m for m in msgs if m.get_type() == "COMMAND_ACK")
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert "Initialising APM" in _texts(msgs)
+    boot_ms = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
+    assert boot_ms[0] < 200 and boot_ms[-1] < 3_100  # from 0 again
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert 2 <= len(hb) <= 4  # the 5 Hz request is forgotten: 1 Hz default again
+    assert hb[-1].custom_mode == 0 and not hb[-1].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert gcs.last("GPS_RAW_INT", msgs).fix_type == M.GPS_FIX_TYPE_NO_FIX  # pre-arm again
+    assert v.reboots == 1
+
+
+@covers("REBOOT", "mock")
+def test_a_reboot_in_the_air_is_a_hard_failure() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    _up(gcs)
+    v.reboot(gcs.t)
+    assert not v.armed and v.phase is Phase.FALLING
+    gcs.run(40.0)
+    assert v.state().phase is Phase.STOPPED
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_FAILED
+
+
+def test_ardupilot_disarms_by_itself_when_armed_without_a_takeoff() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    gcs.guided()
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    gcs.run(9.0)
+    assert v.armed
+    gcs.run(2.0)
+    assert not v.armed  # DISARM_DELAY = 10 s

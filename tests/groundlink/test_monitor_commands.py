@@ -95,6 +95,7 @@ def _to_reducer(v: Vehicle, gcs: Gcs, seconds: float, parser: StreamParser,
 def test_mock_vehicle_accepts_rtl_and_land_and_changes_mode(command: int, mode: str) -> None:
     v, _ = make_vehicle(sysid=4)
     gcs = Gcs(v)
+    gcs.guided()  # ArduCopter takes off in GUIDED only
     assert gcs.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
     assert gcs.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == m.MAV_RESULT_ACCEPTED
     gcs.run(18.0)
