@@ -157,6 +157,14 @@ def cmd_set_mode(v: Vehicle, cmd: Cmd) -> Result:
         return M.MAV_RESULT_ACCEPTED, None
     if behaviour is Behaviour.MISSION and missions.auto_refused(v):
         return M.MAV_RESULT_FAILED, None
+    if (
+        v.strict
+        and v.armed
+        and v.autopilot is Autopilot.ARDUPILOT
+        and prearm.needs_position(v, mode)
+        and not v.readiness.ready(v.since_boot_s)
+    ):
+        return M.MAV_RESULT_FAILED, None  # armed, no position yet: the mode change fails
     v.custom_mode = mode
     flight.enter(v, behaviour)
     return M.MAV_RESULT_ACCEPTED, None
@@ -304,7 +312,10 @@ def cmd_change_speed(v: Vehicle, cmd: Cmd) -> Result:
 
 
 def cmd_land(v: Vehicle, cmd: Cmd) -> Result:
-    target = target_latlon(v, cmd)
+    """NAV_LAND; strict ArduPilot ignores its lat/lon and lands where it is (ArduCopter 4.0
+    switches to LAND mode; the real SITL landed 40 m from a point 40 m away)."""
+    ignore_target = v.strict and v.autopilot is Autopilot.ARDUPILOT
+    target = None if ignore_target else target_latlon(v, cmd)
     if target == "bad":
         return M.MAV_RESULT_DENIED, None
     if v.hard_failed:

@@ -47,6 +47,7 @@ def _arm(gcs: Gcs) -> tuple[int, list[str]]:
 def test_ardupilot_refuses_arm_with_need_3d_fix_until_the_prearm_period_ends() -> None:
     v, _ = make_vehicle(prearm_s=10.0)
     gcs = Gcs(v)
+    gcs.guided()  # a position mode: arming needs the GPS
     msgs = gcs.run(5.0)
     gps = gcs.last("GPS_RAW_INT", msgs)
     assert (gps.fix_type, gps.satellites_visible) == (M.GPS_FIX_TYPE_NO_FIX, 0)
@@ -62,6 +63,7 @@ def test_ardupilot_refuses_arm_with_need_3d_fix_until_the_prearm_period_ends() -
 def test_ardupilot_prearm_text_is_critical_and_repeated_every_30_s_while_disarmed() -> None:
     v, _ = make_vehicle(prearm_s=100.0)
     gcs = Gcs(v)
+    gcs.guided()
     msgs = gcs.run(65.0)
     said = [m for m in msgs if m.get_type() == "STATUSTEXT" and "3D Fix" in m.text]
     assert len(said) == 2  # at 30 s and 60 s
@@ -72,6 +74,8 @@ def test_ardupilot_early_arm_also_says_the_ekf_attitude_is_bad() -> None:
     v, _ = make_vehicle(prearm_s=10.0)
     gcs = Gcs(v)
     gcs.run(0.5)
+    assert _arm(gcs) == (M.MAV_RESULT_FAILED, ["PreArm: EKF attitude is bad"])  # STABILIZE
+    gcs.guided()
     result, texts = _arm(gcs)
     assert result == M.MAV_RESULT_FAILED
     assert texts == ["PreArm: EKF attitude is bad", "PreArm: Need 3D Fix"]
@@ -553,3 +557,25 @@ def test_ardupilot_disarms_by_itself_when_armed_without_a_takeoff() -> None:
     assert v.armed
     gcs.run(2.0)
     assert not v.armed  # DISARM_DELAY = 10 s
+
+
+def test_ardupilot_arms_in_stabilize_once_the_attitude_is_good_but_guided_needs_the_fix() -> None:
+    v, _ = make_vehicle(prearm_s=10.0)
+    gcs = Gcs(v)
+    gcs.run(3.0)
+    assert _arm(gcs) == (M.MAV_RESULT_ACCEPTED, [])  # STABILIZE needs no position
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_FAILED  # armed: no GUIDED
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
+    gcs.guided()  # disarmed mode changes need no position
+    result, texts = _arm(gcs)
+    assert result == M.MAV_RESULT_FAILED and texts == ["PreArm: Need 3D Fix"]
+
+
+def test_ardupilot_nav_land_ignores_its_lat_lon() -> None:
+    v, _ = make_vehicle()
+    gcs = Gcs(v)
+    _up(gcs)
+    lat, lon = offset_deg(HOME[0], HOME[1], 40.0, 0.0)
+    assert gcs.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, 0, lat, lon, 0) == M.MAV_RESULT_ACCEPTED
+    gcs.run(30.0)
+    assert v.phase is Phase.LANDED and abs(v.pm.north_m) < 0.5

@@ -38,15 +38,15 @@ def _fly(port: int, swarm: Swarm) -> dict[str, Any]:
         hb = conn.wait_heartbeat(timeout=10)
         assert hb is not None and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
         ts, tc = conn.target_system, conn.target_component
-        # as on a real ArduCopter: arming is refused until the GPS has a 3D fix
+        conn.mav.command_long_send(ts, tc, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)
+        assert _ack(conn, M.MAV_CMD_DO_SET_MODE) == M.MAV_RESULT_ACCEPTED  # GUIDED
+        # as on a real ArduCopter: arming in GUIDED is refused until the GPS has a 3D fix
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         texts: list[str] = []
         while (m := _recv(conn, ["STATUSTEXT", "COMMAND_ACK"])).get_type() == "STATUSTEXT":
             texts.append(m.text)  # the reasons come before the ACK
         early = m.result
         _recv(conn, "GPS_RAW_INT", "GPS_RAW_INT.fix_type >= 3")
-        conn.mav.command_long_send(ts, tc, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)
-        assert _ack(conn, M.MAV_CMD_DO_SET_MODE) == M.MAV_RESULT_ACCEPTED  # GUIDED
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         assert _ack(conn, M.MAV_CMD_COMPONENT_ARM_DISARM) == M.MAV_RESULT_ACCEPTED
         conn.mav.command_long_send(ts, tc, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 15)
