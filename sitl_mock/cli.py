@@ -1,7 +1,9 @@
 """``sitl-mock``: run a swarm of mock MAVLink vehicles on UDP.
 
 Vehicle i (system id i, component 1) sends to its companion on UDP BASE_PORT+i-1 and to the
-ground station, and answers whoever sends it commands on its own socket.
+ground station, and answers whoever sends it commands on its own socket (ACKs and replies go
+to the sender only). The vehicles are as strict as the real autopilot by default: a pre-arm
+period after boot (--prearm-s), GUIDED-only takeoff on ArduPilot, and so on (--lenient: off).
 """
 
 from __future__ import annotations
@@ -59,7 +61,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth", type=Path, metavar="FILE", help="ground truth JSON (default: "
                    "DIR/ground_truth.json with --record)")  # fmt: skip
     p.add_argument("--autopilot", choices=[a.value for a in Autopilot], default="ardupilot",
-                   help="which autopilot to imitate (ardupilot)")  # fmt: skip
+                   help="which autopilot to imitate, as strictly as the real one (ardupilot): "
+                   "ArduCopter takes off in GUIDED only, refuses NaN in COMMAND_LONG params, "
+                   "uses mission item 0 as home, refuses AUTO without a takeoff item; PX4 "
+                   "flies its Takeoff/Hold/Land modes (docs/sitl_mock.md)")  # fmt: skip
+    p.add_argument("--prearm-s", type=float, default=10.0, metavar="S",
+                   help="simulated seconds after boot without GPS fix / EKF, arming refused "
+                   "('PreArm: Need 3D Fix'); 0 = ready at once (10)")  # fmt: skip
+    p.add_argument("--no-reposition", action="store_true",
+                   help="answer DO_REPOSITION with UNSUPPORTED, as ArduCopter 4.0 and older "
+                   "(then SET_POSITION_TARGET_GLOBAL_INT in GUIDED is the way)")  # fmt: skip
+    p.add_argument("--lenient", action="store_true",
+                   help="the old forgiving mock: no pre-arm period, takeoff in any mode, NaN "
+                   "accepted, mission item 0 flown")  # fmt: skip
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--status-every", type=float, default=5.0, metavar="S",
                    help="log a status line every S wall seconds (5; 0 = never)")  # fmt: skip
@@ -102,6 +116,8 @@ def make_config(args: argparse.Namespace) -> SwarmConfig:
         raise CliError(f"--speedup must be in (0, 1000], got {args.speedup:g}")
     if not 1 <= args.base_port <= 65535 - args.swarm + 1:
         raise CliError(f"--base-port {args.base_port} leaves no room for {args.swarm} vehicles")
+    if not 0.0 <= args.prearm_s <= 3600.0:
+        raise CliError(f"--prearm-s must be 0..3600 simulated seconds, got {args.prearm_s:g}")
     if args.duration is not None and not args.duration > 0.0:
         raise CliError(f"--duration must be positive, got {args.duration:g}")
     try:
@@ -125,6 +141,9 @@ def make_config(args: argparse.Namespace) -> SwarmConfig:
         sign_key=parse_key(args.sign_key),
         record_dir=args.record,
         truth_path=truth,
+        strict=not args.lenient,
+        prearm_s=args.prearm_s,
+        reposition_supported=not args.no_reposition,
     )
 
 

@@ -88,6 +88,8 @@ class DroneSpec:
     battery_pct: float = 100.0
     soft_failure: SoftFailureSpec | None = None
     link_loss: tuple[LinkLoss, ...] = ()
+    reboot_at_s: float | None = None
+    """Simulated time of a brown-out: the autopilot restarts (``Vehicle.reboot``)."""
 
     def link_down(self, now_s: float) -> bool:
         """True while a link-loss window is open."""
@@ -282,8 +284,11 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
             fail((), "drone", f"drone #{i + 1} must be a table: write [[drone]]")
 
         _unknown(
-            d, {"id", "payload_kg", "start_node", "battery_pct", "soft_failure", "link_loss"}, derr
-        )
+            d,
+            {"id", "payload_kg", "start_node", "battery_pct", "soft_failure", "link_loss",
+             "reboot_at_s"},
+            derr,
+        )  # fmt: skip
         sysid = _int(d, "id", None, derr, lo=1)
         if sysid > 255:
             derr("id", f"id = {sysid} must be <= 255")
@@ -325,6 +330,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
                 precursor_s=_num(sf, "precursor_s", 240.0, ferr, 0.0, 86400.0),
                 precursor_vibration_m_s2=_num(sf, "precursor_vibration_m_s2", 0.8, ferr, 0.0, 20.0),
             )
+        reboot_at = _num(d, "reboot_at_s", None, derr, 0.0) if "reboot_at_s" in d else None
         windows: list[LinkLoss] = []
         raw_ll = d.get("link_loss", [])
         if not isinstance(raw_ll, list):
@@ -352,6 +358,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
             battery_pct=battery,
             soft_failure=soft,
             link_loss=tuple(windows),
+            reboot_at_s=reboot_at,
         )
     return Scenario(
         seed=seed,

@@ -72,6 +72,12 @@ class SwarmConfig:
     truth_path: Path | None = None
     spacing_m: float = 3.0
     """Drones starting at the same node are spread on a ring of this radius."""
+    strict: bool = True
+    """Vehicles as strict as the real stack (:attr:`VehicleConfig.strict`)."""
+    prearm_s: float = 10.0
+    """Simulated seconds of pre-arm period after boot (:attr:`VehicleConfig.prearm_s`)."""
+    reposition_supported: bool = True
+    """False: DO_REPOSITION is UNSUPPORTED, as on ArduCopter 4.0 and older."""
 
 
 class TlogWriter:
@@ -201,6 +207,9 @@ class Swarm:
                 seed=scenario.seed,
                 sign_key=config.sign_key,
                 protocol_timeout_s=1.5 * config.speedup,
+                strict=config.strict,
+                prearm_s=config.prearm_s,
+                reposition_supported=config.reposition_supported,
             )
             self.vehicles.append(Vehicle(cfg, self.world, self.epoch_unix_s, 0.0, self.truth))
         self.endpoints: list[VehicleEndpoint] = []

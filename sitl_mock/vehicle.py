@@ -343,6 +343,9 @@ class Vehicle:
             self._steps += 1
             self._t = self.boot_s + self._steps * PHYSICS_DT_S
             flight.physics(self, PHYSICS_DT_S)
+            at = self.spec.reboot_at_s
+            if at is not None and self.reboots == 0 and self._t >= at - 1e-9:
+                reboot.reboot(self)  # the scenario's brown-out
             telemetry.tick(self)
             prearm.announce(self)
             missions.check_upload_timeout(self)

@@ -19,7 +19,26 @@ def test_help_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["--help"])
     assert exc.value.code == 0
-    assert "--swarm" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    for flag in ("--swarm", "--prearm-s", "--no-reposition", "--lenient"):
+        assert flag in out
+
+
+def test_strictness_knobs_reach_the_vehicles() -> None:
+    from sitl_mock.cli import build_parser, make_config
+    from sitl_mock.server import Swarm
+
+    default = make_config(build_parser().parse_args([]))
+    assert (default.strict, default.prearm_s, default.reposition_supported) == (True, 10.0, True)
+    cfg = make_config(
+        build_parser().parse_args(["--prearm-s", "0", "--no-reposition", "--lenient"])
+    )
+    v = Swarm(cfg, 1.7e9).vehicles[0]
+    assert (v.config.strict, v.config.prearm_s, v.config.reposition_supported) == (
+        False,
+        0.0,
+        False,
+    )
 
 
 @pytest.mark.parametrize(
@@ -32,6 +51,7 @@ def test_help_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:
         (["--network", "/nonexistent.json"], "network file not found"),
         (["--scenario", "/nonexistent.toml"], "scenario file not found"),
         (["--duration", "0"], "--duration must be positive"),
+        (["--prearm-s", "-1"], "--prearm-s must be 0..3600"),
     ],
 )
 def test_bad_arguments_give_one_line_errors(

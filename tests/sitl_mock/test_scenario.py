@@ -112,3 +112,15 @@ def test_any_scenario_text_parses_or_fails_on_one_line(lines: list[str]) -> None
     except ScenarioError as exc:
         msg = str(exc)
         assert re.match(r"^f\.toml:\d+: \S", msg) and "\n" not in msg, msg
+
+
+def test_a_scenario_brown_out_reboots_the_autopilot() -> None:
+    from sitl_mock.scenario import loads_scenario
+    from tests.sitl_mock.helpers import Gcs, make_vehicle
+
+    s = loads_scenario("[[drone]]\nid = 1\nreboot_at_s = 5\n", "b.toml")
+    v, _ = make_vehicle(spec=s.drone(1))
+    gcs = Gcs(v)
+    msgs = gcs.run(8.0)
+    boot_ms = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
+    assert max(boot_ms) > 4_500 and boot_ms[-1] < 3_100 and v.reboots == 1
