@@ -579,3 +579,19 @@ def test_ardupilot_nav_land_ignores_its_lat_lon() -> None:
     assert gcs.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, 0, lat, lon, 0) == M.MAV_RESULT_ACCEPTED
     gcs.run(30.0)
     assert v.phase is Phase.LANDED and abs(v.pm.north_m) < 0.5
+
+
+@covers("ACK_TO_SENDER", "mock")
+def test_command_ack_goes_only_to_the_link_the_command_came_from() -> None:
+    v, _ = make_vehicle()
+    v.addressed_to_send(1.0)
+    mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+    cmd = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, *[0] * 6)
+    v.receive(bytes(cmd.pack(mav)), 1.0, src="link-b")
+    out = v.addressed_to_send(1.0) + v.addressed_to_send(2.0)
+    rx = M.MAVLink(None, srcSystem=254, srcComponent=1)
+    sent = [(m.get_type(), o.to) for o in out for m in rx.parse_buffer(o.data) or []]
+    assert [to for name, to in sent if name == "COMMAND_ACK"] == ["link-b"]
+    assert {to for name, to in sent if name == "HEARTBEAT"} == {None}
+    assert all(o.is_for("link-b") for o in out)
+    assert not [o for o in out if o.is_for("link-a") and o.to == "link-b"]
