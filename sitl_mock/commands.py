@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-from sitl_mock import flight, missions, telemetry
+from sitl_mock import flight, missions, nan_rules, prearm, reboot, telemetry
 from sitl_mock.common import (
     INT32_MAX,
     MAX_ALT_M,
@@ -81,7 +81,13 @@ def command(v: Vehicle, cmd: Cmd) -> None:
         ack(v, cmd, last[2])  # a retry of a command already executed: same answer
         return
     handler = COMMANDS.get(cmd.command)
-    if handler is None:
+    bad = None
+    if v.strict and handler is not None:
+        ardupilot = v.autopilot is Autopilot.ARDUPILOT
+        bad = nan_rules.bad_nan_param(ardupilot, cmd.frame, cmd.command, cmd.params)
+    if bad is not None:
+        result, after = malformed(v, cmd, f"NaN in param{bad}")
+    elif handler is None:
         v._count("unsupported_command", f"command {cmd.command}")
         result = M.MAV_RESULT_UNSUPPORTED
         after = None
@@ -109,8 +115,12 @@ def cmd_arm(v: Vehicle, cmd: Cmd) -> Result:
         if v.hard_failed or v.battery.empty:
             return M.MAV_RESULT_FAILED, None
         if not v.armed:
+            refused = prearm.arm_refusal(v, force)
+            if refused is not None:
+                return refused, None
             v.armed = True
-            v.landed_at_s = None  # auto-disarm applies after a landing only
+            v.landed_at_s = None  # auto-disarm applies after a landing ...
+            v.armed_at_s = v._t if not v.in_air else None  # ... or without a takeoff
         return M.MAV_RESULT_ACCEPTED, None
     if v.in_air and v.phase is not Phase.FALLING:
         if not force:
@@ -145,16 +155,42 @@ def cmd_set_mode(v: Vehicle, cmd: Cmd) -> Result:
         v.behaviour = behaviour
         flight.takeoff(v, v.params.takeoff_alt_m())
         return M.MAV_RESULT_ACCEPTED, None
+    if behaviour is Behaviour.MISSION and missions.auto_refused(v):
+        return M.MAV_RESULT_FAILED, None
+    if (
+        v.strict
+        and v.armed
+        and v.autopilot is Autopilot.ARDUPILOT
+        and prearm.needs_position(v, mode)
+        and not v.readiness.ready(v.since_boot_s)
+    ):
+        return M.MAV_RESULT_FAILED, None  # armed, no position yet: the mode change fails
     v.custom_mode = mode
     flight.enter(v, behaviour)
     return M.MAV_RESULT_ACCEPTED, None
 
 
+AP_GUIDED = 4
+"""ArduCopter's GUIDED ``custom_mode``."""
+AP_USER_TAKEOFF_MODES = frozenset({AP_GUIDED, 5, 16})
+"""ArduCopter modes with a user takeoff that navigates: GUIDED, LOITER, POSHOLD
+(``Mode::has_user_takeoff(must_navigate)``; NAV_TAKEOFF's param3 = 0 asks for navigation)."""
+
+
 def cmd_takeoff(v: Vehicle, cmd: Cmd) -> Result:
+    """NAV_TAKEOFF; strict ArduPilot: only in a mode with a user takeoff, else FAILED.
+
+    ArduCopter's ``Mode::do_user_takeoff`` returns false (MAV_RESULT_FAILED) when disarmed,
+    not landed, in a mode without user takeoff (STABILIZE, AUTO, LAND, RTL...) or when the
+    altitude is not above the vehicle; it sends no STATUSTEXT for it (ArduCopter 4.0 source).
+    """
     z = cmd.params[6]
     if v.hard_failed:
         return M.MAV_RESULT_FAILED, None
     if not v.armed:
+        return M.MAV_RESULT_FAILED, None
+    ap = v.autopilot is Autopilot.ARDUPILOT
+    if ap and v.strict and not v.in_air and v.custom_mode not in AP_USER_TAKEOFF_MODES:
         return M.MAV_RESULT_FAILED, None
     if v.in_air:
         return (
@@ -169,7 +205,10 @@ def cmd_takeoff(v: Vehicle, cmd: Cmd) -> Result:
         rel = v.params.takeoff_alt_m()
     if not 0.5 <= rel <= MAX_ALT_M:
         return M.MAV_RESULT_DENIED, None
-    if v.autopilot is Autopilot.PX4 or v.behaviour is not Behaviour.MISSION:
+    keep_mode = ap and v.behaviour is Behaviour.MISSION
+    if ap and v.strict:
+        keep_mode = v.custom_mode != AP_GUIDED  # LOITER / POSHOLD climb in their own mode
+    if not keep_mode:
         flight.set_behaviour(v, Behaviour.TAKEOFF)
     flight.takeoff(v, rel)
     return M.MAV_RESULT_ACCEPTED, None
@@ -195,7 +234,19 @@ def target_latlon(v: Vehicle, cmd: Cmd) -> tuple[float, float] | str | None:
 
 
 def cmd_reposition(v: Vehicle, cmd: Cmd) -> Result:
+    """DO_REPOSITION (COMMAND_INT or COMMAND_LONG).
+
+    With ``reposition_supported`` False it is UNSUPPORTED (ArduCopter 4.0 and older). Strict
+    ArduPilot: outside GUIDED it needs param2's MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, else
+    DENIED (``GCS_MAVLINK_Copter::handle_command_int_do_reposition``).
+    """
+    if not v.config.reposition_supported:
+        return M.MAV_RESULT_UNSUPPORTED, None
     speed, z = cmd.params[0], cmd.params[6]
+    if v.strict and v.autopilot is Autopilot.ARDUPILOT and v.custom_mode != AP_GUIDED:
+        flags = cmd.params[1]
+        if not (finite(flags) and int(flags) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE):
+            return M.MAV_RESULT_DENIED, None
     target = target_latlon(v, cmd)
     if target == "bad":
         return M.MAV_RESULT_DENIED, None
@@ -261,7 +312,10 @@ def cmd_change_speed(v: Vehicle, cmd: Cmd) -> Result:
 
 
 def cmd_land(v: Vehicle, cmd: Cmd) -> Result:
-    target = target_latlon(v, cmd)
+    """NAV_LAND; strict ArduPilot ignores its lat/lon and lands where it is (ArduCopter 4.0
+    switches to LAND mode; the real SITL landed 40 m from a point 40 m away)."""
+    ignore_target = v.strict and v.autopilot is Autopilot.ARDUPILOT
+    target = None if ignore_target else target_latlon(v, cmd)
     if target == "bad":
         return M.MAV_RESULT_DENIED, None
     if v.hard_failed:
@@ -283,7 +337,7 @@ def cmd_rtl(v: Vehicle, cmd: Cmd) -> Result:
 
 def cmd_request_message(v: Vehicle, cmd: Cmd) -> Result:
     mid = cmd.params[0]
-    if not finite(mid) or int(mid) not in telemetry.PRODUCERS:
+    if not finite(mid) or not telemetry.produces(v, int(mid)):
         return M.MAV_RESULT_DENIED, None
     msg_id = int(mid)
 
@@ -306,7 +360,7 @@ def cmd_message_interval(v: Vehicle, cmd: Cmd) -> Result:
     if not finite(mid_f, us):
         return malformed(v, cmd, "interval params")
     mid = int(mid_f)
-    if mid not in telemetry.PRODUCERS:
+    if not telemetry.produces(v, mid):
         return M.MAV_RESULT_DENIED, None
     if not v.streams.set_interval_us(mid, us, v._t):
         return M.MAV_RESULT_DENIED, None
@@ -349,7 +403,7 @@ def cmd_inject_failure(v: Vehicle, cmd: Cmd) -> Result:
 
 
 def cmd_mission_start(v: Vehicle, cmd: Cmd) -> Result:
-    if not v.mission.items or v.hard_failed or not v.armed:
+    if not v.mission.items or v.hard_failed or not v.armed or missions.auto_refused(v):
         return M.MAV_RESULT_FAILED, None
     flight.set_behaviour(v, Behaviour.MISSION)
     first = cmd.params[0]
@@ -361,7 +415,16 @@ def cmd_mission_start(v: Vehicle, cmd: Cmd) -> Result:
     return M.MAV_RESULT_ACCEPTED, None
 
 
+def cmd_reboot(v: Vehicle, cmd: Cmd) -> Result:
+    """PREFLIGHT_REBOOT_SHUTDOWN: ACK first, then the simulated autopilot restarts."""
+    refused = reboot.refusal(v, cmd.params[0])
+    if refused is not None:
+        return refused, None
+    return M.MAV_RESULT_ACCEPTED, partial(reboot.reboot, v)
+
+
 COMMANDS: dict[int, Callable[[Vehicle, Cmd], Result]] = {
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: cmd_reboot,
     M.MAV_CMD_COMPONENT_ARM_DISARM: cmd_arm,
     M.MAV_CMD_DO_SET_MODE: cmd_set_mode,
     M.MAV_CMD_NAV_TAKEOFF: cmd_takeoff,
@@ -381,6 +444,10 @@ COMMANDS: dict[int, Callable[[Vehicle, Cmd], Result]] = {
 
 
 def on_position_target(v: Vehicle, m: Any) -> None:
+    """SET_POSITION_TARGET_GLOBAL_INT (position only); strict ArduPilot: only in GUIDED
+    (``GCS_MAVLINK_Copter::handle_message`` ignores it in other modes)."""
+    if v.strict and v.autopilot is Autopilot.ARDUPILOT and v.custom_mode != AP_GUIDED:
+        return
     if m.type_mask & 0b111:
         return  # position ignored: velocity/acceleration targets are not supported
     lat, lon = m.lat_int / 1e7, m.lon_int / 1e7

@@ -32,7 +32,7 @@ from typing import Any
 from companion.core.energy import G_M_S2, PROFILES, DroneProfile, power_w
 from companion.core.skyway import local_ne_m, offset_deg
 from companion.mavlink.framing import Framer
-from sitl_mock import commands, flight, missions, params, telemetry
+from sitl_mock import commands, flight, missions, params, prearm, reboot, telemetry
 from sitl_mock.battery import Battery
 from sitl_mock.commands import INJECTED_MULTIPLIER
 from sitl_mock.common import (
@@ -49,9 +49,11 @@ from sitl_mock.dynamics import Limits, PointMass, Wind
 from sitl_mock.missions import Mission
 from sitl_mock.modes import INITIAL_MODE, Autopilot, Behaviour, behaviour_of, mode_name
 from sitl_mock.params import ParamTable
+from sitl_mock.readiness import Readiness
+from sitl_mock.routing import REPLY, Link, Outgoing
 from sitl_mock.scenario import DroneSpec, GroundTruth, SoftFailureSpec
 from sitl_mock.stats import Stats
-from sitl_mock.telemetry import DEFAULT_INTERVALS_S, Streams
+from sitl_mock.telemetry import DEFAULT_INTERVALS_S, Streams, default_intervals
 from sitl_mock.world import World
 
 __all__ = [
@@ -118,8 +120,18 @@ class VehicleConfig:
     cruise_m_s: float | None = None
     """Default horizontal speed (None: the profile's base speed)."""
     limits: Limits | None = None
+    strict: bool = True
+    """Behave as strictly as the real stack (GUIDED-only takeoff and NaN rules on ArduPilot,
+    the pre-arm period, mission item 0 = home, AUTO needing a takeoff item, position targets
+    in GUIDED only); False: the old forgiving mock (no pre-arm period either)."""
+    prearm_s: float = 10.0
+    """Simulated seconds from boot until GPS fix, EKF and pre-arm checks are good (0: at once)."""
+    reposition_supported: bool = True
+    """False: answer DO_REPOSITION with UNSUPPORTED, as ArduCopter 4.0 and older do."""
 
     def __post_init__(self) -> None:
+        if not (0.0 <= self.prearm_s < 1e6):
+            raise VehicleError(f"the pre-arm period must be 0..1e6 s, got {self.prearm_s!r}")
         if not 1 <= self.sysid <= 255:
             raise VehicleError(f"system id must be 1..255, got {self.sysid}")
         if self.sign_key is not None and len(self.sign_key) != 32:
@@ -172,6 +184,12 @@ class Vehicle:
         self.home_lat_deg = config.home_lat_deg
         self.home_lon_deg = config.home_lon_deg
         self.boot_s = start_s
+        """Where the physics clock starts (fixed); see ``booted_at_s`` for the autopilot's boot."""
+        self.booted_at_s = start_s
+        """When the simulated autopilot last (re)booted: ``time_boot_ms`` counts from here."""
+        self.readiness = Readiness(config.prearm_s if config.strict else 0.0)
+        self.prearm_said_s = start_s
+        """When the failing pre-arm checks were last announced (ArduPilot repeats them)."""
         self._t = start_s
         self._steps = 0
         self.rng = random.Random(config.seed * 1009 + config.sysid)
@@ -193,6 +211,10 @@ class Vehicle:
         self.behaviour = behaviour_of(self.autopilot, self.custom_mode) or Behaviour.HOLD
         self.phase = Phase.LANDED
         self.landed_at_s: float | None = None
+        self.armed_at_s: float | None = None
+        """When it was armed on the ground and has not taken off since (auto-disarm)."""
+        self.reboots = 0
+        """How many times the simulated autopilot restarted (:meth:`reboot`)."""
         self.land_target: tuple[float, float] | None = None
         self.rtl_stage = 0
         self.soft: SoftFailureSpec | None = None
@@ -200,8 +222,10 @@ class Vehicle:
         self.multiplier = 1.0
         self.stats = Stats()
         self.mission = Mission()
-        self._outbox: list[bytes] = []
-        self.streams = Streams(start_s)
+        self._outbox: list[Outgoing] = []
+        self._link: Link | None = None
+        """The link of the datagram being handled (replies go there), None otherwise."""
+        self.streams = Streams(start_s, default_intervals(config.autopilot))
         self._last_cmd: dict[tuple[int, int], tuple[int, tuple[float, ...], int]] = {}
         self._yaw_rad = 0.0
         self._att = (0.0, 0.0, 0.0)
@@ -211,6 +235,7 @@ class Vehicle:
         self._pad_logged = False
         self._full_logged = False
         self._warned: dict[str, int] = {}
+        self._text_id = 0
         self._tx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx = M.MAVLink(None, srcSystem=config.sysid, srcComponent=1)
         self._rx.robust_parsing = True
@@ -229,9 +254,27 @@ class Vehicle:
 
     # === public sans-IO interface ===============================================================
 
-    def receive(self, data: bytes, now_s: float) -> int:
-        """Handle one datagram received at ``now_s``; returns how many messages were accepted."""
+    def receive(self, data: bytes, now_s: float, src: Link | None = None) -> int:
+        """Handle one datagram received at ``now_s``; returns how many messages were accepted.
+
+        Parameters
+        ----------
+        data
+            One datagram (whole MAVLink frames).
+        now_s
+            Simulated time.
+        src
+            The edge's name for the link it came in on; COMMAND_ACKs and other answers to
+            what it holds are addressed to it (:mod:`sitl_mock.routing`). ``None``: to every link.
+        """
         self.step(now_s)
+        self._link = src
+        try:
+            return self._receive(data, now_s)
+        finally:
+            self._link = None
+
+    def _receive(self, data: bytes, now_s: float) -> int:
         self.stats.datagrams_in += 1
         if self.spec.link_down(now_s):
             self.stats.link_dropped_in += 1
@@ -271,7 +314,14 @@ class Vehicle:
         return accepted
 
     def datagrams_to_send(self, now_s: float) -> list[bytes]:
-        """Advance to ``now_s`` and return the frames (one MAVLink frame each) to send."""
+        """Advance to ``now_s`` and return every frame (one MAVLink frame each) to send.
+
+        For an edge with a single link; an edge with several uses :meth:`addressed_to_send`.
+        """
+        return [o.data for o in self.addressed_to_send(now_s)]
+
+    def addressed_to_send(self, now_s: float) -> list[Outgoing]:
+        """Advance to ``now_s`` and return the frames to send, each with the link it is for."""
         self.step(now_s)
         out, self._outbox = self._outbox, []
         if out and self.spec.link_down(now_s):
@@ -293,9 +343,23 @@ class Vehicle:
             self._steps += 1
             self._t = self.boot_s + self._steps * PHYSICS_DT_S
             flight.physics(self, PHYSICS_DT_S)
+            at = self.spec.reboot_at_s
+            if at is not None and self.reboots == 0 and self._t >= at - 1e-9:
+                reboot.reboot(self)  # the scenario's brown-out
             telemetry.tick(self)
+            prearm.announce(self)
             missions.check_upload_timeout(self)
             self.stats.physics_steps += 1
+
+    def reboot(self, now_s: float) -> None:
+        """Restart the simulated autopilot at ``now_s`` (a brown-out; :mod:`sitl_mock.reboot`).
+
+        ``time_boot_ms`` starts again from 0, it is disarmed in its initial mode, the pre-arm
+        period runs again and streams are back to their defaults; in the air this is a hard
+        failure. MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (246) with param1 = 1 does the same.
+        """
+        self.step(now_s)
+        reboot.reboot(self)
 
     @property
     def now_s(self) -> float:
@@ -344,24 +408,45 @@ class Vehicle:
         return local_ne_m(self.home_lat_deg, self.home_lon_deg, lat_deg, lon_deg)
 
     def _boot_ms(self) -> int:
-        return max(0, round((self._t - self.boot_s) * 1000.0)) & 0xFFFFFFFF
+        return max(0, round(self.since_boot_s * 1000.0)) & 0xFFFFFFFF
+
+    @property
+    def since_boot_s(self) -> float:
+        """Simulated seconds since the autopilot (re)booted."""
+        return self._t - self.booted_at_s
+
+    @property
+    def strict(self) -> bool:
+        """Imitate the real stack's refusals (:attr:`VehicleConfig.strict`)."""
+        return self.config.strict
 
     def _unix_us(self) -> int:
         return round((self.epoch_unix_s + self._t) * 1e6)
 
-    def _emit(self, msg: Any) -> None:
+    def _emit(self, msg: Any, to: Link | None = REPLY) -> None:
+        """Queue ``msg`` for link ``to`` (REPLY: the link being handled; None: every link)."""
+        link = self._link if to is REPLY else to
         tx = self._tx
         if tx.signing.sign_outgoing:
             stamp = int((self.epoch_unix_s + self._t - SIGNING_EPOCH_UNIX_S) * 1e5)
             tx.signing.timestamp = max(tx.signing.timestamp, stamp)
         buf = msg.pack(tx)
         tx.seq = (tx.seq + 1) % 256
-        self._outbox.append(bytes(buf))
+        self._outbox.append(Outgoing(bytes(buf), link))
         self.stats.messages_out += 1
         self.stats.bytes_out += len(buf)
 
     def _status_text(self, severity: int, text: str) -> None:
-        self._emit(M.MAVLink_statustext_message(severity, text[:50].encode("ascii", "replace")))
+        """STATUSTEXT to every link; a text over 50 characters goes in chunks (MAVLink 2
+        ``id`` / ``chunk_seq``, as PX4 and ArduPilot send long texts)."""
+        data = text.encode("ascii", "replace")
+        if len(data) <= 50:
+            self._emit(M.MAVLink_statustext_message(severity, data), to=None)
+            return
+        self._text_id = self._text_id % 65535 + 1
+        for seq, i in enumerate(range(0, len(data), 50)):
+            chunk = M.MAVLink_statustext_message(severity, data[i : i + 50], self._text_id, seq)
+            self._emit(chunk, to=None)
 
     def _apply_rate_params(self) -> None:
         lim = self.pm.limits

@@ -66,6 +66,11 @@ class Gcs:
         )
         return self.ack(command)
 
+    def guided(self) -> None:
+        """ArduPilot: DO_SET_MODE GUIDED (4), as before a real ArduCopter takeoff; PX4: nothing."""
+        if self.v.autopilot.value == "ardupilot":
+            assert self.command(M.MAV_CMD_DO_SET_MODE, 1, 4) == M.MAV_RESULT_ACCEPTED
+
     def ack(self, command: int) -> int:
         for m in self.run(0.1):
             if m.get_type() == "COMMAND_ACK" and m.command == command:
@@ -80,6 +85,8 @@ class Gcs:
 
 
 def make_vehicle(**kw: Any) -> tuple[Vehicle, World]:
+    """A strict vehicle at HOME; ready at once unless ``prearm_s`` is given (boot-time tests)."""
+    kw.setdefault("prearm_s", 0.0)
     world = kw.pop("world", None) or World(small_network())
     cfg = VehicleConfig(sysid=kw.pop("sysid", 1), home_lat_deg=HOME[0], home_lon_deg=HOME[1], **kw)
     return Vehicle(cfg, world, epoch_unix_s=1.7e9), world

@@ -17,6 +17,7 @@ from tests.sitl_mock.swarm_fixture import running_swarm
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 
 T = TypeVar("T")
@@ -53,6 +54,17 @@ async def connect(port: int) -> tuple[Mavsdk, Any]:
     return md, system
 
 
+async def armable(tel: TelemetryAsync) -> None:
+    """Wait (bounded) until MAVSDK's health says the vehicle may arm, as MAVSDK's examples do."""
+
+    async def wait() -> None:
+        async for h in tel.subscribe_health():
+            if h.is_armable and h.is_global_position_ok and h.is_home_position_ok:
+                return
+
+    await asyncio.wait_for(wait(), TIMEOUT_S)
+
+
 async def fly_one(swarm: Swarm, index: int, north_m: float) -> None:
     vehicle = swarm.vehicles[index]
     md, system = await connect(swarm.config.base_port + index)
@@ -64,6 +76,7 @@ async def fly_one(swarm: Swarm, index: int, north_m: float) -> None:
         pos = await first(tel.subscribe_position())
         s = vehicle.state()
         assert haversine_m(pos.latitude_deg, pos.longitude_deg, s.lat_deg, s.lon_deg) < 1.0
+        await armable(tel)  # the mock's pre-arm period (GPS fix, EKF) ends first
         await asyncio.wait_for(act.arm(), TIMEOUT_S)
         assert vehicle.armed
         await asyncio.wait_for(act.set_takeoff_altitude(12.0), TIMEOUT_S)
@@ -99,3 +112,27 @@ async def test_two_vehicles_each_reachable_by_its_own_mavsdk() -> None:
         a, b = swarm.vehicles
         assert a.pm.north_m == pytest.approx(120.0, abs=1.0)
         assert b.pm.north_m == pytest.approx(60.0, abs=1.0)
+
+
+@pytest.mark.parametrize(
+    ("autopilot", "sysid_param", "cruise_param"),
+    [(Autopilot.ARDUPILOT, "SYSID_THISMAV", "WPNAV_SPEED"), (Autopilot.PX4, "MAV_SYS_ID",
+      "MPC_XY_CRUISE")],
+)  # fmt: skip
+async def test_mavsdk_param_plugin_reads_typed_params(
+    autopilot: Autopilot, sysid_param: str, cruise_param: str
+) -> None:
+    """ArduPilot's C-cast and PX4's bytewise integer encoding, as MAVSDK decodes them."""
+    async with running_swarm(count=1, speedup=10.0, autopilot=autopilot) as swarm:
+        md, system = await connect(swarm.config.base_port)
+        try:
+            param = ParamAsync(system)
+            sysid = await asyncio.wait_for(param.get_param_int(sysid_param), TIMEOUT_S)
+            assert sysid == swarm.vehicles[0].sysid
+            cruise = await asyncio.wait_for(param.get_param_float(cruise_param), TIMEOUT_S)
+            assert cruise == pytest.approx(swarm.vehicles[0].params.get(cruise_param))
+            if autopilot is Autopilot.ARDUPILOT:
+                check = await asyncio.wait_for(param.get_param_int("ARMING_CHECK"), TIMEOUT_S)
+                assert check == 1
+        finally:
+            md.destroy()

@@ -23,6 +23,7 @@ ACCEPTED, DENIED, FAILED, UNSUPPORTED = (
 
 
 def airborne(gcs: Gcs, alt_m: float = 20.0) -> None:
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     # ArduPilot takes param7 above home, PX4 above mean sea level
     z = alt_m if gcs.v.autopilot is Autopilot.ARDUPILOT else GROUND_AMSL_M + alt_m
@@ -82,7 +83,10 @@ def test_heartbeat_fields(autopilot: Autopilot, ap_id: int, mode: int) -> None:
     assert hb.system_status == M.MAV_STATE_STANDBY
     gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     hb = gcs.last("HEARTBEAT", gcs.run(1.5))
-    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == M.MAV_STATE_ACTIVE
+    # ArduCopter reports STANDBY while landed even when armed (vehicle_system_status tests
+    # land_complete); PX4 reports ACTIVE once armed
+    armed_status = M.MAV_STATE_STANDBY if autopilot is Autopilot.ARDUPILOT else M.MAV_STATE_ACTIVE
+    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == armed_status
 
 
 def test_companion_flow_fly_to_node_land_and_charge() -> None:
@@ -165,6 +169,7 @@ def test_command_errors_unsupported_denied_failed() -> None:
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == FAILED  # not armed
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 7) == DENIED
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5000) == DENIED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 500.0, -1) == DENIED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 9, 5.0, -1) == DENIED
@@ -180,6 +185,7 @@ def test_command_errors_unsupported_denied_failed() -> None:
 def test_retried_command_is_idempotent() -> None:
     v, _ = make_vehicle()
     gcs = Gcs(v)
+    gcs.guided()
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == ACCEPTED
     gcs.run(3.0)
@@ -270,7 +276,8 @@ def test_mission_upload_download_and_fly() -> None:
     gcs = Gcs(v)
     lat, lon = node1(world)
     rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-    items = [
+    items = [  # ArduPilot: item 0 is home (overwritten on upload)
+        (M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0.0),
         (M.MAV_CMD_NAV_TAKEOFF, 0, 0, 15.0),
         (M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0.0),
         (M.MAV_CMD_NAV_WAYPOINT, round(lat * 1e7), round(lon * 1e7), 25.0),
@@ -286,14 +293,14 @@ def test_mission_upload_download_and_fly() -> None:
         )
     assert gcs.last("MISSION_ACK", gcs.run(0.1)).type == M.MAV_MISSION_ACCEPTED
     gcs.send(M.MAVLink_mission_request_list_message(1, 1, 0))
-    assert gcs.last("MISSION_COUNT", gcs.run(0.1)).count == 4
-    gcs.send(M.MAVLink_mission_request_int_message(1, 1, 2, 0))
+    assert gcs.last("MISSION_COUNT", gcs.run(0.1)).count == 5
+    gcs.send(M.MAVLink_mission_request_int_message(1, 1, 3, 0))
     assert gcs.last("MISSION_ITEM_INT", gcs.run(0.1)).command == M.MAV_CMD_NAV_WAYPOINT
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
     assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0) == ACCEPTED
     msgs = gcs.run(120.0)
     reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
-    assert reached == [0, 2, 3]
+    assert reached == [1, 3, 4]
     assert max(m.groundspeed for m in msgs if m.get_type() == "VFR_HUD") == pytest.approx(11.0)
     assert v.state().node_id == 1 and v.phase is Phase.LANDED
     assert any(m.get_type() == "MISSION_CURRENT" for m in msgs)
