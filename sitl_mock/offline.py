@@ -177,6 +177,9 @@ def fly(f: EarlierFlight, profile_name: str = "paper", telemetry_hz: float = 2.0
         home_lon_deg=home.lon_deg,
         spec=DroneSpec(sysid=f.drone_id, payload_kg=f.payload_kg, soft_failure=soft),
         seed=f.seed,
+        # an earlier flight starts from a vehicle long since powered up (GPS fix, EKF
+        # converged); the live companion waits out the pre-arm period itself
+        prearm_s=0.0,
     )
     vehicle = Vehicle(cfg, World(default_network()), epoch_unix_s=EPOCH_UNIX_S)
     telemetry = (*telemetry_requests(telemetry_hz), *((mid, -1.0) for mid in _NOT_READ))

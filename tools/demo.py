@@ -721,8 +721,6 @@ def _run(args: argparse.Namespace) -> int:
                 str(args.scenario.resolve()),
                 "--speedup",
                 str(args.speedup),
-                "--autopilot",
-                args.autopilot,
                 "--base-port",
                 str(VEHICLE_BASE + offset),
                 "--gcs",
@@ -809,8 +807,6 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=None, help="shared data folder (not needed by the live demo)")
     p.add_argument("--speedup", type=float, default=15.0, help="mock speed-up (15)")
-    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="which autopilot the mock imitates (ardupilot)")  # fmt: skip
     p.add_argument("--timeout", type=float, default=170.0, help="wall-time bound in s (170)")
     p.add_argument("--composer", help="override the composer (default from the config)")
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="swarm configuration")

@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from companion.app.flow import ardupilot as ap
 from companion.link import commands as cmds
 from companion.link.codec import EndpointConfig, MavlinkEndpoint, MessageReceived
 from companion.link.health import LinkEstablished
@@ -22,7 +23,8 @@ EPOCH = 1.7e9
 class Harness:
     def __init__(self, signed: bool) -> None:
         world = world_mod.World(skyway.default_network())
-        vcfg = vehicle_mod.VehicleConfig(sysid=3, sign_key=KEY if signed else None)
+        # ready at once: this is about the link; the pre-arm period is tests/conformance's
+        vcfg = vehicle_mod.VehicleConfig(sysid=3, sign_key=KEY if signed else None, prearm_s=0.0)
         self.vehicle = vehicle_mod.Vehicle(vcfg, world, epoch_unix_s=EPOCH)
         self.ep = MavlinkEndpoint(
             EndpointConfig(
@@ -72,11 +74,13 @@ def test_companion_flies_the_mock(signed: bool) -> None:
     # the telemetry requests (SET_MESSAGE_INTERVAL) are all accepted
     h.run(lambda: h.ep.commands.pending_count() == 0, max_s=10.0)
     assert not [e for e in h.events if isinstance(e, cmds.CommandFailed)]
+    # ArduPilot's way (the mock is strict): GUIDED, arm, take off with 0 in unused params
+    assert isinstance(h.command(ap.guided()), cmds.CommandAccepted)
     assert isinstance(h.command(cmds.arm()), cmds.CommandAccepted)
-    assert isinstance(h.command(cmds.takeoff(20.0)), cmds.CommandAccepted)
+    assert isinstance(h.command(ap.takeoff(20.0)), cmds.CommandAccepted)
     h.run(lambda: h.vehicle.state().rel_alt_m > 18.0)
     lat, lon = h.vehicle.state().lat_deg, h.vehicle.state().lon_deg
-    assert isinstance(h.command(cmds.reposition(lat + 0.002, lon, 20.0)), cmds.CommandAccepted)
+    assert isinstance(h.command(ap.reposition(lat + 0.002, lon, 20.0, -1.0)), cmds.CommandAccepted)
     assert isinstance(h.command(cmds.change_speed(5.0)), cmds.CommandAccepted)
     h.run(lambda: abs(h.vehicle.state().ground_speed_m_s - 5.0) < 0.3, max_s=30.0)
     assert h.vehicle.state().lat_deg > lat
@@ -84,7 +88,8 @@ def test_companion_flies_the_mock(signed: bool) -> None:
     assert isinstance(refused, cmds.CommandFailed) and "DENIED" in refused.message
     types = {e.type for e in h.events if isinstance(e, MessageReceived)}
     assert {"HEARTBEAT", "BATTERY_STATUS", "GLOBAL_POSITION_INT", "VFR_HUD"} <= types
-    assert isinstance(h.command(cmds.land()), cmds.CommandAccepted)
+    st = h.vehicle.state()
+    assert isinstance(h.command(ap.land(st.lat_deg, st.lon_deg)), cmds.CommandAccepted)
     snap = h.ep.snapshot(h.t)
     assert snap.up and snap.lost == 0
     assert h.ep.stats.bad_frames == 0 and h.ep.stats.bad_signature == 0

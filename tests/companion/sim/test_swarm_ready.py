@@ -15,7 +15,6 @@ from companion.mavlink.dialect import mavlink2 as M
 from companion.sim.swarm import InMemorySwarm
 from sitl_mock import telemetry
 from sitl_mock.scenario import load_scenario
-from sitl_mock.vehicle import Vehicle
 from tests.companion._app_harness import swarm_toml
 
 SCENARIO_2 = """
@@ -76,7 +75,9 @@ def test_the_swarm_departs_together_once_the_late_vehicle_has_its_fix(
     assert any(ln.startswith("drone 2: vehicle ready (departure)") for ln in sw.lines)
     rep = c2.report()["readiness"]
     assert rep["waits_s"][0]["why"] == "departure" and rep["stopped"] is None
-    assert rep["reasons"][0]["reason"].startswith("GPS: no 3D fix")
+    # the strict mock's own pre-arm period (sensors, EKF) comes first, then drone 2's late fix
+    assert "GPS: no 3D fix" in rep["reasons"][0]["reason"]
+    assert rep["reasons"][-2]["reason"].startswith("GPS: no 3D fix")
     assert all(sw.core(d).legs_done == 1 for d in (1, 2))
 
 
@@ -98,9 +99,9 @@ def test_a_vehicle_never_ready_stops_the_mission_with_its_reason(
 
 
 def _reboot(v: Any) -> None:
-    """The mock autopilot restarts its boot clock (what MAV_CMD 246 will do in the mock)."""
-    v.boot_s = v.now_s
-    v._steps = 0
+    """Only the autopilot's boot clock restarts, the flight goes on: ArduPilot's in-flight
+    watchdog-reset recovery (a full :meth:`Vehicle.reboot` in the air is a crash)."""
+    v.booted_at_s = v.now_s
 
 
 def test_a_vehicle_reboot_mid_leg_is_detected_and_the_leg_resumed(tmp_path: Path) -> None:
@@ -122,14 +123,10 @@ def test_a_vehicle_reboot_mid_leg_is_detected_and_the_leg_resumed(tmp_path: Path
     assert c2.view.vehicle_s is not None and c2.view.vehicle_s > before
 
 
-@pytest.mark.skipif(
-    not hasattr(Vehicle, "reboot"),
-    reason="TODO(integrator): Vehicle.reboot(now_s) (MAV_CMD 246, the strict mock) not merged",
-)
 def test_a_mock_reboot_on_the_pad_before_departure_is_waited_out(tmp_path: Path) -> None:
     sw = _swarm(tmp_path)
     sw.run(2000.0, stop=lambda s: s.core(2).vwatch.last.ready)
-    getattr(sw.vehicles[2], "reboot")(sw.sim_s)  # noqa: B009 (not on this branch's mock yet)
+    sw.vehicles[2].reboot(sw.sim_s)
     sw.run(3000.0)
     sw.close()
     c1, c2 = sw.core(1), sw.core(2)
