@@ -111,7 +111,7 @@ ROWS: dict[str, Row] = {
         companion="the companion flies legs by GUIDED setpoints, not missions",
     ),
     "TYPED_PARAMS": Row(
-        "Parameters carry their stack's real names and types (SYSID_THISMAV INT8, ARMING_CHECK, "
+        "Parameters carry their stack's real names and types (SYSID_THISMAV INT16, ARMING_CHECK, "
         "FENCE_*, BATT_*, WPNAV_*, RTL_ALT; MAV_SYS_ID INT32, MPC_*, NAV_*, COM_*)",
         f"{AP_DOC}: Complete Parameter List; {PX4_DOC}: Parameter Reference; {SPEC} PARAM_VALUE",
         companion="the companion reads no parameters",
