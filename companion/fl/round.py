@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -81,6 +81,7 @@ from companion.fl.messages import (
     unpack_app,
     unpack_update,
 )
+from companion.fl.replay import ReplayState
 from companion.fl.strategy import FedAvgStrategy, FitResult
 from companion.fl.transfer import ReliableTransfer
 from companion.fl.wire import MsgType, WireCodec, WireFormatError, WireMessage
@@ -255,6 +256,10 @@ class RoundNode:
     strategy : FedAvgStrategy, optional
         Client selection, quorum and aggregation while this node leads; default
         :func:`live_strategy` of ``config``.
+    replay, on_replay_state : ReplayState, callable, optional
+        Replay protection across restarts (:mod:`companion.fl.replay`): this boot's state
+        (:func:`~companion.fl.replay.begin_boot` of what the last run saved, saved already)
+        and the durable save called before a new epoch is used or accepted.
     """
 
     def __init__(
@@ -263,10 +268,17 @@ class RoundNode:
         initial_weights: Sequence[npt.ArrayLike],
         *,
         strategy: FedAvgStrategy | None = None,
+        replay: ReplayState | None = None,
+        on_replay_state: Callable[[ReplayState], None] | None = None,
     ) -> None:
         self.config = config
         self.wire = WireCodec(
-            config.swarm_id, config.node_id, config.key, counter_start=config.counter_start
+            config.swarm_id,
+            config.node_id,
+            config.key,
+            counter_start=config.counter_start,
+            replay=replay,
+            on_replay_state=on_replay_state,
         )
         self._stats = RoundStats()
         self.global_weights: Weights = [np.asarray(w, dtype=np.float32) for w in initial_weights]

@@ -3,13 +3,14 @@
 Datagram layout (big-endian), at most ``MAX_DATAGRAM`` = 1,200 bytes::
 
     magic      2  b"FS"
-    version    1  WIRE_VERSION (2; 2 dropped the forecast from UPDATE)
+    version    1  WIRE_VERSION (3; 2 dropped the forecast from UPDATE, 3 added the epoch)
     msg_type   1  MsgType
     swarm_id   4  the swarm this datagram belongs to
     sender     2  sender node id (1..65535)
     round      4  federated round number
     chunk_idx  2  0..chunk_cnt-1
     chunk_cnt  2  1..MAX_CHUNKS
+    epoch      8  the sender's epoch, boot << 16 | generation (:mod:`companion.fl.replay`)
     counter    8  per-sender strictly increasing counter (anti-replay)
     length     2  payload bytes in this datagram
     payload    length
@@ -17,7 +18,7 @@ Datagram layout (big-endian), at most ``MAX_DATAGRAM`` = 1,200 bytes::
 
 API
 ---
-``codec = WireCodec(swarm_id, node_id, key, counter_start=...)``
+``codec = WireCodec(swarm_id, node_id, key, counter_start=..., replay=state, on_replay_state=save)``
 
 * ``codec.encode(msg_type, round_no, payload) -> list[bytes]``: one datagram per chunk.
 * ``codec.decode(datagram, now_s) -> WireMessage | None``: verify, de-duplicate and reassemble;
@@ -26,9 +27,15 @@ API
 * ``encode_weights(list[np.ndarray]) -> bytes`` / ``decode_weights(bytes)``: float32 arrays,
   shape header + raw little-endian data (raises :class:`WireFormatError` on bad input).
 
-Replay: each sender's counter must increase; an IPsec-style 64-entry window accepts
-reordered datagrams once. ``counter_start`` must exceed anything a previous run of the same
-node sent: the edge passes e.g. ``time.time_ns() // 1000`` (µs), which a node never outruns.
+Replay: within a sender's epoch its counter must increase; an IPsec-style 64-entry window
+accepts reordered datagrams once. Across restarts the epochs protect (threat model and design
+in :mod:`companion.fl.replay`): a datagram of an epoch older than the newest accepted from its
+sender, or of that epoch after this node restarted, is counted in ``stats.stale_epoch``. Give
+the codec the loaded :class:`~companion.fl.replay.ReplayState` (``replay``) and a durable
+``on_replay_state`` callback, called *before* a new epoch is used or accepted. Without them
+(tests, old callers) the epoch is fixed and ``counter_start`` must exceed anything a previous
+run of the same node sent (e.g. ``time.time_ns() // 1000``). Datagrams of another
+``WIRE_VERSION`` (version 2 had no epoch) are counted in ``stats.bad_version``.
 Chunks of one message (same sender, type, round and chunk count) from different transmissions
 are merged, so re-sending an unchanged message, or only the chunks a NACK names
 (``encode(.., only=...)``; ``partials()`` lists what is missing), fills the holes left by lost
@@ -41,11 +48,13 @@ import enum
 import hashlib
 import hmac
 import struct
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+
+from companion.fl.replay import ReplayState, boot_of, epoch_of
 
 __all__ = [
     "HEADER",
@@ -65,8 +74,8 @@ __all__ = [
 ]
 
 MAGIC = b"FS"
-WIRE_VERSION = 2
-HEADER = struct.Struct(">2sBBIHIHHQH")
+WIRE_VERSION = 3
+HEADER = struct.Struct(">2sBBIHIHHQQH")
 MAC_LEN = 32
 MAX_DATAGRAM = 1200
 MAX_PAYLOAD = MAX_DATAGRAM - HEADER.size - MAC_LEN
@@ -118,6 +127,9 @@ class WireStats:
     wrong_swarm: int = 0
     forged: int = 0
     replayed: int = 0
+    stale_epoch: int = 0
+    persist_failed: int = 0
+    epoch_bumps: int = 0
     malformed: int = 0
     own: int = 0
     duplicate_chunks: int = 0
@@ -136,6 +148,8 @@ class WireStats:
             + self.wrong_swarm
             + self.forged
             + self.replayed
+            + self.stale_epoch
+            + self.persist_failed
             + self.malformed
         )
 
@@ -196,6 +210,12 @@ class WireCodec:
         First counter value this node sends (see the module notes).
     max_datagram : int
         Datagram size limit (≤ 1,200).
+    replay : ReplayState, optional
+        This boot's epoch and the peers' epochs loaded from the last run
+        (:func:`companion.fl.replay.begin_boot`); default: epoch ``1 << 16``, no peers.
+    on_replay_state : callable, optional
+        Persists a new :class:`ReplayState` durably; called before it is used. If it raises
+        ``OSError`` the datagram that needed it is dropped (``stats.persist_failed``).
     """
 
     def __init__(
@@ -206,6 +226,8 @@ class WireCodec:
         *,
         counter_start: int = 1,
         max_datagram: int = MAX_DATAGRAM,
+        replay: ReplayState | None = None,
+        on_replay_state: Callable[[ReplayState], None] | None = None,
     ) -> None:
         if not 0 <= swarm_id <= 0xFFFFFFFF:
             raise ValueError("swarm_id must fit in 32 bits")
@@ -223,8 +245,23 @@ class WireCodec:
         self.max_payload = max_datagram - HEADER.size - MAC_LEN
         self.stats = WireStats()
         self._windows: dict[int, _ReplayWindow] = {}
+        """Windows of the peers' epochs accepted in this run (none for loaded epochs)."""
+        state = replay if replay is not None else ReplayState(epoch_of(1))
+        self._epoch = state.epoch
+        self._peer_epochs: dict[int, int] = dict(state.peers)
+        self._save = on_replay_state
         self._partial: dict[tuple[int, int, int, int], _Reassembly] = {}
         self._done: dict[tuple[int, int, int, int], float] = {}
+
+    @property
+    def epoch(self) -> int:
+        """This node's current send epoch."""
+        return self._epoch
+
+    @property
+    def replay_state(self) -> ReplayState:
+        """What to persist: this node's epoch and the newest epoch accepted per peer."""
+        return ReplayState(self._epoch, self._peer_epochs)
 
     # ------------------------------------------------------------------ out
     def _mac(self, data: bytes) -> bytes:
@@ -269,6 +306,7 @@ class WireCodec:
                 round_no,
                 idx,
                 len(pieces),
+                self._epoch,
                 self._counter,
                 len(piece),
             )
@@ -291,7 +329,7 @@ class WireCodec:
         if n < HEADER.size + MAC_LEN:
             st.truncated += 1
             return None
-        magic, version, mtype, swarm, sender, round_no, idx, cnt, counter, length = (
+        magic, version, mtype, swarm, sender, round_no, idx, cnt, epoch, counter, length = (
             HEADER.unpack_from(datagram, 0)
         )
         if magic != MAGIC:
@@ -325,7 +363,9 @@ class WireCodec:
         if cnt == 0 or cnt > MAX_CHUNKS or idx >= cnt:
             st.malformed += 1
             return None
-        window = self._windows.setdefault(sender, _ReplayWindow())
+        window = self._window(sender, epoch)
+        if window is None:
+            return None
         if not window.check_and_set(counter):
             st.replayed += 1
             return None
@@ -335,6 +375,36 @@ class WireCodec:
             st.messages += 1
             return WireMessage(sender, kind, round_no, piece, now_s)
         return self._reassemble(sender, kind, round_no, idx, cnt, piece, now_s)
+
+    def _window(self, sender: int, epoch: int) -> _ReplayWindow | None:
+        """The replay window for ``sender``'s ``epoch``; None (counted) if it must be refused."""
+        known = self._peer_epochs.get(sender)
+        window = self._windows.get(sender)
+        if known is not None and (epoch < known or (epoch == known and window is None)):
+            self.stats.stale_epoch += 1  # older epoch, or one from before this node restarted
+            return None
+        if known is not None and epoch == known and window is not None:
+            return window
+        # a new epoch of this sender: record it durably before accepting anything of it. A new
+        # boot (a restart, or a peer heard for the first time) may have loaded our current
+        # epoch as already seen, so it refuses it: move on to the next generation (only with
+        # persistence; without it the epoch stays fixed, the legacy behaviour).
+        new_boot = known is None or boot_of(epoch) > boot_of(known)
+        restarted = self._save is not None and new_boot
+        own = self._epoch + 1 if restarted else self._epoch
+        if self._save is not None:
+            try:
+                self._save(ReplayState(own, {**self._peer_epochs, sender: epoch}))
+            except OSError:
+                self.stats.persist_failed += 1
+                return None
+        if restarted:
+            # it refuses our current epoch now (it may have seen it before): move on
+            self._epoch = own
+            self.stats.epoch_bumps += 1
+        self._peer_epochs[sender] = epoch
+        window = self._windows[sender] = _ReplayWindow()
+        return window
 
     def _reassemble(
         self,
