@@ -36,12 +36,14 @@ import torch
 from companion.app.core import TICK_S, CompanionCore, old_history, round_config
 from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
+from companion.fl.replay import begin_boot
 from companion.fl.round import RoundEvent, RoundNode, TrainRequested
 from companion.io.mavlink_udp import MavlinkLink
 from companion.io.peer_udp import PeerLink
 from companion.link.codec import EndpointConfig, LinkEvent
 from companion.mavlink.connection import parse_endpoint
 from companion.store.history import FlightHistory
+from companion.store.replay_store import HistoryReplayStore
 
 __all__ = ["Companion"]
 
@@ -106,7 +108,7 @@ class Companion:
         cfg, core = self.cfg, self.core
         torch.set_num_threads(1)
         self.history = FlightHistory.open(
-            cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id
+            cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id, swarm_id=cfg.swarm_id
         )
         resumed = not self.history.begin_flight(core.flight_id, time.time())
         core.history = self.history
@@ -124,7 +126,15 @@ class Companion:
         await self.link.start()
         core.link = self.link
         rcfg = round_config(cfg, self.drone_id, time.time_ns() // 1000)
-        node = RoundNode(rcfg, [w.astype(np.float32) for w in core.predictor.get_weights()])
+        replay_store = HistoryReplayStore(self.history)
+        replay = begin_boot(replay_store.load(), time.time())
+        replay_store.save(replay)  # this boot's epoch is durable before its first datagram
+        node = RoundNode(
+            rcfg,
+            [w.astype(np.float32) for w in core.predictor.get_weights()],
+            replay=replay,
+            on_replay_state=replay_store.save,
+        )
         peers = {d.drone_id: d.peer for d in cfg.drones if d.drone_id != self.drone_id}
         bind = self.peer_bind_override or core.me.peer
         self.peer = PeerLink(node, bind, peers, self._on_round)

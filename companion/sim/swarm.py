@@ -26,11 +26,13 @@ from companion.app.core import TICK_S, CompanionCore, old_history, round_config
 from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
 from companion.core.skyway import network_or_default
+from companion.fl.replay import MemoryReplayStore, ReplayStore, begin_boot
 from companion.fl.round import RoundNode
 from companion.link.codec import EndpointConfig, MavlinkEndpoint
 from companion.link.commands import CommandSpec
 from companion.link.setpoints import PositionTarget
 from companion.store.history import FlightHistory
+from companion.store.replay_store import HistoryReplayStore
 from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm as MockSwarm
@@ -195,6 +197,8 @@ class InMemorySwarm:
         self.net.rng.seed(self.net.cfg.seed)
         self.link_down: dict[int, list[tuple[float, float]]] = {}
         """Per drone the vehicle-link outages, (from, to) in simulated s."""
+        self.replay_stores: dict[int, MemoryReplayStore] = {}
+        """Per drone its federated replay state when there is no history (kept over restarts)."""
         self.drones: dict[int, _Drone] = {d: self._make(d, 1) for d in cfg.drone_ids}
         n = len(cfg.drone_ids)
         self._next_tick = {d: TICK_S * i / n for i, d in enumerate(cfg.drone_ids)}
@@ -211,7 +215,9 @@ class InMemorySwarm:
         core = CompanionCore(cfg, drone_id, say=lambda s: self.say(drone_id, s))
         history = None
         if self.use_history:
-            history = FlightHistory.open(cfg.history_dir / f"drone{drone_id}.sqlite", drone_id)
+            history = FlightHistory.open(
+                cfg.history_dir / f"drone{drone_id}.sqlite", drone_id, swarm_id=cfg.swarm_id
+            )
             if not history.begin_flight(core.flight_id, EPOCH_UNIX_S + self.sim_s):
                 core.say(f"drone {drone_id}: resuming flight {core.flight_id} from history")
             core.history = history
@@ -223,7 +229,19 @@ class InMemorySwarm:
         )
         link = SimVehicleLink(ecfg, lambda: self.mono_s)
         weights = [w.astype(np.float32) for w in core.predictor.get_weights()]
-        node = RoundNode(round_config(cfg, drone_id, counter_start), weights)
+        store: ReplayStore = (
+            HistoryReplayStore(history)
+            if history is not None
+            else self.replay_stores.setdefault(drone_id, MemoryReplayStore())
+        )
+        replay = begin_boot(store.load(), EPOCH_UNIX_S + self.sim_s)
+        store.save(replay)
+        node = RoundNode(
+            round_config(cfg, drone_id, counter_start),
+            weights,
+            replay=replay,
+            on_replay_state=store.save,
+        )
         peer = SimPeer(node, lambda: self.mono_s)
         core.link, core.peer = link, peer
         return _Drone(core, link, peer, history)

@@ -43,6 +43,7 @@ __all__ = [
     "FlightHistory",
     "FlightInfo",
     "HistoryError",
+    "HistoryFileError",
     "LabelRow",
     "LinkGapRow",
 ]
@@ -109,7 +110,21 @@ CREATE TABLE IF NOT EXISTS link_gaps (
 
 
 class HistoryError(RuntimeError):
-    """The history file is unusable (wrong drone, schema, or no current flight)."""
+    """The history file is unusable (wrong drone, swarm or schema, or no current flight)."""
+
+
+class HistoryFileError(HistoryError, ValueError):
+    """The history file cannot be used as it is: not SQLite, corrupted, or another swarm's.
+
+    A ``ValueError`` too, so the command lines report it as one line (exit 2). The file is
+    never deleted or overwritten; the message says how to recover.
+    """
+
+
+def _recover_hint(path: str) -> str:
+    return (
+        f"move it aside (mv {path} {path}.bad) to start a new history, or restore it from a backup"
+    )
 
 
 def _ms(t_s: float) -> int:
@@ -208,6 +223,10 @@ class FlightHistory:
     drone_id : int
         The drone this file belongs to; opening another drone's file raises
         :class:`HistoryError`.
+    swarm_id : int, optional
+        The swarm this file belongs to: stored on creation (and written into an older file
+        that has none, a migration); a file of another swarm raises
+        :class:`HistoryFileError` naming both. ``None``: not checked.
     synchronous : {"NORMAL", "FULL"}
         SQLite durability level in WAL mode.
     """
@@ -217,13 +236,32 @@ class FlightHistory:
         path: str | Path,
         drone_id: int,
         *,
+        swarm_id: int | None = None,
         synchronous: Literal["NORMAL", "FULL"] = "NORMAL",
     ) -> None:
         if synchronous not in ("NORMAL", "FULL"):
             raise ValueError("synchronous must be NORMAL or FULL")
         self.path = str(path)
         self.drone_id = int(drone_id)
+        self.swarm_id = swarm_id
         self._db = sqlite3.connect(self.path, timeout=10.0, isolation_level=None)
+        try:
+            self._setup(synchronous)
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise HistoryFileError(
+                f"{self.path}: not a usable history database ({exc}); {_recover_hint(self.path)}"
+            ) from None
+        except BaseException:
+            self._db.close()
+            raise
+
+    def _setup(self, synchronous: str) -> None:
+        """Check the file (read-only first, so a damaged one is never written), then init."""
+        rows = self._db.execute("PRAGMA quick_check").fetchall()
+        if [tuple(r) for r in rows] != [("ok",)]:
+            first = rows[0][0] if rows else "no answer"
+            raise sqlite3.DatabaseError(f"integrity check failed: {first}")
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute(f"PRAGMA synchronous={synchronous}")
         self._db.execute("PRAGMA foreign_keys=ON")
@@ -241,12 +279,22 @@ class FlightHistory:
         path: str | Path,
         drone_id: int,
         *,
+        swarm_id: int | None = None,
         synchronous: Literal["NORMAL", "FULL"] = "NORMAL",
     ) -> FlightHistory:
-        """Open (creating parents and the file as needed)."""
+        """Open (creating parents and the file as needed).
+
+        Raises
+        ------
+        HistoryFileError
+            The file is not an SQLite database, fails ``PRAGMA quick_check``, or belongs to
+            another swarm (one line naming the file and how to recover).
+        HistoryError
+            It belongs to another drone or has another schema version.
+        """
         if str(path) != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-        return cls(path, drone_id, synchronous=synchronous)
+        return cls(path, drone_id, swarm_id=swarm_id, synchronous=synchronous)
 
     def _init_meta(self) -> None:
         with self._tx():
@@ -256,6 +304,7 @@ class FlightHistory:
                     "INSERT INTO meta(key, value) VALUES (?, ?)",
                     [("schema_version", str(SCHEMA_VERSION)), ("drone_id", str(self.drone_id))],
                 )
+                self._check_swarm({})
             else:
                 if int(rows.get("schema_version", "0")) != SCHEMA_VERSION:
                     raise HistoryError(
@@ -266,10 +315,38 @@ class FlightHistory:
                     raise HistoryError(
                         f"{self.path} belongs to drone {rows.get('drone_id')}, not {self.drone_id}"
                     )
+                self._check_swarm(rows)
         for sid, names in self._db.execute("SELECT schema_id, names FROM feature_schemas"):
             key = tuple(json.loads(names))
             self._schemas[key] = int(sid)
             self._schema_names[int(sid)] = key
+
+    def _check_swarm(self, rows: Mapping[str, str]) -> None:
+        """Refuse another swarm's file; record the swarm in a new or older file (migration)."""
+        if self.swarm_id is None:
+            return
+        stored = rows.get("swarm_id")
+        if stored is None:
+            self._db.execute(
+                "INSERT OR REPLACE INTO meta(key, value) VALUES ('swarm_id', ?)",
+                (str(self.swarm_id),),
+            )
+        elif stored != str(self.swarm_id):
+            raise HistoryFileError(
+                f"{self.path} is the history of swarm {stored}, but this configuration's "
+                f"swarm is {self.swarm_id} (same drone id {self.drone_id}); point "
+                f"swarm.history_dir elsewhere, or {_recover_hint(self.path)}"
+            )
+
+    def meta(self, key: str) -> str | None:
+        """A value of the metadata table (``schema_version``, ``drone_id``, ``swarm_id``, ...)."""
+        row = self._db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return None if row is None else str(row[0])
+
+    def set_meta(self, key: str, value: str) -> None:
+        """Store a metadata value (committed before returning)."""
+        with self._tx():
+            self._db.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (key, value))
 
     # ------------------------------------------------------------------ transactions
     @contextlib.contextmanager
