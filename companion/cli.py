@@ -17,9 +17,13 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion.cli_common import add_common_options, output, setup_logging
 from companion.cli_errors import run_reporting_errors
+
+if TYPE_CHECKING:
+    from companion.config import SwarmConfig
 
 PROG = "companion"
 
@@ -100,6 +104,19 @@ def init_config(out: Path, drones: int, force: bool, scenario: Path | None = Non
     return 0
 
 
+def _check_predictor(cfg: SwarmConfig, source: Path) -> None:
+    """Load a predictor file named by the configuration (``ConfigError`` naming the key)."""
+    from companion.config import MOCK_PREDICTOR, ConfigError
+    from companion.predict.predictor import Predictor, PredictorError
+
+    if cfg.predictor in ("model", "oracle") or cfg.predictor == str(MOCK_PREDICTOR):
+        return
+    try:
+        Predictor.load(cfg.predictor)
+    except PredictorError as exc:
+        raise ConfigError(f"{source}: swarm.predictor: {exc}") from None
+
+
 async def _run(args: argparse.Namespace) -> int:
     from companion.app.runtime import Companion
     from companion.config import load_config
@@ -158,6 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return init_config(args.out, args.drones, args.force, args.scenario)
         if args.command == "check":
             cfg = load_config(args.config)
+            _check_predictor(cfg, args.config)
             output(
                 f"{args.config}: ok: {len(cfg.drones)} drones, request "
                 f"{cfg.request.source_node}->{cfg.request.destination_node}, composer "
@@ -166,7 +184,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         return asyncio.run(_run(args))
 
-    return run_reporting_errors(PROG, command, (ConfigError, EndpointError, InitConfigError))
+    from companion.store.history import HistoryError
+
+    user_errors = (ConfigError, EndpointError, InitConfigError, HistoryError)
+    return run_reporting_errors(PROG, command, user_errors)
 
 
 if __name__ == "__main__":

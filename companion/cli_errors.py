@@ -15,6 +15,17 @@ from collections.abc import Callable
 from companion.cli_common import after_broken_pipe, error_line
 
 
+def os_error_text(exc: OSError) -> str:
+    """``FILE: problem`` for an ``OSError`` (its ``strerror``, with the file(s) it names).
+
+    >>> os_error_text(FileExistsError(17, "File exists", "history"))
+    'history: File exists'
+    """
+    text = exc.strerror or str(exc)
+    names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+    return f"{' -> '.join(names)}: {text}" if names else text
+
+
 def run_reporting_errors(
     prog: str, fn: Callable[[], int], user_errors: tuple[type[Exception], ...]
 ) -> int:
@@ -32,8 +43,8 @@ def run_reporting_errors(
     Returns
     -------
     int
-        ``fn()``'s exit code; 2 after a user error or an ``OSError`` (its ``strerror``); 130 after
-        Ctrl-C; 141, quietly, when the reader of stdout went away (``| head``).
+        ``fn()``'s exit code; 2 after a user error or an ``OSError`` (:func:`os_error_text`);
+        130 after Ctrl-C; 141, quietly, when the reader of stdout went away (``| head``).
     """
     try:
         return fn()
@@ -43,7 +54,7 @@ def run_reporting_errors(
         error_line(prog, exc)
         return 2
     except OSError as exc:
-        error_line(prog, exc.strerror or exc)
+        error_line(prog, os_error_text(exc))
         return 2
     except KeyboardInterrupt:
         return 130

@@ -65,7 +65,7 @@ from companion.app.protocol import (
 )
 from companion.app.records import Counters, RoundRecord
 from companion.app.vehicle import EnergyWatch, VehicleView
-from companion.config import SwarmConfig
+from companion.config import ConfigError, SwarmConfig
 from companion.core.compose import Composer, make_composer
 from companion.core.compose.wording import mission_clock, short_decision
 from companion.core.energy import PROFILES
@@ -95,7 +95,12 @@ from companion.link.setpoints import PositionTarget
 from companion.mavlink import names as gcs_names
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.names import Event
-from companion.predict.predictor import History, Predictor, load_default_predictor
+from companion.predict.predictor import (
+    History,
+    Predictor,
+    PredictorError,
+    load_default_predictor,
+)
 from companion.store.history import EnergySample
 
 __all__ = [
@@ -186,7 +191,10 @@ class CompanionCore(VehicleWatchMixin):
         )
         if predictor is None:
             path = None if cfg.predictor in ("model", "oracle") else cfg.predictor
-            predictor = load_default_predictor(path)
+            try:
+                predictor = load_default_predictor(path)
+            except PredictorError as exc:
+                raise ConfigError(f"swarm.predictor: {exc}") from None
         self.predictor: Predictor = predictor
         self.view = VehicleView()
         self.autopilot = AutopilotIdentity()

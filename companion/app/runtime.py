@@ -34,6 +34,7 @@ import numpy as np
 import torch
 
 from companion.app.core import TICK_S, CompanionCore, old_history, round_config
+from companion.app.start_errors import bind_error, drone_key, path_error
 from companion.app.vehicle import telemetry_requests
 from companion.config import SwarmConfig
 from companion.fl.replay import begin_boot
@@ -107,9 +108,14 @@ class Companion:
         """Open the history, the vehicle link, the peer socket and the GCS socket."""
         cfg, core = self.cfg, self.core
         torch.set_num_threads(1)
-        self.history = FlightHistory.open(
-            cfg.history_dir / f"drone{self.drone_id}.sqlite", self.drone_id, swarm_id=cfg.swarm_id
-        )
+        try:
+            self.history = FlightHistory.open(
+                cfg.history_dir / f"drone{self.drone_id}.sqlite",
+                self.drone_id,
+                swarm_id=cfg.swarm_id,
+            )
+        except OSError as exc:
+            raise path_error("swarm.history_dir", exc) from None
         resumed = not self.history.begin_flight(core.flight_id, time.time())
         core.history = self.history
         core.old = old_history(self.history, core.profile, core.me.payload_kg)
@@ -123,7 +129,11 @@ class Companion:
             telemetry=telemetry_requests(cfg.telemetry_hz),
         )
         self.link = MavlinkLink(ecfg, self.vehicle_override or core.me.vehicle, self._on_link)
-        await self.link.start()
+        try:
+            await self.link.start()
+        except OSError as exc:
+            key = "--vehicle" if self.vehicle_override else drone_key(cfg, self.drone_id, "vehicle")
+            raise bind_error(key, str(self.vehicle_override or core.me.vehicle), exc) from None
         core.link = self.link
         rcfg = round_config(cfg, self.drone_id, time.time_ns() // 1000)
         replay_store = HistoryReplayStore(self.history)
@@ -138,7 +148,11 @@ class Companion:
         peers = {d.drone_id: d.peer for d in cfg.drones if d.drone_id != self.drone_id}
         bind = self.peer_bind_override or core.me.peer
         self.peer = PeerLink(node, bind, peers, self._on_round)
-        await self.peer.start()
+        try:
+            await self.peer.start()
+        except OSError as exc:
+            key = drone_key(cfg, self.drone_id, "peer")
+            raise bind_error(key, f"{bind[0]}:{bind[1]}", exc) from None
         core.peer = self.peer
         loop = asyncio.get_running_loop()
         await loop.run_in_executor(None, core.warm_up)

@@ -36,6 +36,8 @@ from __future__ import annotations
 import json
 import math
 import time
+import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -426,10 +428,18 @@ class Predictor:
     def load(cls, path: str | Path) -> Predictor:
         """Read a file written by :meth:`save`; ``PredictorError`` names the file and problem."""
         try:
+            with open(path, "rb") as fh:
+                magic = fh.read(4)
+            if magic != b"PK\x03\x04":  # every .npz is a zip archive
+                raise PredictorError(f"{path}: not a predictor file (not an .npz archive)")
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError) as exc:
-            raise PredictorError(f"{path}: not a predictor file ({exc})") from exc
+        except PredictorError:
+            raise
+        except OSError as exc:
+            raise PredictorError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except (ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise PredictorError(f"{path}: not a predictor file ({exc})") from None
         try:
             header = json.loads(bytes(arrays["header"].astype(np.uint8)).decode())
             if header.get("format") != FORMAT_VERSION:
@@ -446,10 +456,10 @@ class Predictor:
             n_w = len([k for k in arrays if k.startswith("w") and k[1:].isdigit()])
             pred.set_weights([arrays[f"w{i}"] for i in range(n_w)])
             pred.epochs_trained = int(header.get("epochs_trained", 0))
-        except (KeyError, ValueError, json.JSONDecodeError) as exc:
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError, RuntimeError) as exc:
             if isinstance(exc, PredictorError):
                 raise
-            raise PredictorError(f"{path}: corrupt predictor file ({exc})") from exc
+            raise PredictorError(f"{path}: corrupt predictor file ({exc})") from None
         return pred
 
 
