@@ -10,9 +10,31 @@ Examples
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Callable
+from pathlib import Path
 
 from companion.cli_common import after_broken_pipe, error_line
+
+BIND_PROBLEMS = {
+    errno.EADDRINUSE: "is already in use (another program has it; pick a free port)",
+    errno.EADDRNOTAVAIL: "is not an address of this machine",
+    errno.EACCES: "needs privileges to bind (a port below 1024?)",
+}
+"""What a failed bind means, by ``errno``, in words that follow ``KEY HOST:PORT``."""
+
+
+def bind_problem(exc: OSError) -> str | None:
+    """The words for a failed bind (``is already in use ...``), ``None`` if not a bind error."""
+    return BIND_PROBLEMS.get(exc.errno or 0)
+
+
+def dir_problem(flag: str, path: Path) -> str | None:
+    """``FLAG: PATH exists and is not a directory`` if ``path`` (or a parent) is a file."""
+    for p in (path, *path.parents):
+        if p.exists():
+            return None if p.is_dir() else f"{flag}: {p} exists and is not a directory"
+    return None
 
 
 def os_error_text(exc: OSError) -> str:

@@ -9,7 +9,7 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from companion.cli_common import (
@@ -18,6 +18,7 @@ from companion.cli_common import (
     error_line,
     setup_logging,
 )
+from companion.cli_errors import bind_problem, dir_problem
 from groundlink.fleet import FleetReducer, FleetState
 from groundlink.link import EndpointError, parse_endpoint
 
@@ -216,8 +217,22 @@ def _monitor_replay(args: argparse.Namespace) -> int:
     app.title = f"groundlink monitor: replay {path.name}"
     app.run()
     if app.source_error is not None:
-        raise CliError(str(app.source_error))
+        err = app.source_error
+        problem = bind_problem(err) if isinstance(err, OSError) else None
+        raise CliError(f"--listen {args.listen} {problem}" if problem else str(err))
     return 0
+
+
+@contextlib.contextmanager
+def _naming_listen(listen: str) -> Iterator[None]:
+    """Turn a failed bind into ``--listen udpin:H:P is already in use`` (one line)."""
+    try:
+        yield
+    except OSError as exc:
+        problem = bind_problem(exc)
+        if problem is None:
+            raise
+        raise CliError(f"--listen {listen} {problem}") from None
 
 
 def _run_monitor(args: argparse.Namespace) -> int:
@@ -227,7 +242,8 @@ def _run_monitor(args: argparse.Namespace) -> int:
     if endpoint.scheme == "udpout":
         raise CliError("--listen needs udpin:, tcp: or tcpin: (udpout only sends)")
     if not _use_tui(args.plain):
-        return asyncio.run(_monitor_plain(args.listen, args.duration))
+        with _naming_listen(args.listen):
+            return asyncio.run(_monitor_plain(args.listen, args.duration))
     from groundlink.link import open_link
     from groundlink.monitor.app import MonitorApp
     from groundlink.monitor.live import LiveCommander, pump
@@ -249,7 +265,9 @@ def _run_monitor(args: argparse.Namespace) -> int:
     )
     app.run()
     if app.source_error is not None:
-        raise CliError(str(app.source_error))
+        err = app.source_error
+        problem = bind_problem(err) if isinstance(err, OSError) else None
+        raise CliError(f"--listen {args.listen} {problem}" if problem else str(err))
     return 0
 
 
@@ -261,16 +279,20 @@ def _run_record(args: argparse.Namespace) -> int:
 
     log = logging.getLogger("groundlink.record")
     endpoint = parse_endpoint(args.listen)
+    problem = dir_problem("--out", args.out.parent)
+    if problem is not None:
+        raise CliError(problem)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    result = asyncio.run(
-        record(
-            endpoint,
-            args.out,
-            duration_s=args.duration,
-            on_ready=log_ready("listening"),
-            progress=log.info if progress_enabled() else None,
+    with _naming_listen(args.listen):
+        result = asyncio.run(
+            record(
+                endpoint,
+                args.out,
+                duration_s=args.duration,
+                on_ready=log_ready("listening"),
+                progress=log.info if progress_enabled() else None,
+            )
         )
-    )
     log.info(
         "%d frames (%d bytes, %d bad bytes dropped) in %.1f s -> %s",
         result.frames, result.bytes_written, result.bad_bytes, result.duration_s, result.path,

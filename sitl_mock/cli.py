@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from companion.cli_common import add_common_options, setup_logging
-from companion.cli_errors import run_reporting_errors
+from companion.cli_errors import bind_problem, dir_problem, run_reporting_errors
 from companion.core.skyway import SkywayError, network_or_default
 from companion.mavlink.connection import EndpointError, parse_endpoint
 from sitl_mock.modes import Autopilot
@@ -139,6 +139,13 @@ def make_config(args: argparse.Namespace) -> SwarmConfig:
     truth = args.truth
     if truth is None and args.record is not None:
         truth = args.record / "ground_truth.json"
+    for flag, path in (
+        ("--record", args.record),
+        ("--truth", None if truth is None else truth.parent),
+    ):
+        problem = None if path is None else dir_problem(flag, path)
+        if problem is not None:
+            raise CliError(problem)
     return SwarmConfig(
         count=args.swarm,
         network=network,
@@ -178,7 +185,13 @@ async def _run(
     serial: Sequence[SerialSpec] = (),
 ) -> int:
     swarm = Swarm(config)
-    await swarm.start()
+    try:
+        await swarm.start()
+    except OSError as exc:
+        problem = bind_problem(exc)
+        if problem is None:
+            raise
+        raise CliError(f"--bind {config.bind_host} {problem}") from None
     links = await _open_serial(swarm, serial)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):

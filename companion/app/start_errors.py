@@ -8,18 +8,10 @@ line prints as one line with exit code 2.
 
 from __future__ import annotations
 
-import errno
-
-from companion.cli_errors import os_error_text
+from companion.cli_errors import bind_problem, os_error_text
 from companion.config import ConfigError, SwarmConfig
 
 __all__ = ["bind_error", "drone_key", "path_error"]
-
-_BIND_PROBLEMS = {
-    errno.EADDRINUSE: "is already in use (another companion or program has it; pick a free port)",
-    errno.EADDRNOTAVAIL: "is not an address of this machine",
-    errno.EACCES: "needs privileges to bind (a port below 1024?)",
-}
 
 
 def drone_key(cfg: SwarmConfig, drone_id: int, key: str) -> str:
@@ -33,7 +25,7 @@ def drone_key(cfg: SwarmConfig, drone_id: int, key: str) -> str:
 
 def bind_error(key: str, where: str, exc: OSError) -> ConfigError:
     """``KEY WHERE is already in use`` (or the OS's words for another failure)."""
-    problem = _BIND_PROBLEMS.get(exc.errno or 0)
+    problem = bind_problem(exc)
     if problem is None:
         problem = f"cannot be opened: {os_error_text(exc)}"
     return ConfigError(f"{key} {where} {problem}")

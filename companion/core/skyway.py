@@ -618,8 +618,13 @@ def load_network(path: str | Path) -> SkywayNetwork:
         raise NetworkFileError(f"network file not found: {p}")
     try:
         text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise NetworkFileError(f"{p}: cannot read network file: {exc}") from None
+    except OSError as exc:
+        raise NetworkFileError(f"{p}: cannot read network file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise NetworkFileError(
+            f"{p}: not a network JSON file (byte 0x{exc.object[exc.start]:02x} at offset "
+            f"{exc.start} is not UTF-8)"
+        ) from None
     return loads_network(text, str(p))
 
 
