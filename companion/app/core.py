@@ -883,7 +883,14 @@ class CompanionCore(VehicleWatchMixin):
         wire: dict[str, Any] = {}
         if node is not None:
             ws = node.wire.stats
-            wire = {"datagrams_in": ws.datagrams_in, "rejected": ws.rejected, "forged": ws.forged}
+            wire = {
+                "datagrams_in": ws.datagrams_in,
+                "rejected": ws.rejected,
+                "forged": ws.forged,
+                "replayed": ws.replayed,
+                "stale_epoch": ws.stale_epoch,
+                "epoch_bumps": ws.epoch_bumps,
+            }
         return {
             "drone_id": self.drone_id,
             "composer": self.composer_name,
