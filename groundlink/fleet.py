@@ -490,6 +490,8 @@ _EVENT_SEVERITY: Final = {
     gn.Event.VEHICLE_REBOOTED: 4,
     gn.Event.VEHICLE_REPLACED: 3,
     gn.Event.MISSION_ABORTED: 3,
+    gn.Event.VEHICLE_SPOOFED: 4,
+    gn.Event.SIGNING_MISMATCH: 3,
 }
 """MAV_SEVERITY of each companion event in the log (others: 6, info)."""
 

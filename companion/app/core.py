@@ -91,6 +91,7 @@ from companion.fl.round import (
 from companion.link.codec import LinkEvent, MessageReceived
 from companion.link.commands import CommandFailed, CommandSpec
 from companion.link.health import LinkEstablished, LinkLost, LinkRecovered
+from companion.link.notices import SigningProblem, VehicleSpoofed
 from companion.link.setpoints import PositionTarget
 from companion.mavlink import names as gcs_names
 from companion.mavlink.dialect import mavlink2
@@ -272,6 +273,8 @@ class CompanionCore(VehicleWatchMixin):
             self.say(f"drone {self.drone_id}: vehicle link up")
             self.autopilot.link_up()
             self._telemetry_requested(ev.at_s)
+        elif isinstance(ev, VehicleSpoofed | SigningProblem):
+            self._link_notice(ev)
         elif isinstance(ev, CommandFailed):
             self.counters.commands_failed += 1
             log.info("drone %d: %s", self.drone_id, ev.message)
@@ -871,6 +874,8 @@ class CompanionCore(VehicleWatchMixin):
             link_stats = {
                 "frames_in": self.link.endpoint.stats.frames_in,
                 "bad_frames": self.link.endpoint.stats.bad_frames,
+                "spoofed": self.link.endpoint.stats.spoofed,
+                "bad_signature": self.link.endpoint.stats.bad_signature,
             }
         wire: dict[str, Any] = {}
         if node is not None:

@@ -29,6 +29,7 @@ from companion.core.skyway import SkywayNetwork, haversine_m
 from companion.link import commands as cmds
 from companion.link.codec import MessageReceived
 from companion.link.commands import CommandFailed
+from companion.link.notices import LinkNotice, VehicleSpoofed
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.names import Event
 
@@ -126,6 +127,19 @@ class VehicleWatchMixin:
             for mid, hz in due:
                 self.link.send_command(cmds.set_message_interval(mid, hz))
         self.vwatch.readiness.not_sent = set(self.telemetry.given_up)
+
+    def _link_notice(self, ev: LinkNotice) -> None:
+        """A spoofed-vehicle or signing notice of the endpoint: logged; the first of each
+        (a new spoofing source, a signing mistake) also as STATUSTEXT and ground event (the
+        periodic spoof summaries are only logged)."""
+        self.say(f"drone {self.drone_id}: {ev.line}")
+        if isinstance(ev, VehicleSpoofed):
+            if ev.first:
+                self._statustext(f"D{self.drone_id} spoofed vehicle from {ev.source}"[:50], 4)
+                self._gcs_event(Event.VEHICLE_SPOOFED)
+            return
+        self._statustext(f"D{self.drone_id} signing: {ev.issue.value}"[:50], 3)
+        self._gcs_event(Event.SIGNING_MISMATCH)
 
     def _tell(self, notices: list[Notice]) -> None:
         for n in notices:

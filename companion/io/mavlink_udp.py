@@ -16,7 +16,10 @@ API
   ``link.send_statustext(text)``.
 * ``link.local_address`` (after ``start``), ``link.endpoint`` (the core, for stats/health).
 
-Transports: ``udpin`` binds and answers whoever spoke last (like ``mavutil``); ``udpout``
+Transports: ``udpin`` binds and sends only to the vehicle the endpoint is locked to
+(:mod:`companion.link.lock`: the address of the first autopilot HEARTBEAT, kept until the link
+is lost; nothing is sent before the first lock), not to "whoever spoke last" as ``mavutil``
+does, so a second sender of the vehicle's system id cannot take the commands; ``udpout``
 sends to the given address (the companion speaks first: its 1 Hz HEARTBEAT starts at ``start``,
 before anything is heard, which is what a router's UDP server endpoint needs to learn where we
 are); ``tcp`` connects as a client; ``serial`` (``serial:/dev/ttyAMA0:921600``, MAVProxy's
@@ -110,7 +113,8 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
         self.reconnects = 0
         self.dropped_frames_out = 0
         """Frames a serial device could not take (its bounded write buffer was full)."""
-        self._remote: Addr | None = None
+        self.unsent_frames = 0
+        """Frames a ``udpin`` link had nobody to send to (no vehicle locked yet)."""
         self._waiters: dict[int, asyncio.Future[CommandAccepted]] = {}
         self.local_address: Addr | None = None
 
@@ -169,7 +173,6 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             transport, _ = await loop.create_datagram_endpoint(
                 self._udp_protocol, remote_addr=(w.host, w.port)
             )
-            self._remote = (w.host, w.port)
         else:
             transport, _ = await loop.create_connection(lambda: _Tcp(self), w.host, w.port)
             self.endpoint.reset_stream()
@@ -239,9 +242,13 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
             elif self.where.scheme == "udpout":
                 for d in data:
                     t.sendto(d)  # type: ignore[attr-defined]
-            elif self._remote is not None:
+            else:  # udpin: to the locked vehicle only
+                dest = self.endpoint.destination
+                if dest is None:
+                    self.unsent_frames += len(data)
+                    return
                 for d in data:
-                    t.sendto(d, self._remote)  # type: ignore[attr-defined]
+                    t.sendto(d, dest)  # type: ignore[attr-defined]
         except OSError:
             self.socket_errors += 1
 
@@ -260,11 +267,7 @@ class MavlinkLink(LoopEdge[asyncio.BaseTransport]):
     def _on_bytes(self, data: bytes, addr: Addr | None, *, datagram: bool) -> None:
         if self._closing:
             return
-        before = self.endpoint.stats.frames_in
-        events = self.endpoint.feed(data, self._now(), datagram=datagram)
-        listening = self.where.scheme == "udpin"
-        if addr is not None and listening and self.endpoint.stats.frames_in > before:
-            self._remote = addr  # answer whoever sent valid MAVLink last
+        events = self.endpoint.feed(data, self._now(), datagram=datagram, source=addr)
         self._dispatch(events)
         self._pump()
 

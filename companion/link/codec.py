@@ -4,7 +4,8 @@ API
 ---
 ``ep = MavlinkEndpoint(EndpointConfig(vehicle_sysid=1, sign_key_hex=None))``
 
-* ``ep.feed(data, now_s, datagram=True) -> list[LinkEvent]``: decode bytes from the vehicle.
+* ``ep.feed(data, now_s, datagram=True, source=None) -> list[LinkEvent]``: decode bytes from
+  the vehicle; ``source`` is the UDP sender's address (``None`` for a byte stream's one peer).
   Frames are cut by the project's one framer (:class:`companion.mavlink.framing.Framer`, with
   pymavlink's recovery after bad bytes). Garbage, bad CRC, bad signatures, unknown ids, our own
   echoes and frames from other systems are dropped and counted in ``ep.stats`` (never raised).
@@ -19,11 +20,20 @@ API
   ``ep.send_message(msg)``, ``ep.send_position_target(target, now_s)``
   (SET_POSITION_TARGET_GLOBAL_INT), ``ep.send_named_value_float(name, value, now_s)``,
   ``ep.send_statustext(text, severity)``, ``ep.request_telemetry(now_s)``.
+* ``ep.destination``: the source everything we send is for (the locked vehicle; ``None``
+  before the first lock); ``ep.lock`` (:class:`~companion.link.lock.VehicleLock`).
+
+Vehicle lock (:mod:`companion.link.lock`): the endpoint locks to the first (source, sysid,
+component) sending an autopilot HEARTBEAT; frames claiming that system id from elsewhere are
+dropped, counted in ``stats.spoofed`` and reported as
+:class:`~companion.link.notices.VehicleSpoofed` (rate-limited); the lock is released when the
+link is lost. Signing mistakes are reported as :class:`~companion.link.notices.SigningProblem`
+(:mod:`companion.link.signing_watch`).
 
 Events: :class:`MessageReceived` (every accepted frame, with the pymavlink message), the link
 health events of :mod:`companion.link.health` (``LinkEstablished``, ``LinkLost``,
-``LinkRecovered`` with the :class:`~companion.link.health.LinkGap`) and the command events of
-:mod:`companion.link.commands`.
+``LinkRecovered`` with the :class:`~companion.link.health.LinkGap`), the command events of
+:mod:`companion.link.commands` and the notices of :mod:`companion.link.notices`.
 
 Identity: MAV_TYPE_ONBOARD_CONTROLLER, component 191 (MAV_COMP_ID_ONBOARD_COMPUTER), with the
 vehicle's system id (``vehicle_sysid=0`` adopts the first autopilot heard; until then we use
@@ -43,6 +53,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import struct
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,9 +63,13 @@ from companion.link.health import (
     HealthSnapshot,
     LinkEstablished,
     LinkHealth,
+    LinkLost,
     LinkRecovered,
 )
+from companion.link.lock import VehicleLock
+from companion.link.notices import LinkNotice
 from companion.link.setpoints import PositionTarget, position_target_message
+from companion.link.signing_watch import SigningWatch
 from companion.mavlink.dialect import mavlink2
 from companion.mavlink.framing import Framer
 
@@ -166,6 +181,8 @@ class EndpointStats:
     replayed_signature: int = 0
     unknown_msgid: int = 0
     other_system: int = 0
+    spoofed: int = 0
+    """Frames claiming the locked vehicle's system id from another source (dropped)."""
     echoes: int = 0
     frames_out: int = 0
     bytes_out: int = 0
@@ -186,7 +203,7 @@ class MessageReceived:
         return str(self.message.get_type())
 
 
-LinkEvent = MessageReceived | HealthEvent | cmds.CommandEvent
+LinkEvent = MessageReceived | HealthEvent | cmds.CommandEvent | LinkNotice
 
 
 class MavlinkEndpoint:
@@ -226,12 +243,21 @@ class MavlinkEndpoint:
         self._t0_s: float | None = None
         self._sig_streams: dict[tuple[int, int, int], int] = {}
         self._now_s = float("-inf")
+        self.lock = VehicleLock()
+        self.signing_watch = SigningWatch(self._key is not None)
+        self._source: Hashable | None = None
 
     # ------------------------------------------------------------------ identity
     @property
     def sysid(self) -> int:
         """Our system id (the vehicle's once known)."""
         return int(self._tx.srcSystem)
+
+    @property
+    def destination(self) -> Hashable | None:
+        """The source our frames are for: the locked vehicle (after a loss, the last locked
+        one until another locks); ``None`` before the first lock."""
+        return self.lock.destination
 
     @property
     def mav(self) -> Any:
@@ -257,7 +283,14 @@ class MavlinkEndpoint:
         return max(0, int((now_s - self._t0_s) * 1000)) & 0xFFFFFFFF
 
     # ------------------------------------------------------------------ receive
-    def feed(self, data: bytes, now_s: float, *, datagram: bool = True) -> list[LinkEvent]:
+    def feed(
+        self,
+        data: bytes,
+        now_s: float,
+        *,
+        datagram: bool = True,
+        source: Hashable | None = None,
+    ) -> list[LinkEvent]:
         """Decode bytes from the link.
 
         Parameters
@@ -269,6 +302,9 @@ class MavlinkEndpoint:
         datagram : bool
             True when ``data`` holds whole frames (UDP): an incomplete frame at the end is
             discarded instead of waiting for more bytes.
+        source : hashable, optional
+            Where ``data`` came from (the UDP sender's address); ``None`` for the one peer of a
+            byte stream. The vehicle lock compares it (:mod:`companion.link.lock`).
 
         Returns
         -------
@@ -278,6 +314,7 @@ class MavlinkEndpoint:
         """
         self._clock(now_s)
         self._advance(now_s)
+        self._source = source
         self.stats.bytes_in += len(data)
         fr = self._framer
         skipped, bad = fr.garbage_bytes + fr.discarded_bytes, fr.bad_frames
@@ -292,7 +329,7 @@ class MavlinkEndpoint:
             if isinstance(msg, mavlink2.MAVLink_unknown):
                 self.stats.unknown_msgid += 1
                 continue
-            self._accept(frame, msg, now_s)
+            self._accept(frame, msg, now_s, source)
         return self._take_events()
 
     def reset_stream(self) -> None:
@@ -309,10 +346,22 @@ class MavlinkEndpoint:
                 # verify the CRC first so line noise is not counted as an attack
                 if self._raw_decode(frame) is not None:
                     self.stats.unsigned_rejected += 1
+                    if self._of_vehicle(frame):
+                        self._events.extend(
+                            self.signing_watch.on_unsigned_rejected(
+                                self._source, self.health.up, self._now_s
+                            )
+                        )
                 return None
             else:
                 self.stats.unsigned_accepted += 1
         return self._raw_decode(frame)
+
+    def _of_vehicle(self, frame: bytearray) -> bool:
+        """The frame claims the vehicle's system id (any, before one is known)."""
+        vehicle = self.health.vehicle_sysid
+        sysid = int(frame[5] if frame[0] == STX_V2 else frame[3])
+        return vehicle == 0 or sysid == vehicle
 
     def _raw_decode(self, frame: bytearray) -> Any:
         try:
@@ -334,6 +383,10 @@ class MavlinkEndpoint:
         digest = hashlib.sha256(self._key + bytes(frame[:-6])).digest()[:6]
         if not hmac.compare_digest(digest, bytes(frame[-6:])):
             self.stats.bad_signature += 1
+            if self._of_vehicle(frame):
+                self._events.extend(
+                    self.signing_watch.on_bad_signature(self._source, self.health.up, self._now_s)
+                )
             return None
         stream = (link_id, frame[5], frame[6])
         last = self._sig_streams.get(stream)
@@ -347,7 +400,7 @@ class MavlinkEndpoint:
         self._tx.signing.timestamp = max(int(self._tx.signing.timestamp), timestamp)
         return msg
 
-    def _accept(self, frame: bytearray, msg: Any, now_s: float) -> None:
+    def _accept(self, frame: bytearray, msg: Any, now_s: float, source: Hashable | None) -> None:
         sysid = int(frame[5] if frame[0] == STX_V2 else frame[3])
         compid = int(frame[6] if frame[0] == STX_V2 else frame[4])
         seq = int(frame[4] if frame[0] == STX_V2 else frame[2])
@@ -361,19 +414,33 @@ class MavlinkEndpoint:
         if vehicle and sysid != vehicle and not self.config.accept_other_systems:
             self.stats.other_system += 1
             return
+        lock = self.lock
+        if lock.is_spoof(source, sysid, compid, from_ap, now_s):
+            self.stats.spoofed += 1
+            self._events.extend(lock.check(now_s))
+            return
+        if from_ap and not lock.is_locked and sysid == (vehicle or sysid):
+            lock.acquire(source, sysid, compid)
         self.stats.frames_in += 1
-        for ev in self.health.on_message(sysid, compid, seq, is_hb, now_s, from_autopilot=from_ap):
+        # only the locked vehicle's own heartbeat keeps the link up
+        vehicle_hb = is_hb and from_ap and lock.holds(source, sysid, compid)
+        for ev in self.health.on_message(sysid, compid, seq, vehicle_hb, now_s):
             if isinstance(ev, LinkEstablished) and self.config.vehicle_sysid == 0:
                 self._adopt(ev.sysid)
             self._events.append(ev)
             if isinstance(ev, LinkEstablished | LinkRecovered):
+                self.signing_watch.on_link_up()
                 self.request_telemetry(now_s)
+        if sysid == self.health.vehicle_sysid:
+            signed = frame[0] == STX_V2 and bool(frame[2] & IFLAG_SIGNED)
+            self._events.extend(self.signing_watch.on_vehicle_frame(signed, now_s))
         self._events.append(MessageReceived(msg, sysid, compid, now_s))
         if mtype == "COMMAND_ACK" and sysid == self.health.vehicle_sysid:
             tgt_sys = int(getattr(msg, "target_system", 0))
             tgt_comp = int(getattr(msg, "target_component", 0))
             if tgt_sys in (0, self.sysid) and tgt_comp in (0, self.config.component_id):
                 progress = int(getattr(msg, "progress", 0))
+                self.signing_watch.on_command_answered()
                 self._events.extend(
                     self.commands.on_ack(int(msg.command), int(msg.result), progress, now_s)
                 )
@@ -383,8 +450,14 @@ class MavlinkEndpoint:
     def _advance(self, now_s: float) -> None:
         self._clock(now_s)
         for hev in self.health.check(now_s):
+            if isinstance(hev, LinkLost):
+                self.lock.release()  # the vehicle may come back from another address
             self._events.append(hev)
-        self._events.extend(self.commands.poll(now_s))
+        self._events.extend(self.lock.check(now_s))
+        for cev in self.commands.poll(now_s):
+            self._events.append(cev)
+            if isinstance(cev, cmds.CommandFailed) and cev.result is None:
+                self._events.extend(self.signing_watch.on_command_timeout(now_s))
         self._flush_commands(now_s)
         if self._next_hb_s is not None and now_s >= self._next_hb_s:
             self._send_heartbeat()
@@ -406,7 +479,12 @@ class MavlinkEndpoint:
         """Absolute time at which :meth:`handle_timer` should next run."""
         candidates = [
             t
-            for t in (self._next_hb_s, self.health.deadline_s(), self.commands.deadline_s())
+            for t in (
+                self._next_hb_s,
+                self.health.deadline_s(),
+                self.commands.deadline_s(),
+                self.lock.deadline_s(),
+            )
             if t is not None
         ]
         return min(candidates) if candidates else None

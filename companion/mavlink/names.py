@@ -108,6 +108,10 @@ class Event(IntEnum):
     """Another autopilot (type or system id) answers on the vehicle link."""
     MISSION_ABORTED = 14
     """The mission stopped with a reason (a readiness timeout, a replaced vehicle)."""
+    VEHICLE_SPOOFED = 15
+    """Frames claiming the vehicle's system id arrive from another address (dropped)."""
+    SIGNING_MISMATCH = 16
+    """A MAVLink 2 signing mistake on the vehicle link (wrong key, a key on one side only)."""
 
     @property
     def label(self) -> str:

@@ -9,7 +9,10 @@ gives the same decisions as the live demo. Training runs in line (zero simulated
 
 Faults: :meth:`InMemorySwarm.kill` (a companion goes silent), :meth:`InMemorySwarm.restart`
 (a fresh core for that drone) and a vehicle-link outage (``link_down``: no datagrams either
-way between a companion and its vehicle for an interval of simulated time).
+way between a companion and its vehicle for an interval of simulated time);
+:meth:`InMemorySwarm.inject` hands a companion datagrams from another source (a spoofer or
+another swarm's vehicle): the vehicle's own datagrams come from :func:`vehicle_source`, and the
+companion's go to the vehicle only while its endpoint is locked to that source.
 """
 
 from __future__ import annotations
@@ -37,10 +40,15 @@ from sitl_mock.server import Swarm as MockSwarm
 from sitl_mock.server import SwarmConfig as MockConfig
 from sitl_mock.vehicle import Vehicle
 
-__all__ = ["InMemorySwarm", "NetConfig", "SimPeer", "SimVehicleLink"]
+__all__ = ["InMemorySwarm", "NetConfig", "SimPeer", "SimVehicleLink", "vehicle_source"]
 
 EPOCH_UNIX_S = 1.7e9
 """The mock vehicles' Unix epoch (fixed, so runs repeat)."""
+
+
+def vehicle_source(drone_id: int) -> tuple[str, int]:
+    """The address the in-memory vehicle of ``drone_id`` speaks from (the demo's layout)."""
+    return ("127.0.0.1", 14540 + drone_id - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -251,6 +259,16 @@ class InMemorySwarm:
         self.drones[drone_id] = d
         return d.core
 
+    def inject(self, drone_id: int, data: bytes, source: tuple[str, int]) -> None:
+        """Datagram ``data`` from ``source`` (not the vehicle) reaches the companion of
+        ``drone_id`` now; what the companion sends back goes to ``source`` if it is locked to
+        it (then the vehicle does not get it)."""
+        d = self.drones[drone_id]
+        if not d.alive:
+            return
+        for ev in d.link.endpoint.feed(data, self.mono_s, source=source):
+            d.core.on_link(ev)
+
     def _down(self, drone_id: int) -> bool:
         return any(a <= self.sim_s < b for a, b in self.link_down.get(drone_id, ()))
 
@@ -270,7 +288,8 @@ class InMemorySwarm:
                 continue
             ep = d.link.endpoint
             down = self._down(did)
-            events = [] if down else [e for f in frames for e in ep.feed(f, mono)]
+            src = vehicle_source(did)
+            events = [] if down else [e for f in frames for e in ep.feed(f, mono, source=src)]
             events += ep.handle_timer(mono)
             for ev in events:
                 d.core.on_link(ev)
@@ -297,7 +316,8 @@ class InMemorySwarm:
             for dest, data in d.peer.node.datagrams_to_send(mono):
                 self.net.send(dest, data, mono)
             out = d.link.endpoint.datagrams_to_send(mono)
-            if not self._down(did):
+            to_vehicle = d.link.endpoint.destination in (None, vehicle_source(did))
+            if not self._down(did) and to_vehicle:
                 for data in out:
                     self.vehicles[did].receive(data, now)
 
