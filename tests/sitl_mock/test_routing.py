@@ -100,3 +100,21 @@ def test_udp_edge_sends_the_ack_to_the_sender_and_telemetry_to_both() -> None:
     acks_a, acks_b, hb_a, hb_b = asyncio.run(_udp_ack_routing())
     assert (acks_a, acks_b) == (1, 0)
     assert hb_a >= 2 and hb_b >= 2
+
+
+def test_two_senders_each_get_only_their_own_acks() -> None:
+    v, _ = make_vehicle()
+    v.addressed_to_send(1.0)
+    acks: dict[object, list[int]] = {"gcs-a": [], "gcs-b": []}
+    mav = M.MAVLink(None, srcSystem=254, srcComponent=1)
+    for i in range(20):  # interleaved: A asks for AUTOPILOT_VERSION, B for the home position
+        t = 1.0 + 0.05 * i
+        link, msgid = ("gcs-a", 148) if i % 2 == 0 else ("gcs-b", 242)
+        cmd = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, msgid, *[0] * 6)
+        v.receive(_frame(cmd), t, src=link)
+        for o in v.addressed_to_send(t):
+            for m in mav.parse_buffer(o.data) or []:
+                if m.get_type() == "COMMAND_ACK":
+                    assert o.to in acks, f"an ACK for {o.to!r}"
+                    acks[o.to].append(int(m.command))
+    assert len(acks["gcs-a"]) == 10 and len(acks["gcs-b"]) == 10
