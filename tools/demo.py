@@ -10,8 +10,9 @@ ground truth and every process's log under ``runs/<timestamp>/``.
 
 Every process is bounded (``--timeout``) and stopped on exit, failure or Ctrl-C. Ports: vehicle i
 sends to its companion on UDP 14540+i-1, the companions talk on 15540+i-1, the ground station
-listens on 14550; when one of them is taken another block is chosen (``--port-offset`` forces
-one), and the report says which.
+listens on 14550; when one of them is taken, or receives datagrams within 0.3 s (another
+swarm's vehicles), another block is chosen and the skip is said (:mod:`tools.demo_ports`;
+``--port-offset`` forces one), and the report says which.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -37,6 +37,7 @@ from companion.paths import runs_dir
 from sitl_mock.scenario import SCENARIOS_DIR
 from tools._cli import ToolError, run_guarded
 from tools.demo_links import describe_links, mock_link_args, pty_link, use_serial
+from tools.demo_ports import GCS_PORT, PEER_BASE, VEHICLE_BASE, choose_offset
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "companion" / "configs"
@@ -45,36 +46,8 @@ DEFAULT_SCENARIO = SCENARIOS_DIR / "demo.toml"
 """The demo's scenario: the very file ``sitl-mock --scenario demo`` loads."""
 WIDTH = 100
 """The report's line width (longer lines are wrapped)."""
-VEHICLE_BASE = 14540
-PEER_BASE = 15540
-GCS_PORT = 14550
 RELAYED = ("(leader)", "confirmed", "landed", "leader is me", "round", "complete", "error",
            "lost", "back")  # fmt: skip
-
-
-def _udp_free(port: int) -> bool:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(("127.0.0.1", port))
-    except OSError:
-        return False
-    finally:
-        s.close()
-    return True
-
-
-def choose_offset(n: int, forced: int | None) -> int:
-    """A port offset with the vehicle, peer and GCS ports all free."""
-    candidates = [forced] if forced is not None else [0, 1000, 2000, 3000, 4000, 5000]
-    for off in candidates:
-        ports = [VEHICLE_BASE + off + i for i in range(n)] + [PEER_BASE + off + i for i in range(n)]
-        ports.append(GCS_PORT + off)
-        if all(0 < p < 65536 and _udp_free(p) for p in ports):
-            return off
-    raise ToolError(
-        f"UDP ports {VEHICLE_BASE}+, {PEER_BASE}+ and {GCS_PORT} (and the alternatives tried) are"
-        " in use on 127.0.0.1; stop the other swarm or pass --port-offset"
-    )
 
 
 def write_run_config(src: Path, dst: Path, offset: int, run_dir: Path, scenario: Path) -> None:
@@ -638,7 +611,8 @@ def _run(args: argparse.Namespace) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.run_dir or (runs_dir() / stamp)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    offset = choose_offset(n, args.port_offset)
+    port_notes: list[str] = []
+    offset = choose_offset(n, args.port_offset, say=port_notes.append)
     cfg_path = run_dir / "swarm.toml"
     write_run_config(args.config, cfg_path, offset, run_dir, args.scenario.resolve())
     serial_link = None
@@ -653,6 +627,8 @@ def _run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         out(f"demo: {text}")
 
+    for note in port_notes:
+        say(note)
     say(f"run folder {run_dir}; ports: vehicles {VEHICLE_BASE + offset}+, peers "
         f"{PEER_BASE + offset}+, ground station {gcs}")  # fmt: skip
     say(f"mock autopilot {args.autopilot}; links: {describe_links(links)}")
@@ -667,6 +643,7 @@ def _run(args: argparse.Namespace) -> int:
         "run_dir": str(run_dir),
         "speedup": args.speedup,
         "port_offset": offset,
+        "ports_skipped": port_notes,
         "started_unix_s": time.time(),
         "scenario": str(args.scenario),
         "live_monitor": why_not is None,

@@ -25,13 +25,13 @@ from tools.demo import (
     DEFAULT_SCENARIO,
     build_parser,
     check_payloads,
-    choose_offset,
     label_vehicle_clock,
     last_monitor_view,
     main,
     want_tui,
     write_run_config,
 )
+from tools.demo_ports import choose_offset
 
 REPO = Path(__file__).resolve().parents[2]
 
