@@ -12,7 +12,11 @@ A link remembers the address every (system, component) was heard from (:meth:`Li
 called by whoever parses the chunks), so a ground command goes to that vehicle's autopilot only
 (:meth:`Link.send_to_system`), as QGroundControl and MAVProxy do on a shared UDP port. (A
 drone's companion, component 191, talks to the ground from its own socket: commands for the
-autopilot must not go there.)
+autopilot must not go there.) Given the time, an address is kept while its system was heard
+from it within :data:`HOLD_S`: frames of that (system, component) from another address
+meanwhile are counted in ``Link.conflicts`` and do not redirect RTL/LAND (a spoofer or another
+swarm's vehicle with the same id; the companion's vehicle link locks the same way,
+docs/link_security.md).
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ from companion.mavlink.connection import Endpoint, EndpointError, parse_endpoint
 __all__ = ["Endpoint", "EndpointError", "Link", "open_link", "parse_endpoint"]
 
 QUEUE_LIMIT: Final = 100_000
+HOLD_S: Final = 3.0
+"""A system's address is kept while it was heard from it this recently (the link-loss time)."""
 RECV_BUFFER_BYTES: Final = 4 * 1024 * 1024
 
 
@@ -48,6 +54,9 @@ class Link:
         self._queue: asyncio.Queue[tuple[bytes, tuple[str, int] | None]] = asyncio.Queue()
         self.last_source: tuple[str, int] | None = None
         self._systems: dict[tuple[int, int], tuple[str, int]] = {}
+        self._heard_s: dict[tuple[int, int], float] = {}
+        self.conflicts: dict[tuple[int, int], int] = {}
+        """Per (system, component): frames from another address while its own was fresh."""
         self._udp: asyncio.DatagramTransport | None = None
         self._peer: tuple[str, int] | None = None
         self._writers: list[asyncio.StreamWriter] = []
@@ -72,10 +81,28 @@ class Link:
             return None
         return data
 
-    def note_system(self, sysid: int, compid: int, source: tuple[str, int] | None) -> None:
-        """Remember that (``sysid``, ``compid``) was heard from ``source`` (the latest wins)."""
-        if source is not None:
-            self._systems[(sysid, compid)] = source
+    def note_system(
+        self,
+        sysid: int,
+        compid: int,
+        source: tuple[str, int] | None,
+        now_s: float | None = None,
+    ) -> None:
+        """Remember that (``sysid``, ``compid``) was heard from ``source``. Without ``now_s``
+        the latest wins; with it, the known address is kept while it was heard within
+        :data:`HOLD_S` (another address meanwhile is counted in :attr:`conflicts`)."""
+        if source is None:
+            return
+        key = (sysid, compid)
+        known = self._systems.get(key)
+        fresh = now_s is not None and now_s - self._heard_s.get(key, float("-inf")) < HOLD_S
+        if fresh and known is not None and known != source:
+            if len(self.conflicts) < 1024 or key in self.conflicts:
+                self.conflicts[key] = self.conflicts.get(key, 0) + 1
+            return
+        self._systems[key] = source
+        if now_s is not None:
+            self._heard_s[key] = now_s
 
     def address_of(self, sysid: int, compid: int = 1) -> tuple[str, int] | None:
         """Where (``sysid``, ``compid``) was last heard from; without that component, where

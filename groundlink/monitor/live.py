@@ -43,7 +43,7 @@ async def pump(
         now = clock()
         source = link.last_source
         for frame in p.feed(chunk, int(now * 1e6)):
-            link.note_system(frame.sysid, frame.compid, source)
+            link.note_system(frame.sysid, frame.compid, source, now)
             reducer.apply(frame, now)
             for watch in watchers:
                 watch(frame, now)

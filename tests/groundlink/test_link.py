@@ -86,3 +86,17 @@ async def test_serial_round_trip_over_a_pty(tmp_path: Path) -> None:
         os.close(slave)
     with pytest.raises(SerialPortError, match="not found"):
         await open_link(parse_endpoint(f"serial:{tmp_path / 'none'}:57600"))
+
+
+def test_a_second_address_for_a_fresh_system_does_not_take_its_commands() -> None:
+    from groundlink.link import HOLD_S, Link, parse_endpoint
+
+    link = Link(parse_endpoint("udpin:127.0.0.1:0"))
+    vehicle, spoofer = ("127.0.0.1", 14550), ("127.0.0.1", 40000)
+    link.note_system(3, 1, vehicle, 0.0)
+    for i in range(100):
+        link.note_system(3, 1, spoofer, 0.01 * i)
+    link.note_system(3, 1, vehicle, 1.0)
+    assert link.address_of(3) == vehicle and link.conflicts == {(3, 1): 100}
+    link.note_system(3, 1, spoofer, 1.0 + HOLD_S)  # the vehicle went silent: it moved
+    assert link.address_of(3) == spoofer
