@@ -18,7 +18,10 @@ Three signs, each a :class:`VehicleChange`:
   answers now. The endpoint (:class:`companion.link.codec.MavlinkEndpoint`) drops frames of
   other system ids, so the core sees a new system id only as frames counted in
   ``stats.other_system`` while no heartbeat of its own vehicle arrives; :meth:`IdentityWatch.
-  on_foreign_frames` turns that into the change.
+  on_foreign_frames` turns that into the change. Frames of the vehicle's *own* system id from
+  another address are spoofing (the endpoint's lock, :mod:`companion.link.lock`): dropped and
+  counted in ``stats.spoofed``, never seen here; after a link loss the lock is released, and a
+  new autopilot of that id (any address) is seen by :meth:`IdentityWatch.on_heartbeat`.
 * :func:`disarmed_in_flight` — the vehicle is disarmed on the ground while the pilot believes
   it is flying (cruise, or landing away from the pad): it rebooted, landed by a failsafe, or was
   disarmed by someone else.

@@ -46,6 +46,13 @@ EPOCH_UNIX_S = 1.7e9
 """The mock vehicles' Unix epoch (fixed, so runs repeat)."""
 
 
+class _Same:
+    """The default of ``vehicle_sign_key_hex``: the companions' own key."""
+
+
+_SAME = _Same()
+
+
 def vehicle_source(drone_id: int) -> tuple[str, int]:
     """The address the in-memory vehicle of ``drone_id`` speaks from (the demo's layout)."""
     return ("127.0.0.1", 14540 + drone_id - 1)
@@ -165,6 +172,9 @@ class InMemorySwarm:
         Open ``history_dir/drone<ID>.sqlite`` (old history in, this flight out).
     autopilot : Autopilot
         Which autopilot the mock vehicles imitate (``sitl-mock --autopilot``).
+    vehicle_sign_key_hex : str or None, optional
+        The mock vehicles' signing key when it differs from ``cfg.sign_key_hex`` (a signing
+        mistake: another key, or ``None`` for none); by default the companions' key.
     """
 
     def __init__(
@@ -178,6 +188,7 @@ class InMemorySwarm:
         use_history: bool = True,
         step_s: float = 0.05,
         autopilot: Autopilot = Autopilot.ARDUPILOT,
+        vehicle_sign_key_hex: str | _Same | None = _SAME,
     ) -> None:
         self.cfg = cfg
         self.speedup = speedup
@@ -187,7 +198,8 @@ class InMemorySwarm:
         self.lines: list[str] = []
         """Every companion's progress lines, in order."""
         self.use_history = use_history
-        sign = bytes.fromhex(cfg.sign_key_hex) if cfg.sign_key_hex else None
+        vkey = cfg.sign_key_hex if isinstance(vehicle_sign_key_hex, _Same) else vehicle_sign_key_hex
+        sign = bytes.fromhex(vkey) if vkey else None
         mcfg = MockConfig(
             count=len(cfg.drones),
             network=network_or_default(None if cfg.network == "default" else cfg.network),

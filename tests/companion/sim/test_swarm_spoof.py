@@ -46,3 +46,31 @@ def test_spoofed_vehicle_is_dropped_and_drone_3_delivers(tmp_path: Path) -> None
     assert sw.core(3).legs_done == len(plan.legs)
     firsts = [ln for ln in sw.lines if "from 127.0.0.1:40112 are dropped" in ln]
     assert len(firsts) == 1 and firsts[0].startswith("drone 3: ")
+
+
+def _key_swarm(tmp_path: Path, ours: str | None, theirs: str | None) -> InMemorySwarm:
+    cfg_text = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp_path / "h",
+                          predictor="model", sign_key=ours)  # fmt: skip
+    sc = tmp_path / "scenario.toml"
+    sc.write_text(SCENARIO_3.split("[[drone]]\nid = 3")[0])
+    return InMemorySwarm(loads_config(cfg_text, "test.toml", tmp_path), load_scenario(sc),
+                         speedup=5.0, vehicle_sign_key_hex=theirs)  # fmt: skip
+
+
+def test_wrong_signing_key_is_one_line_within_5_s(tmp_path: Path) -> None:
+    sw = _key_swarm(tmp_path, "a1" * 32, "b2" * 32)
+    sw.run(5.0 * sw.speedup)  # 5 s on the companions' monotonic clock
+    sw.close()
+    for d in (1, 2):
+        wrong = [ln for ln in sw.lines if ln.startswith(f"drone {d}: vehicle frames fail the")]
+        assert len(wrong) == 1, sw.lines[-10:]
+        assert "(wrong key? " in wrong[0] and "frames rejected from 127.0.0.1:1454" in wrong[0]
+    assert not any("vehicle link up" in ln for ln in sw.lines)
+
+
+def test_vehicle_signs_but_no_key_is_one_line(tmp_path: Path) -> None:
+    sw = _key_swarm(tmp_path, None, "b2" * 32)
+    sw.run(5.0 * sw.speedup)
+    sw.close()
+    line = "drone 1: the vehicle signs its frames but no sign key is configured (swarm.sign_key)"
+    assert sw.lines.count(line) == 1
