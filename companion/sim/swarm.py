@@ -9,7 +9,10 @@ gives the same decisions as the live demo. Training runs in line (zero simulated
 
 Faults: :meth:`InMemorySwarm.kill` (a companion goes silent), :meth:`InMemorySwarm.restart`
 (a fresh core for that drone) and a vehicle-link outage (``link_down``: no datagrams either
-way between a companion and its vehicle for an interval of simulated time).
+way between a companion and its vehicle for an interval of simulated time);
+:meth:`InMemorySwarm.inject` hands a companion datagrams from another source (a spoofer or
+another swarm's vehicle): the vehicle's own datagrams come from :func:`vehicle_source`, and the
+companion's go to the vehicle only while its endpoint is locked to that source.
 """
 
 from __future__ import annotations
@@ -39,10 +42,22 @@ from sitl_mock.server import Swarm as MockSwarm
 from sitl_mock.server import SwarmConfig as MockConfig
 from sitl_mock.vehicle import Vehicle
 
-__all__ = ["InMemorySwarm", "NetConfig", "SimPeer", "SimVehicleLink"]
+__all__ = ["InMemorySwarm", "NetConfig", "SimPeer", "SimVehicleLink", "vehicle_source"]
 
 EPOCH_UNIX_S = 1.7e9
 """The mock vehicles' Unix epoch (fixed, so runs repeat)."""
+
+
+class _Same:
+    """The default of ``vehicle_sign_key_hex``: the companions' own key."""
+
+
+_SAME = _Same()
+
+
+def vehicle_source(drone_id: int) -> tuple[str, int]:
+    """The address the in-memory vehicle of ``drone_id`` speaks from (the demo's layout)."""
+    return ("127.0.0.1", 14540 + drone_id - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,6 +174,9 @@ class InMemorySwarm:
         Open ``history_dir/drone<ID>.sqlite`` (old history in, this flight out).
     autopilot : Autopilot
         Which autopilot the mock vehicles imitate (``sitl-mock --autopilot``).
+    vehicle_sign_key_hex : str or None, optional
+        The mock vehicles' signing key when it differs from ``cfg.sign_key_hex`` (a signing
+        mistake: another key, or ``None`` for none); by default the companions' key.
     """
 
     def __init__(
@@ -172,6 +190,7 @@ class InMemorySwarm:
         use_history: bool = True,
         step_s: float = 0.05,
         autopilot: Autopilot = Autopilot.ARDUPILOT,
+        vehicle_sign_key_hex: str | _Same | None = _SAME,
     ) -> None:
         self.cfg = cfg
         self.speedup = speedup
@@ -181,7 +200,8 @@ class InMemorySwarm:
         self.lines: list[str] = []
         """Every companion's progress lines, in order."""
         self.use_history = use_history
-        sign = bytes.fromhex(cfg.sign_key_hex) if cfg.sign_key_hex else None
+        vkey = cfg.sign_key_hex if isinstance(vehicle_sign_key_hex, _Same) else vehicle_sign_key_hex
+        sign = bytes.fromhex(vkey) if vkey else None
         mcfg = MockConfig(
             count=len(cfg.drones),
             network=network_or_default(None if cfg.network == "default" else cfg.network),
@@ -269,6 +289,16 @@ class InMemorySwarm:
         self.drones[drone_id] = d
         return d.core
 
+    def inject(self, drone_id: int, data: bytes, source: tuple[str, int]) -> None:
+        """Datagram ``data`` from ``source`` (not the vehicle) reaches the companion of
+        ``drone_id`` now; what the companion sends back goes to ``source`` if it is locked to
+        it (then the vehicle does not get it)."""
+        d = self.drones[drone_id]
+        if not d.alive:
+            return
+        for ev in d.link.endpoint.feed(data, self.mono_s, source=source):
+            d.core.on_link(ev)
+
     def _down(self, drone_id: int) -> bool:
         return any(a <= self.sim_s < b for a, b in self.link_down.get(drone_id, ()))
 
@@ -288,7 +318,8 @@ class InMemorySwarm:
                 continue
             ep = d.link.endpoint
             down = self._down(did)
-            events = [] if down else [e for f in frames for e in ep.feed(f, mono)]
+            src = vehicle_source(did)
+            events = [] if down else [e for f in frames for e in ep.feed(f, mono, source=src)]
             events += ep.handle_timer(mono)
             for ev in events:
                 d.core.on_link(ev)
@@ -315,7 +346,8 @@ class InMemorySwarm:
             for dest, data in d.peer.node.datagrams_to_send(mono):
                 self.net.send(dest, data, mono)
             out = d.link.endpoint.datagrams_to_send(mono)
-            if not self._down(did):
+            to_vehicle = d.link.endpoint.destination in (None, vehicle_source(did))
+            if not self._down(did) and to_vehicle:
                 for data in out:
                     self.vehicles[did].receive(data, now)
 
