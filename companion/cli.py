@@ -150,6 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from companion.config import ConfigError, load_config
     from companion.mavlink.connection import EndpointError
+    from companion.store.state import StateFileError
 
     setup_logging(args)
 
@@ -166,7 +167,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         return asyncio.run(_run(args))
 
-    return run_reporting_errors(PROG, command, (ConfigError, EndpointError, InitConfigError))
+    return run_reporting_errors(
+        PROG, command, (ConfigError, EndpointError, InitConfigError, StateFileError)
+    )
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ Example (``companion/configs/demo_swarm.toml`` is a complete one)::
     predictor = "model"                           # "model", "mock", "oracle" or a .npz path
     gcs = "udpout:127.0.0.1:14550"
     ready_timeout_s = 120                         # longest wait for the vehicle to be ready
+    peer_lost_s = 180                             # a companion silent this long is lost
 
     [request]
     source = 0
@@ -109,6 +110,10 @@ class SwarmConfig:
     ready_timeout_s: float = 120.0
     """Longest wait for the vehicle's readiness (monotonic s from its first heartbeat, or from
     a detected reboot); on timeout the mission stops (:mod:`companion.app.departure`)."""
+    peer_lost_s: float = 180.0
+    """Silence (monotonic s without a status) after which a drone's companion is lost: the
+    others go on without it and the delivery is partial (:mod:`companion.app.completion`);
+    before that, the swarm waits for it."""
 
     def drone(self, drone_id: int) -> DroneConfig:
         """The drone with this id; :class:`ConfigError` if it is not in the file."""
@@ -131,7 +136,7 @@ class SwarmConfig:
 _SWARM_KEYS = {
     "id", "key", "network", "profile", "composer", "predictor", "predict_horizon_s", "scenario",
     "gcs", "sign_key", "cruise_alt_m", "energy_epsilon", "history_dir", "telemetry_hz",
-    "ready_timeout_s",
+    "ready_timeout_s", "peer_lost_s",
 }  # fmt: skip
 _REQUEST_KEYS = {"id", "source", "destination", "window_start_s", "window_end_s"}
 _DRONE_KEYS = {"id", "payload_kg", "vehicle", "peer"}
@@ -342,6 +347,7 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         drones=tuple(drones),
         telemetry_hz=r.num(sw, "telemetry_hz", "swarm.telemetry_hz", 2.0, 0.1, 50.0),
         ready_timeout_s=r.num(sw, "ready_timeout_s", "swarm.ready_timeout_s", 120.0, 1.0, 3600.0),
+        peer_lost_s=r.num(sw, "peer_lost_s", "swarm.peer_lost_s", 180.0, 10.0, 86400.0),
     )
 
 

@@ -490,6 +490,8 @@ _EVENT_SEVERITY: Final = {
     gn.Event.VEHICLE_REBOOTED: 4,
     gn.Event.VEHICLE_REPLACED: 3,
     gn.Event.MISSION_ABORTED: 3,
+    gn.Event.DRONE_LOST: 3,
+    gn.Event.DELIVERY_PARTIAL: 4,
 }
 """MAV_SEVERITY of each companion event in the log (others: 6, info)."""
 
@@ -693,7 +695,14 @@ class FleetReducer:
     def _named_value_int(self, s: _System, msg: Any, compid: int, now_s: float) -> None:
         if compid != self.config.companion_compid:
             return
-        if str(msg.name).rstrip("\x00").strip().upper() != gn.KEY_EVENT:
+        name = str(msg.name).rstrip("\x00").strip().upper()
+        if name in (gn.KEY_LOST, gn.KEY_REJOINED):  # the leader on another drone (issue 13)
+            what = "lost (companion silent)" if name == gn.KEY_LOST else "rejoined"
+            sysid = int(msg.get_srcSystem())
+            self.add_log(now_s, sysid, compid, 3 if name == gn.KEY_LOST else 6,
+                         f"drone {int(msg.value)} {what}", "companion")  # fmt: skip
+            return
+        if name != gn.KEY_EVENT:
             return
         comp = self._companion(s, now_s)
         sysid = int(msg.get_srcSystem())

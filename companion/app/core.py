@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from companion.app.autopilot import AutopilotIdentity
+from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
@@ -49,6 +50,7 @@ from companion.app.learning import (
 )
 from companion.app.mission import MissionLeader
 from companion.app.old_history import old_history
+from companion.app.persist import Persister, StateStore, note_leg_start
 from companion.app.pilot import Stage
 from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
@@ -226,7 +228,7 @@ class CompanionCore(VehicleWatchMixin):
         """The monotonic time of the latest :meth:`tick` (or peer event)."""
         self._round_for: int | None = None
         self._round_started_mono: float | None = None
-        self._round_done_for: int | None = None
+        self.round_done_for: int | None = None
         self._gcs_mav = _mav_gcs(drone_id)
         self._last_status = self._last_plan = self._last_gcs = -1e9
         self.flight_id = f"req{cfg.request.request_id}-d{drone_id}"
@@ -235,7 +237,22 @@ class CompanionCore(VehicleWatchMixin):
         self._gcs_predicted = False  # the ground station was told of a predicted failure
         self._gcs_hard = False  # ... of a hard failure
         self._hopped_for: int | None = None
+        self.peers = PeerWatch(
+            cfg.drone_ids, drone_id, lost_after_s=cfg.peer_lost_s, stale_after_s=PEER_STALE_S
+        )
+        """Which drones are silent and which lost (:mod:`companion.app.completion`)."""
+        self.starts = 1
+        """How many times this companion started for this flight (restored state + 1)."""
+        self.persister: Persister | None = None
         self._init_vehicle_watch()
+
+    def attach_state(self, store: StateStore) -> None:
+        """Keep the durable part of this companion in ``store`` and restore what it holds
+        (:mod:`companion.app.persist`); call once, before the first tick."""
+        self.persister = Persister(store)
+        line = self.persister.restore(self)
+        if line is not None:
+            self.say(line)
 
     # ================================================================== vehicle link
     def on_link(self, ev: LinkEvent | CommandFailed) -> None:
@@ -372,7 +389,7 @@ class CompanionCore(VehicleWatchMixin):
                     r.duration_s,
                 )
             )
-            self._round_done_for = self._round_for
+            self.round_done_for = self._round_for
             self.say(
                 f"drone {self.drone_id}: federated round {r.round_no} at node "
                 f"{self._node_now()} ({self._clock(now_v)}): {len(r.participants)} updates, "
@@ -390,7 +407,7 @@ class CompanionCore(VehicleWatchMixin):
                     ev.reason,
                 )
             )
-            self._round_done_for = self._round_for
+            self.round_done_for = self._round_for
             self.say(f"drone {self.drone_id}: federated round {ev.round_no} failed: {ev.reason}")
         elif isinstance(ev, LeaderChanged):
             self.counters.leader_changes += 1
@@ -497,8 +514,10 @@ class CompanionCore(VehicleWatchMixin):
         newer = len(p.legs) > len(mine.legs) or (
             len(p.legs) == len(mine.legs) and p.done and not mine.done
         )
-        if newer or (len(p.legs) == len(mine.legs) and p.state_node != mine.state_node):
+        same = len(p.legs) == len(mine.legs) and p.done == mine.done
+        if newer or (same and (p.state_node != mine.state_node or p.lost != mine.lost)):
             self.plan = p
+            self.peers.adopt(p.lost)
 
     # ================================================================== the tick
     def tick(self, mono_s: float) -> None:
@@ -528,7 +547,11 @@ class CompanionCore(VehicleWatchMixin):
         if (self.plan.done or stop) and self.done_mono is None and not self.pilot.busy:
             self.done_mono = wall
             what = "mission complete" if stop is None else "mission stopped"
+            if stop is None and self.plan.lost:
+                what = f"mission complete, delivery partial (lost: {list(self.plan.lost)})"
             self.say(f"drone {self.drone_id}: {what} ({self._clock(self.view.vehicle_s)})")
+        if self.persister is not None:
+            self.persister.maybe_save(self, wall)
 
     def _self_status(self) -> None:
         v = self.view
@@ -602,19 +625,23 @@ class CompanionCore(VehicleWatchMixin):
         plan = self.plan
         if plan.done:
             return
+        at_dest = plan.current is not None and (
+            plan.current.path[-1] == self.cfg.request.destination_node
+        )
         k = len(plan.legs)
-        live = self._live()
-        everyone_seen = all(d in self.statuses for d in self.cfg.drone_ids)
-        if not everyone_seen or not live:
-            return
-        landed = all(self.statuses[d].legs_done >= k for d in live)
-        if not landed:
+        self._watch_peers(at_dest)
+        plan = self.plan
+        fresh = self._live()
+        progress = leg_progress(
+            plan, self.statuses, fresh, plan.lost, self.cfg.drone_ids, at_destination=at_dest
+        )
+        if not progress.landed:  # every drone not lost must have landed: silent ones are waited for
             return
         # federated round at this node while the swarm charges (not at the destination)
         at_dest = plan.current is not None and (
             plan.current.path[-1] == self.cfg.request.destination_node
         )
-        if self._round_done_for != k and not at_dest:
+        if self.round_done_for != k and not at_dest:
             assert self.peer is not None
             if self._round_for != k:
                 try:
@@ -627,8 +654,8 @@ class CompanionCore(VehicleWatchMixin):
             started = self._round_started_mono or wall
             if wall - started < ROUND_WAIT_S:
                 return
-            self._round_done_for = k  # give up waiting; keep the last global model
-        if not all(self.statuses[d].ready for d in live):
+            self.round_done_for = k  # give up waiting; keep the last global model
+        if not progress.ready:
             return
         v_now = self.view.vehicle_s
         assert v_now is not None
@@ -662,12 +689,7 @@ class CompanionCore(VehicleWatchMixin):
                 f"T+{w.start_s:.0f}-{w.end_s:.0f} s"
             )
         if nxt.done:
-            downs = [s.landed_at_s for s in self.statuses.values() if s.landed_at_s is not None]
-            at = self._clock_short(max(downs) if downs else v_now)
-            self._statustext(f"D{self.drone_id} delivery complete at node {nxt.state_node} {at}")
-            self._gcs_event(Event.DELIVERY_COMPLETE)
-            last = f" (the last drone down at {self._clock(max(downs))})" if downs else ""
-            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination{last}")
+            self._announce_done(nxt, v_now)
             return
         leg = nxt.legs[-1]
         route = "-".join(map(str, leg.path))
@@ -678,6 +700,62 @@ class CompanionCore(VehicleWatchMixin):
         for note in leg.corrections:
             self.say(f"drone {self.drone_id} (leader): correction: {note}")
         self._statustext(short_decision(self.drone_id, leg.index + 1, leg.path, leg.reason))
+
+    def _watch_peers(self, at_dest: bool) -> None:
+        """The leader: declare silent drones lost (or found again) and keep it in the plan."""
+        k = len(self.plan.legs)
+        settled = [
+            d for d, st in self.statuses.items() if at_dest and st.legs_done >= k
+        ]  # landed at the destination: delivered, never lost
+        for ev in self.peers.update(self.status_mono, self.mono_s, settled=settled):
+            d = ev.drone_id
+            at = self._clock(self.view.vehicle_s)
+            if isinstance(ev, PeerLost):
+                self.say(
+                    f"drone {self.drone_id} (leader): drone {d} lost: its companion silent for "
+                    f"{ev.silent_s:.0f} s (swarm.peer_lost_s {self.cfg.peer_lost_s:g} s) at {at};"
+                    f" the swarm goes on without it, its packages undelivered"
+                )
+                self._statustext(f"D{self.drone_id}: drone {d} lost ({ev.silent_s:.0f}s silent)",
+                                 mavlink2.MAV_SEVERITY_WARNING)  # fmt: skip
+                self._gcs_int(gcs_names.KEY_LOST, d)
+                self._gcs_event(Event.DRONE_LOST)
+            else:
+                self.say(
+                    f"drone {self.drone_id} (leader): drone {d} rejoined after {ev.silent_s:.0f}"
+                    f" s of silence at {at}; waited for again"
+                )
+                self._statustext(f"D{self.drone_id}: drone {d} rejoined")
+                self._gcs_int(gcs_names.KEY_REJOINED, d)
+                self._gcs_event(Event.DRONE_REJOINED)
+        lost = tuple(sorted(self.peers.lost))
+        if lost != self.plan.lost:
+            self.plan = replace(self.plan, lost=lost)
+            self._last_plan = -1e9
+
+    def _announce_done(self, plan: Plan, v_now: float) -> None:
+        """The leader: the mission is over: complete, or partial with drones lost."""
+        downs = [
+            s.landed_at_s
+            for d, s in self.statuses.items()
+            if s.landed_at_s is not None and d not in plan.lost
+        ]
+        at = self._clock_short(max(downs) if downs else v_now)
+        last = f" (the last drone down at {self._clock(max(downs))})" if downs else ""
+        if not plan.lost:
+            self._statustext(f"D{self.drone_id} delivery complete at node {plan.state_node} {at}")
+            self._gcs_event(Event.DELIVERY_COMPLETE)
+            self.say(f"drone {self.drone_id} (leader): swarm landed at the destination{last}")
+            return
+        names = ", ".join(map(str, plan.lost))
+        kg = sum(self.cfg.drone(d).payload_kg for d in plan.lost)
+        self._statustext(f"D{self.drone_id} delivery partial: lost {names} {at}"[:50],
+                         mavlink2.MAV_SEVERITY_WARNING)  # fmt: skip
+        self._gcs_event(Event.DELIVERY_PARTIAL)
+        self.say(
+            f"drone {self.drone_id} (leader): delivery partial: the drones not lost landed at "
+            f"the destination{last}; lost: drone(s) {names}, {kg:g} kg undelivered"
+        )
 
     def _fly(self, wall: float) -> None:
         v = self.view
@@ -707,7 +785,7 @@ class CompanionCore(VehicleWatchMixin):
                 t0 = self.plan.t0_vehicle_s
                 self.window = FeatureWindow(origin_s=t0 if t0 is not None else v.vehicle_s)
             self.pilot.start_leg(leg, v.vehicle_s, v)
-            self.leg_times.append({"leg": leg.index, "start_vehicle_s": v.vehicle_s})
+            note_leg_start(self.leg_times, leg.index, v.vehicle_s)
             self._gcs_event(Event.LEG_STARTED)
             if self.history is not None:
                 self.history.begin_segment(
@@ -803,6 +881,11 @@ class CompanionCore(VehicleWatchMixin):
                 up = uptime_after_onset_s(self.profile, self.me.payload_kg, battery, p[0], p[1])
                 return FailureForecast(self.drone_id, p[0], p[1], start).aged(now), up
         return None
+
+    def _gcs_int(self, name: str, value: int) -> None:
+        """A NAMED_VALUE_INT for the ground station."""
+        boot = int((self.view.vehicle_s or 0.0) * 1000) & 0xFFFFFFFF
+        self._send_gcs(mavlink2.MAVLink_named_value_int_message(boot, name.encode(), value))
 
     def _gcs_event(self, event: Event) -> None:
         """Tell the ground station ``event`` (NAMED_VALUE_INT ``EVENT``; programs read this,
@@ -902,6 +985,10 @@ class CompanionCore(VehicleWatchMixin):
             "energy_ratio_last": self.watch.last_ratio,
             "readiness": self.vwatch.report(),
             "abort": self.plan.extra.get("abort"),
+            "delivery": delivery_outcome(self.plan),
+            "lost": list(self.plan.lost),
+            "peers": self.peers.log,
+            "starts": self.starts,
         }
 
     def finished(self, mono_s: float) -> bool:

@@ -118,7 +118,9 @@ class Plan:
 
     ``state_*`` is the :class:`MissionState` the next leg is composed from (mission seconds);
     ``t0_vehicle_s`` the vehicle time at which leg 0 was issued (mission time 0); ``done`` once
-    the swarm has landed at the destination.
+    every drone not lost has landed at the destination; ``lost``: the drones the leader
+    declared lost (companion silent past ``swarm.peer_lost_s``, :mod:`companion.app.completion`):
+    the others fly on without them and a done plan with lost drones is a *partial* delivery.
     """
 
     leader: int
@@ -132,6 +134,7 @@ class Plan:
     done: bool = False
     note: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    lost: tuple[int, ...] = ()
 
     def state(self, request: Request) -> MissionState:
         """The mission state the plan carries."""
@@ -252,6 +255,7 @@ def decode_plan(data: bytes) -> Plan:
             bool(d.get("done", False)),
             str(d.get("note", "")),
             dict(d.get("extra", {})),
+            tuple(sorted(int(x) for x in d.get("lost", ()))),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad plan: {exc}") from None

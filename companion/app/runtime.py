@@ -10,7 +10,8 @@ One :class:`Companion` per drone wires the edges to its sans-IO
   training request runs in a worker thread and its model goes back to the core;
 * the ground station (UDP): the frames the core leaves in ``gcs_out``;
 * the durable history (:class:`companion.store.history.FlightHistory`), opened here and
-  written by the core;
+  written by the core, and the state file beside it (:class:`companion.store.state.StateFile`,
+  :mod:`companion.app.persist`: what the report needs across a restart);
 * a 10 Hz tick with the one monotonic clock (``loop.time()``).
 
 Clocks read here, and only here: ``loop.time()`` (the core's clock), the Unix time a flight
@@ -42,6 +43,7 @@ from companion.io.peer_udp import PeerLink
 from companion.link.codec import EndpointConfig, LinkEvent
 from companion.mavlink.connection import parse_endpoint
 from companion.store.history import FlightHistory
+from companion.store.state import StateFile, state_path
 
 __all__ = ["Companion"]
 
@@ -115,6 +117,14 @@ class Companion:
             self.say(f"drone {self.drone_id}: {core.old.n} feature vectors of old history")
         if resumed:
             self.say(f"drone {self.drone_id}: resuming flight {core.flight_id} from history")
+        core.attach_state(
+            StateFile(
+                state_path(cfg.history_dir, self.drone_id),
+                drone_id=self.drone_id,
+                swarm_id=cfg.swarm_id,
+                flight_id=core.flight_id,
+            )
+        )
         ecfg = EndpointConfig(
             vehicle_sysid=self.drone_id,
             sign_key_hex=cfg.sign_key_hex,

@@ -85,6 +85,11 @@ a real out-of-domain tlog (tlog_data_0) is at 8.3. 4 keeps a margin above all in
 
 # --- NAMED_VALUE_INT event codes ---------------------------------------------------------------
 KEY_EVENT: Final = "EVENT"
+KEY_LOST: Final = "LOST"
+"""NAMED_VALUE_INT from the leader's companion: the id of the drone declared lost (sent with
+``EVENT`` = :attr:`Event.DRONE_LOST`)."""
+KEY_REJOINED: Final = "REJOINED"
+"""NAMED_VALUE_INT: the id of a lost drone heard again (with :attr:`Event.DRONE_REJOINED`)."""
 
 
 class Event(IntEnum):
@@ -108,6 +113,15 @@ class Event(IntEnum):
     """Another autopilot (type or system id) answers on the vehicle link."""
     MISSION_ABORTED = 14
     """The mission stopped with a reason (a readiness timeout, a replaced vehicle)."""
+    # 20-22: reliability under faults (issue 13, lost drones); codes 15-19 left for the others
+    DRONE_LOST = 20
+    """The leader declared a drone lost: its companion silent past ``swarm.peer_lost_s`` (the
+    drone's id goes alongside as NAMED_VALUE_INT :data:`KEY_LOST`)."""
+    DRONE_REJOINED = 21
+    """A lost drone's companion is heard again (its id as NAMED_VALUE_INT :data:`KEY_REJOINED`)."""
+    DELIVERY_PARTIAL = 22
+    """The mission ended with drones lost: the others landed at the destination, the lost
+    drones' packages are undelivered (:mod:`companion.app.completion`)."""
 
     @property
     def label(self) -> str:

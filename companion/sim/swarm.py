@@ -8,8 +8,9 @@ speedup``), as a companion beside a sped-up mock vehicle sees it, so the same co
 gives the same decisions as the live demo. Training runs in line (zero simulated time).
 
 Faults: :meth:`InMemorySwarm.kill` (a companion goes silent), :meth:`InMemorySwarm.restart`
-(a fresh core for that drone) and a vehicle-link outage (``link_down``: no datagrams either
-way between a companion and its vehicle for an interval of simulated time).
+(a fresh core for that drone, restoring its history and state file) and a vehicle-link
+outage (``link_down``: no datagrams either way between a companion and its vehicle for an
+interval of simulated time).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from companion.link.codec import EndpointConfig, MavlinkEndpoint
 from companion.link.commands import CommandSpec
 from companion.link.setpoints import PositionTarget
 from companion.store.history import FlightHistory
+from companion.store.state import StateFile, state_path
 from sitl_mock.modes import Autopilot
 from sitl_mock.scenario import Scenario
 from sitl_mock.server import Swarm as MockSwarm
@@ -216,6 +218,14 @@ class InMemorySwarm:
                 core.say(f"drone {drone_id}: resuming flight {core.flight_id} from history")
             core.history = history
             core.old = old_history(history, core.profile, core.me.payload_kg)
+            core.attach_state(
+                StateFile(
+                    state_path(cfg.history_dir, drone_id),
+                    drone_id=drone_id,
+                    swarm_id=cfg.swarm_id,
+                    flight_id=core.flight_id,
+                )
+            )
         ecfg = EndpointConfig(
             vehicle_sysid=drone_id,
             sign_key_hex=cfg.sign_key_hex,

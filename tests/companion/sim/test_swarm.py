@@ -71,20 +71,30 @@ def test_leader_killed_mid_leg_is_replaced_and_delivery_completes(tmp_path: Path
     sw.kill(1)
     sw.run(sw.sim_s + 10.0 * 25.0, stop=lambda s: s.is_leader(2))  # fmt: skip
     assert sw.is_leader(2)
+    rounds_before = len(sw.core(1).rounds)
+    assert rounds_before >= 1  # round 1 at the source, led by drone 1
+    legs_before = len(sw.core(2).plan.legs)
+    sw.run(sw.sim_s + 5.0 * 25.0)  # 5 s of silence: drone 1 (airborne) is waited for
+    assert len(sw.core(2).plan.legs) == legs_before and not sw.core(2).plan.done
     sw.restart(1)
     sw.run(3000.0)
     sw.close()
     plan = sw.core(2).plan
     assert plan.done and plan.leader == 2, sw.lines[-30:]
+    assert plan.lost == () and sw.core(2).report()["delivery"] == "complete"
     assert all(sw.core(d).legs_done == len(plan.legs) for d in (1, 2, 3))
+    rep1 = sw.core(1).report()
+    assert len(rep1["rounds"]) >= rounds_before and rep1["starts"] == 2
+    assert any("restored its state" in ln for ln in sw.lines)
     assert any("resuming" in ln for ln in sw.lines)
     c = sw.core(3).watch.confirmed
     assert c is not None and abs(c.multiplier - 1.6) < 0.05
 
 
-def test_follower_killed_the_others_deliver(tmp_path: Path) -> None:
+def test_follower_killed_is_lost_and_the_others_deliver_partially(tmp_path: Path) -> None:
     cfg = swarm_toml(3, (0.3, 0.5, 0.4), 63, (150.0, 900.0), history_dir=tmp_path / "h",
                      predictor="model")  # fmt: skip
+    cfg = cfg.replace("[request]", "peer_lost_s = 20\n[request]")
     sw = _swarm(tmp_path, cfg, SCENARIO_3, speedup=25.0)
     sw.run(2000.0, stop=lambda s: all(s.core(d).pilot.stage is Stage.CRUISE for d in (1, 2, 3)))
     sw.kill(3)
@@ -93,6 +103,11 @@ def test_follower_killed_the_others_deliver(tmp_path: Path) -> None:
     plan = sw.core(1).plan
     assert plan.done, sw.lines[-30:]
     assert all(sw.core(d).legs_done == len(plan.legs) for d in (1, 2))
+    assert plan.lost == (3,)
+    rep = sw.core(1).report()
+    assert rep["delivery"] == "partial" and rep["lost"] == [3]
+    assert any("drone 3 lost" in ln for ln in sw.lines)
+    assert not any("swarm landed at the destination" in ln for ln in sw.lines)
 
 
 def test_vehicle_link_loss_of_5_s_recovers_and_the_flight_continues(tmp_path: Path) -> None:
