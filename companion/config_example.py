@@ -67,6 +67,9 @@ telemetry_hz = 2               # telemetry rate asked of the vehicle, Hz (0.1..5
 ready_timeout_s = 120          # longest wait for the vehicle to be ready to depart (GPS, EKF,
                                # sensors), s from its first heartbeat (1..3600); then the
                                # mission stops with the drone's reason
+peer_lost_s = 180              # a drone whose companion is silent this long (s, 10..86400)
+                               # is lost: the others go on, the delivery is partial; before
+                               # that the swarm waits for it
 
 # The delivery: from node `source` to node `destination` of the network, delivered inside
 # [window_start_s, window_end_s] seconds after take-off. Each drone carries one package.

@@ -327,7 +327,10 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
     w0, w1 = req["window"]
     delivery = max(arrivals) if arrivals else None
     hard = [d["sysid"] for d in truth.get("drones", []) if d.get("hard_failure_s") is not None]
-    success = bool(plan["done"]) and delivered == n and not hard
+    lost = [int(x) for x in plan.get("lost", [])]
+    for d in per_drone:
+        d["lost"] = d["drone"] in lost
+    success = bool(plan["done"]) and delivered == n and not hard and not lost
     simultaneous = bool(arrivals) and (max(arrivals) - min(arrivals) <= 60.0)
     on_time = success and delivery is not None and w0 <= delivery <= w1 and simultaneous
     rounds = [r for c in comps.values() for r in c.get("rounds", [])]
@@ -357,6 +360,8 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
             "pre_mission_wall_s": None if t0 is None else round(t0 / float(meta["speedup"]), 2),
         },
         "hard_failures": hard,
+        "lost": lost,
+        "delivery": ("partial" if lost else "complete") if plan["done"] else "not complete",
         "abort": plan.get("extra", {}).get("abort"),
         "readiness": {
             str(i): _readiness_summary(c.get("readiness") or {}) for i, c in sorted(comps.items())
@@ -592,6 +597,9 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
     if rp is not None:
         same = "yes" if rp.get("same_legs") else "NO"
         p(f"offline simulator fed the same predictions: same route and decisions: {same}")
+    if rep.get("lost"):
+        p(f"delivery partial: drone(s) {', '.join(map(str, rep['lost']))} lost (companion silent"
+          " past swarm.peer_lost_s); their packages undelivered")  # fmt: skip
     ok = sum(1 for r in rep["rounds"] if r["ok"])
     p(f"federated rounds: {ok} completed, {len(rep['rounds']) - ok} failed")
     yes = {True: "yes", False: "no"}

@@ -989,6 +989,7 @@ class CompanionCore(VehicleWatchMixin):
             "lost": list(self.plan.lost),
             "peers": self.peers.log,
             "starts": self.starts,
+            "state_saves": None if self.persister is None else self.persister.saves,
         }
 
     def finished(self, mono_s: float) -> bool:

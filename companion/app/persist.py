@@ -19,8 +19,9 @@ it at start:
   and rejoined (:mod:`companion.app.completion`), the counters;
 * ``starts``: how many times this companion started for this flight.
 
-When: at once when anything but the counters changed (compared as JSON, every tick), and
-every :data:`PERSIST_EVERY_S` while only the counters moved. A write that fails is said once
+When: at once when anything but the counters and the latest prediction changed (compared as
+JSON, every tick), and every :data:`PERSIST_EVERY_S` while only those moved (they change with
+every second of telemetry; an fsync per change would load the loop). A write that fails is said once
 and retried at the next change; it never stops the companion.
 """
 
@@ -45,7 +46,9 @@ __all__ = ["PERSIST_EVERY_S", "Persister", "StateStore", "note_leg_start"]
 log = logging.getLogger("companion")
 
 PERSIST_EVERY_S = 5.0
-"""Longest time (monotonic s) counters stay unsaved."""
+"""Longest time (monotonic s) counters and the latest prediction stay unsaved."""
+_VOLATILE = ("counters", "last_prediction", "forecast")
+"""What changes with every telemetry second: saved at most every :data:`PERSIST_EVERY_S`."""
 
 
 class StateStore(Protocol):
@@ -92,6 +95,8 @@ class Persister:
         self._last_counters = ""
         self._last_save_s = -1e9
         self._failed = False
+        self.saves = 0
+        """States written by this process."""
 
     # ------------------------------------------------------------------ what is kept
     @staticmethod
@@ -187,14 +192,15 @@ class Persister:
     def maybe_save(self, core: CompanionCore, mono_s: float) -> bool:
         """Save if anything changed (counters: at most every ``every_s``); True if saved."""
         snap = self.snapshot(core)
-        counters = json.dumps(snap.pop("counters"), sort_keys=True)
+        volatile = {k: snap.pop(k) for k in _VOLATILE}
+        counters = json.dumps(volatile, sort_keys=True, default=str)
         key = json.dumps(snap, sort_keys=True, default=str)
         changed = key != self._last_key
         if not changed and (
             counters == self._last_counters or mono_s - self._last_save_s < self.every_s
         ):
             return False
-        snap["counters"] = json.loads(counters)
+        snap.update(volatile)
         try:
             self.store.save(snap)
         except (OSError, ValueError) as exc:
@@ -203,5 +209,6 @@ class Persister:
             self._failed = True
             return False
         self._failed = False
+        self.saves += 1
         self._last_key, self._last_counters, self._last_save_s = key, counters, mono_s
         return True
