@@ -32,8 +32,10 @@ def test_follower_silent_less_than_the_timeout_is_waited_for(tmp_path: Path) -> 
     sw.run(2000.0, stop=_cruising)
     sw.kill(3)
     legs = len(sw.core(1).plan.legs)
-    # 30 s of silence (< 120 s): drones 1 and 2 land at the leg's end and wait
-    sw.run(sw.sim_s + 30.0 * SPEEDUP)
+    # 8 s of silence (past the 4-s staleness, < 120 s): drones 1 and 2 land and wait; drone 3's
+    # vehicle flies on to the leg's end and hovers there
+    sw.run(sw.sim_s + 8.0 * SPEEDUP, stop=lambda s: s.core(1).legs_done == 1)
+    sw.run(sw.sim_s + 8.0 * SPEEDUP)
     assert len(sw.core(1).plan.legs) == legs and not sw.core(1).plan.done
     assert sw.core(1).plan.lost == ()
     sw.restart(3)

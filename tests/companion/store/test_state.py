@@ -61,3 +61,20 @@ def test_a_file_of_another_drone_or_swarm_is_refused(tmp_path: Path) -> None:
         _file(tmp_path, drone_id=3).load()
     doc = json.loads(state_path(tmp_path, 2).read_text())
     assert doc["version"] == 1 and doc["flight_id"] == "req1-d2"
+
+
+def test_companion_run_with_a_garbage_state_file_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from companion.cli import main
+    from tests.companion._app_harness import swarm_toml
+
+    cfg = tmp_path / "swarm.toml"
+    cfg.write_text(swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp_path / "h",
+                              predictor="model"))  # fmt: skip
+    bad = state_path(tmp_path / "h", 1)
+    bad.parent.mkdir(parents=True)
+    bad.write_bytes(b"\x00\x01 not json")
+    assert main(["run", "--config", str(cfg), "--drone", "1", "--timeout", "5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and "not a companion state file" in err[0]
