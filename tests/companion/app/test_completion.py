@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -14,6 +15,8 @@ from companion.app.completion import (
     leg_progress,
 )
 from companion.app.protocol import Plan, PlannedLeg, Status, decode_plan, encode_plan
+from companion.config import ConfigError, loads_config
+from tests.companion._app_harness import swarm_toml
 
 LEG = PlannedLeg(0, (0, 5), ((10.0, 20.0),), 0.0, "maintain", "r", 100.0)
 PLAN = Plan(1, (LEG,), 0, 0.0, (100.0, 100.0, 100.0), (0,), (), 0.0)
@@ -80,3 +83,16 @@ def test_plan_carries_the_lost_drones_and_the_outcome() -> None:
     assert delivery_outcome(PLAN) == ""
     old = encode_plan(PLAN).replace(b',"lost":[]', b"")  # an older companion's plan
     assert decode_plan(old).lost == ()
+
+
+@pytest.mark.parametrize(
+    ("value", "problem"),
+    [("5", "must be in [10, 86400], got 5"), ('"x"', "must be a number, got 'x'")],
+)
+def test_peer_lost_s_is_validated_with_one_line(value: str, problem: str, tmp_path: Path) -> None:
+    text = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp_path, predictor="model")
+    with pytest.raises(ConfigError) as info:
+        loads_config(text.replace("[request]", f"peer_lost_s = {value}\n[request]"), "s.toml")
+    assert str(info.value) == f"s.toml: swarm.peer_lost_s: {problem}"
+    ok = loads_config(text, "s.toml")
+    assert ok.peer_lost_s == 180.0
