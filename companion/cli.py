@@ -167,6 +167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from companion.config import ConfigError, load_config
     from companion.mavlink.connection import EndpointError
+    from companion.store.state import StateFileError
 
     setup_logging(args)
 
@@ -186,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from companion.store.history import HistoryError
 
-    user_errors = (ConfigError, EndpointError, InitConfigError, HistoryError)
+    user_errors = (ConfigError, EndpointError, InitConfigError, HistoryError, StateFileError)
     return run_reporting_errors(PROG, command, user_errors)
 
 
