@@ -32,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("tools.demo", "the live end-to-end demo (mock swarm, companions, ground monitor)"),
     "swarm-demo": ("tools.swarm_demo", "the demo's delivery in memory (companion cores, mock "
                    "vehicles, a lossy network; no sockets)"),
+    "chaos": ("tools.chaos.__main__", "the fault matrix (the demo's delivery under each fault) "
+              "and the soak"),
     "bench": ("tools.bench.__main__", "benchmarks that print figures (composer, mock, "
               "companion, replay)"),
 }  # fmt: skip
