@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import re
 import tempfile
 import time
 from dataclasses import dataclass
@@ -20,6 +21,12 @@ SPEEDUP = 15.0
 EARLIER_FLIGHTS = 4
 """Old-history flights per drone (the demo's)."""
 
+ALERT = re.compile(
+    r"lost|silent|fail|refus|reject|reboot|timeout|timed out|abort|error|warn|signature|spoof",
+    re.IGNORECASE,
+)
+"""Words of a progress line that reports a problem."""
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -28,20 +35,25 @@ class Outcome:
     fault: str
     what: str
     delivered: str
-    """``yes`` (every drone landed at the destination), ``partial k/n`` or ``no``."""
+    """``yes`` (every vehicle stood at the destination: the mock's ground truth), ``partial
+    k/n`` or ``no``."""
+    companions_done: bool
+    """Whether a companion's plan says the delivery is done (what the swarm believes)."""
     on_time: bool
     delivery_s: float | None
-    """The last landing on the mission clock (s since T0)."""
+    """The last vehicle's arrival at the destination on the mission clock (s since T0)."""
     history_rows: int
     """Feature rows written to the drones' histories in this flight."""
     feature_vectors: int
     """Feature vectors the final companion cores counted."""
     warnings: int
     """WARNING-or-worse log records of the companion, tools and mock loggers."""
+    alerts: int
+    """Progress lines after the onset that name a problem (:data:`ALERT`)."""
     lines: int
     """Progress lines the companions said after the fault's onset."""
     first_line: str
-    """The first progress line after the onset (or the first warning)."""
+    """The first alert line after the onset (else the first line, else the first warning)."""
     rejected: int
     """Datagrams and frames the companions counted and dropped (peer + vehicle link)."""
     injected: int
@@ -111,8 +123,10 @@ def run_one(fault: Fault, seed: int = 0, until_sim_s: float = UNTIL_SIM_S) -> Ou
             sw = ChaosSwarm(cfg, load_scenario(DEFAULT_SCENARIO), speedup=SPEEDUP, net=net, say=say)
             holder.append(sw)
             try:
-                _fly(sw, fault, until_sim_s)
-                return _outcome(sw, fault, cfg, said, handler.records, time.monotonic() - t_wall)
+                t0, arrived = _fly(sw, fault, until_sim_s)
+                return _outcome(
+                    sw, fault, cfg, said, handler.records, t0, arrived, time.monotonic() - t_wall
+                )
             finally:
                 sw.close()
     finally:
@@ -126,31 +140,45 @@ def _t0(sw: Any) -> float | None:
     return min(known) if known else None
 
 
-def _fly(sw: Any, fault: Fault, until_sim_s: float) -> None:
+def _fly(sw: Any, fault: Fault, until_sim_s: float) -> tuple[float | None, dict[int, float]]:
+    """Step under ``fault``; returns T0 (simulated s) and when each vehicle first stood at the
+    destination (simulated s, the mock's ground truth)."""
+    t0: float | None = None
+    dest = sw.cfg.request.destination_node
+    arrived: dict[int, float] = {}
     while sw.sim_s < until_sim_s:
         sw.step()
-        t0 = _t0(sw)
+        if t0 is None:
+            t0 = _t0(sw)  # the leader's vehicle clock, = simulated time until a reboot
+        for did in sw.drones:
+            if did not in arrived and sw.mock.world.node_of(did) == dest:
+                arrived[did] = sw.sim_s
         fault.step(sw, None if t0 is None else sw.sim_s - t0)
         live = [d for d in sw.drones.values() if d.alive]
         if not fault.pending and live and all(d.core.finished(sw.mono_s) for d in live):
-            return
+            break
+    return t0, arrived
 
 
 def _outcome(
-    sw: Any, fault: Fault, cfg: Any, said: list[tuple[float, str]], warns: list[str], wall: float
+    sw: Any,
+    fault: Fault,
+    cfg: Any,
+    said: list[tuple[float, str]],
+    warns: list[str],
+    t0: float | None,
+    arrived: dict[int, float],
+    wall: float,
 ) -> Outcome:
-    t0 = _t0(sw)
-    downs = [sw.core(d).pilot.landed_vehicle_s for d in cfg.drone_ids]
     done = any(sw.core(d).plan.done for d in cfg.drone_ids)
-    landed = [x for x in downs if x is not None]
     n = len(cfg.drone_ids)
-    if done and len(landed) == n:
+    if len(arrived) == n:
         delivered = "yes"
-    elif landed:
-        delivered = f"partial {len(landed)}/{n}"
+    elif arrived:
+        delivered = f"partial {len(arrived)}/{n}"
     else:
         delivered = "no"
-    last = max(landed) - t0 if landed and t0 is not None else None
+    last = max(arrived.values()) - t0 if arrived and t0 is not None else None
     w = cfg.request.window
     on_time = delivered == "yes" and last is not None and w.start_s <= last <= w.end_s
     rows = 0
@@ -158,18 +186,21 @@ def _outcome(
         if d.history is not None:
             rows += len(d.history.new_history())
     onset = fault.onset_sim_s if fault.onset_sim_s is not None else 0.0
-    after = [line for at, line in said if at >= onset]
-    first = after[0] if fault.onset_sim_s is not None and after else (warns[0] if warns else "")
+    after = [line for at, line in said if at >= onset] if fault.onset_sim_s is not None else []
+    alerts = [line for line in after if ALERT.search(line)]
+    first = (alerts or after or warns or [""])[0]
     return Outcome(
         fault=fault.name,
         what=fault.what,
         delivered=delivered,
+        companions_done=done,
         on_time=on_time,
         delivery_s=last,
         history_rows=rows,
         feature_vectors=sum(sw.core(d).counters.features for d in cfg.drone_ids),
         warnings=len(warns),
-        lines=len(after) if fault.onset_sim_s is not None else 0,
+        alerts=len(alerts),
+        lines=len(after),
         first_line=first,
         rejected=_rejected(sw),
         injected=sw.injected_peer + sw.injected_vehicle,

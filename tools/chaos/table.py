@@ -9,8 +9,9 @@ from typing import Any
 from tools.chaos.run import Outcome
 
 COLUMNS = (
-    "fault", "delivered", "on time", "delivery s", "vs fault-free s", "history rows lost",
-    "feature vectors lost", "warnings", "lines", "rejected", "injected", "first line",
+    "fault", "delivered", "swarm says done", "on time", "delivery s", "vs fault-free s",
+    "history rows lost", "feature vectors lost", "warnings", "alerts", "lines", "rejected",
+    "injected", "first line",
 )  # fmt: skip
 """The table's columns, in order."""
 
@@ -28,6 +29,7 @@ def rows(outcomes: Sequence[Outcome]) -> list[dict[str, Any]]:
             {
                 "fault": o.fault,
                 "delivered": o.delivered,
+                "swarm says done": o.companions_done,
                 "on time": o.on_time,
                 "delivery s": None if o.delivery_s is None else round(o.delivery_s, 1),
                 "vs fault-free s": vs,
@@ -36,6 +38,7 @@ def rows(outcomes: Sequence[Outcome]) -> list[dict[str, Any]]:
                     None if base is None else base.feature_vectors - o.feature_vectors
                 ),
                 "warnings": o.warnings,
+                "alerts": o.alerts,
                 "lines": o.lines,
                 "rejected": o.rejected,
                 "injected": o.injected,
