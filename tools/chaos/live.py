@@ -20,6 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from tools._cli import ToolError
 from tools.chaos.faults import SIGN_KEY_HEX, WRONG_KEY_HEX, _heartbeat
 from tools.chaos.run import Outcome
 from tools.demo import (
@@ -41,8 +42,20 @@ LIVE_FAULTS = ("none", "leader-kill", "mock-restart", "spoof", "flood", "wrong-k
 SPEEDUP = 15.0
 TIMEOUT_S = 170.0
 """Wall-time bound of one live run (the demo's ``--timeout``)."""
+LIVE_OFFSET_MIN = 16_000
+"""The first port offset tried (vehicles on 30540+)."""
 FAULT_AT_WALL_S = 200.0 / SPEEDUP
 """Wall seconds after the companions' T0 line at which the fault starts (T+200 s)."""
+
+
+def _offset(n: int) -> int:
+    """A free port offset putting every port at 30000+ (clear of the demo's and the tests')."""
+    for off in range(LIVE_OFFSET_MIN, LIVE_OFFSET_MIN + 10_000, 500):
+        try:
+            return choose_offset(n, off)
+        except ToolError:
+            continue
+    raise ToolError("no free UDP port offset for the live chaos runs (30000+ all in use)")
 
 
 def _companion_argv(cfg: Path, run: Path, i: int) -> list[str]:
@@ -117,7 +130,7 @@ def run_live_one(fault: str, say: Callable[[str], None] | None = None) -> Outcom
         run = Path(tmp)
         cfg = run / "swarm.toml"
         n = len(load_config(DEFAULT_CONFIG).drones)
-        offset = choose_offset(n, None)
+        offset = _offset(n)
         write_run_config(DEFAULT_CONFIG, cfg, offset, run, DEFAULT_SCENARIO.resolve())
         mock_key = None
         if fault == "wrong-key":
