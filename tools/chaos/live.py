@@ -26,16 +26,13 @@ from tools.chaos.run import Outcome
 from tools.demo import (
     DEFAULT_CONFIG,
     DEFAULT_SCENARIO,
-    GCS_PORT,
-    PEER_BASE,
-    VEHICLE_BASE,
     Proc,
     _py,
     build_report,
-    choose_offset,
     seed_history,
     write_run_config,
 )
+from tools.demo_ports import GCS_PORT, PEER_BASE, VEHICLE_BASE, choose_offset
 
 LIVE_FAULTS = ("none", "leader-kill", "mock-restart", "spoof", "flood", "wrong-key")
 """The live runs (one per fault class)."""
