@@ -41,10 +41,8 @@ Examples
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Generator
-from dataclasses import dataclass
-from typing import Final, NamedTuple
+from typing import NamedTuple
 
 from companion.mavlink.dialect import (
     HEADER_LEN_V1,
@@ -55,6 +53,7 @@ from companion.mavlink.dialect import (
     SIGNATURE_LEN,
     frame_status,
 )
+from companion.mavlink.tlog_stream import TIMESTAMP_LEN, TlogReadStats, iter_tlog_chunks
 
 __all__ = [
     "TIMESTAMP_LEN",
@@ -64,12 +63,6 @@ __all__ = [
     "frame_header",
     "iter_tlog_records",
 ]
-
-TIMESTAMP_LEN: Final = 8
-"""Bytes of a tlog record's big-endian µs UNIX timestamp."""
-
-_THREE_DAYS_S: Final = 3 * 24 * 60 * 60
-_TS: Final = struct.Struct(">Q")
 
 
 class Frame(NamedTuple):
@@ -222,168 +215,12 @@ class Framer:
         return out
 
 
-@dataclass
-class TlogReadStats:
-    """What :func:`iter_tlog_records` skipped (final once the generator is exhausted or closed).
-
-    Attributes
-    ----------
-    good_bytes : int
-        Bytes of the records of valid frames (timestamps included).
-    bad_chunks : int
-        BAD_DATA pieces pymavlink would report.
-    truncated_bytes : int
-        Bytes of an incomplete last record.
-    """
-
-    good_bytes: int = 0
-    bad_chunks: int = 0
-    truncated_bytes: int = 0
-
-
 def iter_tlog_records(
     data: bytes, stats: TlogReadStats | None = None
 ) -> Generator[tuple[int, bytes], None, None]:
-    """Yield ``(timestamp_us, frame)`` for every valid frame of a tlog, exactly as pymavlink.
+    """Yield ``(timestamp_us, frame)`` for every valid frame of a whole tlog, as pymavlink.
 
-    A tlog record is an 8-byte big-endian µs UNIX timestamp followed by one frame. The reader
-    models ``mavlogfile`` + ``MAVLink.parse_char``: after each timestamp it reads as many bytes
-    as the parser asks for; a rejected frame is dropped whole; after a bad frame a timestamp more
-    than three days from the last good one is re-scanned byte by byte (``scan_timestamp``); a
-    short final read keeps the previous timestamp. The common case (empty parser buffer, whole
-    frame present) takes a fast path with one slice per frame.
-
-    Parameters
-    ----------
-    data : bytes
-        The whole file.
-    stats : TlogReadStats, optional
-        Updated as records are read; complete when the generator ends or is closed.
-
-    Yields
-    ------
-    tuple[int, bytes]
-        The record's timestamp (µs since the UNIX epoch) and the frame.
+    :func:`companion.mavlink.tlog_stream.iter_tlog_chunks` on one chunk (see there for the
+    rules); read a big file in chunks with that function instead.
     """
-    st = stats if stats is not None else TlogReadStats()
-    n = len(data)
-    pos = 0
-    buf = b""  # pymavlink's parser buffer (MAVLink.buf[buf_index:])
-    expected = HEADER_LEN_V1 + 2  # MAVLink.expected_length
-    ts_us = 0
-    last_good_ts_s: float | None = None
-    last_was_bad = False
-    good_bytes = 0
-    unpack_ts = _TS.unpack_from
-    try:
-        while True:
-            # --- mavlogfile.pre_message: read the timestamp --------------------------------
-            ts_read = 0
-            if pos + TIMESTAMP_LEN <= n:
-                (t_us,) = unpack_ts(data, pos)
-                pos += TIMESTAMP_LEN
-                ts_read = TIMESTAMP_LEN
-                if last_was_bad and last_good_ts_s is not None:
-                    t_s = t_us * 1.0e-6
-                    if abs(t_s - last_good_ts_s) > _THREE_DAYS_S:
-                        # scan_timestamp: slide forward one byte at a time
-                        tbuf = data[pos - TIMESTAMP_LEN : pos]
-                        while True:
-                            (t_us,) = _TS.unpack(tbuf)
-                            if abs(t_us * 1.0e-6 - last_good_ts_s) <= _THREE_DAYS_S:
-                                break
-                            if pos >= n:
-                                break
-                            tbuf = tbuf[1:] + data[pos : pos + 1]
-                            pos += 1
-                ts_us = t_us
-            elif pos < n:
-                pos = n  # a short read: pymavlink drops these bytes and keeps the old timestamp
-            # --- fast path: empty parser buffer, whole frame present ----------------------
-            if not buf and pos + 3 <= n:
-                magic = data[pos]
-                if magic in (MAGIC_V2, MAGIC_V1):
-                    if magic == MAGIC_V2:
-                        length = data[pos + 1] + HEADER_LEN_V2 + 2
-                        if data[pos + 2] & IFLAG_SIGNED:
-                            length += SIGNATURE_LEN
-                        reset = HEADER_LEN_V2 + 2
-                    else:
-                        length = data[pos + 1] + HEADER_LEN_V1 + 2
-                        reset = HEADER_LEN_V1 + 2
-                    if length >= expected and pos + length <= n:
-                        frame = data[pos : pos + length]
-                        pos += length
-                        expected = reset
-                        if frame_status(frame) is None:
-                            good_bytes += ts_read + length
-                            last_good_ts_s = ts_us * 1.0e-6
-                            last_was_bad = False
-                            yield ts_us, frame
-                        else:
-                            st.bad_chunks += 1
-                            last_was_bad = True
-                        continue
-            # --- slow path: byte-exact model of mavfile.recv_msg + MAVLink.parse_char -------
-            while True:
-                need = expected - len(buf)
-                if need <= 0:
-                    need = 1
-                s = data[pos : pos + need]
-                pos += len(s)
-                if s:
-                    buf = buf + s if buf else s
-                result, buf, expected = _parse_step(buf, expected)
-                if result is None:
-                    if not s:
-                        return  # EOF: recv_match returns None
-                    continue
-                if isinstance(result, bytes):
-                    good_bytes += ts_read + len(result)
-                    last_good_ts_s = ts_us * 1.0e-6
-                    last_was_bad = False
-                    yield ts_us, result
-                else:
-                    st.bad_chunks += 1
-                    last_was_bad = True
-                break
-    finally:
-        st.truncated_bytes = len(buf) + (n - pos)
-        st.good_bytes = good_bytes
-
-
-class _Bad:
-    """Marker for a BAD_DATA result of :func:`_parse_step`."""
-
-
-_BAD: Final = _Bad()
-
-
-def _parse_step(buf: bytes, expected: int) -> tuple[bytes | _Bad | None, bytes, int]:
-    """One ``MAVLink.__parse_char_legacy`` call (robust parsing) on the parser buffer.
-
-    Returns ``(result, buf, expected)`` where result is a valid frame, ``_BAD`` or ``None``.
-    """
-    if buf:
-        first = buf[0]
-        if first != MAGIC_V1 and first != MAGIC_V2:
-            i = 1
-            while i < len(buf) and buf[i] != MAGIC_V1 and buf[i] != MAGIC_V2:
-                i += 1
-            return _BAD, buf[i:], HEADER_LEN_V1 + 2
-        header_len = HEADER_LEN_V2 if first == MAGIC_V2 else HEADER_LEN_V1
-    else:
-        header_len = HEADER_LEN_V1
-    if len(buf) >= 3:
-        magic, expected, incompat = buf[0], buf[1], buf[2]
-        if magic == MAGIC_V2 and incompat & IFLAG_SIGNED:
-            expected += SIGNATURE_LEN
-        expected += header_len + 2
-    if expected >= header_len + 2 and len(buf) >= expected:
-        frame = buf[:expected]
-        rest = buf[expected:]
-        new_expected = header_len + 2
-        if frame_status(frame) is None:
-            return frame, rest, new_expected
-        return _BAD, rest, new_expected
-    return None, buf, expected
+    return iter_tlog_chunks((data,), stats)
