@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion.cli_common import (
     add_common_options,
@@ -21,6 +22,9 @@ from companion.cli_common import (
 from companion.cli_errors import bind_problem, dir_problem
 from groundlink.fleet import FleetReducer, FleetState
 from groundlink.link import EndpointError, parse_endpoint
+
+if TYPE_CHECKING:
+    from groundlink.replay import ReplaySession
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
 
@@ -190,17 +194,19 @@ async def _monitor_plain(listen: str, duration_s: float | None) -> int:
 
 def _monitor_replay(args: argparse.Namespace) -> int:
     from groundlink.replay import ReplaySession, replay
+    from groundlink.tlog_file import TlogFile
 
     path: Path = args.replay
     if not path.is_file():
         raise CliError(f"no such tlog: {path}")
-    data = path.read_bytes()
+    data = TlogFile(path)
     rate = parse_rate(args.rate)
     session = ReplaySession()
     if not _use_tui(args.plain):
         show = _PlainPrinter()
         asyncio.run(replay(session, data, rate=rate, display=show, display_period_s=1.0))
         show(session.state())
+        _refuse_frameless(path, session)
         return 0
     from groundlink.monitor.app import MonitorApp
 
@@ -220,7 +226,15 @@ def _monitor_replay(args: argparse.Namespace) -> int:
         err = app.source_error
         problem = bind_problem(err) if isinstance(err, OSError) else None
         raise CliError(f"--listen {args.listen} {problem}" if problem else str(err))
+    _refuse_frameless(path, session)
     return 0
+
+
+def _refuse_frameless(path: Path, session: ReplaySession) -> None:
+    """Raise the one-line error for a file that held no tlog frame (after the scan)."""
+    summary = session.counts.frozen()
+    if summary.known_total == 0:
+        raise CliError(f"{path}: no tlog frames found ({summary.bytes_read} bytes scanned)")
 
 
 @contextlib.contextmanager
@@ -303,12 +317,13 @@ def _run_record(args: argparse.Namespace) -> int:
 def _run_replay(args: argparse.Namespace) -> int:
     from companion.cli_progress import progress
     from groundlink.replay import ReplaySession, replay, write_plot, write_report
+    from groundlink.tlog_file import TlogFile
 
     rate_given = parse_rate(args.rate) if args.rate is not None else None
     path: Path = args.file
     if not path.is_file():
         raise CliError(f"no such tlog: {path}")
-    data = path.read_bytes()
+    data = TlogFile(path)
     forward = parse_endpoint(args.forward) if args.forward else None
     if forward is not None and forward.scheme not in ("udpout", "tcp"):
         raise CliError("--forward needs udpout:HOST:PORT or tcp:HOST:PORT")
@@ -340,7 +355,7 @@ def _run_replay(args: argparse.Namespace) -> int:
 
         quiet = args.no_progress or not progress_enabled()
         with progress(
-            len(data), f"replay {path.name}", unit="B", enabled=not show and not quiet
+            data.size_bytes, f"replay {path.name}", unit="B", enabled=not show and not quiet
         ) as advance:
             done = [0]
 
@@ -359,6 +374,7 @@ def _run_replay(args: argparse.Namespace) -> int:
                     progress=on_progress,
                 )
             )
+    _refuse_frameless(path, session)
     report = session.report(source=str(path), wall_s=wall_s)
     if predictor is not None:
         from companion.mavlink.names import OOD_WARN_Z

@@ -16,7 +16,7 @@ import asyncio
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -25,7 +25,7 @@ from companion.mavlink.dialect import MESSAGE_IDS
 from groundlink.fleet import FleetConfig, FleetReducer, FleetState
 from groundlink.link import Endpoint, Link, open_link
 from groundlink.predict import FlightPredictor, PredictionPoint
-from groundlink.tlog import TIMESTAMP_LEN, Frame, TlogCounts, iter_tlog
+from groundlink.tlog import Frame, TlogCounts, iter_tlog_stream
 
 MAX_GAP_S: Final = 5.0
 SAMPLE_PERIOD_S: Final = 1.0
@@ -34,6 +34,9 @@ OOD_WARN_SHARE: Final = 0.1
 """A system gets the out-of-domain warning when at least this share of its predictions is
 outside the model's domain."""
 PROGRESS_EVERY_FRAMES: Final = 1024
+
+TlogSource = bytes | Iterable[bytes]
+"""A whole tlog in memory, or its bytes in chunks (:class:`groundlink.tlog_file.TlogFile`)."""
 
 
 @dataclass(frozen=True)
@@ -86,9 +89,10 @@ class ReplaySession:
         self._prev_s: float | None = None
         self._next_sample_s = 0.0
 
-    def frames(self, data: bytes) -> Any:
-        """Iterate the valid frames of ``data`` (counted in :attr:`counts`)."""
-        return iter_tlog(data, self.counts)
+    def frames(self, source: TlogSource) -> Iterator[Frame]:
+        """Iterate the valid frames of ``source`` (counted in :attr:`counts`), streaming."""
+        chunks: Iterable[bytes] = (source,) if isinstance(source, bytes) else source
+        return iter_tlog_stream(chunks, self.counts)
 
     def step(self, frame: Frame) -> float:
         """Fold one frame; return the monotonic log time (s) it should be played at."""
@@ -269,8 +273,9 @@ def _commonest_reason(points: list[PredictionPoint]) -> str:
     return max(counts, key=lambda r: counts[r]) if counts else ""
 
 
-def run_max(session: ReplaySession, data: bytes) -> int:
-    """Replay ``data`` as fast as possible (no I/O): the hot path the benchmark measures."""
+def run_max(session: ReplaySession, data: TlogSource) -> int:
+    """Replay ``data`` (bytes or chunks) as fast as possible: the hot path the benchmark
+    measures."""
     step = session.step
     n = 0
     for frame in session.frames(data):
@@ -282,7 +287,7 @@ def run_max(session: ReplaySession, data: bytes) -> int:
 
 async def replay(
     session: ReplaySession,
-    data: bytes,
+    data: TlogSource,
     *,
     rate: float | None,
     forward: Endpoint | None = None,
@@ -291,24 +296,38 @@ async def replay(
     clock: Callable[[], float] = time.monotonic,
     progress: Callable[[int], None] | None = None,
 ) -> float:
-    """Replay ``data`` at ``rate`` x real time (``None`` = max), forwarding and displaying.
+    """Replay ``data`` (bytes or chunks) at ``rate`` x real time (``None`` = max), forwarding
+    and displaying.
 
     ``progress(bytes_done)`` is called every :data:`PROGRESS_EVERY_FRAMES` frames (every frame
-    when paced) with the bytes of ``data`` read so far (bad bytes skipped by the reader are not
-    counted until the end) and once with ``len(data)`` at the end. Returns the wall-clock seconds
-    taken.
+    when paced) with the file bytes read so far (``session.counts.bytes_read``: garbage skipped
+    counts as read) and once at the end with all of them. Returns the wall-clock seconds taken.
     """
     link: Link | None = await open_link(forward) if forward is not None else None
     start = clock()
     next_display = start + display_period_s
-    done_bytes = 0
+    counts = session.counts
+    shown = [0]
+
+    def report_progress(n: int) -> None:
+        if progress is not None and n > shown[0]:
+            shown[0] = n
+            progress(n)
+
+    def reading(chunks: Iterable[bytes]) -> Iterator[bytes]:
+        """Report progress as chunks are read too (a garbage file yields no frame to report)."""
+        done = 0
+        for chunk in chunks:
+            report_progress(done)
+            done += len(chunk)
+            yield chunk
+
+    source = data if isinstance(data, bytes) or progress is None else reading(data)
     try:
-        for i, frame in enumerate(session.frames(data)):
+        for i, frame in enumerate(session.frames(source)):
             t_log = session.step(frame)
-            if progress is not None:
-                done_bytes += TIMESTAMP_LEN + len(frame.raw)
-                if rate is not None or i % PROGRESS_EVERY_FRAMES == 0:  # paced: every frame
-                    progress(done_bytes)
+            if progress is not None and (rate is not None or i % PROGRESS_EVERY_FRAMES == 0):
+                report_progress(counts.bytes_read)  # paced: every frame
             if rate is not None:
                 delay = start + t_log / rate - clock()
                 if delay > 0:
@@ -323,8 +342,7 @@ async def replay(
                 next_display += display_period_s
                 display(session.state())
         session.finish()
-        if progress is not None:
-            progress(len(data))
+        report_progress(counts.bytes_read)
         if link is not None:
             await link.drain()
             await asyncio.sleep(0)

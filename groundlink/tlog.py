@@ -14,7 +14,7 @@ Bad input never raises: it is counted in :class:`TlogCounts` (``bad_bytes``, ``b
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -24,9 +24,9 @@ from companion.mavlink.framing import (
     Frame,
     Framer,
     TlogReadStats,
-    iter_tlog_records,
 )
 from companion.mavlink.framing import frame_header as _header
+from companion.mavlink.tlog_stream import iter_tlog_chunks
 
 __all__ = [
     "TIMESTAMP_LEN",
@@ -37,6 +37,7 @@ __all__ = [
     "TlogSummary",
     "encode_record",
     "iter_tlog",
+    "iter_tlog_stream",
     "read_tlog",
 ]
 
@@ -63,6 +64,10 @@ class TlogCounts:
     last_timestamp_us: int | None = None
     min_timestamp_us: int | None = None
     max_timestamp_us: int | None = None
+    bytes_read: int = 0
+    """File bytes consumed (live while reading: the progress figure; all of them at the end)."""
+    window_bytes_max: int = 0
+    """Largest buffer the reader held (one chunk + one partial record)."""
 
     def frozen(self) -> TlogSummary:
         """An immutable copy."""
@@ -79,6 +84,7 @@ class TlogCounts:
             last_timestamp_us=self.last_timestamp_us,
             min_timestamp_us=self.min_timestamp_us,
             max_timestamp_us=self.max_timestamp_us,
+            bytes_read=self.bytes_read,
         )
 
 
@@ -115,6 +121,16 @@ class TlogSummary:
     last_timestamp_us: int | None
     min_timestamp_us: int | None
     max_timestamp_us: int | None
+    bytes_read: int = 0
+
+    @property
+    def known_total(self) -> int:
+        """Valid messages whose id the dialect knows (CRC-checked; ``UNKNOWN_<id>`` excluded).
+
+        pymavlink passes a frame of an unknown id on without a CRC check, so random bytes yield
+        a few ``UNKNOWN_`` "messages"; a file where this is 0 holds no tlog frames.
+        """
+        return sum(n for name, n in self.by_type if not name.startswith("UNKNOWN_"))
 
     @property
     def duration_s(self) -> float:
@@ -125,14 +141,23 @@ class TlogSummary:
 
 
 def iter_tlog(data: bytes, counts: TlogCounts | None = None) -> Iterator[Frame]:
-    """Yield the valid frames of a tlog, exactly as pymavlink's tlog reader would return them.
+    """Yield the valid frames of a whole tlog held in memory (see :func:`iter_tlog_stream`)."""
+    return iter_tlog_stream((data,), counts)
+
+
+def iter_tlog_stream(chunks: Iterable[bytes], counts: TlogCounts | None = None) -> Iterator[Frame]:
+    """Yield the valid frames of a tlog read in chunks, exactly as pymavlink's tlog reader would.
+
+    Memory stays at one chunk plus one partial record whatever the file's size
+    (:func:`companion.mavlink.tlog_stream.iter_tlog_chunks`).
 
     Parameters
     ----------
-    data
-        The whole file.
+    chunks
+        The file in pieces of any size (e.g. :class:`groundlink.tlog_file.TlogFile`).
     counts
-        Updated in place as frames are read (pass one in to get the bad-byte figures).
+        Updated in place as frames are read (pass one in to get the bad-byte figures);
+        ``bytes_read`` is kept current before each frame is yielded.
 
     Yields
     ------
@@ -141,19 +166,22 @@ def iter_tlog(data: bytes, counts: TlogCounts | None = None) -> Iterator[Frame]:
     """
     c = counts if counts is not None else TlogCounts()
     st = TlogReadStats()
-    records = iter_tlog_records(data, st)
+    records = iter_tlog_chunks(chunks, st)
     prev_ts: int | None = None
     try:
         for ts_us, frame in records:
             msgid, sysid, compid, seq, version = _header(frame)
             _count_frame(c, msgid, version, ts_us, prev_ts)
             prev_ts = ts_us
+            c.bytes_read = st.bytes_done
             yield Frame(ts_us, msgid, sysid, compid, seq, version, frame)
     finally:
         records.close()
         c.bad_chunks += st.bad_chunks
         c.truncated_bytes = st.truncated_bytes
-        c.bad_bytes = len(data) - st.good_bytes
+        c.bytes_read = st.bytes_read
+        c.window_bytes_max = st.window_bytes_max
+        c.bad_bytes = st.bytes_read - st.good_bytes
 
 
 def _count_frame(c: TlogCounts, msgid: int, version: int, ts_us: int, prev_ts: int | None) -> None:
