@@ -62,7 +62,9 @@ class TlogReadStats:
     truncated_bytes : int
         Bytes of an incomplete last record.
     bytes_read : int
-        Bytes taken from the chunks so far (the progress figure).
+        Bytes taken from the chunks so far.
+    bytes_done : int
+        Bytes of the file consumed, as of the last frame yielded (the progress figure).
     window_bytes_max : int
         Largest buffer held at once (one chunk + one partial record: the memory bound).
     """
@@ -71,6 +73,7 @@ class TlogReadStats:
     bad_chunks: int = 0
     truncated_bytes: int = 0
     bytes_read: int = 0
+    bytes_done: int = 0
     window_bytes_max: int = 0
 
 
@@ -248,6 +251,7 @@ def iter_tlog_chunks(
                             good_bytes += ts_read + length
                             last_good_ts_s = ts_us * 1.0e-6
                             last_was_bad = False
+                            st.bytes_done = st.bytes_read - (w.n - w.pos)
                             yield ts_us, frame
                         else:
                             st.bad_chunks += 1
@@ -272,6 +276,7 @@ def iter_tlog_chunks(
                     good_bytes += ts_read + len(result)
                     last_good_ts_s = ts_us * 1.0e-6
                     last_was_bad = False
+                    st.bytes_done = st.bytes_read - (w.n - w.pos)
                     yield ts_us, result
                 else:
                     st.bad_chunks += 1
@@ -279,6 +284,7 @@ def iter_tlog_chunks(
                 break
     finally:
         st.truncated_bytes = len(buf) + (w.n - w.pos)
+        st.bytes_done = st.bytes_read
         st.good_bytes = good_bytes
 
 
