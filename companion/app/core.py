@@ -38,6 +38,7 @@ import numpy as np
 
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
+from companion.app.core_recompose import RecomposeMixin
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
@@ -65,6 +66,7 @@ from companion.app.protocol import (
     encode_status,
     request_to_dict,
 )
+from companion.app.recompose import change_counts
 from companion.app.records import Counters, RoundRecord
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.config import ConfigError, SwarmConfig
@@ -136,7 +138,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore(VehicleWatchMixin):
+class CompanionCore(VehicleWatchMixin, RecomposeMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -254,6 +256,7 @@ class CompanionCore(VehicleWatchMixin):
         """How many times this companion started for this flight (restored state + 1)."""
         self.persister: Persister | None = None
         self._init_vehicle_watch()
+        self._init_recompose()
 
     def attach_state(self, store: StateStore) -> None:
         """Keep the durable part of this companion in ``store`` and restore what it holds
@@ -270,7 +273,7 @@ class CompanionCore(VehicleWatchMixin):
             self.counters.telemetry += 1
             if ev.compid == 1:
                 self._watch_message(ev)
-            used = self.view.on_message(ev.message, ev.compid)
+            used = self.view.on_message(ev.message, ev.compid, ev.at_s)
             self.autopilot.on_message(ev.message, ev.compid)
             self._take_view_changes(ev.at_s)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
@@ -593,6 +596,8 @@ class CompanionCore(VehicleWatchMixin):
             v.charging,
             self.vwatch.last.reason if blocked else "",
             self.vwatch.stopped or "",
+            None if self.pilot.busy else self._at_node(),
+            self._change_count(),
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -642,6 +647,10 @@ class CompanionCore(VehicleWatchMixin):
         k = len(plan.legs)
         self._watch_peers(at_dest)
         plan = self.plan
+        v_now = self.view.vehicle_s
+        if v_now is not None and self._lead_after_change(v_now):
+            return  # a vehicle change: re-composed from the drones' actual state, or waited for
+        plan = self.plan
         fresh = self._live()
         progress = leg_progress(
             plan, self.statuses, fresh, plan.lost, self.cfg.drone_ids, at_destination=at_dest
@@ -670,6 +679,10 @@ class CompanionCore(VehicleWatchMixin):
             return
         v_now = self.view.vehicle_s
         assert v_now is not None
+        return self._compose_next(plan, v_now)
+
+    def _compose_next(self, plan: Plan, v_now: float) -> None:
+        """The leader composes the next leg from the plan's state (or marks the mission done)."""
         try:
             nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:
@@ -680,6 +693,7 @@ class CompanionCore(VehicleWatchMixin):
                 self._gcs_event(Event.NO_PLAN)
             return
         self._compose_error = ""
+        nxt = replace(nxt, extra={**nxt.extra, "changes": change_counts(self.statuses)})
         if len(nxt.legs) > len(plan.legs):
             self.prediction_log.append(
                 {
@@ -774,9 +788,15 @@ class CompanionCore(VehicleWatchMixin):
             return
         leg = self.plan.current
         if leg is not None and self.legs_done < leg.index:
-            # restarted mid-mission: the earlier legs were flown before the restart
-            self.say(f"drone {self.drone_id}: resuming at leg {leg.index + 1} of the plan")
+            # restarted mid-mission: the earlier legs were flown before the restart; or the
+            # leader re-composed after a vehicle change interrupted a leg
+            why = "re-composed" if self._abandoned is not None else "resuming at"
+            self.say(f"drone {self.drone_id}: {why} leg {leg.index + 1} of the plan")
             self.legs_done = leg.index
+            if self._abandoned is not None or self._resume_wait_s is not None:
+                self._resume_wait_s = None  # the interrupted leg is superseded
+                self.vwatch.resume_needed = False
+            self._abandoned = None
         if (
             leg is not None
             and leg.index == self.legs_done
@@ -784,12 +804,14 @@ class CompanionCore(VehicleWatchMixin):
             and (self.pilot.leg is None or self.pilot.leg.index != leg.index)
             and not self.vwatch.holding
             and self.vwatch.stopped is None
+            and not self._hold_interrupted(leg)
         ):
             if self._resume_wait_s is not None:  # the leg a vehicle change interrupted
                 leg = replace(leg, wait_before_s=self._resume_wait_s)
                 self._resume_wait_s = None
                 self.vwatch.resume_needed = False
                 self.say(f"drone {self.drone_id}: resuming leg {leg.index + 1} after the change")
+            leg = self._takeoff_hold(leg, v.vehicle_s)  # to the destination: the plan's time
             if self.window is None:
                 # origin: mission time 0 (in the plan), so a restarted companion keeps the
                 # same time base in the history

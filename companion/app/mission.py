@@ -204,11 +204,58 @@ class MissionLeader:
             return plan
         t0 = plan.t0_vehicle_s if plan.t0_vehicle_s is not None else now_vehicle_s
         state = plan.state(self.request)
+        planned = self._compose(state, statuses, t0, plan)
+        return replace(plan, legs=(*plan.legs, planned), t0_vehicle_s=t0)
+
+    def _compose(
+        self, state: MissionState, statuses: Mapping[int, Status], t0: float, plan: Plan
+    ) -> PlannedLeg:
+        """The composer's next leg from ``state`` as broadcast (with the take-off time of a
+        leg to the destination)."""
         preds, notes = self.forecasts(state, statuses, t0, plan.current)
         leg = self.composer.next_leg(state, preds)
         pairs = tuple(None if p is None else (p.ttf_s, p.multiplier) for p in preds)
-        planned = PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes)
-        return replace(plan, legs=(*plan.legs, planned), t0_vehicle_s=t0)
+        takeoff = state.time_s + leg.wait_before_s if state_is_last(state, leg) else None
+        return PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes, takeoff)
+
+    def recompose(
+        self,
+        plan: Plan,
+        leader: int,
+        statuses: Mapping[int, Status],
+        node_id: int,
+        battery_pct: Sequence[float],
+        now_vehicle_s: float,
+    ) -> Plan:
+        """After a vehicle change (:mod:`companion.app.recompose`): the rest of the delivery
+        composed from the drones' actual state, ``node_id`` and ``battery_pct`` at the time
+        now, by the same composer as at every node; the plan's state becomes that state (the
+        next :meth:`advance` goes on from it). Raises ``ValueError`` as :meth:`next_plan`.
+        """
+        t0 = plan.t0_vehicle_s if plan.t0_vehicle_s is not None else now_vehicle_s
+        visited = plan.state_visited
+        if not visited or visited[-1] != node_id:
+            visited = (*visited, node_id)
+        state = MissionState(
+            self.request, node_id, max(0.0, now_vehicle_s - t0), tuple(battery_pct), visited, ()
+        )
+        base = replace(
+            plan,
+            leader=leader,
+            state_node=state.node_id,
+            state_time_s=state.time_s,
+            state_battery_pct=state.battery_pct,
+            state_visited=state.visited,
+            state_planned_route=(),
+            t0_vehicle_s=t0,
+        )
+        planned = self._compose(state, statuses, t0, base)
+        return replace(base, legs=(*plan.legs, planned))
+
+
+def state_is_last(state: MissionState, leg: Leg) -> bool:
+    """Whether ``leg`` (composed from ``state``) lands at the request's destination."""
+    return leg.to_node == state.request.destination_node
 
 
 class ReplayPredictor:

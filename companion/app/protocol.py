@@ -45,7 +45,11 @@ class Status:
     both, once, when it composes); ``not_ready``: while the vehicle is not ready to depart
     (:mod:`companion.app.readiness`), the one-line reason (``""`` otherwise); ``stopped``: the
     reason this companion stopped the mission (a readiness timeout, a replaced vehicle), for
-    the leader to abort the plan.
+    the leader to abort the plan; ``at_node``: the network node the drone stands at (within
+    30 m, on the ground, no leg being flown; ``None`` otherwise); ``changes``: how many vehicle
+    changes (reboot, other autopilot, disarmed in flight) this companion saw, for the leader
+    to re-compose the rest of the delivery from the drones' actual state
+    (:mod:`companion.app.recompose`).
     """
 
     drone_id: int
@@ -62,11 +66,19 @@ class Status:
     charging: bool = False
     not_ready: str = ""
     stopped: str = ""
+    at_node: int | None = None
+    changes: int = 0
 
 
 @dataclass(frozen=True)
 class PlannedLeg:
-    """One leg as broadcast: what every drone flies, and why."""
+    """One leg as broadcast: what every drone flies, and why.
+
+    ``takeoff_s``: for the leg to the destination, the mission time of the composer's take-off
+    (its state's time plus ``wait_before_s``); the pilots hold the take-off until then (so a
+    swarm ready earlier than the plan assumed does not arrive before the window opens);
+    ``None`` for the other legs (their wait counts from when the drone starts the leg).
+    """
 
     index: int
     path: tuple[int, ...]
@@ -78,6 +90,7 @@ class PlannedLeg:
     forecasts: tuple[tuple[float, float] | None, ...] = ()
     corrections: tuple[str, ...] = ()
     planned_route: tuple[int, ...] = ()
+    takeoff_s: float | None = None
 
     @classmethod
     def from_leg(
@@ -86,6 +99,7 @@ class PlannedLeg:
         leg: Leg,
         forecasts: tuple[tuple[float, float] | None, ...] = (),
         corrections: tuple[str, ...] = (),
+        takeoff_s: float | None = None,
     ) -> PlannedLeg:
         """From a composer's :class:`Leg` and the ``(ttf_s, multiplier)`` it was composed with."""
         return cls(
@@ -99,6 +113,7 @@ class PlannedLeg:
             forecasts,
             corrections,
             leg.planned_route,
+            takeoff_s,
         )
 
     @property
@@ -219,6 +234,8 @@ def decode_status(data: bytes) -> Status:
             bool(d.get("charging", False)),
             str(d.get("not_ready", "")),
             str(d.get("stopped", "")),
+            None if d.get("at_node") is None else int(d["at_node"]),
+            int(d.get("changes", 0)),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None
@@ -236,6 +253,7 @@ def _leg(d: dict[str, Any]) -> PlannedLeg:
         tuple(_forecast_pair(x) for x in d.get("forecasts", ())),
         tuple(str(x) for x in d.get("corrections", ())),
         tuple(int(x) for x in d.get("planned_route", ())),
+        None if d.get("takeoff_s") is None else float(d["takeoff_s"]),
     )
 
 

@@ -7,12 +7,18 @@ Three signs, each a :class:`VehicleChange`:
   a brown-out, a watchdog reset; MAVLink common.xml: ``time_boot_ms`` is the time since system
   boot). The companion's decisions are in *vehicle seconds* (the plan's ``t0_vehicle_s``, the
   leg windows, the flight history), so the clock keeps them continuous: after a reboot
-  ``vehicle_s = time_boot_ms / 1000 + offset`` with the offset chosen so that the first time
-  after the reboot equals the last one before it (the reboot's own down time is not counted:
-  the vehicle clock stands still while it is down). Nothing downstream sees time go backwards.
-  Small backward steps (telemetry of different messages sampled at slightly different times,
-  reordered datagrams) are ignored, as before. A wrap of the 32-bit millisecond counter (49.7
-  days) is not a reboot.
+  ``vehicle_s = time_boot_ms / 1000 + offset``, never going backwards. The mission clock is
+  world time (the delivery window is), so the outage is counted: its length is the companion's
+  monotonic time between the last sample of the old boot and the first of the new one, times
+  the vehicle clock's *measured rate* (vehicle seconds per monotonic second over the boot so
+  far: 1.0 for real hardware, the speed-up for ``sitl-mock --speedup``), and at least the new
+  boot's own ``time_boot_ms`` (the vehicle has been up that long since the old one stopped).
+  Without monotonic times (``mono_s=None``) or before a rate could be measured the rate is
+  taken as 1.0 (or the previous boot's). ``SYSTEM_TIME.time_unix_usec`` is not used: the mock
+  sends it only when asked, and real autopilots fill it from GPS time, which a fresh boot does
+  not have yet (0 until a fix). Small backward steps (telemetry of different messages sampled
+  at slightly different times, reordered datagrams) are ignored, as before. A wrap of the
+  32-bit millisecond counter (49.7 days) is not a reboot.
 * :class:`IdentityWatch` — the autopilot type (HEARTBEAT ``autopilot``) or the system id of the
   autopilot heartbeats on the vehicle link changes: another flight controller (or firmware)
   answers now. The endpoint (:class:`companion.link.codec.MavlinkEndpoint`) drops frames of
@@ -45,6 +51,10 @@ __all__ = [
 BACKWARDS_TOLERANCE_S: Final = 2.0
 """A ``time_boot_ms`` this much (or more) behind the latest one is a reboot."""
 _WRAP_S: Final = 2**32 / 1000.0
+RATE_SPAN_S: Final = 1.0
+"""Monotonic seconds of one boot's samples needed before its clock rate counts as measured."""
+RATE_RANGE: Final = (1e-3, 1e4)
+"""Plausible vehicle seconds per monotonic second (a rate outside is clamped)."""
 FOREIGN_FRAMES: Final = 20
 """Frames from another system id, with none from the vehicle, that mean it was replaced."""
 
@@ -83,7 +93,21 @@ class VehicleChange:
 
 
 class BootClock:
-    """Continuous vehicle seconds from ``time_boot_ms`` across reboots (see the module notes)."""
+    """Continuous vehicle seconds from ``time_boot_ms`` across reboots (see the module notes).
+
+    Examples
+    --------
+    A vehicle at speed-up 15 (15 vehicle s per monotonic s), down 5 monotonic s, back from 0:
+
+    >>> c = BootClock()
+    >>> c.on_boot_ms(100_000, mono_s=10.0) is None and c.on_boot_ms(130_000, mono_s=12.0) is None
+    True
+    >>> c.rate
+    15.0
+    >>> ch = c.on_boot_ms(100, mono_s=17.0)
+    >>> ch.kind.value, ch.vehicle_s, round(c.vehicle_s, 1), round(c.last_outage_s, 1)
+    ('rebooted', 130.0, 205.0, 75.0)
+    """
 
     def __init__(self, tolerance_s: float = BACKWARDS_TOLERANCE_S) -> None:
         self.tolerance_s = tolerance_s
@@ -92,9 +116,28 @@ class BootClock:
         """The latest (largest) raw boot time since the last reboot."""
         self.vehicle_s: float | None = None
         self.reboots = 0
+        self.rate: float | None = None
+        """Measured vehicle seconds per monotonic second (``None``: not measured yet)."""
+        self.last_outage_s = 0.0
+        """Vehicle seconds counted for the latest reboot's outage."""
+        self._mono_last: float | None = None
+        self._anchor: tuple[float, float] | None = None  # (mono s, raw s) of this boot's start
 
-    def on_boot_ms(self, time_boot_ms: int) -> VehicleChange | None:
-        """Fold one ``time_boot_ms``; returns the reboot when it is one."""
+    def _measure(self, s: float, mono_s: float | None) -> None:
+        if mono_s is None:
+            return
+        self._mono_last = mono_s
+        if self._anchor is None:
+            self._anchor = (mono_s, s)
+            return
+        span = mono_s - self._anchor[0]
+        if span >= RATE_SPAN_S:
+            lo, hi = RATE_RANGE
+            self.rate = min(hi, max(lo, (s - self._anchor[1]) / span))
+
+    def on_boot_ms(self, time_boot_ms: int, mono_s: float | None = None) -> VehicleChange | None:
+        """Fold one ``time_boot_ms`` received at monotonic ``mono_s`` (optional); returns the
+        reboot when it is one."""
         s = time_boot_ms / 1000.0
         last = self.raw_s
         if last is not None and s < last:
@@ -103,18 +146,28 @@ class BootClock:
             elif last - s >= self.tolerance_s:
                 assert self.vehicle_s is not None
                 before = self.vehicle_s
-                self.offset_s = before - s
+                gap_mono = 0.0
+                if mono_s is not None and self._mono_last is not None:
+                    gap_mono = max(0.0, mono_s - self._mono_last)
+                rate = self.rate if self.rate is not None else 1.0
+                self.last_outage_s = max(gap_mono * rate, s)
+                self.offset_s = before + self.last_outage_s - s
                 self.raw_s = s
+                self.vehicle_s = s + self.offset_s
                 self.reboots += 1
+                self._anchor = None
+                self._measure(s, mono_s)
                 return VehicleChange(
                     ChangeKind.REBOOTED,
-                    f"time_boot_ms went back from {last:.1f} s to {s:.1f} s",
+                    f"time_boot_ms went back from {last:.1f} s to {s:.1f} s; "
+                    f"{self.last_outage_s:.1f} vehicle s counted for the outage",
                     before,
                 )
             else:
                 return None  # a little behind: reordered, or sampled a little earlier
         self.raw_s = s
         self.vehicle_s = s + self.offset_s
+        self._measure(s, mono_s)
         return None
 
 

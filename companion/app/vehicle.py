@@ -63,16 +63,18 @@ class VehicleView:
         """A GLOBAL_POSITION_INT has arrived."""
         return self.lat_deg is not None and self.vehicle_s is not None
 
-    def _boot(self, m: Any) -> None:
+    def _boot(self, m: Any, mono_s: float | None) -> None:
         t = getattr(m, "time_boot_ms", None)
         if isinstance(t, int) and t > 0:
-            change = self.clock.on_boot_ms(t)
+            change = self.clock.on_boot_ms(t, mono_s)
             if change is not None:
                 self.changes.append(change)
             self.vehicle_s = self.clock.vehicle_s
 
-    def on_message(self, m: Any, compid: int) -> str | None:
-        """Fold one message in; returns its type if used."""
+    def on_message(self, m: Any, compid: int, mono_s: float | None = None) -> str | None:
+        """Fold one message in (received at monotonic ``mono_s``, which lets the clock count
+        a reboot's outage: :class:`~companion.app.reboot.BootClock`); returns its type if
+        used."""
         if compid != 1:
             return None
         t = m.get_type()
@@ -85,7 +87,7 @@ class VehicleView:
             self.armed = hb.armed
             self.emergency = hb.system_status == M.MAV_STATE_EMERGENCY
         elif t == "GLOBAL_POSITION_INT":
-            self._boot(m)
+            self._boot(m, mono_s)
             pos = decode.global_position(m)
             self.lat_deg = pos.lat_deg
             self.lon_deg = pos.lon_deg
@@ -108,7 +110,7 @@ class VehicleView:
         elif t == "EXTENDED_SYS_STATE":
             self.landed_state = decode.extended_sys_state(m).landed_state
         elif t in ("ATTITUDE", "HIGHRES_IMU", "SYSTEM_TIME", "NAV_CONTROLLER_OUTPUT"):
-            self._boot(m)
+            self._boot(m, mono_s)
         else:
             return None
         return str(t)

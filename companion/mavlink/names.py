@@ -126,6 +126,10 @@ class Event(IntEnum):
     DELIVERY_PARTIAL = 22
     """The mission ended with drones lost: the others landed at the destination, the lost
     drones' packages are undelivered (:mod:`companion.app.completion`)."""
+    # 23, 24: taken by other issue-13 work
+    REPLANNED = 25
+    """After a vehicle change the leader re-composed the rest of the delivery from the drones'
+    actual state (:mod:`companion.app.recompose`)."""
 
     @property
     def label(self) -> str:

@@ -18,6 +18,9 @@ from companion.sim.faults import ChaosSwarm
 
 MID_LEG_S = 200.0
 """Mission-clock time of the mid-leg faults (leg 1 runs T+0 to ~T+450 s in the demo)."""
+MOCK_RESTART_AT_S = 75.0
+"""Mission-clock time of the mock restart: mid-leg 1 (0-18-118 is flown T+0 to ~T+150 s; at
+T+200 s, the time of the other mid-leg faults, the swarm already charges at node 118)."""
 RESTART_AFTER_S = 5.0
 """Companion seconds between a kill and the restart."""
 FLOOD_S = 10.0
@@ -45,6 +48,8 @@ class Fault:
     vehicle_key_hex: str | None = None
     """The vehicles sign with this key (the companions get ``companion_key_hex``)."""
     companion_key_hex: str | None = None
+    at_s: float = MID_LEG_S
+    """Mission-clock onset of the faults that use it (the mock restart)."""
     state: dict[str, float | int | bool] = field(default_factory=dict)
     onset_sim_s: float | None = None
     """When the fault began (simulated s), set by ``act``."""
@@ -109,12 +114,12 @@ def _reboot_on_pad(f: Fault, sw: ChaosSwarm, t: float | None) -> None:
 
 
 def _mock_restarted(f: Fault, sw: ChaosSwarm, t: float | None) -> None:
-    if t is None or t < MID_LEG_S:
+    if t is None or t < f.at_s:
         return
     if f.begin(sw):
         gap = RESTART_AFTER_S * sw.speedup
-        for d in sw.drones:
-            sw.vehicle_outage(d, sw.sim_s, sw.sim_s + gap)
+        for d in sw.drones:  # through the step that swaps the vehicles: the old ones are dead
+            sw.vehicle_outage(d, sw.sim_s, sw.sim_s + gap + sw.step_s)
         f.state["until"] = sw.sim_s + gap
         f.pending = True
     elif f.pending and sw.sim_s >= f.state["until"]:
@@ -236,8 +241,15 @@ def matrix() -> list[Fault]:
         ),
         Fault(
             "mock-restart",
-            f"sitl-mock killed at T+{MID_LEG_S:.0f} s: 5 companion s silent, then fresh vehicles "
-            "at the start nodes (time_boot_ms from 0)",
+            f"sitl-mock killed at T+{MOCK_RESTART_AT_S:.0f} s (mid-leg 1): 5 companion s silent, "
+            "then fresh vehicles at the start nodes (time_boot_ms from 0)",
+            _mock_restarted,
+            at_s=MOCK_RESTART_AT_S,
+        ),
+        Fault(
+            "mock-restart-node",
+            f"sitl-mock killed at T+{MID_LEG_S:.0f} s (the swarm charging at node 118): 5 "
+            "companion s silent, then fresh vehicles at the start nodes",
             _mock_restarted,
         ),
         Fault(

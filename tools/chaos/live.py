@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from tools._cli import ToolError
-from tools.chaos.faults import SIGN_KEY_HEX, WRONG_KEY_HEX, _heartbeat
+from tools.chaos.faults import MOCK_RESTART_AT_S, SIGN_KEY_HEX, WRONG_KEY_HEX, _heartbeat
 from tools.chaos.run import Outcome
 from tools.demo import (
     DEFAULT_CONFIG,
@@ -43,6 +43,8 @@ LIVE_OFFSET_MIN = 16_000
 """The first port offset tried (vehicles on 30540+)."""
 FAULT_AT_WALL_S = 200.0 / SPEEDUP
 """Wall seconds after the companions' T0 line at which the fault starts (T+200 s)."""
+MOCK_AT_WALL_S = MOCK_RESTART_AT_S / SPEEDUP
+"""... the mock restart: mid-leg 1 (:data:`tools.chaos.faults.MOCK_RESTART_AT_S`)."""
 
 
 def _offset(n: int) -> int:
@@ -157,8 +159,9 @@ def run_live_one(fault: str, say: Callable[[str], None] | None = None) -> Outcom
             while any(c.p.poll() is None for c in comps.values()):
                 if t0_wall is None and any(c.seen("mission clock starts") for c in comps.values()):
                     t0_wall = time.monotonic()
+                at_wall = MOCK_AT_WALL_S if fault == "mock-restart" else FAULT_AT_WALL_S
                 if (not done_fault and t0_wall is not None
-                        and time.monotonic() - t0_wall >= FAULT_AT_WALL_S):  # fmt: skip
+                        and time.monotonic() - t0_wall >= at_wall):  # fmt: skip
                     done_fault = True
                     if fault == "leader-kill":
                         os.kill(comps[1].p.pid, signal.SIGKILL)
