@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import csv
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from companion.mavlink.dialect import decode_frame
-from companion.mavlink.framing import Framer, TlogReadStats, iter_tlog_records
+from companion.mavlink.framing import Framer, TlogReadStats
+from companion.mavlink.tlog_stream import iter_tlog_chunks
 
 
 @dataclass
@@ -44,11 +45,23 @@ class DecodeStats:
     bad: int = 0
 
 
+CHUNK_BYTES = 1 << 20
+"""Read size of :func:`iter_tlog_file` (1 MiB)."""
+
+
 def iter_tlog(data: bytes, stats: DecodeStats | None = None) -> Iterator[tuple[Any, float]]:
     """Decode a tlog (bytes) into ``(message, t_s)``; ``t_s`` is the record's UNIX time in s."""
+    return iter_tlog_stream((data,), stats)
+
+
+def iter_tlog_stream(
+    chunks: Iterable[bytes], stats: DecodeStats | None = None
+) -> Iterator[tuple[Any, float]]:
+    """:func:`iter_tlog` on a tlog read in chunks of any size (constant memory:
+    :func:`companion.mavlink.tlog_stream.iter_tlog_chunks`); the same messages and counts."""
     st = stats if stats is not None else DecodeStats()
     read = TlogReadStats()
-    records = iter_tlog_records(data, read)
+    records = iter_tlog_chunks(chunks, read)
     try:
         for t_us, frame in records:
             st.frames += 1
@@ -63,8 +76,15 @@ def iter_tlog(data: bytes, stats: DecodeStats | None = None) -> Iterator[tuple[A
 def iter_tlog_file(
     path: str | Path, stats: DecodeStats | None = None
 ) -> Iterator[tuple[Any, float]]:
-    """:func:`iter_tlog` on a file."""
-    yield from iter_tlog(Path(path).read_bytes(), stats)
+    """:func:`iter_tlog` on a file, read :data:`CHUNK_BYTES` at a time (streamed: memory does
+    not grow with the file)."""
+    yield from iter_tlog_stream(_file_chunks(Path(path), CHUNK_BYTES), stats)
+
+
+def _file_chunks(path: Path, chunk_bytes: int) -> Iterator[bytes]:
+    with path.open("rb") as f:
+        while chunk := f.read(chunk_bytes):
+            yield chunk
 
 
 _ALFA_COLS = (

@@ -54,16 +54,18 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.mavlink.dialect import mavlink2
     from groundlink.replay import ReplaySession, replay, run_max
-    from groundlink.tlog import read_tlog
+    from groundlink.tlog import TlogCounts, iter_tlog_stream
+    from groundlink.tlog_file import TlogFile
 
     path: Path = args.file
     if not path.is_file():
         raise ToolError(f"no such tlog: {path}")
     if args.repeat < 1:
         raise ToolError("--repeat must be at least 1")
-    data = path.read_bytes()
-    frames, summary = read_tlog(data)
-    stripped = b"".join(f.raw for f in frames)
+    data = TlogFile(path)  # streamed: every pass reads the file in 1-MiB chunks
+    counts = TlogCounts()
+    stripped = b"".join(f.raw for f in iter_tlog_stream(data, counts))  # the codec's input
+    summary = counts.frozen()
 
     def mavutil_decode() -> int:
         conn = mavutil.mavlink_connection(str(path))
@@ -95,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
         asyncio.run(replay(session, data, rate=None))
         return session.counts.total
 
-    output(f"file: {path} ({len(data)} bytes, {summary.total} messages, {summary.bad_bytes} bad)")
+    output(
+        f"file: {path} ({data.size_bytes} bytes, {summary.total} messages, {summary.bad_bytes} bad)"
+    )
     results: dict[str, float] = {}
     for name, fn in (
         ("pymavlink mavutil recv_match", mavutil_decode),
