@@ -11,9 +11,11 @@ changes"):
 
 * **rebooted** (``time_boot_ms`` backwards) or **disarmed in flight**: logged, shown, recorded;
   readiness is awaited again (a fresh check for a reboot: the autopilot starts from nothing),
-  bounded by ``ready_timeout_s`` from the change; an interrupted leg is flown again from where
-  the vehicle is (``Pilot.start_leg`` resumes from the ground or mid-air; the core takes a fresh
-  pilot, whose flow the restarted autopilot has not seen yet).
+  bounded by ``ready_timeout_s`` from the change; the core takes a fresh pilot (whose flow the
+  restarted autopilot has not seen yet). A vehicle standing on the ground at a node then holds
+  the interrupted leg for the leader to re-compose the rest from there
+  (:mod:`companion.app.recompose`); an airborne one, or one off the network, flies the leg
+  again from where it is (``Pilot.start_leg`` resumes from the ground or mid-air).
 * **autopilot changed** (same system id, other MAV_AUTOPILOT): as a reboot (another firmware is
   a restart with other flows: the fresh pilot picks its flow from the new heartbeat).
 * **system id changed**: the mission stops with the reason: the swarm configuration binds the
