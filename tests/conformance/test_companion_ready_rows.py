@@ -90,7 +90,8 @@ def test_a_reboot_is_detected_the_clock_stays_continuous_and_readiness_is_awaite
     queued = r.link.endpoint.commands.pending_count()
     r.feed(mm.attitude(800), mm.heartbeat(M.MAV_STATE_BOOT))  # time_boot_ms restarts
     r.tick()
-    assert r.core.view.vehicle_s == 500.0  # never backwards
+    # never backwards; the outage counts (here no monotonic gap: the new boot's 0.8 s)
+    assert r.core.view.vehicle_s == 500.8
     assert not r.status.ready and r.status.not_ready.startswith("autopilot: booting")
     events, texts = r.ground()
     assert Event.VEHICLE_REBOOTED in events and any("vehicle rebooted" in t for t in texts)
@@ -101,4 +102,4 @@ def test_a_reboot_is_detected_the_clock_stays_continuous_and_readiness_is_awaite
     assert [c["kind"] for c in ch] == ["rebooted"]
     r.feed(*r.good(), mm.attitude(2_800))
     r.tick()
-    assert r.status.ready and r.core.view.vehicle_s == 502.0
+    assert r.status.ready and r.core.view.vehicle_s == 502.8
