@@ -64,6 +64,29 @@ class MLPRegressor(nn.Module):
         return out
 
 
+class ElapsedPriorModule(nn.Module):
+    """A lookup table on elapsed time: row ``floor(t / bin_s)`` of ``table`` (scaled targets).
+
+    The input's last column is the elapsed time ``t_s / ELAPSED_SCALE_S`` (as the MLP's); the
+    other inputs are ignored. ``bin_s`` is a non-trainable parameter so that it travels with the
+    weights (``get_weights`` / ``save``). Filled from
+    ``tools.experiments.nested.families.ElapsedPrior`` (medians per bin), issue 15.
+    """
+
+    def __init__(self, bins: int, elapsed_scale_s: float = 100.0) -> None:
+        super().__init__()
+        self.table = nn.Parameter(torch.zeros(max(bins, 1), 2, dtype=torch.float64))
+        self.bin_s = nn.Parameter(torch.ones(1, dtype=torch.float64), requires_grad=False)
+        self.elapsed_scale_s = elapsed_scale_s
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Predict (n, 2) from (n, n_inputs)."""
+        t = (x[:, -1] * self.elapsed_scale_s).clamp_min(0.0)
+        idx = torch.floor(t / self.bin_s).long().clamp(0, self.table.shape[0] - 1)
+        out: torch.Tensor = self.table[idx]
+        return out
+
+
 def build_module(kind: str, n_inputs: int, hidden: int, seed: int) -> nn.Module:
     """A freshly initialised regressor (deterministic for a given ``seed``)."""
     gen_state = torch.random.get_rng_state()
@@ -73,9 +96,11 @@ def build_module(kind: str, n_inputs: int, hidden: int, seed: int) -> nn.Module:
             return LinearRegressor(n_inputs).double()
         if kind == "mlp":
             return MLPRegressor(n_inputs, hidden).double()
+        if kind == "prior":  # ``hidden`` = number of time bins
+            return ElapsedPriorModule(hidden).double()
     finally:
         torch.random.set_rng_state(gen_state)
-    raise ValueError(f"unknown model kind {kind!r} (linear or mlp)")
+    raise ValueError(f"unknown model kind {kind!r} (linear, mlp or prior)")
 
 
 def censored_mae(

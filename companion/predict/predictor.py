@@ -7,7 +7,8 @@ Interface (units: seconds)
     (training data only). ``kind``: ``"linear"`` (the paper's linear regression) or ``"mlp"``
     (the better model: a small MLP with weight decay that also sees the elapsed time
     ``t_s`` of each vector, i.e. seconds since the feature window's origin, which the companion
-    sets at take-off).
+    sets at take-off) or ``"prior"`` (issue 15: a table on elapsed time alone, ``hidden`` = its
+    number of bins, filled by ``tools.experiments.nested.ship``; the MLP's inputs).
 ``History.from_vectors(vectors, now_s=..., onset_s=None, ended=False)``
     The current flight so far (new history) or a stored flight (old history) as labelled
     history; without a detected failure its time to failure is a lower bound (censored).
@@ -224,8 +225,8 @@ class Predictor:
         hidden: int = MLP_HIDDEN,
         seed: int = 0,
     ) -> None:
-        if kind not in ("linear", "mlp"):
-            raise PredictorError(f"unknown predictor kind {kind!r} (linear or mlp)")
+        if kind not in ("linear", "mlp", "prior"):
+            raise PredictorError(f"unknown predictor kind {kind!r} (linear, mlp or prior)")
         self.kind = kind
         self.standardiser = standardiser
         self.target_mean = np.asarray(target_mean, dtype=np.float64).reshape(2)

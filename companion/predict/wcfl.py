@@ -339,6 +339,7 @@ def simulate_wcfl(
     *,
     weight: float,
     cfg: WcflConfig,
+    recency: bool = False,
 ) -> SimResult:
     """WCFL over the held-out flights as current missions (see the module docstring).
 
@@ -348,6 +349,8 @@ def simulate_wcfl(
     test_flights : held-out flights, flown as current missions (:func:`mission_plan`), up to
         ``cfg.drones`` at a time.
     weight : ``w``, how many times a row of new history counts (sample weight).
+    recency : only the most recently flown leg counts ``w`` times; the mission's earlier legs
+        join the old history (weight 1) -- recency weighting (issue 15; ``"legs"`` only).
     """
     test = History.from_flights(test_flights)
     scored = scored_mask(test_flights, cfg.nodes, cfg.protocol)
@@ -370,15 +373,19 @@ def simulate_wcfl(
     for s in range(1, cfg.nodes):
         for batch, strategy, locs in zip(plan, strategies, locals_, strict=True):
             news: list[History | None] = [None] * k
+            olds = list(pre.olds)
+            recent = recency and cfg.protocol == "legs"
             for d, mission in enumerate(batch):
-                new = new_history(mission[:s])
+                new = new_history(mission[s - 1 : s] if recent else mission[:s])
+                if recent and s > 1:
+                    olds[d] = concat([pre.olds[d], new_history(mission[: s - 1])])
                 if cfg.new_history == "exact":
                     new = _subset(new, new.kind[:, 0] == LABEL_EXACT)
                 news[d] = new
             for r in range(cfg.node_rounds):
                 offset = cfg.node_epoch_offset + ((s - 1) * cfg.node_rounds + r) * cfg.local_epochs
                 loss, skipped = _round(
-                    strategy, locs, pre.olds, news, epoch_offset=offset, cpu=res.local_round_cpu_s
+                    strategy, locs, olds, news, epoch_offset=offset, cpu=res.local_round_cpu_s
                 )
                 res.train_curve.append((cfg.pretrain_epochs + s * cfg.node_epochs, loss))
                 res.skipped_clients += skipped

@@ -76,3 +76,27 @@ def gate(pred: FloatArray, flights: Sequence[Flight], alarms: Sequence[float | N
             out[rows, 0] = 0.0
         start += n
     return out
+
+
+class CachedDetector:
+    """A :class:`Detector` that fits once per set of training flights (by name) with a fixed
+    ``seed`` (the detector is deterministic; the nested loop asks for the same training sets
+    several times: central models, WCFL variants, every seed)."""
+
+    def __init__(self, inner: Detector, seed: int = 0) -> None:
+        self.inner = inner
+        self.seed = seed
+        self._fits: dict[tuple[str, ...], Any] = {}
+        self.fits = 0
+
+    def fit(self, flights: Sequence[Flight], *, seed: int) -> Any:
+        """The inner detector's settings for these flights (cached; ``seed`` ignored)."""
+        key = tuple(sorted(f.name for f in flights))
+        if key not in self._fits:
+            self._fits[key] = self.inner.fit(flights, seed=self.seed)
+            self.fits += 1
+        return self._fits[key]
+
+    def alarm(self, flight: Flight, cfg: Any) -> float | None:
+        """The inner detector's first alarm."""
+        return self.inner.alarm(flight, cfg)

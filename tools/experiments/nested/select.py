@@ -100,21 +100,34 @@ def nested(
     inner_k: int = 3,
     splits: Sequence[tuple[list[Flight], list[Flight]]] | None = None,
     progress: Callable[[str], None] | None = None,
+    fixed: str | None = None,
+    reference: Candidate = PAPER_LR,
 ) -> list[OuterFold]:
-    """The nested evaluation over the outer folds of ``scheme`` (or the given ``splits``)."""
+    """The nested evaluation over the outer folds of ``scheme`` (or the given ``splits``).
+
+    ``fixed``: no inner CV, this candidate in every fold (the frozen mode); ``reference``: the
+    paper's linear regression as reported (fewer epochs only in tests)."""
     folds = list(splits) if splits is not None else outer_splits(flights, scheme, k)
     by_name = {c.name: c for c in cands}
     out: list[OuterFold] = []
     for i, (tr, te) in enumerate(folds):
         te_sorted = sorted(te, key=lambda f: f.name)
-        sel = select(tr, cands, fit_predict, seed=select_seed, inner_k=inner_k)
+        sel = (
+            Selection(fixed, {}, {}, 0)
+            if fixed is not None
+            else select(tr, cands, fit_predict, seed=select_seed, inner_k=inner_k)
+        )
         winner = by_name[sel.winner]
         preds: dict[str, dict[int, FloatArray]] = {"selected": {}, "paper_lr": {}, "mean": {}}
         for seed in seeds:
-            wanted = list({winner.name: winner, PAPER_LR.name: PAPER_LR, MEAN.name: MEAN}.values())
+            if winner.name == reference.name:
+                winner = reference
+            wanted = list(
+                {winner.name: winner, reference.name: reference, MEAN.name: MEAN}.values()
+            )
             p = fit_predict(wanted, tr, te_sorted, seed)
             preds["selected"][seed] = p[winner.name]
-            preds["paper_lr"][seed] = p[PAPER_LR.name]
+            preds["paper_lr"][seed] = p[reference.name]
             preds["mean"][seed] = p[MEAN.name]
         out.append(
             OuterFold(scheme, i + 1, tuple(f.name for f in tr), tuple(te_sorted), sel, preds)
