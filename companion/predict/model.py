@@ -81,7 +81,8 @@ class ElapsedPriorModule(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Predict (n, 2) from (n, n_inputs)."""
-        t = (x[:, -1] * self.elapsed_scale_s).clamp_min(0.0)
+        # + 1e-6 s: (t / 100) * 100 must not fall just below a bin edge (same in ElapsedPrior)
+        t = (x[:, -1] * self.elapsed_scale_s).clamp_min(0.0) + 1e-6
         idx = torch.floor(t / self.bin_s).long().clamp(0, self.table.shape[0] - 1)
         out: torch.Tensor = self.table[idx]
         return out

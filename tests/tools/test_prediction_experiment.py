@@ -1,4 +1,5 @@
-"""``python -m tools.experiments prediction`` and ``python -m tools.train`` on real flights."""
+"""``python -m tools.experiments prediction --unnested`` (issue 5's run) and ``python -m
+tools.train`` on real flights; the nested default is tested in ``tests/tools/nested``."""
 
 from __future__ import annotations
 
@@ -53,7 +54,16 @@ def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
     # (the second, an engine failure, is scored) and one of one leg
     test = _subset(tmp_path / "test", {"engine": 2, "no_failure": 1}, offset=5)
     out = tmp_path / "out"
-    argv = ["prediction", "--train", str(train), "--test", str(test), "--out", str(out)]
+    argv = [
+        "prediction",
+        "--unnested",
+        "--train",
+        str(train),
+        "--test",
+        str(test),
+        "--out",
+        str(out),
+    ]
     rc = dispatch("x", "", SUB, [*argv, *FAST, "--weights", "1,2", "--threads", "1"])
     assert rc == 0
     r = json.loads((out / "results.json").read_text())
@@ -82,8 +92,8 @@ def test_split_experiment_writes_results_and_figures(tmp_path: Path) -> None:
 def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> None:
     train = _subset(tmp_path / "all", {"engine": 4, "ailerons": 2})
     out = tmp_path / "cv"
-    argv = ["prediction", "--train", str(train), "--folds", "2", "--out", str(out), "--no-plots"]
-    extra = ["--weights", "2", "--protocol", "within", "--model", "linear"]
+    argv = ["prediction", "--unnested", "--train", str(train), "--folds", "2", "--out", str(out)]
+    extra = ["--weights", "2", "--protocol", "within", "--model", "linear", "--no-plots"]
     assert dispatch("x", "", SUB, [*argv, *FAST, *extra]) == 0
     r = json.loads((out / "results.json").read_text())
     assert r["mode"] == "cross-validation" and r["flights"]["held_out"] == 6
@@ -95,10 +105,10 @@ def test_cross_validation_mode_holds_every_flight_out_once(tmp_path: Path) -> No
 
 def test_leave_one_day_out_folds_are_the_flying_days(tmp_path: Path) -> None:
     from companion.features.alfa import load_processed_folder
-    from tools.experiments.prediction import _day_folds
+    from tools.experiments.nested.folds import day_folds
 
     flights = load_processed_folder(_subset(tmp_path / "all", {"engine": 10}))
-    folds = _day_folds(flights)
+    folds = day_folds(flights)
     days = [{f.start_utc[:10] for f in te} for _, te in folds]
     assert all(len(d) == 1 for d in days) and len(folds) == len({f.start_utc[:10] for f in flights})
     for tr, te in folds:

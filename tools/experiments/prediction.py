@@ -67,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--model", choices=("mlp", "linear"), default="mlp", help="--unnested only")
     a("--new-history", choices=("all", "exact"), default="all", help="--unnested only")
     a("--seeds", default="0,1,2", help="seeds; figures are mean +- std over them (0,1,2)")
+    a("--wcfl-seeds", default="0,1", help="seeds of the NCFL / WCFL simulations (0,1)")
     a("--threads", type=int, default=1, help="torch CPU threads (1)")
     a("--seed", type=int, default=0, help="--unnested: seed of the central models (0)")
     a("--out", default="out/prediction", help="output folder")

@@ -106,7 +106,7 @@ class ElapsedPrior:
     @classmethod
     def fit(cls, t_s: FloatArray, y: FloatArray, kind: IntArray, *, bin_s: float) -> ElapsedPrior:
         """Fit on row times ``t_s`` and labels ``y`` / kinds ``kind`` (n, 2)."""
-        idx = np.floor(np.maximum(t_s, 0.0) / bin_s).astype(np.int64)
+        idx = np.floor((np.maximum(t_s, 0.0) + 1e-6) / bin_s).astype(np.int64)
         n_bins = int(idx.max()) + 1 if idx.size else 1
         table = np.full((n_bins, 2), np.nan)
         for j in range(2):
@@ -128,7 +128,9 @@ class ElapsedPrior:
     def predict(self, t_s: FloatArray) -> FloatArray:
         """Predictions (n, 2) at elapsed times ``t_s`` (beyond the last bin: the last value)."""
         idx = np.clip(
-            np.floor(np.maximum(t_s, 0.0) / self.bin_s).astype(np.int64), 0, self.table.shape[0] - 1
+            np.floor((np.maximum(t_s, 0.0) + 1e-6) / self.bin_s).astype(np.int64),
+            0,
+            self.table.shape[0] - 1,
         )
         out: FloatArray = self.table[idx]
         return out

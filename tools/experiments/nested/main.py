@@ -36,6 +36,16 @@ HEADLINE_KEYS = (
 )
 
 
+def _wcfl_seeds(text: str) -> tuple[int, ...]:
+    try:
+        seeds = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ToolError(f"--wcfl-seeds: not a comma-separated list of integers: {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ToolError("--wcfl-seeds: need one or more distinct integers")
+    return seeds
+
+
 def _config(
     args: argparse.Namespace, seeds: tuple[int, ...], weights: tuple[float, ...]
 ) -> RunConfig:
@@ -50,6 +60,7 @@ def _config(
         raise ToolError("--epochs, --local-epochs and --lr-epochs must be >= 1")
     return RunConfig(
         seeds=seeds,
+        wcfl_seeds=_wcfl_seeds(args.wcfl_seeds),
         select_seed=seeds[0],
         outer_k=args.folds,
         inner_k=args.inner_folds,

@@ -15,6 +15,8 @@ INNER_K = 3
 SEEDS: tuple[int, ...] = (0, 1, 2)
 """The winner and the paper's linear regression are refitted on the outer training set with each
 seed; figures are mean ± std over these seeds (and over outer folds)."""
+WCFL_SEEDS: tuple[int, ...] = (0, 1)
+"""Seeds of the NCFL / WCFL simulations (2, not 3: CPU budget on shared cores, 09:01)."""
 SELECT_SEED = 0
 """The inner CV runs once per outer fold with this seed (cost: the candidate set is trained 3 x
 per outer fold; per-seed selection would triple it)."""
@@ -32,6 +34,7 @@ def describe(candidates: list[str]) -> dict[str, Any]:
         "metric": METRIC,
         "tie_break": TIE_BREAK,
         "seeds": list(SEEDS),
+        "wcfl_seeds": list(WCFL_SEEDS),
         "select_seed": SELECT_SEED,
         "candidates": candidates,
     }

@@ -31,6 +31,7 @@ class RunConfig:
     """Everything a nested / frozen run needs besides the flights."""
 
     seeds: tuple[int, ...] = protocol.SEEDS
+    wcfl_seeds: tuple[int, ...] = protocol.WCFL_SEEDS
     select_seed: int = protocol.SELECT_SEED
     outer_k: int = protocol.OUTER_K
     inner_k: int = protocol.INNER_K
@@ -133,13 +134,13 @@ def scheme_blocks(
             scheme,
             cfg.wcfl_config,
             wcfl_names(cfg, det),
-            seeds=cfg.seeds,
+            seeds=cfg.wcfl_seeds,
             select_seed=cfg.select_seed,
             inner_k=cfg.inner_k,
             detector=det,
             progress=log,
         )
-        out.update(wcfl_blocks(wf, cfg.seeds))
+        out.update(wcfl_blocks(wf, cfg.wcfl_seeds))
     out["candidates"] = [c.name for c in cands]
     out["detector"] = "companion.detect.offline" if det is not None else None
     return out
@@ -183,12 +184,12 @@ def frozen_blocks(
         names = wcfl_names(cfg, det)
         per_seed = {}
         scored = None
-        for seed in cfg.seeds:
+        for seed in cfg.wcfl_seeds:
             per_seed[seed], scored = run_variants(train, test, cfg.wcfl_config(seed), names, det)
         assert scored is not None
         wf = WcflFold(
             "frozen", 1, tuple(sorted(test, key=lambda f: f.name)), "w2", {}, scored, per_seed
         )
-        out.update(wcfl_blocks([wf], cfg.seeds))
+        out.update(wcfl_blocks([wf], cfg.wcfl_seeds))
     out["candidates"] = [shipped]
     return out
