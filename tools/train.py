@@ -1,14 +1,15 @@
-"""``python -m tools.train --data DIR --out FILE``: train the shipped default predictor.
+"""``python -m tools.train --data DIR --out FILE``: train one plain predictor (MLP or linear).
 
 Trains on every usable flight of an ALFA-processed-style folder (``flights.csv`` + fault
 folders) and writes one ``.npz`` (weights, standardiser, target scaling, provenance header).
 Deterministic: fixed seed, one torch thread, full-batch training, no data shuffling, so the same
 data and options give a byte-identical file.
 
-The shipped file, ``companion/data/predictor_default.npz``, is rebuilt with::
+Since issue 15 the shipped file, ``companion/data/predictor_default.npz``, is the configuration
+the nested procedure selects on all flights, rebuilt (with its ``.md``) by::
 
-    python -m tools.train --data ../shared/data/alfa/processed \\
-        --out companion/data/predictor_default.npz
+    python -m tools.experiments prediction --train ../shared/data/alfa/processed \\
+        --ship companion/data/predictor_default.npz --out out/nested
 """
 
 from __future__ import annotations
