@@ -16,6 +16,7 @@ from pathlib import Path
 from companion.cli_common import output
 from companion.core.compose import APPROACHES
 from tools._cli import ToolError, request_progress
+from tools.bench.composer_scale import run_sizes
 from tools.experiments.composition import (
     ExperimentConfig,
     percentile,
@@ -31,12 +32,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1700, help="seed of requests and failures")
     parser.add_argument("--network", help="skyway network file (default: the embedded one)")
     parser.add_argument("--json", dest="json_out", help="also write the figures to this file")
+    parser.add_argument(
+        "--sizes",
+        help="comma-separated node counts: build a --source network of each size and time the "
+        "approaches on it (p50/p99 per size, log-log slope)",
+    )
+    parser.add_argument(
+        "--source",
+        choices=("manhattan", "surat", "quanzhou"),
+        default="manhattan",
+        help="street network of the shared data for --sizes (manhattan)",
+    )
+    parser.add_argument(
+        "--spacing-m",
+        type=float,
+        default=60.0,
+        help="least distance between rooftop nodes for --sizes (60 m: 1,664 nodes fit both cities)",
+    )
+    parser.add_argument(
+        "--approaches",
+        help="comma-separated approaches for --sizes (default heuristic,lookahead1,lookahead2,"
+        "optimal)",
+    )
+    parser.add_argument(
+        "--cache", help="folder for the --sizes networks (default: a temporary folder)"
+    )
+    parser.add_argument("--data", help="shared data folder (default ../shared/data)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point."""
     if args.requests < 1:
         raise ToolError(f"--requests must be >= 1, got {args.requests}")
+    if args.sizes:
+        if args.network:
+            raise ToolError("--sizes builds its networks: leave out --network")
+        return run_sizes(args)
     cfg = ExperimentConfig(n_requests=args.requests, seed=args.seed, network=args.network)
     start = time.monotonic()
     rows = run_experiment(cfg, workers=1, progress=request_progress("bench composer"))

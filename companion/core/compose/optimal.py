@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +78,13 @@ from companion.core.compose.base import (
     phases_for,
 )
 from companion.core.compose.heuristic import HeuristicComposer
+from companion.core.compose.optimal_bounds import (
+    SHRINK,
+    fewest_legs,
+    longest_leg_m,
+    remaining_lb_s,
+)
+from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
 from companion.core.flight_phases import after_cruise, before_cruise
@@ -93,50 +100,11 @@ EARLY_PENALTY_S = 1e6
 BELOW_RESERVE_RULES = ("never", "late", "earlier")
 """When the optimal may plan flights below the reserve (see the module docstring)."""
 
+CAP_MARGIN_S = 1e-6
+"""Slack of the search's cap over the optimum's value (float rounding of the labels)."""
+
 REACH_FLOOR_PCT = 1e-6
 """Least predicted landing battery of a flight below the reserve (it must still reach)."""
-
-
-@dataclass(frozen=True)
-class _NetTables:
-    ids: tuple[int, ...]
-    index: dict[int, int]
-    dist: FloatArray  # all-pairs shortest distances (m)
-    nxt: npt.NDArray[np.int64]  # next hop on the shortest path
-    pads: npt.NDArray[np.int64]
-    adj: npt.NDArray[np.bool_]  # a segment joins the two nodes
-
-
-_TABLES: dict[int, tuple[SkywayNetwork, _NetTables]] = {}
-
-
-def _tables(net: SkywayNetwork) -> _NetTables:
-    hit = _TABLES.get(id(net))
-    if hit is not None and hit[0] is net:
-        return hit[1]
-    ids = tuple(n.node_id for n in net.nodes)
-    index = {v: i for i, v in enumerate(ids)}
-    n = len(ids)
-    dist = np.full((n, n), np.inf)
-    np.fill_diagonal(dist, 0.0)
-    nxt = np.tile(np.arange(n, dtype=np.int64), (n, 1))
-    adj = np.zeros((n, n), dtype=bool)
-    for a, b, length in net.segments:
-        i, j = index[a], index[b]
-        adj[i, j] = adj[j, i] = True
-        if length < dist[i, j]:
-            dist[i, j] = dist[j, i] = length
-    for k in range(n):  # Floyd-Warshall with next hops
-        via = dist[:, k : k + 1] + dist[k : k + 1, :]
-        better = via < dist
-        dist = np.where(better, via, dist)
-        nxt = np.where(better, nxt[:, k : k + 1], nxt)
-    pads = np.array([net.node(v).pads for v in ids], dtype=np.int64)
-    tables = _NetTables(ids, index, dist, nxt, pads, adj)
-    if len(_TABLES) > 16:
-        _TABLES.clear()
-    _TABLES[id(net)] = (net, tables)
-    return tables
 
 
 @dataclass(frozen=True)
@@ -165,9 +133,10 @@ class OptimalComposer:
         self.name = "optimal"
         self.last_arrival_s = math.inf
         """Planned delivery of the last :meth:`plan` (inf without a plan)."""
-        self._t = _tables(net)
+        self._t = net_tables(net)
         self._speeds = np.array(self.fm.speeds_m_s)
         self._base_ix = int(np.argmin(np.abs(self._speeds - self.fm.base_m_s)))
+        self._legs: dict[tuple[int, float], FloatArray] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -221,29 +190,39 @@ class OptimalComposer:
         pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
 
-        label = {src: state.time_s}
-        risky = {src: 0}  # flights below the reserve on the way (tie-break: fewer)
-        parent: dict[int, tuple[int, _Option]] = {}
-        settled: set[int] = set()
-        heap = [(state.time_s + h[src], src)]
-        first = True
-        while heap:
-            _, u = heapq.heappop(heap)
-            if u in settled:
-                continue
-            settled.add(u)
-            if u == dst:
-                break
-            t_dep = label[u]
-            battery = np.array(state.battery_pct) if first else np.full(nd, 100.0)
-            reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
-            first = False
-            du = t.dist[u]
-            cand = np.nonzero((du > 0.0) & ((du <= reach + 1e-6) | t.adj[u]))[0]
-            cand = np.array([c for c in cand if c not in settled], dtype=np.int64)
-            if cand.size == 0:
-                continue
-            dw = du[cand]  # (m,)
+        usable = 100.0 - (fm.reserve_pct * (not relax))
+        legs = self._fewest_legs(dst, longest_leg_m(speeds, rates, blocks[1], blocks[3], usable))
+        pre_t, pre_p, post_t, post_p = blocks
+        dist_dst = t.dist[:, dst]
+        # per drone, healthy and (from its predicted onset on) degraded: (n, nd) each
+        bounds = []
+        for mult in (np.ones(nd), 1.0 + km1):
+            per_drone = []
+            for j, k in enumerate(mult):
+                one = slice(j, j + 1)
+                per_drone.append(
+                    remaining_lb_s(
+                        dist_dst, speeds, rates[:, one] * k, pre_t, pre_p[:, one] * k, post_t,
+                        post_p[:, one] * k, cap_over_p, usable, legs,
+                    )
+                )  # fmt: skip
+            bounds.append(np.stack(per_drone, axis=1))
+
+        def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
+            """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
+            bitten = take_off_s[:, None] >= onset[None, :]
+            out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
+            return out
+
+        lb = self._leg_lb(payloads, blocks, rates)
+        n = len(t.ids)
+
+        def expand(
+            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
+        ) -> tuple[list[int], list[int], list[float], list[bool], list[_Option]]:
+            """The best option to each candidate (the same arithmetic row by row whatever the
+            other candidates)."""
+            dw = t.dist[u, cand]  # (m,)
             f = onset - t_dep  # (nd,) failure onset relative to take-off
             # two-phase families switch at a predicted onset (phases timed from cruise start)
             switches = sorted({float(x) - lead_s for x in f if lead_s < x < math.inf})
@@ -286,27 +265,80 @@ class OptimalComposer:
                 cost[int(dest_rows[0])] = dest_cost
             best = np.argmin(cost, axis=1)
             best_cost = cost[np.arange(cand.size), best]
-            rows = zip(
-                cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), strict=True
-            )
-            for w, o, c, below in rows:
-                if not math.isfinite(c):
+            return cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), options
+
+        def search(
+            key: FloatArray | None, cap_s: float, value_only: bool
+        ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, tuple[int, _Option]]]:
+            """Label-setting from the source, popping by label + ``key``; a relaxation whose
+            label + ``h_new`` exceeds ``cap_s`` is dropped (``value_only``: the cap follows the
+            destination's label, for the optimum's value alone)."""
+            label = np.full(n, math.inf)
+            label[src] = state.time_s
+            risky = np.zeros(n, dtype=np.int64)  # flights below the reserve on the way
+            parent: dict[int, tuple[int, _Option]] = {}
+            settled = np.zeros(n, dtype=bool)
+            h_src = h_new(np.array([src]), np.array([state.time_s]))[0] if key is None else key[src]
+            heap = [(state.time_s + h_src, src)]
+            first = True
+            cap = cap_s
+            while heap:
+                _, u = heapq.heappop(heap)
+                if settled[u]:
                     continue
-                tw = t_dep + c
-                nr = risky[u] + int(below)
-                old = label.get(w, math.inf)
-                if tw < old - 1e-9 or (tw <= old + 1e-9 and nr < risky.get(w, 0)):
-                    label[w] = tw
-                    risky[w] = nr
-                    opt = options[o]
-                    parent[w] = (u, _Option(opt.speed_ix, opt.switch_s, True) if below else opt)
-                    heapq.heappush(heap, (tw + h[w], w))
-                    if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
-                        settled.add(dst)  # delivers when the window opens: nothing is earlier
-                        heap.clear()
-                        break
-        self.last_arrival_s = label.get(dst, math.inf)
-        if dst not in settled:
+                settled[u] = True
+                if u == dst:
+                    break
+                t_dep = float(label[u])
+                battery = np.array(state.battery_pct) if first else np.full(nd, 100.0)
+                reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
+                first = False
+                du = t.dist[u]
+                cand = np.nonzero((du > 0.0) & ((du <= reach + 1e-6) | t.adj[u]) & ~settled)[0]
+                if cand.size == 0:
+                    continue
+                # left out before the flights are evaluated: a candidate whose cheapest
+                # conceivable flight cannot beat (or tie) its label, or exceeds the cap
+                tw_lb = t_dep + lb(du[cand], cand == dst)
+                cand = cand[(tw_lb <= label[cand] + 1e-9) & (tw_lb + h_new(cand, tw_lb) <= cap)]
+                if cand.size == 0:
+                    continue
+                rows, best, cost, below_rows, options = expand(u, t_dep, battery, cand)
+                tws = t_dep + np.array(cost)
+                hvs = h_new(cand, tws).tolist()
+                for w, o, c, below, hv in zip(rows, best, cost, below_rows, hvs, strict=True):
+                    if not math.isfinite(c):
+                        continue
+                    tw = t_dep + c
+                    if tw + hv > cap:
+                        continue
+                    nr = int(risky[u]) + int(below)
+                    old = float(label[w])
+                    if tw < old - 1e-9 or (tw <= old + 1e-9 and nr < risky[w]):
+                        label[w] = tw
+                        risky[w] = nr
+                        opt = options[o]
+                        parent[w] = (u, _Option(opt.speed_ix, opt.switch_s, True) if below else opt)
+                        heapq.heappush(heap, (tw + (hv if key is None else key[w]), w))
+                        if w == dst and value_only:
+                            cap = min(cap, tw + CAP_MARGIN_S)
+                        if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
+                            settled[dst] = True  # delivers when the window opens: none earlier
+                            heap.clear()
+                            break
+            return label, settled, parent
+
+        # 1. the optimum's value, fast (A* on the strong bound, pruned by the incumbent)
+        value, reached, _ = search(None, math.inf, value_only=True)
+        if not reached[dst]:
+            self.last_arrival_s = math.inf
+            return None
+        # 2. the plan the search has always returned: the same pops (by label + the old bound),
+        # leaving out every node that cannot be on a plan delivering by the cap (see docs)
+        cap_s = max(float(value[dst]), window_start + 2.0 * WAIT_MARGIN_S) + CAP_MARGIN_S
+        label, settled, parent = search(h, cap_s, value_only=False)
+        self.last_arrival_s = float(label[dst])
+        if not settled[dst]:
             return None
         out: list[tuple[int, _Option]] = []
         node = dst
@@ -316,6 +348,42 @@ class OptimalComposer:
             node = u
         out.reverse()
         return out
+
+    def _fewest_legs(self, dst: int, leg_m: float) -> FloatArray:
+        """:func:`fewest_legs` to ``dst``, cached per composer (a request re-plans to the same
+        destination with the same swarm at every node)."""
+        key = (dst, leg_m)
+        hit = self._legs.get(key)
+        if hit is None:
+            if len(self._legs) > 64:
+                self._legs.clear()
+            hit = self._legs[key] = fewest_legs(self._t.dist, dst, leg_m)
+        return hit
+
+    def _leg_lb(
+        self,
+        payloads: tuple[float, ...],
+        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+        rates: FloatArray,
+    ) -> Callable[[FloatArray, npt.NDArray[np.bool_]], FloatArray]:
+        """A lower bound on the cost (travel + node time) of any flight option over ``dw``
+        metres, as :meth:`plan` computes it: the phases' least time, the distance at top speed
+        and, at a stop, the recharge of the least energy any option uses (the longest drone's
+        recharge bounds the charging makespan; failures only add energy). Scaled by
+        :data:`~companion.core.compose.optimal_bounds.SHRINK` against float rounding."""
+        pre_t, pre_p, post_t, post_p = blocks
+        t_ph = float(pre_t.min() + post_t.min())
+        e_ph = np.maximum(0.0, pre_p.min(axis=0) + post_p.min(axis=0))  # (nd,)
+        e_min = (rates / self._speeds[:, None]).min(axis=0)  # (nd,) % per metre
+        kappa = self.fm.profile.battery_capacity_j / self.fm.profile.charger_power_w / 100.0
+        inv_top = 1.0 / float(self._speeds.max())
+
+        def lb(dw: FloatArray, at_dst: npt.NDArray[np.bool_]) -> FloatArray:
+            charge = kappa * np.max(e_ph[None, :] + dw[:, None] * e_min[None, :], axis=1)
+            out: FloatArray = (dw * inv_top + t_ph + np.where(at_dst, 0.0, charge)) * SHRINK
+            return out
+
+        return lb
 
     def _phase_blocks(
         self, payloads: tuple[float, ...]
