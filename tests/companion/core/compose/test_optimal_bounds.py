@@ -1,0 +1,57 @@
+"""Lower bounds of the optimal composer's first pass (issue 16): admissible, consistent."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from companion.core.compose import MissionState, OptimalComposer
+from companion.core.compose.optimal_bounds import fewest_legs, longest_leg_m, remaining_lb_s
+from companion.core.energy import PAPER_PROFILE as P
+from companion.core.requests import RequestParams, generate_requests
+from companion.core.severity import consumption_pct_per_s
+from companion.core.skyway import default_network
+
+
+def _bound(comp: OptimalComposer, payloads: tuple[float, ...], dst: int) -> np.ndarray:
+    speeds = comp._speeds
+    rates = np.array([[consumption_pct_per_s(P, float(v), p) for p in payloads] for v in speeds])
+    blocks = comp._phase_blocks(payloads)
+    kappa = P.battery_capacity_j / P.charger_power_w / 100.0
+    legs = fewest_legs(comp._t.dist, dst, longest_leg_m(speeds, rates, blocks[1], blocks[3], 100))
+    return remaining_lb_s(comp._t.dist[:, dst], speeds, rates, *blocks, kappa, 100.0, legs)
+
+
+def test_bound_never_exceeds_the_optimal_plans_delivery() -> None:
+    net = default_network()
+    comp = OptimalComposer(net, P)
+    reqs = generate_requests(net, P, RequestParams(n_requests=25, seed=3))
+    checked = 0
+    for req in reqs:
+        state = MissionState.start(req)
+        plan = comp.plan(state, (None,) * len(req.packages_kg))
+        if plan is None:
+            continue
+        dst = comp._t.index[req.destination_node]
+        h = _bound(comp, req.packages_kg, dst)
+        # the plan's delivery includes any wait for the window: the bound is below it
+        assert h[comp._t.index[req.source_node]] <= comp.last_arrival_s + 1e-6
+        checked += 1
+    assert checked >= 20
+
+
+def test_fewest_legs_counts_hops_within_the_leg_length() -> None:
+    d = np.array([[0.0, 1.0, 2.0, 9.0], [1.0, 0.0, 1.0, 8.0], [2.0, 1.0, 0.0, 7.0], [9, 8, 7, 0]])
+    assert fewest_legs(d, 0, 1.0).tolist() == [0.0, 1.0, 2.0, np.inf]
+    assert fewest_legs(d, 0, 2.0).tolist() == [0.0, 1.0, 1.0, np.inf]
+
+
+def test_bound_grows_with_the_distance_and_is_zero_at_the_destination() -> None:
+    comp = OptimalComposer(default_network(), P)
+    payloads = (0.5, 1.0)
+    speeds = comp._speeds
+    rates = np.array([[consumption_pct_per_s(P, float(v), p) for p in payloads] for v in speeds])
+    kappa = P.battery_capacity_j / P.charger_power_w / 100.0
+    d = np.array([0.0, 1000.0, 5000.0, 20000.0, np.inf])
+    h = remaining_lb_s(d, speeds, rates, *comp._phase_blocks(payloads), kappa, 90.0)
+    assert h[0] == 0.0 and np.isinf(h[-1])
+    assert np.all(np.diff(h[:-1]) > 0.0)
