@@ -53,6 +53,30 @@ when they are used:
 All candidate flights of one expansion are evaluated at once with numpy (nodes × options ×
 drones). The composer re-plans at every call; it returns the first flight of the plan and the
 remaining stops as :attr:`Leg.planned_route`.
+
+At scale (issue 16): two passes, the same plans
+-----------------------------------------------
+Which of several equally early plans the search returns depends on its pop order (ties, and the
+stop at the first plan delivering when the window opens), so a faster search with another order
+would change legs. :meth:`OptimalComposer.plan` therefore runs
+
+1. an exact A* on a much stronger admissible, consistent bound
+   (:mod:`~companion.core.compose.optimal_bounds`: the phases' energy of every leg, the fewest
+   legs the range allows on this network, the predicted degradation of a drone whose onset has
+   passed), pruned by the incumbent, for the optimum's *value* ``C`` only;
+2. the original search (same heap keys, same arithmetic, same tie rules), dropping every
+   relaxation whose label + strong bound exceeds ``cap = max(C, window start + 2 margins) + 1e-6``.
+
+Why 2 returns the original plan: every node of the original plan has label + strong bound <=
+its delivery <= cap (admissibility), so none of its relaxations is dropped; a node whose final
+label exceeds the cap is never labelled in pass 2, and by consistency it is not the final parent
+of any node below the cap; the labels below the cap are relaxed in the same order with the same
+values, so the pops of those nodes, their parents and the termination are the same. Before the
+flights of an expansion are evaluated, candidates that are settled, or whose cheapest
+conceivable flight (:meth:`OptimalComposer._leg_lb`) cannot beat or tie their label or exceeds
+the cap, are left out: their rows would not change anything (each row's arithmetic is
+independent of the others). What is not covered is a relaxation within 1e-9 s of a tie
+threshold; the equivalence test (recorded legs of 400 seeded requests) checks it in practice.
 """
 
 from __future__ import annotations
