@@ -51,6 +51,7 @@ from companion.features.labels import LABEL_EXACT, LABEL_UNKNOWN, flight_labels
 from companion.features.standardise import Standardiser, moments, stack
 from companion.features.vectors import N_FEATURES, FeatureVector, Flight
 from companion.predict import model as mdl
+from companion.predict.intervals import IntervalError, IntervalModel
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -234,6 +235,8 @@ class Predictor:
         self.seed = seed
         self.module: nn.Module = mdl.build_module(kind, self.n_inputs, hidden, seed)
         self.epochs_trained = 0
+        self.intervals: IntervalModel | None = None
+        """Calibrated intervals (:mod:`companion.predict.intervals`); None when not fitted."""
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -402,12 +405,22 @@ class Predictor:
         )
         other.set_weights(self.get_weights())
         other.epochs_trained = self.epochs_trained
+        other.intervals = self.intervals
         return other
 
     # -- persistence --------------------------------------------------------------------------
-    def save(self, path: str | Path, provenance: dict[str, Any] | None = None) -> None:
-        """Write one ``.npz`` (weights, standardiser, target scaling, JSON header)."""
-        header = {
+    def save(
+        self,
+        path: str | Path,
+        provenance: dict[str, Any] | None = None,
+        intervals: IntervalModel | None = None,
+    ) -> None:
+        """Write one ``.npz`` (weights, standardiser, target scaling, JSON header).
+
+        ``intervals`` (default: :attr:`intervals`) go into the header as ``"intervals"``; a file
+        without them is written exactly as before.
+        """
+        header: dict[str, Any] = {
             "format": FORMAT_VERSION,
             "kind": self.kind,
             "hidden": self.hidden,
@@ -416,6 +429,9 @@ class Predictor:
             "n_features": N_FEATURES,
             "provenance": provenance or {},
         }
+        iv = intervals if intervals is not None else self.intervals
+        if iv is not None:
+            header["intervals"] = iv.to_dict()
         arrays: dict[str, Any] = {f"w{i}": w for i, w in enumerate(self.get_weights())}
         arrays.update(self.standardiser.to_arrays())
         arrays["target_mean"] = self.target_mean
@@ -456,6 +472,10 @@ class Predictor:
             n_w = len([k for k in arrays if k.startswith("w") and k[1:].isdigit()])
             pred.set_weights([arrays[f"w{i}"] for i in range(n_w)])
             pred.epochs_trained = int(header.get("epochs_trained", 0))
+            if "intervals" in header:
+                pred.intervals = IntervalModel.from_dict(header["intervals"])
+        except IntervalError as exc:
+            raise PredictorError(f"{path}: corrupt intervals ({exc})") from None
         except (KeyError, ValueError, TypeError, IndexError, AttributeError, RuntimeError) as exc:
             if isinstance(exc, PredictorError):
                 raise

@@ -1,4 +1,4 @@
-"""``python -m tools.experiments composition|prediction ...`` (installed: ``failsentient
+"""``python -m tools.experiments calibration|composition|prediction ...`` (installed: ``failsentient
 experiments ...``)."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from tools._cli import dispatch
 
 PROG = "python -m tools.experiments"
 SUBCOMMANDS = {
+    "calibration": "tools.experiments.calibration",
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
 }
