@@ -69,6 +69,7 @@ from companion.core.compose.base import (
     node_time,
     phases_consumption_pct,
 )
+from companion.core.compose.risk import ForecastSpread
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
 from companion.core.forecast import FailureForecast
 from companion.core.model import Request
@@ -158,6 +159,53 @@ def draw_scenario(
         onset = max(0.0, t.onset_s + rng.gauss(0.0, model.onset_noise_s))
         extra = (t.multiplier - 1.0) * math.exp(rng.gauss(0.0, model.multiplier_noise))
         predicted.append(Degradation(onset, 1.0 + extra))
+    return FailureScenario(tuple(true), tuple(predicted))
+
+
+def draw_calibrated_scenario(
+    model: FailureModel,
+    request: Request,
+    nominal_s: float,
+    seed: int,
+    spread: ForecastSpread,
+) -> FailureScenario:
+    """A scenario whose true failures are drawn *around the predictions* with ``spread``.
+
+    Which drones fail, the miss and false-alarm draws and the ranges are those of ``model``;
+    but here the prediction comes first (onset uniform over the nominal delivery time,
+    multiplier uniform in the range) and the truth is its calibrated quantile at a uniform
+    random probability: ``onset = spread.ttf_quantile_s(predicted onset, u1)``, ``multiplier =
+    spread.multiplier_quantile(predicted multiplier, u2)``. So a composer planning on quantile
+    ``Q`` of the same spread (:class:`~companion.core.compose.risk.RiskComposer`) sees the true
+    onset before its plan's onset with probability ``Q`` at the source. ``model``'s Gaussian
+    noise levels are not used. Seeded from ``(seed, request_id)`` only (order independent).
+    """
+    rng = random.Random(f"failures-calibrated:{seed}:{request.request_id}")
+    n = len(request.packages_kg)
+    span = max(nominal_s, 1.0)
+    lo_k, hi_k = model.multiplier_range
+    lo_f, hi_f = model.onset_fraction
+
+    def draw() -> Degradation:
+        return Degradation(rng.uniform(lo_f, hi_f) * span, rng.uniform(lo_k, hi_k))
+
+    failing: set[int] = set()
+    if rng.random() < model.failure_prob:
+        count = 2 if n >= 2 and rng.random() < model.two_failures_prob else 1
+        failing = set(rng.sample(range(n), count))
+    true: list[Degradation | None] = []
+    predicted: list[Degradation | None] = []
+    for i in range(n):
+        if i not in failing:
+            true.append(None)
+            predicted.append(draw() if rng.random() < model.false_alarm_prob else None)
+            continue
+        p = draw()
+        missed = rng.random() < model.miss_prob
+        onset = max(0.0, spread.ttf_quantile_s(p.onset_s, rng.random()))
+        mult = max(1.0, spread.multiplier_quantile(p.multiplier, rng.random()))
+        true.append(Degradation(onset, mult))
+        predicted.append(None if missed else p)
     return FailureScenario(tuple(true), tuple(predicted))
 
 

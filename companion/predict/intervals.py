@@ -45,9 +45,11 @@ Examples
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -60,6 +62,9 @@ GRID: tuple[float, ...] = tuple(round(i / 100.0, 2) for i in range(101))
 """Probability grid on which residual quantiles are stored (0, 0.01, ..., 1)."""
 DEFAULT_LEVELS: tuple[float, ...] = (0.5, 0.8, 0.9)
 TARGETS = ("ttf", "uptime")
+DEFAULT_INTERVALS_PATH = Path(__file__).resolve().parent.parent / "data" / "intervals_default.json"
+"""Intervals of the shipped MLP on all 36 ALFA flights (``tools.experiments calibration
+--fit-out``), what the composition experiment's calibrated noise and ``--risk`` use."""
 
 
 class IntervalError(ValueError):
@@ -319,3 +324,21 @@ def intervals_markdown(model: IntervalModel) -> str:
             f"flights {list(t.n_flights)}, 80 % residual interval per bin {spans}"
         )
     return "\n".join(lines)
+
+
+def load_intervals(path: str | Path | None = None) -> IntervalModel:
+    """An interval model from a JSON file (default :data:`DEFAULT_INTERVALS_PATH`);
+    :class:`IntervalError` names the file and the problem in one line."""
+    p = Path(path) if path is not None else DEFAULT_INTERVALS_PATH
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise IntervalError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise IntervalError(f"{p}: not JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise IntervalError(f"{p}: not an interval model (expected a JSON object)")
+    try:
+        return IntervalModel.from_dict(doc)
+    except IntervalError as exc:
+        raise IntervalError(f"{p}: {exc}") from None

@@ -26,6 +26,7 @@ from typing import Any
 
 from companion.core.compose import APPROACHES, NoFailurePredictor, make_composer
 from companion.core.compose.base import Composer, Degradation, Predictor
+from companion.core.compose.risk import ForecastSpread, RiskComposer, validate_risk_q
 from companion.core.energy import DroneProfile, get_profile
 from companion.core.model import Request
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
@@ -35,6 +36,7 @@ from companion.core.sim import (
     FailureScenario,
     MissionResult,
     ScenarioPredictor,
+    draw_calibrated_scenario,
     draw_scenario,
     run_mission,
 )
@@ -64,6 +66,13 @@ class ExperimentConfig:
     exact_predictions: bool = False
     rho_s: float = DEFAULT_RHO_S
     charger_power_w: float | None = None
+    noise: str = "gaussian"
+    """``gaussian``: :func:`draw_scenario` (the default); ``calibrated``: the truth drawn around
+    the prediction with the interval model (:func:`draw_calibrated_scenario`)."""
+    intervals: str | None = None
+    """Interval model JSON (default ``companion/data/intervals_default.json``)."""
+    risk: tuple[float, ...] = ()
+    """Risk levels Q to sweep (each request flown once per Q); empty: point forecasts."""
 
 
 def _row(r: MissionResult, req: Request) -> dict[str, Any]:
@@ -102,6 +111,11 @@ class _Worker:
             a: make_composer(a, self.net, self.profile) for a in cfg.approaches
         }
         self.model = cfg.failures.exact() if cfg.exact_predictions else cfg.failures
+        self.spread: ForecastSpread | None = None
+        if cfg.noise == "calibrated" or cfg.risk:
+            from companion.predict.intervals import load_intervals
+
+            self.spread = load_intervals(cfg.intervals)
 
     def scenario(self, req: Request) -> FailureScenario:
         try:
@@ -109,13 +123,30 @@ class _Worker:
             nominal = nominal_delivery_s(self.net, self.profile, path, req.packages_kg)
         except SkywayError:
             nominal = 0.0
+        if self.cfg.noise == "calibrated" and self.spread is not None:
+            return draw_calibrated_scenario(self.model, req, nominal, self.cfg.seed, self.spread)
         return draw_scenario(self.model, req, nominal, self.cfg.seed)
 
     def run_request(self, index: int) -> list[dict[str, Any]]:
         req = self.requests[index]
         scen = self.scenario(req)
+        if not self.cfg.risk:
+            return self._rows(req, scen, self.composers)
+        rows: list[dict[str, Any]] = []
+        for q in self.cfg.risk:
+            assert self.spread is not None
+            wrapped: dict[str, Composer] = {
+                n: c if n == "baseline" else RiskComposer(c, q, self.spread)
+                for n, c in self.composers.items()
+            }
+            rows.extend({**r, "risk_q": q} for r in self._rows(req, scen, wrapped))
+        return rows
+
+    def _rows(
+        self, req: Request, scen: FailureScenario, composers: dict[str, Composer]
+    ) -> list[dict[str, Any]]:
         rows = []
-        for name, comp in self.composers.items():
+        for name, comp in composers.items():
             predictor: Predictor
             true: tuple[Degradation | None, ...]
             if name == "baseline":
@@ -175,7 +206,7 @@ def run_experiment(
     with ctx.Pool(workers, initializer=_init, initargs=(cfg,)) as pool:
         for chunk_rows in pool.imap(_run_chunk, _chunks(n, size)):
             rows.extend(chunk_rows)
-            done += len(chunk_rows) // max(1, len(cfg.approaches))
+            done += len(chunk_rows) // max(1, len(cfg.approaches) * max(1, len(cfg.risk)))
             if progress:
                 progress(done, n)
     return rows
@@ -272,7 +303,7 @@ def exec_percentiles(rows: Sequence[dict[str, Any]], approaches: Sequence[str]) 
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
-    """One row per request and approach."""
+    """One row per request and approach (and risk level, with a ``risk_q`` column)."""
     cols = [
         "request_id",
         "approach",
@@ -290,6 +321,8 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
         "window_start_s",
         "window_end_s",
     ]
+    if rows and "risk_q" in rows[0]:
+        cols.append("risk_q")
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
@@ -448,6 +481,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--false-alarm-prob", type=float, default=fm.false_alarm_prob)
     parser.add_argument("--onset-noise-s", type=float, default=fm.onset_noise_s)
     parser.add_argument("--multiplier-noise", type=float, default=fm.multiplier_noise)
+    parser.add_argument(
+        "--noise",
+        choices=("gaussian", "calibrated"),
+        default="gaussian",
+        help="prediction noise: gaussian (the --onset-noise-s / --multiplier-noise model, "
+        "default) or calibrated (truth drawn around the prediction with the interval model)",
+    )
+    parser.add_argument(
+        "--intervals", help="interval model JSON (default companion/data/intervals_default.json)"
+    )
+    parser.add_argument(
+        "--risk",
+        help="plan against the Q-quantile of each forecast; comma-separated sweep, e.g. "
+        "0.5,0.3,0.1 (default: the point forecast)",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
@@ -479,6 +527,16 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         raise ToolError(f"--charger-w must be > 0, got {args.charger_w}")
     if args.network is not None:
         network_or_default(args.network)  # fail fast with a one-line error
+    risk = parse_risk(args.risk)
+    if args.noise == "calibrated" and args.exact_predictions:
+        raise ToolError("--noise calibrated and --exact-predictions contradict each other")
+    if args.noise == "calibrated" or risk or args.intervals:
+        from companion.predict.intervals import IntervalError, load_intervals
+
+        try:
+            load_intervals(args.intervals)
+        except IntervalError as exc:
+            raise ToolError(str(exc)) from None
     return ExperimentConfig(
         n_requests=args.requests,
         seed=args.seed,
@@ -488,7 +546,29 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         failures=failures,
         exact_predictions=args.exact_predictions,
         charger_power_w=args.charger_w,
+        noise=args.noise,
+        intervals=args.intervals,
+        risk=risk,
     )
+
+
+def parse_risk(text: str | None) -> tuple[float, ...]:
+    """``--risk`` as a tuple of distinct levels in (0, 1), in the given order."""
+    if text is None:
+        return ()
+    out: list[float] = []
+    for part in text.split(","):
+        if not part.strip():
+            continue
+        try:
+            q = validate_risk_q(float(part))
+        except ValueError as exc:
+            raise ToolError(f"--risk: {exc} ({part.strip()!r})") from None
+        if q not in out:
+            out.append(q)
+    if not out:
+        raise ToolError("--risk is empty")
+    return tuple(out)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -497,11 +577,19 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
-    rows = run_experiment(cfg, args.workers, request_progress("composition"))
+    all_rows = run_experiment(cfg, args.workers, request_progress("composition"))
     wall = time.monotonic() - start
-    summary = summarise(rows, cfg, network_label(cfg.network, network_or_default(cfg.network)))
+    label = network_label(cfg.network, network_or_default(cfg.network))
+    rows = [r for r in all_rows if r.get("risk_q") == cfg.risk[0]] if cfg.risk else all_rows
+    summary = summarise(rows, cfg, label)
+    if cfg.risk:
+        from tools.experiments.composition_risk import print_sweep, risk_sweep, sweep_figure
+
+        summary["noise"] = cfg.noise
+        summary["risk_sweep"] = risk_sweep(all_rows, cfg)
+        sweep_figure(summary, out / "risk_sweep.png")
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
-    write_csv(rows, out / "results.csv")
+    write_csv(all_rows, out / "results.csv")
     extra: dict[str, Any] = {
         "config": {**asdict(cfg), "approaches": list(cfg.approaches), "workers": args.workers},
         "wall_s": round(wall, 1),
@@ -515,6 +603,8 @@ def run(args: argparse.Namespace) -> int:
     (out / "run.json").write_text(json.dumps(extra, indent=1) + "\n", encoding="utf-8")
     write_figures(summary, out)
     _print_table(summary, extra["exec_percentiles"])
+    if cfg.risk:
+        print_sweep(summary)
     logging.getLogger("tools.experiments").info(
         "wrote %s/results.json, results.csv, run.json and 5 figures in %.0f s", out, wall
     )

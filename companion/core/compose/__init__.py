@@ -26,6 +26,7 @@ from companion.core.compose.greedy import GreedyComposer
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.lookahead import LookaheadComposer
 from companion.core.compose.optimal import OptimalComposer
+from companion.core.compose.risk import ForecastSpread, RiskComposer, with_risk
 from companion.core.energy import DroneProfile
 from companion.core.skyway import SkywayNetwork
 
@@ -68,6 +69,7 @@ __all__ = [
     "Degradation",
     "ExhaustiveComposer",
     "FlightModel",
+    "ForecastSpread",
     "GreedyComposer",
     "HeuristicComposer",
     "Leg",
@@ -76,7 +78,9 @@ __all__ = [
     "NoFailurePredictor",
     "OptimalComposer",
     "Predictor",
+    "RiskComposer",
     "SpeedPhase",
     "expected_route",
     "make_composer",
+    "with_risk",
 ]
