@@ -62,6 +62,8 @@ GRID: tuple[float, ...] = tuple(round(i / 100.0, 2) for i in range(101))
 """Probability grid on which residual quantiles are stored (0, 0.01, ..., 1)."""
 DEFAULT_LEVELS: tuple[float, ...] = (0.5, 0.8, 0.9)
 TARGETS = ("ttf", "uptime")
+MIN_BIN_FLIGHTS = 3
+"""A Mondrian bin calibrated on fewer flights than this is merged into its neighbour."""
 DEFAULT_INTERVALS_PATH = Path(__file__).resolve().parent.parent / "data" / "intervals_default.json"
 """Intervals of the shipped MLP on all 36 ALFA flights (``tools.experiments calibration
 --fit-out``), what the composition experiment's calibrated noise and ``--risk`` use."""
@@ -231,10 +233,18 @@ def _fit_target(
 ) -> TargetIntervals:
     p = np.maximum(pred, 0.0)
     r = np.log1p(np.maximum(truth, 0.0)) - np.log1p(p) if log else truth - p
-    edges: tuple[float, ...] = ()
+    edges: list[float] = []
     if n_bins > 1:
         qs = np.quantile(p, [i / n_bins for i in range(1, n_bins)])
-        edges = tuple(float(e) for e in np.unique(qs))
+        edges = [float(e) for e in np.unique(qs)]
+    while edges:  # merge a bin with too few flights into its neighbour
+        b = np.searchsorted(np.asarray(edges), p, side="right")
+        counts = [np.unique(groups[b == k]).size for k in range(len(edges) + 1)]
+        small = [k for k, c in enumerate(counts) if c < MIN_BIN_FLIGHTS]
+        if not small:
+            break
+        k = small[0]
+        edges.pop(min(k, len(edges) - 1))
     b = np.searchsorted(np.asarray(edges), p, side="right")
     tables, n_rows, n_fl = [], [], []
     for k in range(len(edges) + 1):
@@ -248,7 +258,7 @@ def _fit_target(
         tables.append(tuple(float(v) for v in weighted_quantiles(r[sel], w, GRID)))
         n_rows.append(int(sel.sum()))
         n_fl.append(int(np.unique(g).size))
-    return TargetIntervals(name, edges, tuple(tables), log, tuple(n_rows), tuple(n_fl))
+    return TargetIntervals(name, tuple(edges), tuple(tables), log, tuple(n_rows), tuple(n_fl))
 
 
 def fit_intervals(

@@ -202,3 +202,63 @@ def test_an_approach_without_deliveries_gets_a_note_not_a_bar(tmp_path: Path) ->
     assert heights == [95, 150]  # heuristic's two bars (all, on time); nothing for greedy
     assert "no deliveries" in " ".join(t.get_text() for t in delivery.texts)
     assert "Test city" in delivery.get_title()
+
+
+def test_risk_sweep_is_identical_for_any_worker_count() -> None:
+    cfg = ExperimentConfig(
+        n_requests=6,
+        seed=5,
+        approaches=("baseline", "heuristic", "optimal"),
+        noise="calibrated",
+        risk=(0.5, 0.1),
+    )
+    serial = run_experiment(cfg, workers=1)
+    parallel = run_experiment(cfg, workers=2)
+
+    def strip(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+        return [{k: v for k, v in r.items() if k != "exec_ms"} for r in rows]
+
+    assert strip(serial) == strip(parallel)
+    assert len(serial) == 6 * 3 * 2 and {r["risk_q"] for r in serial} == {0.5, 0.1}
+
+
+def test_cli_risk_sweep_writes_table_and_figure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    argv = [
+        *("composition", "--requests", "4", "--seed", "3", "--out", str(out), "--workers", "1"),
+        *("--approaches", "heuristic,lookahead1", "--noise", "calibrated", "--risk", "0.5,0.1"),
+    ]
+    assert _exp(argv) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["noise"] == "calibrated" and list(doc["risk_sweep"]) == ["0.5", "0.1"]
+    for block in doc["risk_sweep"].values():
+        for figures in block.values():
+            assert sum(figures[k] for k in ("on_time", "early", "late", "failed")) <= 4
+    assert doc["approaches"] == doc["risk_sweep"]["0.5"] | {
+        a: doc["approaches"][a] for a in doc["approaches"]
+    }
+    assert (out / "risk_sweep.png").stat().st_size > 1000
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 * 2 * 2 and {r["risk_q"] for r in rows} == {"0.5", "0.1"}
+    assert "risk sweep" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--risk", "0"], "--risk"),
+        (["--risk", "0.5,abc"], "--risk"),
+        (["--risk", ","], "--risk is empty"),
+        (["--noise", "calibrated", "--exact-predictions"], "contradict"),
+        (["--risk", "0.1", "--intervals", "/nonexistent/iv.json"], "cannot read"),
+    ],
+)
+def test_bad_risk_flags_give_one_line_errors(
+    extra: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _exp(["composition", *extra, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err and "Traceback" not in err
