@@ -34,7 +34,8 @@ def _data(n_flights: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def _coverage(m: IntervalModel, pred: np.ndarray, truth: np.ndarray, level: float) -> np.ndarray:
     lo, hi = m.interval(pred, level)
-    return ((truth >= lo) & (truth <= hi)).mean(axis=0)
+    inside: np.ndarray = ((truth >= lo) & (truth <= hi)).mean(axis=0)
+    return inside
 
 
 def test_intervals_cover_fresh_draws_at_their_level() -> None:
