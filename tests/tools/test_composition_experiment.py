@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -220,6 +221,8 @@ def test_risk_sweep_is_identical_for_any_worker_count() -> None:
 
     assert strip(serial) == strip(parallel)
     assert len(serial) == 6 * 3 * 2 and {r["risk_q"] for r in serial} == {0.5, 0.1}
+    wider = run_experiment(replace(cfg, spread_scale=3.0), workers=1)
+    assert len(wider) == len(serial)
 
 
 def test_cli_risk_sweep_writes_table_and_figure(
@@ -254,6 +257,7 @@ def test_cli_risk_sweep_writes_table_and_figure(
         (["--risk", ","], "--risk is empty"),
         (["--noise", "calibrated", "--exact-predictions"], "contradict"),
         (["--risk", "0.1", "--intervals", "/nonexistent/iv.json"], "cannot read"),
+        (["--risk", "0.1", "--spread-scale", "-1"], "--spread-scale"),
     ],
 )
 def test_bad_risk_flags_give_one_line_errors(

@@ -276,6 +276,22 @@ def run(args: argparse.Namespace) -> int:
     def log(msg: str) -> None:
         _log.info("[%6.1fs] %s", time.perf_counter() - t0, msg)
 
+    if args.fit_out:
+        _, model = fit_calibrated(
+            flights, shipped_point_model(args.epochs), seed=seeds[0], cv="fault"
+        )
+        d = model.to_dict()
+        d["provenance"] = {
+            "command": "python -m tools.experiments calibration "
+            "--data ../shared/data/alfa/processed "
+            "--fit-out companion/data/intervals_default.json",
+            "flights": len(flights),
+            "epochs": args.epochs,
+            "seed": seeds[0],
+            "inner_folds": "fault-stratified 4-fold over all flights",
+        }
+        Path(args.fit_out).write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
+        log(f"wrote {args.fit_out}")
     doc: dict[str, Any] = {"data": str(args.data), "seeds": seeds, "epochs": args.epochs}
     for cv in cvs:
         runs = [
@@ -299,20 +315,6 @@ def run(args: argparse.Namespace) -> int:
         out / "reliability.png",
         f"Calibrated intervals on held-out ALFA flights (nested, seed {seeds[0]})",
     )
-    if args.fit_out:
-        _, model = fit_calibrated(
-            flights, shipped_point_model(args.epochs), seed=seeds[0], cv="fault"
-        )
-        d = model.to_dict()
-        d["provenance"] = {
-            "command": "python -m tools.experiments calibration --data DATA --fit-out FILE",
-            "flights": len(flights),
-            "epochs": args.epochs,
-            "seed": seeds[0],
-            "inner_folds": "fault-stratified 4-fold over all flights",
-        }
-        Path(args.fit_out).write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
-        log(f"wrote {args.fit_out}")
     log(f"wrote {out}/results.json and reliability.png")
     return 0
 

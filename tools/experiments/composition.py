@@ -26,7 +26,12 @@ from typing import Any
 
 from companion.core.compose import APPROACHES, NoFailurePredictor, make_composer
 from companion.core.compose.base import Composer, Degradation, Predictor
-from companion.core.compose.risk import ForecastSpread, RiskComposer, validate_risk_q
+from companion.core.compose.risk import (
+    ForecastSpread,
+    RiskComposer,
+    ScaledSpread,
+    validate_risk_q,
+)
 from companion.core.energy import DroneProfile, get_profile
 from companion.core.model import Request
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
@@ -73,6 +78,8 @@ class ExperimentConfig:
     """Interval model JSON (default ``companion/data/intervals_default.json``)."""
     risk: tuple[float, ...] = ()
     """Risk levels Q to sweep (each request flown once per Q); empty: point forecasts."""
+    spread_scale: float = 1.0
+    """Deviations of the calibrated spread scaled by this (noise and quantiles alike)."""
 
 
 def _row(r: MissionResult, req: Request) -> dict[str, Any]:
@@ -116,6 +123,8 @@ class _Worker:
             from companion.predict.intervals import load_intervals
 
             self.spread = load_intervals(cfg.intervals)
+            if cfg.spread_scale != 1.0:
+                self.spread = ScaledSpread(self.spread, cfg.spread_scale)
 
     def scenario(self, req: Request) -> FailureScenario:
         try:
@@ -492,6 +501,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--intervals", help="interval model JSON (default companion/data/intervals_default.json)"
     )
     parser.add_argument(
+        "--spread-scale",
+        type=float,
+        default=1.0,
+        help="scale the calibrated spread's deviations (noise and --risk quantiles; 1)",
+    )
+    parser.add_argument(
         "--risk",
         help="plan against the Q-quantile of each forecast; comma-separated sweep, e.g. "
         "0.5,0.3,0.1 (default: the point forecast)",
@@ -528,6 +543,8 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
     if args.network is not None:
         network_or_default(args.network)  # fail fast with a one-line error
     risk = parse_risk(args.risk)
+    if not (math.isfinite(args.spread_scale) and args.spread_scale >= 0.0):
+        raise ToolError(f"--spread-scale must be a finite number >= 0, got {args.spread_scale}")
     if args.noise == "calibrated" and args.exact_predictions:
         raise ToolError("--noise calibrated and --exact-predictions contradict each other")
     if args.noise == "calibrated" or risk or args.intervals:
@@ -549,6 +566,7 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         noise=args.noise,
         intervals=args.intervals,
         risk=risk,
+        spread_scale=args.spread_scale,
     )
 
 

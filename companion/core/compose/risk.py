@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from companion.core.compose.base import Composer, Leg, MissionState
@@ -48,6 +48,38 @@ class ForecastSpread(Protocol):
     def multiplier_quantile(self, multiplier: float, q: float) -> float:
         """The consumption multiplier at the uptime's quantile ``q`` (>= 1; low ``q``: high)."""
         ...
+
+
+@dataclass(frozen=True)
+class ScaledSpread:
+    """``spread`` with every deviation from the point forecast multiplied by ``scale`` (a
+    sensitivity knob: ``scale = 2`` is a predictor twice as wrong, in the same shape).
+
+    >>> class Flat:
+    ...     def ttf_quantile_s(self, ttf_s: float, q: float) -> float:
+    ...         return ttf_s + 10.0 * (q - 0.5)
+    ...     def multiplier_quantile(self, multiplier: float, q: float) -> float:
+    ...         return multiplier * 1.1 if q < 0.5 else multiplier
+    >>> s = ScaledSpread(Flat(), 3.0)
+    >>> s.ttf_quantile_s(100.0, 0.0), round(s.multiplier_quantile(1.5, 0.1), 4)
+    (85.0, 1.9965)
+    """
+
+    spread: ForecastSpread
+    scale: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.scale) and self.scale >= 0.0):
+            raise ValueError(f"spread scale must be a finite number >= 0, got {self.scale}")
+
+    def ttf_quantile_s(self, ttf_s: float, q: float) -> float:
+        """The inner quantile's deviation from ``ttf_s``, scaled (>= 0)."""
+        return max(0.0, ttf_s + self.scale * (self.spread.ttf_quantile_s(ttf_s, q) - ttf_s))
+
+    def multiplier_quantile(self, multiplier: float, q: float) -> float:
+        """The inner quantile's ratio to ``multiplier``, raised to ``scale`` (>= 1)."""
+        ratio = self.spread.multiplier_quantile(multiplier, q) / multiplier
+        return max(1.0, multiplier * float(ratio**self.scale))
 
 
 def validate_risk_q(q: float) -> float:
