@@ -4,7 +4,8 @@ Writes ``results.json``, ``results.csv`` (one row per request and approach), ``r
 configuration and extra comparisons) and the paper's four figures (``successful.png``,
 ``on_time.png``, ``delivery_time.png``, ``execution_time.png``) into ``--out``.
 
-Requests are split over ``--workers`` processes; each request's failures are drawn from
+Requests are split over ``--workers`` processes (``--executor ray``: Ray tasks, see
+``docs/fleet.md``); each request's failures are drawn from
 ``(seed, request_id)`` only, so every result except the measured execution times is identical to
 a serial run.
 """
@@ -16,7 +17,6 @@ import csv
 import json
 import logging
 import math
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -40,6 +40,13 @@ from companion.core.sim import (
 )
 from companion.core.skyway import SkywayError, SkywayNetwork, network_or_default
 from tools._cli import ToolError, request_progress
+from tools.executors import (
+    ExecutorSpec,
+    add_executor_arguments,
+    map_ordered,
+    parse_executor,
+    per_process,
+)
 
 HELP = "run all composition approaches on the same requests and failures; write results + figures"
 
@@ -136,17 +143,10 @@ class _Worker:
         return rows
 
 
-_WORKER: _Worker | None = None
-
-
-def _init(cfg: ExperimentConfig) -> None:
-    global _WORKER
-    _WORKER = _Worker(cfg)
-
-
-def _run_chunk(indices: Sequence[int]) -> list[dict[str, Any]]:
-    assert _WORKER is not None
-    return [row for i in indices for row in _WORKER.run_request(i)]
+def _chunk_rows(cfg: ExperimentConfig, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """One work item of the executors: the rows of a chunk of requests (pure in ``cfg``)."""
+    w = per_process("composition", cfg, _Worker)
+    return [row for i in indices for row in w.run_request(i)]
 
 
 def _chunks(n: int, size: int) -> Iterator[list[int]]:
@@ -158,26 +158,29 @@ def run_experiment(
     cfg: ExperimentConfig,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    executor: ExecutorSpec | None = None,
 ) -> list[dict[str, Any]]:
-    """All rows (request-major, approaches in ``cfg.approaches`` order)."""
+    """All rows (request-major, approaches in ``cfg.approaches`` order); ``executor`` (default:
+    ``workers`` local processes) runs chunks of requests, with the serial run's rows."""
     n = cfg.n_requests
+    spec = executor or ExecutorSpec("local", max(1, workers))
     rows: list[dict[str, Any]] = []
-    if workers <= 1:
+    if spec.kind == "local" and spec.workers <= 1:
         w = _Worker(cfg)
         for i in range(n):
             rows.extend(w.run_request(i))
             if progress:
                 progress(i + 1, n)
         return rows
-    size = max(1, min(25, math.ceil(n / (workers * 8))))
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    done = 0
-    with ctx.Pool(workers, initializer=_init, initargs=(cfg,)) as pool:
-        for chunk_rows in pool.imap(_run_chunk, _chunks(n, size)):
-            rows.extend(chunk_rows)
-            done += len(chunk_rows) // max(1, len(cfg.approaches))
-            if progress:
-                progress(done, n)
+    size = max(1, min(25, math.ceil(n / (spec.workers * 8))))
+
+    def chunk_progress(done: int, total: int) -> None:
+        if progress:
+            progress(min(n, done * size), n)
+
+    chunks = list(_chunks(n, size))
+    for chunk_rows in map_ordered(_chunk_rows, cfg, chunks, spec, chunk_progress):
+        rows.extend(chunk_rows)
     return rows
 
 
@@ -431,6 +434,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=min(2, os.cpu_count() or 1), help="processes (2)"
     )
+    add_executor_arguments(parser, workers=False)
     parser.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
     parser.add_argument(
         "--approaches", default=",".join(APPROACHES), help="comma-separated approaches"
@@ -497,13 +501,19 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
-    rows = run_experiment(cfg, args.workers, request_progress("composition"))
+    spec = parse_executor(args.executor, args.workers, args.address)
+    rows = run_experiment(cfg, args.workers, request_progress("composition"), spec)
     wall = time.monotonic() - start
     summary = summarise(rows, cfg, network_label(cfg.network, network_or_default(cfg.network)))
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     write_csv(rows, out / "results.csv")
     extra: dict[str, Any] = {
-        "config": {**asdict(cfg), "approaches": list(cfg.approaches), "workers": args.workers},
+        "config": {
+            **asdict(cfg),
+            "approaches": list(cfg.approaches),
+            "workers": args.workers,
+            "executor": args.executor,
+        },
         "wall_s": round(wall, 1),
         "exec_percentiles": exec_percentiles(rows, cfg.approaches),
         "outcomes": {

@@ -29,7 +29,7 @@ import enum
 import heapq
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Protocol
 
@@ -169,6 +169,10 @@ class MissionState:
     battery_pct: tuple[float, ...]
     visited: tuple[int, ...]
     planned_route: tuple[int, ...] = ()
+    pads: PadSchedule | None = field(default=None, compare=False, repr=False)
+    """Pads shared with other swarms (the fleet, :mod:`companion.core.fleet`): when given, the
+    composers' node times come from it (waiting for pads held by others included); ``None``: the
+    node's pads are all free for this swarm, as in the paper."""
 
     @classmethod
     def start(cls, request: Request) -> MissionState:
@@ -202,6 +206,14 @@ class MissionState:
             visited=self.visited + leg.path[1:],
             planned_route=leg.planned_route,
         )
+
+
+class PadSchedule(Protocol):
+    """Node time at a node whose pads other swarms share (the fleet's reservation view)."""
+
+    def node_time(self, node_id: int, arrival_s: float, battery_pct: Sequence[float]) -> NodeTime:
+        """Charging makespan from landing at mission time ``arrival_s``, waiting included."""
+        ...
 
 
 class Predictor(Protocol):
@@ -566,6 +578,8 @@ class FlightModel:
         arrival = depart + leg_travel_s(phases, self.flight)
         if to == state.request.destination_node:
             nt = NodeTime(0.0, 0.0, 0.0)
+        elif state.pads is not None:
+            nt = state.pads.node_time(to, arrival, battery)
         else:
             nt = node_time(self.profile, battery, self.pads(to))
         return Leg(
