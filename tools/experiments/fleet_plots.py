@@ -68,10 +68,10 @@ def _outcomes(
     ax.set_title(f"Orders against their windows\n({where})", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
-    p = out / "fleet_outcomes.png"
-    fig.savefig(p, dpi=110)
+    path = out / "fleet_outcomes.png"
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    return p
+    return path
 
 
 def _waits(
