@@ -79,6 +79,16 @@ def test_fleet_cli_local_pool_is_identical_to_serial_and_draws_its_figures(
 
 @pytest.mark.skipif(not HAVE_RAY, reason="ray is not installed (pip install .[distributed])")
 def test_ray_is_identical_to_serial(tmp_path: Path) -> None:
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)  # one start for all
+    try:
+        _ray_cases(tmp_path)
+    finally:
+        ray.shutdown()
+
+
+def _ray_cases(tmp_path: Path) -> None:
     items = list(range(9))
     spec = ExecutorSpec("ray", 2)
     assert map_ordered(_seeded, 7, items, spec) == map_ordered(_seeded, 7, items)

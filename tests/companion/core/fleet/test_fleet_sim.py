@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from companion.core.compose import HeuristicComposer, make_composer
@@ -57,7 +59,7 @@ def test_fcfs_collides_at_the_one_pad_and_reserve_routes_around_it() -> None:
 def test_a_swarm_that_must_wait_knows_how_long_before_it_departs() -> None:
     net = line_network((2100.0, 2100.0), pads=1)  # no way around node 1
     res = _day(net, _twins(2), "reserve")
-    a, b = res.outcomes
+    b = res.outcomes[1]
     assert b.wait_others_s > 100.0
     assert b.stops[0].planned_node_s == pytest.approx(b.stops[0].node_s)
     fcfs = _day(net, _twins(2), "fcfs")
@@ -76,7 +78,7 @@ def test_one_swarm_alone_flies_exactly_the_single_swarm_simulator() -> None:
         for o, r, s in zip(res.outcomes, reqs, scen, strict=True):
             alone = run_mission(comp, net, P, r, ScenarioPredictor(P, s), s.true)
             assert o.outcome == alone.outcome and o.legs == len(alone.legs)
-            if alone.delivery_s is not None:
+            if alone.delivery_s is not None and o.dispatch_s is not None:
                 assert o.delivery_s == pytest.approx(o.dispatch_s + alone.delivery_s)
             assert o.wait_others_s == pytest.approx(0.0, abs=1e-6)
 
@@ -105,7 +107,7 @@ def test_a_tiny_day_never_overbooks_a_pad_nor_a_swarm_and_is_deterministic() -> 
             assert o.queue_s >= 0.0
         for spans in busy.values():
             spans.sort()
-            assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:], strict=False))
+            assert all(a[1] <= b[0] for a, b in itertools.pairwise(spans))
         assert max(o.queue_s for o in res.outcomes) > 0.0  # 4 swarms are too few: orders queue
         assert all(0.0 <= u <= 1.0 for u in res.utilisation().values())
 
