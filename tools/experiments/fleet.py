@@ -49,6 +49,7 @@ class FleetExperiment:
     approach: str = "heuristic"
     profile: str = "paper"
     turnaround_s: float = 600.0
+    reserve_stops: int | None = None
     failures: FailureModel = field(default_factory=FailureModel)
 
 
@@ -72,7 +73,12 @@ def run_day(exp: FleetExperiment, item: tuple[str, int]) -> dict[str, Any]:
             nominal = 0.0
         scenarios.append(draw_scenario(exp.failures, r, nominal, seed))
     composer = make_composer(exp.approach, net, profile)
-    cfg = FleetConfig(swarms=exp.swarms, pads=policy, turnaround_s=exp.turnaround_s)
+    cfg = FleetConfig(
+        swarms=exp.swarms,
+        pads=policy,
+        turnaround_s=exp.turnaround_s,
+        reserve_stops=exp.reserve_stops,
+    )
     t0 = time.process_time()
     res = run_fleet(orders, scenarios, composer, net, profile, cfg)
     cpu = time.process_time() - t0
@@ -197,6 +203,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--turnaround-s", type=float, default=d.turnaround_s, help="busy after a delivery (600)"
     )
+    parser.add_argument(
+        "--reserve-stops",
+        type=int,
+        help="reserve: book only this many planned stops ahead (default: every planned stop)",
+    )
     parser.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
     parser.add_argument("--out", default="results/fleet", help="output folder")
     add_executor_arguments(parser)
@@ -207,6 +218,8 @@ def experiment_from_args(args: argparse.Namespace) -> FleetExperiment:
     for name in ("swarms", "requests", "seeds"):
         if getattr(args, name) < 1:
             raise ToolError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.reserve_stops is not None and args.reserve_stops < 1:
+        raise ToolError(f"--reserve-stops must be >= 1, got {args.reserve_stops}")
     if not args.turnaround_s >= 0.0:
         raise ToolError(f"--turnaround-s must be >= 0, got {args.turnaround_s}")
     try:
@@ -224,6 +237,7 @@ def experiment_from_args(args: argparse.Namespace) -> FleetExperiment:
         approach=args.approach,
         profile=args.profile,
         turnaround_s=args.turnaround_s,
+        reserve_stops=args.reserve_stops,
     )
 
 

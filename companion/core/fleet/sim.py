@@ -87,6 +87,8 @@ class FleetConfig:
     turnaround_s: float = 600.0
     rho_s: float = DEFAULT_RHO_S
     max_legs: int | None = None
+    reserve_stops: int | None = None
+    """``reserve``: book this many planned stops ahead (``None``: every stop of the plan)."""
 
     def __post_init__(self) -> None:
         if self.swarms < 1:
@@ -95,6 +97,8 @@ class FleetConfig:
             raise ValueError(f"pads policy must be one of {', '.join(PAD_POLICIES)}")
         if self.turnaround_s < 0.0:
             raise ValueError(f"turnaround must be >= 0 s, got {self.turnaround_s}")
+        if self.reserve_stops is not None and self.reserve_stops < 1:
+            raise ValueError(f"reserve at least one stop ahead, got {self.reserve_stops}")
 
 
 @dataclass(frozen=True)
@@ -329,8 +333,11 @@ class _Day:
         after = m.state.after_leg(
             leg, leg.expected_arrival_s, leg.expected_node_s, leg.expected_battery_pct
         )
-        with contextlib.suppress(CompositionError):  # else book what is planned; it re-plans
-            plan += expected_route(self.composer, m.predictor, after, max_legs=self.limit)
+        ahead = self.cfg.reserve_stops
+        more = self.limit if ahead is None else ahead - 1
+        if more > 0 and not after.at_destination:
+            with contextlib.suppress(CompositionError):  # else book what is planned; it re-plans
+                plan += expected_route(self.composer, m.predictor, after, max_legs=more)
         fp = m.state.pads
         assert isinstance(fp, FleetPads)
         dest = m.state.request.destination_node
