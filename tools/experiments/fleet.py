@@ -49,7 +49,7 @@ class FleetExperiment:
     approach: str = "heuristic"
     profile: str = "paper"
     turnaround_s: float = 600.0
-    reserve_stops: int | None = None
+    reserve_stops: int | None = 1
     failures: FailureModel = field(default_factory=FailureModel)
 
 
@@ -205,8 +205,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--reserve-stops",
-        type=int,
-        help="reserve: book only this many planned stops ahead (default: every planned stop)",
+        default="1",
+        help="reserve: planned stops booked ahead, N or 'all' (1: the next stop)",
     )
     parser.add_argument("--profile", default="paper", help="drone profile (paper, phantom3)")
     parser.add_argument("--out", default="results/fleet", help="output folder")
@@ -218,8 +218,9 @@ def experiment_from_args(args: argparse.Namespace) -> FleetExperiment:
     for name in ("swarms", "requests", "seeds"):
         if getattr(args, name) < 1:
             raise ToolError(f"--{name} must be >= 1, got {getattr(args, name)}")
-    if args.reserve_stops is not None and args.reserve_stops < 1:
-        raise ToolError(f"--reserve-stops must be >= 1, got {args.reserve_stops}")
+    ahead = None if args.reserve_stops == "all" else _int_or_none(args.reserve_stops)
+    if args.reserve_stops != "all" and (ahead is None or ahead < 1):
+        raise ToolError(f"--reserve-stops must be 'all' or >= 1, got {args.reserve_stops!r}")
     if not args.turnaround_s >= 0.0:
         raise ToolError(f"--turnaround-s must be >= 0, got {args.turnaround_s}")
     try:
@@ -237,8 +238,15 @@ def experiment_from_args(args: argparse.Namespace) -> FleetExperiment:
         approach=args.approach,
         profile=args.profile,
         turnaround_s=args.turnaround_s,
-        reserve_stops=args.reserve_stops,
+        reserve_stops=ahead,
     )
+
+
+def _int_or_none(text: str) -> int | None:
+    try:
+        return int(text)
+    except ValueError:
+        return None
 
 
 def run(args: argparse.Namespace) -> int:

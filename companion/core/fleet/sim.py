@@ -9,12 +9,13 @@ its take-offs and landings so that the swarms interleave. What the fleet adds is
 * ``fcfs`` (the paper's rule across swarms): nothing is booked ahead; a swarm that lands takes
   the pads left by swarms that landed before it (in time order) and waits for the rest. Its
   composer plans as if it were alone.
-* ``reserve``: at each take-off the swarm re-plans its whole expected route with the composer
-  seeing the shared table (:class:`~companion.core.fleet.pads.FleetPads` in
-  :attr:`MissionState.pads`, so a node's waiting time is part of its node time), and books the
-  pads of every planned stop for its expected arrival and charge times; the wait it will have
-  at its next stop is known before it departs. On landing the booking is replaced by the real
-  one (real arrival, real batteries), so a late or more depleted swarm may still wait.
+* ``reserve``: at each take-off the swarm re-plans with the composer seeing the shared table
+  (:class:`~companion.core.fleet.pads.FleetPads` in :attr:`MissionState.pads`, so a node's
+  waiting time is part of its node time), and books the pads of its next planned stop
+  (``reserve_stops``; ``None``: every stop of the expected route) for its expected arrival and
+  charge times; the wait it will have at its next stop is known before it departs. On landing
+  the booking is replaced by the real one (real arrival, real batteries), so a late or more
+  depleted swarm may still wait.
 
 A swarm is dispatched to the oldest waiting order as soon as it is free (lowest swarm id
 first), fully charged at the order's source (repositioning is not modelled); after a delivery
@@ -34,8 +35,8 @@ Examples
 >>> orders = [Order(r, 60.0 * i) for i, r in enumerate(reqs)]
 >>> res = run_fleet(orders, [None] * 4, make_composer("heuristic", net, PAPER_PROFILE), net,
 ...                 PAPER_PROFILE, FleetConfig(swarms=2))
->>> [o.outcome for o in res.outcomes].count("on_time") + 0 <= 4, len(res.outcomes)
-(True, 4)
+>>> [(o.outcome, o.swarm, round(o.queue_s)) for o in res.outcomes]  # two swarms, four orders
+[('on_time', 0, 0), ('on_time', 1, 0), ('late', 1, 2970), ('late', 0, 3984)]
 """
 
 from __future__ import annotations
@@ -87,8 +88,9 @@ class FleetConfig:
     turnaround_s: float = 600.0
     rho_s: float = DEFAULT_RHO_S
     max_legs: int | None = None
-    reserve_stops: int | None = None
-    """``reserve``: book this many planned stops ahead (``None``: every stop of the plan)."""
+    reserve_stops: int | None = 1
+    """``reserve``: book this many planned stops ahead (``None``: every stop of the plan; 1, the
+    next stop only, chosen on seed 1700 and confirmed on 1701-1703: ``docs/fleet.md``)."""
 
     def __post_init__(self) -> None:
         if self.swarms < 1:

@@ -34,12 +34,15 @@ def _twins(dst: int) -> list[Order]:
     return [Order(Request(i, 0, dst, (0.5,), w), 0.0) for i in range(2)]
 
 
-def _day(net: SkywayNetwork, orders: list[Order], pads: str) -> FleetResult:
-    cfg = FleetConfig(swarms=2, pads=pads)
+def _day(
+    net: SkywayNetwork, orders: list[Order], pads: str, ahead: int | None = None
+) -> FleetResult:
+    cfg = FleetConfig(swarms=2, pads=pads, reserve_stops=ahead)
     return run_fleet(orders, [None] * len(orders), HeuristicComposer(net, P), net, P, cfg)
 
 
-def test_fcfs_collides_at_the_one_pad_and_reserve_routes_around_it() -> None:
+@pytest.mark.parametrize("ahead", [None, 1])
+def test_fcfs_collides_at_the_one_pad_and_reserve_routes_around_it(ahead: int | None) -> None:
     net = _diamond(pads=1)
     fcfs = _day(net, _twins(3), "fcfs")
     a, b = fcfs.outcomes
@@ -48,7 +51,7 @@ def test_fcfs_collides_at_the_one_pad_and_reserve_routes_around_it() -> None:
         a.wait_others_s == pytest.approx(0.0, abs=1e-6) and b.wait_others_s > 100.0
     )  # a full charge
     assert b.stops[0].node_s > b.stops[0].planned_node_s + 100.0  # found out on landing
-    res = _day(net, _twins(3), "reserve")
+    res = _day(net, _twins(3), "reserve", ahead)
     a, b = res.outcomes
     assert [s.node_id for s in a.stops] == [1] and [s.node_id for s in b.stops] == [2]
     assert a.wait_others_s + b.wait_others_s == pytest.approx(0.0, abs=1e-6)
@@ -117,6 +120,8 @@ def test_bad_configs_and_requests_do_not_stop_the_day() -> None:
         FleetConfig(pads="lottery")
     with pytest.raises(ValueError, match="at least one swarm"):
         FleetConfig(swarms=0)
+    with pytest.raises(ValueError, match="at least one stop ahead"):
+        FleetConfig(reserve_stops=0)
     net = line_network((2000.0,))
     bad = Order(Request(0, 0, 9, (0.5,), DeliveryWindow(0.0, 900.0)), 0.0)
     good = Order(Request(1, 0, 1, (0.5,), DeliveryWindow(0.0, 900.0)), 0.0)
