@@ -33,6 +33,9 @@ def write_fleet_figures(
         f"{exp.swarms} swarms, {exp.n_requests} orders, {exp.approach}, "
         f"{len(net.nodes)} nodes, {len(seeds)} seed(s)"
     )
+    if "reserve" in policies:
+        ahead = exp.reserve_stops
+        where += f"; reserve books {'every planned stop' if ahead is None else f'{ahead} stop(s)'} ahead"
     paths = [
         _outcomes(plt, days, policies, where, out),
         _waits(plt, days, policies, where, out),
