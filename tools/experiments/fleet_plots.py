@@ -35,7 +35,8 @@ def write_fleet_figures(
     )
     if "reserve" in policies:
         ahead = exp.reserve_stops
-        where += f"; reserve books {'every planned stop' if ahead is None else f'{ahead} stop(s)'} ahead"
+        booked = "every planned stop" if ahead is None else f"{ahead} stop(s)"
+        where += f"; reserve books {booked} ahead"
     paths = [
         _outcomes(plt, days, policies, where, out),
         _waits(plt, days, policies, where, out),
