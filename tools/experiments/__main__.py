@@ -1,5 +1,5 @@
-"""``python -m tools.experiments calibration|composition|prediction ...`` (installed: ``failsentient
-experiments ...``)."""
+"""``python -m tools.experiments calibration|composition|prediction|fleet ...``
+(installed: ``failsentient experiments ...``)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ SUBCOMMANDS = {
     "calibration": "tools.experiments.calibration",
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
+    "fleet": "tools.experiments.fleet",
 }
 
 
