@@ -16,6 +16,8 @@ Example (``companion/configs/demo_swarm.toml`` is a complete one)::
     gcs = "udpout:127.0.0.1:14550"
     ready_timeout_s = 120                         # longest wait for the vehicle to be ready
     peer_lost_s = 180                             # a companion silent this long is lost
+    envelope = "vehicle"                          # plan within its parameters, or "config"
+    vehicle_limits = "read"                       # "set": raise the speed limit to the plan's
 
     [request]
     source = 0
@@ -114,6 +116,12 @@ class SwarmConfig:
     """Silence (monotonic s without a status) after which a drone's companion is lost: the
     others go on without it and the delivery is partial (:mod:`companion.app.completion`);
     before that, the swarm waits for it."""
+    envelope: str = "vehicle"
+    """Where each drone's envelope comes from: ``"vehicle"`` (its autopilot's parameters, read on
+    link-up, :mod:`companion.app.vehicle_limits`) or ``"config"`` (the ``profile`` alone)."""
+    vehicle_limits: str = "read"
+    """``"read"``: plan within the vehicle's speed limit; ``"set"``: raise it (WPNAV_SPEED /
+    MPC_XY_VEL_MAX) to the profile's top speed within its documented maximum, read back."""
 
     def drone(self, drone_id: int) -> DroneConfig:
         """The drone with this id; :class:`ConfigError` if it is not in the file."""
@@ -136,7 +144,7 @@ class SwarmConfig:
 _SWARM_KEYS = {
     "id", "key", "network", "profile", "composer", "predictor", "predict_horizon_s", "scenario",
     "gcs", "sign_key", "cruise_alt_m", "energy_epsilon", "history_dir", "telemetry_hz",
-    "ready_timeout_s", "peer_lost_s",
+    "ready_timeout_s", "peer_lost_s", "envelope", "vehicle_limits",
 }  # fmt: skip
 _REQUEST_KEYS = {"id", "source", "destination", "window_start_s", "window_end_s"}
 _DRONE_KEYS = {"id", "payload_kg", "vehicle", "peer"}
@@ -239,6 +247,14 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
     profile = r.text(sw, "profile", "swarm.profile", "paper")
     if profile not in PROFILES:
         raise r.fail("swarm.profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+    envelope = r.text(sw, "envelope", "swarm.envelope", "vehicle")
+    if envelope not in ("vehicle", "config"):
+        raise r.fail("swarm.envelope", f'must be "vehicle" or "config", got {envelope!r}')
+    vehicle_limits = r.text(sw, "vehicle_limits", "swarm.vehicle_limits", "read")
+    if vehicle_limits not in ("read", "set"):
+        raise r.fail("swarm.vehicle_limits", f'must be "read" or "set", got {vehicle_limits!r}')
+    if vehicle_limits == "set" and envelope != "vehicle":
+        raise r.fail("swarm.vehicle_limits", '"set" needs swarm.envelope = "vehicle"')
     composer = r.text(sw, "composer", "swarm.composer", "lookahead1")
     check_composer(composer, lambda msg: r.fail("swarm.composer", msg))
     predictor = r.text(sw, "predictor", "swarm.predictor", "model")
@@ -348,6 +364,8 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         telemetry_hz=r.num(sw, "telemetry_hz", "swarm.telemetry_hz", 2.0, 0.1, 50.0),
         ready_timeout_s=r.num(sw, "ready_timeout_s", "swarm.ready_timeout_s", 120.0, 1.0, 3600.0),
         peer_lost_s=r.num(sw, "peer_lost_s", "swarm.peer_lost_s", 180.0, 10.0, 86400.0),
+        envelope=envelope,
+        vehicle_limits=vehicle_limits,
     )
 
 

@@ -75,7 +75,9 @@ class PointMass:
         self.target_east_m = 0.0
         self.target_up_m = 0.0
         self.speed_m_s = 10.0
-        """Commanded horizontal speed."""
+        """Commanded horizontal speed, as flown (clamped to the limits)."""
+        self.requested_m_s = 10.0
+        """The speed last asked for (before the clamp; re-applied when the limits change)."""
         self.speed_is_airspeed = False
         self.vertical_rate_m_s: float | None = None
         """Override of the climb/descent rate (None: the limits')."""
@@ -92,6 +94,7 @@ class PointMass:
 
     def set_speed(self, speed_m_s: float, airspeed: bool = False) -> None:
         """Commanded horizontal speed, clamped to the airframe's maximum."""
+        self.requested_m_s = speed_m_s
         self.speed_m_s = max(0.0, min(speed_m_s, self.limits.max_speed_m_s))
         self.speed_is_airspeed = airspeed
 

@@ -300,5 +300,13 @@ def fly_to(v: Vehicle, n: float, e: float, rel: float) -> None:
 
 
 def speed_ok(v: Vehicle, speed_m_s: float) -> bool:
-    """``speed_m_s`` is a horizontal speed the vehicle can be commanded to."""
-    return 0.0 < speed_m_s <= v.pm.limits.max_speed_m_s
+    """``speed_m_s`` is a horizontal speed the vehicle accepts (it flies at most its top speed).
+
+    Both stacks accept a DO_CHANGE_SPEED above what they fly and cap it (ArduCopter at the
+    airframe's lean-limited top speed, PX4 at MPC_XY_VEL_MAX: ``ParamTable.top_speed_m_s``);
+    the mock refuses only what no multicopter flies, above :data:`COMMAND_SPEED_MAX_M_S`."""
+    return 0.0 < speed_m_s <= COMMAND_SPEED_MAX_M_S
+
+
+COMMAND_SPEED_MAX_M_S = 100.0
+"""The mock's sanity bound on a commanded speed (DENIED above; neither stack has one)."""

@@ -6,7 +6,9 @@ by. Sources: ArduPilot Copter "Complete Parameter List" (and the 4.0 SITL probe 
 docs/sitl_mock.md: SYSID_THISMAV INT16, ARMING_CHECK INT32, FENCE_ENABLE INT8, RTL_ALT INT16,
 BATT_CAPACITY INT32, DISARM_DELAY INT8, LAND_SPEED INT16, WPNAV_SPEED REAL32), PX4 "Parameter
 Reference" (v1.15). Values that describe the simulated airframe (cruise, climb, descent,
-battery capacity) come from the drone profile instead of the stacks' defaults.
+acceleration, battery capacity and cells) come from the drone profile instead of the stacks'
+defaults; so does PX4's MPC_XY_VEL_MAX (the airframe's top speed: the ``paper`` airframe's
+33.3 m/s is above PX4's documented 20 m/s maximum, so the mock widens that range).
 """
 
 from __future__ import annotations
@@ -53,6 +55,9 @@ class Airframe:
     descent_m_s: float
     capacity_mah: float
     max_speed_m_s: float
+    """The airframe's top speed at a 45° lean (the speed drag allows at ANGLE_MAX 4500)."""
+    accel_m_s2: float = 4.0
+    cells: int = 4
 
 
 def ardupilot(a: Airframe) -> list[ParamSpec]:
@@ -85,7 +90,10 @@ def ardupilot(a: Airframe) -> list[ParamSpec]:
         ),
         ParamSpec("WPNAV_SPEED_UP", REAL32, 10, 1000, a.climb_m_s * 100, doc="climb, cm/s"),
         ParamSpec("WPNAV_SPEED_DN", REAL32, 10, 500, a.descent_m_s * 100, doc="descent, cm/s"),
-        ParamSpec("WPNAV_ACCEL", REAL32, 50, 500, 100, doc="horizontal acceleration, cm/s/s"),
+        ParamSpec(
+            "WPNAV_ACCEL", REAL32, 50, 500, a.accel_m_s2 * 100, doc="horizontal accel, cm/s/s"
+        ),
+        ParamSpec("ANGLE_MAX", INT16, 1000, 8000, 4500, doc="maximum lean angle, cdeg"),
         ParamSpec("WPNAV_RADIUS", REAL32, 5, 1000, 200, doc="waypoint radius, cm"),
         ParamSpec("RTL_ALT", INT16, 200, 32767, 1500, doc="return altitude, cm"),
         ParamSpec("LAND_SPEED", INT16, 30, 200, 50, doc="final landing speed, cm/s"),
@@ -97,7 +105,15 @@ def px4(a: Airframe) -> list[ParamSpec]:
     return [
         ParamSpec("MAV_SYS_ID", INT32, 1, 255, a.sysid, readonly=True, doc="system id"),
         ParamSpec("MPC_XY_CRUISE", REAL32, 3, a.max_speed_m_s, a.cruise_m_s, doc="cruise, m/s"),
-        ParamSpec("MPC_XY_VEL_MAX", REAL32, 0, 20, 12, doc="maximum horizontal speed, m/s"),
+        ParamSpec(
+            "MPC_XY_VEL_MAX",
+            REAL32,
+            0,
+            max(20.0, a.max_speed_m_s),
+            a.max_speed_m_s,
+            doc="maximum horizontal speed in AUTO, m/s (caps any commanded speed)",
+        ),
+        ParamSpec("MPC_ACC_HOR", REAL32, 2, 15, a.accel_m_s2, doc="horizontal accel, m/s/s"),
         ParamSpec("MPC_Z_VEL_MAX_UP", REAL32, 0.5, 10, a.climb_m_s, doc="climb, m/s"),
         ParamSpec("MPC_Z_VEL_MAX_DN", REAL32, 0.5, 5, a.descent_m_s, doc="descent, m/s"),
         ParamSpec("MPC_TKO_SPEED", REAL32, 1, 5, 1.5, doc="takeoff climb rate, m/s"),
@@ -112,6 +128,7 @@ def px4(a: Airframe) -> list[ParamSpec]:
         ParamSpec("COM_DISARM_LAND", REAL32, -1, 20, 2, doc="auto-disarm after landing, s"),
         ParamSpec("COM_DISARM_PRFLT", REAL32, -1, 20, 10, doc="auto-disarm without takeoff, s"),
         ParamSpec("BAT1_CAPACITY", REAL32, -1, 100_000, a.capacity_mah, doc="capacity, mAh"),
+        ParamSpec("BAT1_N_CELLS", INT32, 1, 16, a.cells, doc="cells in series"),
         ParamSpec("BAT_LOW_THR", REAL32, 0.12, 0.5, 0.15, doc="low battery threshold"),
         ParamSpec("BAT_CRIT_THR", REAL32, 0.05, 0.5, 0.07, doc="critical battery threshold"),
         ParamSpec("GF_ACTION", INT32, 0, 5, 2, doc="geofence breach action (2 hold)"),

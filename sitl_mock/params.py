@@ -68,6 +68,8 @@ class ParamTable:
         cruise_m_s: float,
         capacity_mah: float,
         max_speed_m_s: float = 33.0,
+        accel_m_s2: float = DEFAULT_PHASES.accel_m_s2,
+        cells: int = 4,
     ) -> ParamTable:
         """The parameters of an ArduPilot Copter or a PX4 multicopter."""
         a = Airframe(
@@ -77,6 +79,8 @@ class ParamTable:
             descent_m_s=DEFAULT_PHASES.descent_rate_m_s,
             capacity_mah=capacity_mah,
             max_speed_m_s=max_speed_m_s,
+            accel_m_s2=accel_m_s2,
+            cells=cells,
         )
         if autopilot is Autopilot.ARDUPILOT:
             return cls(param_defs.ardupilot(a))
@@ -141,6 +145,39 @@ class ParamTable:
         if "WPNAV_SPEED" in self.values:
             return self.values["WPNAV_SPEED"] / 100.0
         return self.values["MPC_XY_CRUISE"]
+
+    def top_speed_m_s(self, airframe_max_m_s: float) -> float:
+        """The fastest the vehicle flies, whatever DO_CHANGE_SPEED asks.
+
+        ArduCopter: DO_CHANGE_SPEED sets the position controller's speed with no upper bound
+        (``GCS_Mavlink.cpp`` -> ``AC_WPNav::set_speed_xy``, see
+        :mod:`companion.core.autopilot_limits`); the airframe caps it where drag balances the
+        lean, ``g·tan(ANGLE_MAX)``. With the SITL's linear drag that is ``terminal velocity ×
+        tan(ANGLE_MAX)`` (``SIM_Frame.cpp``); the mock's airframe reaches ``airframe_max_m_s``
+        at 45° (ANGLE_MAX 4500), so ``airframe_max × tan(ANGLE_MAX)``. PX4: MPC_XY_VEL_MAX
+        caps any commanded speed in AUTO (its parameter reference), below the airframe's top.
+
+        Examples
+        --------
+        >>> from sitl_mock.modes import Autopilot
+        >>> t = ParamTable.for_autopilot(Autopilot.ARDUPILOT, 1, 5.0, 3300, max_speed_m_s=15.0)
+        >>> round(t.top_speed_m_s(15.0), 2)
+        15.0
+        >>> t.set("ANGLE_MAX", 3000)
+        True
+        >>> round(t.top_speed_m_s(15.0), 2)
+        8.66
+        """
+        if "ANGLE_MAX" in self.values:
+            lean = math.radians(min(self.values["ANGLE_MAX"], 8000.0) / 100.0)
+            return airframe_max_m_s * math.tan(lean)
+        return min(airframe_max_m_s, self.values["MPC_XY_VEL_MAX"])
+
+    def accel_m_s2(self, default: float) -> float:
+        """Horizontal acceleration limit (WPNAV_ACCEL cm/s/s, MPC_ACC_HOR m/s/s)."""
+        if "WPNAV_ACCEL" in self.values:
+            return self.values["WPNAV_ACCEL"] / 100.0
+        return self.values.get("MPC_ACC_HOR", default)
 
     def climb_m_s(self) -> float:
         """Climb rate."""
@@ -216,9 +253,9 @@ def on_param_set(v: Vehicle, m: Any) -> None:
         return
     value = v.params.decode(name, float(m.param_value))
     if v.params.set(name, value):
+        v._apply_rate_params()
         if name in ("WPNAV_SPEED", "MPC_XY_CRUISE"):
             v.pm.set_speed(v.params.cruise_m_s())
-        v._apply_rate_params()
         param_value(v, name, to=None)  # a changed value is announced on every link
         return
     param_value(v, name)  # refused: the requester gets the unchanged value

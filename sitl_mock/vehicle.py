@@ -195,12 +195,17 @@ class Vehicle:
         self.rng = random.Random(config.seed * 1009 + config.sysid)
         cruise = config.cruise_m_s if config.cruise_m_s is not None else self.profile.base_speed_m_s
         limits = config.limits or Limits(max_speed_m_s=self.profile.max_speed_m_s)
+        self.airframe_max_m_s = limits.max_speed_m_s
+        """The airframe's top speed at a 45° lean (the autopilot's parameters may cap it)."""
+        self.airframe_accel_m_s2 = limits.max_accel_m_s2
         self.params = ParamTable.for_autopilot(
             self.autopilot,
             config.sysid,
             min(cruise, limits.max_speed_m_s),
             self.profile.battery_capacity_mah,
             limits.max_speed_m_s,
+            limits.max_accel_m_s2,
+            max(1, round(self.profile.battery_voltage_v / 3.8)),
         )
         self.pm = PointMass(limits, config.wind)
         self.pm.set_speed(self.params.cruise_m_s())
@@ -449,16 +454,18 @@ class Vehicle:
             self._emit(chunk, to=None)
 
     def _apply_rate_params(self) -> None:
+        """The limits the autopilot's parameters set (see :meth:`ParamTable.top_speed_m_s`)."""
         lim = self.pm.limits
         self.pm.limits = Limits(
-            max_speed_m_s=lim.max_speed_m_s,
-            max_accel_m_s2=lim.max_accel_m_s2,
+            max_speed_m_s=self.params.top_speed_m_s(self.airframe_max_m_s),
+            max_accel_m_s2=self.params.accel_m_s2(self.airframe_accel_m_s2),
             climb_rate_m_s=self.params.climb_m_s(),
             descent_rate_m_s=self.params.descent_m_s(),
             land_rate_m_s=min(lim.land_rate_m_s, self.params.descent_m_s()),
             land_slow_alt_m=lim.land_slow_alt_m,
             max_vert_accel_m_s2=lim.max_vert_accel_m_s2,
         )
+        self.pm.set_speed(self.pm.requested_m_s, self.pm.speed_is_airspeed)
 
     @property
     def in_air(self) -> bool:

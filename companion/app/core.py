@@ -38,6 +38,7 @@ import numpy as np
 
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
+from companion.app.core_envelope import EnvelopeMixin
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
@@ -136,7 +137,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore(VehicleWatchMixin):
+class CompanionCore(VehicleWatchMixin, EnvelopeMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -254,6 +255,7 @@ class CompanionCore(VehicleWatchMixin):
         """How many times this companion started for this flight (restored state + 1)."""
         self.persister: Persister | None = None
         self._init_vehicle_watch()
+        self._init_envelope()
 
     def attach_state(self, store: StateStore) -> None:
         """Keep the durable part of this companion in ``store`` and restore what it holds
@@ -270,6 +272,7 @@ class CompanionCore(VehicleWatchMixin):
             self.counters.telemetry += 1
             if ev.compid == 1:
                 self._watch_message(ev)
+            self._envelope_message(ev)
             used = self.view.on_message(ev.message, ev.compid)
             self.autopilot.on_message(ev.message, ev.compid)
             self._take_view_changes(ev.at_s)
@@ -293,10 +296,12 @@ class CompanionCore(VehicleWatchMixin):
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
             self.autopilot.link_up()
+            self._envelope_link_up()
             self._telemetry_requested(ev.at_s, recovered=True)
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
             self.autopilot.link_up()
+            self._envelope_link_up()
             self._telemetry_requested(ev.at_s)
         elif isinstance(ev, VehicleSpoofed | SigningProblem):
             self._link_notice(ev)
@@ -543,6 +548,7 @@ class CompanionCore(VehicleWatchMixin):
         self._clear_pad()
         if self.link is not None:
             self._send(self.autopilot.requests())
+        self._envelope_tick()
         self._fly(wall)
         if wall - self._last_status >= STATUS_EVERY_S:
             self._last_status = wall
@@ -576,7 +582,7 @@ class CompanionCore(VehicleWatchMixin):
                 self._charged_for = self.legs_done  # latched: a pad hop does not undo it
             ready = at_dest or self._charged_for == self.legs_done
         blocked = self._vehicle_ready_blocks()
-        ready = ready and not blocked and self.vwatch.stopped is None
+        ready = ready and not blocked and self.vwatch.stopped is None and self.envelope_ready
         c = self.watch.confirmed
         self.statuses[self.drone_id] = Status(
             self.drone_id,
@@ -593,6 +599,7 @@ class CompanionCore(VehicleWatchMixin):
             v.charging,
             self.vwatch.last.reason if blocked else "",
             self.vwatch.stopped or "",
+            self.vlimits.envelope,
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -670,6 +677,7 @@ class CompanionCore(VehicleWatchMixin):
             return
         v_now = self.view.vehicle_s
         assert v_now is not None
+        self._plan_within()
         try:
             nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:

@@ -8,7 +8,7 @@ and the in-memory one (:mod:`companion.sim.swarm`) plug in alike.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy.typing as npt
 
@@ -41,6 +41,10 @@ class VehiclePort(Protocol):
 
     def send_statustext(self, text: str, severity: int = 6) -> None:
         """Send a STATUSTEXT from the companion's component."""
+        ...
+
+    def send_message(self, msg: Any) -> None:
+        """Send a pymavlink message object (PARAM_REQUEST_READ, PARAM_SET) to the vehicle."""
         ...
 
     def send_named_value_float(self, name: str, value: float) -> None:

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from companion.core.compose import Decision, Leg, MissionState, SpeedPhase
+from companion.core.envelope import Envelope, envelope_from_dict
 from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
 
@@ -45,7 +46,10 @@ class Status:
     both, once, when it composes); ``not_ready``: while the vehicle is not ready to depart
     (:mod:`companion.app.readiness`), the one-line reason (``""`` otherwise); ``stopped``: the
     reason this companion stopped the mission (a readiness timeout, a replaced vehicle), for
-    the leader to abort the plan.
+    the leader to abort the plan; ``envelope``: what bounds this drone's flight, read from its
+    vehicle (:mod:`companion.app.vehicle_limits`), ``None`` until known (and from companions
+    older than it: the body's ``envelope`` object is optional, its unknown fields ignored), for
+    the leader to plan at the slowest member.
     """
 
     drone_id: int
@@ -62,6 +66,7 @@ class Status:
     charging: bool = False
     not_ready: str = ""
     stopped: str = ""
+    envelope: Envelope | None = None
 
 
 @dataclass(frozen=True)
@@ -219,6 +224,7 @@ def decode_status(data: bytes) -> Status:
             bool(d.get("charging", False)),
             str(d.get("not_ready", "")),
             str(d.get("stopped", "")),
+            None if d.get("envelope") is None else envelope_from_dict(d["envelope"]),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

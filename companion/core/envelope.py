@@ -112,7 +112,8 @@ def _tighter(x: float | None, y: float | None) -> float | None:
 
 
 def merge(a: Envelope, b: Envelope) -> Envelope:
-    """The tighter bound of each field (an unknown field takes the other's).
+    """The tighter bound of each field (an unknown field takes the other's); the sources are
+    joined, each once.
 
     Examples
     --------
@@ -125,7 +126,7 @@ def merge(a: Envelope, b: Envelope) -> Envelope:
         for f in fields(Envelope)
         if f.name != "source"
     }
-    source = "; ".join(s for s in (a.source, b.source) if s)
+    source = "; ".join(dict.fromkeys(s for s in (a.source, b.source) if s))
     return Envelope(**vals, source=source)
 
 

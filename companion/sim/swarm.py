@@ -22,6 +22,7 @@ import heapq
 import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -124,6 +125,10 @@ class SimVehicleLink:
     def send_named_value_float(self, name: str, value: float) -> None:
         """Queue a NAMED_VALUE_FLOAT."""
         self.endpoint.send_named_value_float(name, value, self._clock())
+
+    def send_message(self, msg: Any) -> None:
+        """Queue a pymavlink message (PARAM_REQUEST_READ, PARAM_SET)."""
+        self.endpoint.send_message(msg, self._clock())
 
 
 class SimPeer:

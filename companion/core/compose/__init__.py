@@ -6,6 +6,8 @@ See ``docs/composition.md`` for the API, the decision table and the failure mode
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from companion.core.compose.base import (
     SPEEDS_KMH,
     Composer,
@@ -41,20 +43,26 @@ APPROACHES: tuple[str, ...] = (
 """Approach names, in the order of the experiments' tables and figures."""
 
 
-def make_composer(name: str, net: SkywayNetwork, profile: DroneProfile) -> Composer:
-    """A composer by approach name; ``ValueError`` naming the known ones otherwise."""
+def make_composer(
+    name: str, net: SkywayNetwork, profile: DroneProfile, speeds_kmh: Sequence[float] = SPEEDS_KMH
+) -> Composer:
+    """A composer by approach name; ``ValueError`` naming the known ones otherwise.
+
+    ``speeds_kmh`` is the speed set it chooses from (planning within a vehicle's envelope:
+    :func:`companion.core.envelope.speeds_within`)."""
+    v = speeds_kmh
     if name == "baseline":
-        return BaselineComposer(net, profile)
+        return BaselineComposer(net, profile, v)
     if name == "greedy":
-        return GreedyComposer(net, profile)
+        return GreedyComposer(net, profile, v)
     if name == "heuristic":
-        return HeuristicComposer(net, profile)
+        return HeuristicComposer(net, profile, speeds_kmh=v)
     if name.startswith("lookahead") and name[9:].isdigit() and int(name[9:]) >= 1:
-        return LookaheadComposer(net, profile, k=int(name[9:]))
+        return LookaheadComposer(net, profile, k=int(name[9:]), speeds_kmh=v)
     if name == "exhaustive":
-        return ExhaustiveComposer(net, profile)
+        return ExhaustiveComposer(net, profile, speeds_kmh=v)
     if name == "optimal":
-        return OptimalComposer(net, profile)
+        return OptimalComposer(net, profile, v)
     raise ValueError(f"unknown approach {name!r}; known: {', '.join(APPROACHES)}, lookaheadK")
 
 

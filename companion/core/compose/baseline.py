@@ -7,6 +7,9 @@ The composer is the plain heuristic; what makes it the baseline is how it is run
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from companion.core.compose.base import SPEEDS_KMH
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.energy import DroneProfile
 from companion.core.skyway import SkywayNetwork
@@ -15,5 +18,7 @@ from companion.core.skyway import SkywayNetwork
 class BaselineComposer(HeuristicComposer):
     """The heuristic, named ``baseline``; fly it with no predictions and no true failures."""
 
-    def __init__(self, net: SkywayNetwork, profile: DroneProfile) -> None:
-        super().__init__(net, profile, 0, name="baseline")
+    def __init__(
+        self, net: SkywayNetwork, profile: DroneProfile, speeds_kmh: Sequence[float] = SPEEDS_KMH
+    ) -> None:
+        super().__init__(net, profile, 0, speeds_kmh, name="baseline")

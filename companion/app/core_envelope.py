@@ -1,0 +1,132 @@
+"""The companion core's envelope hooks (sans-IO): read the vehicle's, plan within the swarm's.
+
+:class:`EnvelopeMixin` is mixed into :class:`~companion.app.core.CompanionCore`:
+
+* every drone reads its own vehicle's envelope on link-up (:class:`~companion.app.
+  vehicle_limits.VehicleLimits`), flies with ``profile_within(profile, own envelope)`` (its
+  energy watch, forecasts and severities see its real battery and speed band), reports it in its
+  status, and reports itself *not ready* until it is settled (so the swarm never departs on a
+  plan made without it);
+* the leader, before it composes a leg, plans at the slowest member: the
+  :func:`~companion.core.envelope.swarm_envelope` of the envelopes in the statuses of every drone
+  not lost, the composer rebuilt with ``speeds_within(SPEEDS_KMH, env)`` and
+  ``profile_within(profile, env)`` when that envelope changes (one log line each time).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from companion.app.autopilot import AutopilotIdentity
+from companion.app.mission import MissionLeader
+from companion.app.ports import VehiclePort
+from companion.app.protocol import Plan, Status
+from companion.app.vehicle import EnergyWatch
+from companion.app.vehicle_limits import VehicleLimits
+from companion.config import SwarmConfig
+from companion.core.compose import SPEEDS_KMH, Composer, make_composer
+from companion.core.energy import DroneProfile
+from companion.core.envelope import Envelope, profile_within, speeds_within, swarm_envelope
+from companion.core.skyway import SkywayNetwork
+from companion.link.codec import MessageReceived
+
+__all__ = ["EnvelopeMixin"]
+
+
+class EnvelopeMixin:
+    """The envelope part of :class:`~companion.app.core.CompanionCore` (see the module)."""
+
+    # provided by CompanionCore
+    cfg: SwarmConfig
+    drone_id: int
+    net: SkywayNetwork
+    profile: DroneProfile
+    composer: Composer
+    composer_name: str
+    mission: MissionLeader
+    watch: EnergyWatch
+    autopilot: AutopilotIdentity
+    plan: Plan
+    statuses: dict[int, Status]
+    link: VehiclePort | None
+    mono_s: float
+    say: Callable[[str], None]
+
+    def _init_envelope(self) -> None:
+        self.base_profile = self.profile
+        """The configured profile (``swarm.profile``) before any envelope bounds it."""
+        self.vlimits = VehicleLimits(
+            self.cfg.envelope, self.cfg.vehicle_limits, self.profile.max_speed_m_s
+        )
+        self.planned_envelope: Envelope | None = None
+        """The swarm envelope the leader's composer was last built with."""
+        self._vehicle_sysid: int | None = None
+        if self.vlimits.settled:
+            self._own_envelope(self.vlimits.envelope)
+
+    def _envelope_link_up(self) -> None:
+        self.vlimits.link_up()
+
+    def _envelope_message(self, ev: MessageReceived) -> None:
+        if ev.compid == 1:
+            self._vehicle_sysid = ev.sysid
+        was = self.vlimits.settled
+        self.vlimits.on_message(ev.message, ev.sysid, ev.compid, self.mono_s)
+        if self.vlimits.settled and not was:
+            self._own_envelope(self.vlimits.envelope)
+
+    def _envelope_tick(self) -> None:
+        """Send the parameter requests due now; log and take the envelope once settled."""
+        if self.link is None or self.vlimits.settled or self._vehicle_sysid is None:
+            return
+        msgs: list[Any] = self.vlimits.poll(
+            self.mono_s, self.autopilot.autopilot, self._vehicle_sysid
+        )
+        for m in msgs:
+            self.link.send_message(m)
+        if self.vlimits.settled:
+            self._own_envelope(self.vlimits.envelope)
+
+    def _own_envelope(self, env: Envelope | None) -> None:
+        for line in self.vlimits.take_log():
+            self.say(f"drone {self.drone_id}: {line}")
+        if env is None or not env.known:
+            return
+        own = profile_within(self.base_profile, env)
+        self.profile = own
+        self.watch.profile = own
+
+    @property
+    def envelope_ready(self) -> bool:
+        """This drone's envelope is settled (read, given up, or the config's)."""
+        return self.vlimits.settled
+
+    def _plan_within(self) -> None:
+        """The leader, before composing: rebuild the composer if the swarm envelope changed."""
+        lost = set(self.plan.lost)
+        envs = [
+            s.envelope
+            for d, s in self.statuses.items()
+            if d not in lost and d in self.cfg.drone_ids and s.envelope is not None
+        ]
+        env = swarm_envelope(envs)
+        if env == self.planned_envelope:
+            return
+        first = self.planned_envelope is None
+        self.planned_envelope = env
+        if first and not env.known:
+            return  # nothing bounds the configured profile: keep the composer as built
+        profile = profile_within(self.base_profile, env)
+        speeds = speeds_within(SPEEDS_KMH, env)
+        self.composer = make_composer(self.composer_name, self.net, profile, speeds)
+        self.mission.composer = self.composer
+        self.mission.profile = profile
+        lo, hi = min(speeds), max(speeds)
+        band = f"{lo:g} km/h" if lo == hi else f"{lo:g}-{hi:g} km/h"
+        self.say(
+            f"drone {self.drone_id} (leader): planning within the swarm's envelope "
+            f"({len(envs)} of {len(self.cfg.drone_ids)} drones): speeds {band}, base "
+            f"{profile.base_speed_m_s:.1f} m/s, battery {profile.battery_capacity_mah:g} mAh at "
+            f"{profile.battery_voltage_v:g} V; {env.describe()}"
+        )
