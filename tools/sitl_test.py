@@ -27,6 +27,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,7 @@ from companion.core.skyway import default_network
 from companion.mavlink.modes import COPTER_MODES
 from companion.paths import runs_dir
 from tools._cli import ToolError, run_guarded
+from tools.sitl.envelope_figures import EnvelopeFigures, envelope_figures, format_envelope_table
 from tools.sitl.layout import (
     Home,
     Instance,
@@ -240,6 +242,25 @@ def _results(
     return out
 
 
+def _envelope_figures(results: Sequence[DroneResult], run_dir: Path) -> list[EnvelopeFigures]:
+    """Planned vs flown per drone, from each companion's report (issue 17)."""
+    out = []
+    for r in results:
+        report = None
+        with contextlib.suppress(OSError, ValueError):
+            report = json.loads((run_dir / f"companion{r.drone_id}.json").read_text())
+        out.append(
+            envelope_figures(
+                r.drone_id,
+                report,
+                planned_leg_s=r.planned_leg_s,
+                flown_leg_s=r.flown_leg_s,
+                flown_max_m_s=r.max_ground_speed_m_s,
+            )
+        )
+    return out
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt  # SIGTERM cleans up like Ctrl-C (every child is stopped)
 
@@ -282,8 +303,11 @@ def _runs(args: argparse.Namespace) -> int:
             "n_drones": n,
             "wall_s": round(time.monotonic() - t0, 1),
         }
+        figs = _envelope_figures(results, run_dir)
+        meta["planned_vs_flown"] = [asdict(f) for f in figs]
         (run_dir / "summary.json").write_text(json.dumps(summary_dict(results, meta), indent=1))
         print(f"\nn={n} ({run_dir / 'summary.json'})\n{format_table(results)}", flush=True)
+        print(format_envelope_table(figs), flush=True)
         ok = ok and all_landed(results)
     return 0 if ok else 1
 

@@ -1018,6 +1018,7 @@ class CompanionCore(VehicleWatchMixin, EnvelopeMixin):
             "peers": self.peers.log,
             "starts": self.starts,
             "state_saves": None if self.persister is None else self.persister.saves,
+            **self.envelope_report(),
         }
 
     def finished(self, mono_s: float) -> bool:

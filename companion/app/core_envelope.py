@@ -27,7 +27,13 @@ from companion.app.vehicle_limits import VehicleLimits
 from companion.config import SwarmConfig
 from companion.core.compose import SPEEDS_KMH, Composer, make_composer
 from companion.core.energy import DroneProfile
-from companion.core.envelope import Envelope, profile_within, speeds_within, swarm_envelope
+from companion.core.envelope import (
+    Envelope,
+    envelope_to_dict,
+    profile_within,
+    speeds_within,
+    swarm_envelope,
+)
 from companion.core.skyway import SkywayNetwork
 from companion.link.codec import MessageReceived
 
@@ -96,6 +102,14 @@ class EnvelopeMixin:
         own = profile_within(self.base_profile, env)
         self.profile = own
         self.watch.profile = own
+
+    def envelope_report(self) -> dict[str, Any]:
+        """The report's envelope part: this vehicle's, and the one the leader planned within."""
+        own, planned = self.vlimits.envelope, self.planned_envelope
+        return {
+            "envelope": None if own is None else envelope_to_dict(own),
+            "planned_envelope": None if planned is None else envelope_to_dict(planned),
+        }
 
     @property
     def envelope_ready(self) -> bool:
