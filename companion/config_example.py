@@ -70,6 +70,10 @@ ready_timeout_s = 120          # longest wait for the vehicle to be ready to dep
 peer_lost_s = 180              # a drone whose companion is silent this long (s, 10..86400)
                                # is lost: the others go on, the delivery is partial; before
                                # that the swarm waits for it
+envelope = "vehicle"           # plan within each vehicle's own limits, read from its autopilot
+                               # (WPNAV_SPEED..., MPC_XY_VEL_MAX...); "config": the profile alone
+vehicle_limits = "read"        # "set": raise the vehicle's speed limit to the profile's top
+                               # speed (within the parameter's documented maximum) first
 
 # The delivery: from node `source` to node `destination` of the network, delivered inside
 # [window_start_s, window_end_s] seconds after take-off. Each drone carries one package.

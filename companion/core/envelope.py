@@ -34,6 +34,9 @@ from companion.core.flight_phases import FlightPhases
 _KMH_PER_M_S = 3.6
 _SPEED_EPS_KMH = 1e-6
 """A set speed within this of the envelope's maximum counts as within it (float rounding)."""
+_MIN_GAP_KMH = 0.01
+"""The cap joins the set only if at least this much above the fastest speed kept (WPNAV_SPEED
+2916.67 cm/s is 105.0001 km/h: the set keeps 105, not 105 and 105.0001)."""
 
 
 class EnvelopeError(ValueError):
@@ -159,6 +162,10 @@ def speeds_within(speeds_kmh: Sequence[float], env: Envelope) -> tuple[float, ..
     (70.0, 90.0)
     >>> speeds_within((70.0, 80.0, 90.0), Envelope(max_speed_m_s=85.0 / 3.6))
     (70.0, 80.0, 85.0)
+    >>> speeds_within((70.0, 80.0, 90.0), Envelope(max_speed_m_s=29.1667))
+    (70.0, 80.0, 90.0)
+    >>> speeds_within((70.0, 80.0, 105.0, 120.0), Envelope(max_speed_m_s=29.1667))
+    (70.0, 80.0, 105.0)
     """
     if not speeds_kmh:
         raise EnvelopeError("the speed set is empty")
@@ -167,7 +174,7 @@ def speeds_within(speeds_kmh: Sequence[float], env: Envelope) -> tuple[float, ..
         return ordered
     cap_kmh = env.max_speed_m_s * _KMH_PER_M_S
     kept = [v for v in ordered if v <= cap_kmh + _SPEED_EPS_KMH]
-    if not kept or (kept[-1] < cap_kmh - _SPEED_EPS_KMH and kept[-1] < ordered[-1]):
+    if not kept or (kept[-1] < cap_kmh - _MIN_GAP_KMH and kept[-1] < ordered[-1]):
         kept.append(round(cap_kmh, 6))
     return tuple(kept)
 
