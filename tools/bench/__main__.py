@@ -1,4 +1,4 @@
-"""``python -m tools.bench composer|mock|companion|replay|ood ...`` (installed:
+"""``python -m tools.bench composer|mock|companion|replay|ood|envelope ...`` (installed:
 ``failsentient bench ...``): print measured figures."""
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "companion": "tools.bench.companion",
     "replay": "tools.bench.replay",
     "ood": "tools.bench.ood",
+    "envelope": "tools.bench.envelope",
 }
 
 
