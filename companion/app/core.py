@@ -597,7 +597,7 @@ class CompanionCore(VehicleWatchMixin, EnvelopeMixin):
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
             v.charging,
-            self.vwatch.last.reason if blocked else "",
+            self.vwatch.last.reason if blocked else self.envelope_wait,
             self.vwatch.stopped or "",
             self.vlimits.envelope,
         )

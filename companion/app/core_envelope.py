@@ -116,6 +116,11 @@ class EnvelopeMixin:
         """This drone's envelope is settled (read, given up, or the config's)."""
         return self.vlimits.settled
 
+    @property
+    def envelope_wait(self) -> str:
+        """The not-ready reason while the envelope is being read (``""`` once settled)."""
+        return "" if self.vlimits.settled else "reading the vehicle's envelope (parameters)"
+
     def _plan_within(self) -> None:
         """The leader, before composing: rebuild the composer if the swarm envelope changed."""
         lost = set(self.plan.lost)

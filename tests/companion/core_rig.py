@@ -22,6 +22,8 @@ class Rig:
 
     def __init__(self, tmp: Path) -> None:
         toml = swarm_toml(2, (0.3, 0.4), 2, (30.0, 400.0), history_dir=tmp, predictor="model")
+        # the hand-fed vehicle does not answer the parameter protocol: no envelope to read
+        toml = toml.replace("[request]", 'envelope = "config"\n[request]', 1)
         self.lines: list[str] = []
         self.core = CompanionCore(loads_config(toml), 1, say=self.lines.append)
         self.core.gcs_enabled = True

@@ -440,7 +440,7 @@ def test_ardupilot_params_have_real_names_types_and_c_cast_values() -> None:
         "BATT_LOW_VOLT": (M.MAV_PARAM_TYPE_REAL32, 10.5),
         "RTL_ALT": (M.MAV_PARAM_TYPE_INT16, 1500.0),
         "DISARM_DELAY": (M.MAV_PARAM_TYPE_INT8, 10.0),
-        "WPNAV_ACCEL": (M.MAV_PARAM_TYPE_REAL32, 100.0),
+        "WPNAV_ACCEL": (M.MAV_PARAM_TYPE_REAL32, 400.0),  # the airframe's 4 m/s/s (issue 17)
     }
     for name, (ptype, value) in want.items():
         assert (p[name].param_type, p[name].param_value) == (ptype, value), name
