@@ -39,6 +39,7 @@ import numpy as np
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
 from companion.app.core_recompose import RecomposeMixin
+from companion.app.core_envelope import EnvelopeMixin
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
@@ -138,7 +139,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore(VehicleWatchMixin, RecomposeMixin):
+class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -257,6 +258,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
         self.persister: Persister | None = None
         self._init_vehicle_watch()
         self._init_recompose()
+        self._init_envelope()
 
     def attach_state(self, store: StateStore) -> None:
         """Keep the durable part of this companion in ``store`` and restore what it holds
@@ -273,6 +275,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
             self.counters.telemetry += 1
             if ev.compid == 1:
                 self._watch_message(ev)
+            self._envelope_message(ev)
             used = self.view.on_message(ev.message, ev.compid, ev.at_s)
             self.autopilot.on_message(ev.message, ev.compid)
             self._take_view_changes(ev.at_s)
@@ -296,10 +299,12 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
                     self.history.add_link_gap(gap.start_s, gap.end_s)
             self.pilot.command_failed()  # re-send the current command
             self.autopilot.link_up()
+            self._envelope_link_up()
             self._telemetry_requested(ev.at_s, recovered=True)
         elif isinstance(ev, LinkEstablished):
             self.say(f"drone {self.drone_id}: vehicle link up")
             self.autopilot.link_up()
+            self._envelope_link_up()
             self._telemetry_requested(ev.at_s)
         elif isinstance(ev, VehicleSpoofed | SigningProblem):
             self._link_notice(ev)
@@ -546,6 +551,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
         self._clear_pad()
         if self.link is not None:
             self._send(self.autopilot.requests())
+        self._envelope_tick()
         self._fly(wall)
         if wall - self._last_status >= STATUS_EVERY_S:
             self._last_status = wall
@@ -579,7 +585,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
                 self._charged_for = self.legs_done  # latched: a pad hop does not undo it
             ready = at_dest or self._charged_for == self.legs_done
         blocked = self._vehicle_ready_blocks()
-        ready = ready and not blocked and self.vwatch.stopped is None
+        ready = ready and not blocked and self.vwatch.stopped is None and self.envelope_ready
         c = self.watch.confirmed
         self.statuses[self.drone_id] = Status(
             self.drone_id,
@@ -594,10 +600,11 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
             self.link is not None and self.link.endpoint.health.up,
             self.pilot.landed_vehicle_s,
             v.charging,
-            self.vwatch.last.reason if blocked else "",
+            self.vwatch.last.reason if blocked else self.envelope_wait,
             self.vwatch.stopped or "",
             None if self.pilot.busy else self._at_node(),
             self._change_count(),
+            self.vlimits.envelope,
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -648,6 +655,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
         self._watch_peers(at_dest)
         plan = self.plan
         v_now = self.view.vehicle_s
+        self._plan_within()  # the swarm's envelope bounds a re-composition too
         if v_now is not None and self._lead_after_change(v_now):
             return  # a vehicle change: re-composed from the drones' actual state, or waited for
         plan = self.plan
@@ -683,6 +691,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
 
     def _compose_next(self, plan: Plan, v_now: float) -> None:
         """The leader composes the next leg from the plan's state (or marks the mission done)."""
+        self._plan_within()
         try:
             nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:
@@ -1032,6 +1041,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin):
             "peers": self.peers.log,
             "starts": self.starts,
             "state_saves": None if self.persister is None else self.persister.saves,
+            **self.envelope_report(),
         }
 
     def finished(self, mono_s: float) -> bool:

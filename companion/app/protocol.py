@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from companion.core.compose import Decision, Leg, MissionState, SpeedPhase
+from companion.core.envelope import Envelope, envelope_from_dict
 from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
 
@@ -49,7 +50,11 @@ class Status:
     30 m, on the ground, no leg being flown; ``None`` otherwise); ``changes``: how many vehicle
     changes (reboot, other autopilot, disarmed in flight) this companion saw, for the leader
     to re-compose the rest of the delivery from the drones' actual state
-    (:mod:`companion.app.recompose`).
+    (:mod:`companion.app.recompose`);
+    ``envelope``: what bounds this drone's flight, read from its
+    vehicle (:mod:`companion.app.vehicle_limits`), ``None`` until known (and from companions
+    older than it: the body's ``envelope`` object is optional, its unknown fields ignored), for
+    the leader to plan at the slowest member.
     """
 
     drone_id: int
@@ -68,6 +73,7 @@ class Status:
     stopped: str = ""
     at_node: int | None = None
     changes: int = 0
+    envelope: Envelope | None = None
 
 
 @dataclass(frozen=True)
@@ -236,6 +242,7 @@ def decode_status(data: bytes) -> Status:
             str(d.get("stopped", "")),
             None if d.get("at_node") is None else int(d["at_node"]),
             int(d.get("changes", 0)),
+            None if d.get("envelope") is None else envelope_from_dict(d["envelope"]),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None
