@@ -38,8 +38,8 @@ import numpy as np
 
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
-from companion.app.core_recompose import RecomposeMixin
 from companion.app.core_envelope import EnvelopeMixin
+from companion.app.core_recompose import RecomposeMixin
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
