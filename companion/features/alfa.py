@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from companion.features.samples import CH_IDX, series_from_rows, widen
 from companion.features.vectors import (
     ASPD_ERROR_SCALE,
     IDX,
@@ -156,6 +157,11 @@ _PROCESSED_MAP: dict[str, tuple[str, float]] = {
     "aspd_error_m_s": ("field.aspd_error", ASPD_ERROR_SCALE),
     "xtrack_error_m": ("field.xtrack_error", 1.0),
 }
+# sample-only residual channels (companion.features.samples.EXTRA_CHANNELS) -> column
+_PROCESSED_EXTRA: dict[str, str] = {
+    "roll_error_deg": "delta_roll",
+    "pitch_error_deg": "delta_pitch",
+}
 PROCESSED_FEATURES: tuple[str, ...] = tuple(_PROCESSED_MAP)
 """Features the ALFA processed CSVs provide; all others are missing (NaN) for that source."""
 
@@ -227,7 +233,21 @@ def load_processed_flight(
             )
     t_end, means, _ = merge_seconds(t_rel, samples)
     duration = float(t_rel[-1]) + 0.05  # rows are 20 Hz: the last row covers 50 ms
-    return Flight(p.name.split(".")[0], fault, t_end, means, duration, onset_s, start_utc)
+    rows_x = widen(samples)
+    for ch, col in _PROCESSED_EXTRA.items():
+        values = _column(header, rows, col)
+        if values is not None:
+            rows_x[:, CH_IDX[ch]] = values
+    return Flight(
+        p.name.split(".")[0],
+        fault,
+        t_end,
+        means,
+        duration,
+        onset_s,
+        start_utc,
+        samples=series_from_rows(t_rel, rows_x),
+    )
 
 
 def _opt_float(text: str | None) -> float | None:
@@ -339,6 +359,12 @@ _RAW_TOPICS: dict[str, list[tuple[str, str, float]]] = {
 }
 RAW_TOPICS: tuple[str, ...] = tuple(_RAW_TOPICS)
 
+# sample-only residual topics: commanded - measured (degrees), see companion.features.samples
+_RAW_RESIDUALS: dict[str, str] = {
+    "mavros-nav_info-roll": "roll_error_deg",
+    "mavros-nav_info-pitch": "pitch_error_deg",
+}
+
 
 def _raw_time_s(path: Path, header: list[str], rows: list[list[str]]) -> FloatArray:
     if "%time" not in header:
@@ -372,6 +398,8 @@ def load_raw_flight(
         raise FeatureError(f"{root}: not a folder")
     files = sorted(root.glob("*.csv"))
     topics: list[tuple[FloatArray, FloatArray]] = []
+    rows_t: list[FloatArray] = []
+    rows_x: list[FloatArray] = []
     name = ""
     for suffix, cols in _RAW_TOPICS.items():
         match = [f for f in files if f.stem.endswith("-" + suffix)]
@@ -404,6 +432,15 @@ def load_raw_flight(
             dead = ~(samples[:, IDX["battery_voltage_v"]] > 0)
             samples[dead, IDX["battery_voltage_v"] : IDX["battery_remaining_pct"] + 1] = np.nan
         topics.append((t_abs, samples))
+        rows_t.append(t_abs)
+        rows_x.append(widen(samples))
+    for suffix, ch in _RAW_RESIDUALS.items():
+        got = _raw_residual(files, suffix, report)
+        if got is not None:
+            rows_t.append(got[0])
+            x = np.full((got[0].size, len(CH_IDX)), np.nan)
+            x[:, CH_IDX[ch]] = got[1]
+            rows_x.append(x)
     if not topics:
         raise FeatureError(f"{root}: no readable mavros feature topic CSVs")
     t0 = min(float(t[0]) for t, _ in topics)
@@ -427,4 +464,26 @@ def load_raw_flight(
     t_all = np.concatenate([t - t0 for t, _ in topics])
     x_all = np.concatenate([x for _, x in topics])
     t_end, means, _ = merge_seconds(t_all, x_all)
-    return Flight(name or root.name, fault, t_end, means, t_end_abs - t0, onset)
+    series = series_from_rows(np.concatenate(rows_t) - t0, np.concatenate(rows_x))
+    return Flight(name or root.name, fault, t_end, means, t_end_abs - t0, onset, samples=series)
+
+
+def _raw_residual(
+    files: list[Path], suffix: str, report: LoadReport | None
+) -> tuple[FloatArray, FloatArray] | None:
+    """(absolute times, commanded - measured) of a raw nav_info topic, ``None`` if unusable."""
+    match = [f for f in files if f.stem.endswith("-" + suffix)]
+    if not match:
+        return None
+    try:
+        header, rows, _ = _read_csv(match[0])
+        t_abs = _raw_time_s(match[0], header, rows)
+    except FeatureError as exc:
+        if report is not None:
+            report.warnings.append(f"{exc} (residual topic ignored)")
+        return None
+    cmd = _column(header, rows, "field.commanded")
+    meas = _column(header, rows, "field.measured")
+    if cmd is None or meas is None:
+        return None
+    return t_abs, cmd - meas

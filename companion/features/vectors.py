@@ -54,10 +54,14 @@ When several IMU messages arrive in one second the most preferred source in the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from companion.features.samples import SampleSeries
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -208,6 +212,9 @@ class Flight:
     aircraft : str
         Which airframe flew it (``""``: the same one as every other flight, as in ALFA); the
         WCFL simulation never puts two aircraft's flights in one mission.
+    samples : SampleSeries or None
+        The same telemetry at the sources' own rates (:mod:`companion.features.samples`), for
+        the online fault detector; ``None`` when the loader had no per-sample data.
     """
 
     name: str
@@ -218,6 +225,7 @@ class Flight:
     onset_s: float | None
     start_utc: str = ""
     aircraft: str = ""
+    samples: SampleSeries | None = field(default=None, repr=False)
 
     def vectors(self) -> list[FeatureVector]:
         """The flight as :class:`FeatureVector` objects."""

@@ -178,60 +178,75 @@ class FeatureWindow:
 
     def _extract(self, mtype: str, m: Any) -> list[tuple[str, float]] | None:
         """(feature, value) pairs of one message, or ``None`` for a type we do not use."""
-        if mtype == "LOCAL_POSITION_NED":
-            return [("vel_n_m_s", m.vx), ("vel_e_m_s", m.vy), ("vel_d_m_s", m.vz)]
-        if mtype == "ATTITUDE":
-            return [
-                ("ang_vel_x_rad_s", m.rollspeed),
-                ("ang_vel_y_rad_s", m.pitchspeed),
-                ("ang_vel_z_rad_s", m.yawspeed),
-            ]
-        if mtype == "HIGHRES_IMU":
-            return [
-                ("lin_acc_x_m_s2", m.xacc),
-                ("lin_acc_y_m_s2", m.yacc),
-                ("lin_acc_z_m_s2", m.zacc),
-                ("mag_x_gauss", m.xmag),
-                ("mag_y_gauss", m.ymag),
-                ("mag_z_gauss", m.zmag),
-            ]
-        if mtype in ("SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3") or (
-            mtype == "RAW_IMU" and self.raw_imu_scaled
-        ):
-            a = G_M_S2 / 1000.0
-            return [
-                ("lin_acc_x_m_s2", m.xacc * a),
-                ("lin_acc_y_m_s2", m.yacc * a),
-                ("lin_acc_z_m_s2", m.zacc * a),
-                ("mag_x_gauss", m.xmag / 1000.0),
-                ("mag_y_gauss", m.ymag / 1000.0),
-                ("mag_z_gauss", m.zmag / 1000.0),
-            ]
-        if mtype == "SCALED_PRESSURE":
-            return [("pressure_pa", m.press_abs * 100.0), ("temperature_c", m.temperature / 100.0)]
-        if mtype == "NAV_CONTROLLER_OUTPUT":
-            return [
-                ("alt_error_m", m.alt_error),
-                ("aspd_error_m_s", m.aspd_error * self.aspd_error_scale),
-                ("xtrack_error_m", m.xtrack_error),
-                ("wp_dist_m", float(m.wp_dist)),
-            ]
-        if mtype == "SYS_STATUS":
-            out: list[tuple[str, float]] = []
-            bat = sys_status(m).battery  # the one unknown-value rule (negative current: charging)
-            if bat.voltage_v is not None:
-                out.append(("battery_voltage_v", bat.voltage_v))
-            if bat.current_a is not None:
-                out.append(("battery_current_a", bat.current_a))
-            if bat.remaining_pct is not None and bat.remaining_pct <= 100.0:
-                out.append(("battery_remaining_pct", bat.remaining_pct))
-            return out
-        if mtype == "BATTERY_STATUS":
-            out = []
-            if m.energy_consumed >= 0:
-                out.append(("energy_consumed_j", m.energy_consumed * 100.0))
-            return out
-        return None
+        return message_pairs(
+            mtype, m, aspd_error_scale=self.aspd_error_scale, raw_imu_scaled=self.raw_imu_scaled
+        )
+
+
+def message_pairs(
+    mtype: str,
+    m: Any,
+    *,
+    aspd_error_scale: float = ASPD_ERROR_SCALE,
+    raw_imu_scaled: bool = True,
+) -> list[tuple[str, float]] | None:
+    """(feature, value) pairs of one MAVLink message, or ``None`` for a type the features
+    do not use (the one mapping of :mod:`companion.features.vectors`, shared by the 1-s
+    :class:`FeatureWindow` and the per-message :mod:`companion.features.samples`)."""
+    if mtype == "LOCAL_POSITION_NED":
+        return [("vel_n_m_s", m.vx), ("vel_e_m_s", m.vy), ("vel_d_m_s", m.vz)]
+    if mtype == "ATTITUDE":
+        return [
+            ("ang_vel_x_rad_s", m.rollspeed),
+            ("ang_vel_y_rad_s", m.pitchspeed),
+            ("ang_vel_z_rad_s", m.yawspeed),
+        ]
+    if mtype == "HIGHRES_IMU":
+        return [
+            ("lin_acc_x_m_s2", m.xacc),
+            ("lin_acc_y_m_s2", m.yacc),
+            ("lin_acc_z_m_s2", m.zacc),
+            ("mag_x_gauss", m.xmag),
+            ("mag_y_gauss", m.ymag),
+            ("mag_z_gauss", m.zmag),
+        ]
+    if mtype in ("SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3") or (
+        mtype == "RAW_IMU" and raw_imu_scaled
+    ):
+        a = G_M_S2 / 1000.0
+        return [
+            ("lin_acc_x_m_s2", m.xacc * a),
+            ("lin_acc_y_m_s2", m.yacc * a),
+            ("lin_acc_z_m_s2", m.zacc * a),
+            ("mag_x_gauss", m.xmag / 1000.0),
+            ("mag_y_gauss", m.ymag / 1000.0),
+            ("mag_z_gauss", m.zmag / 1000.0),
+        ]
+    if mtype == "SCALED_PRESSURE":
+        return [("pressure_pa", m.press_abs * 100.0), ("temperature_c", m.temperature / 100.0)]
+    if mtype == "NAV_CONTROLLER_OUTPUT":
+        return [
+            ("alt_error_m", m.alt_error),
+            ("aspd_error_m_s", m.aspd_error * aspd_error_scale),
+            ("xtrack_error_m", m.xtrack_error),
+            ("wp_dist_m", float(m.wp_dist)),
+        ]
+    if mtype == "SYS_STATUS":
+        out: list[tuple[str, float]] = []
+        bat = sys_status(m).battery  # the one unknown-value rule (negative current: charging)
+        if bat.voltage_v is not None:
+            out.append(("battery_voltage_v", bat.voltage_v))
+        if bat.current_a is not None:
+            out.append(("battery_current_a", bat.current_a))
+        if bat.remaining_pct is not None and bat.remaining_pct <= 100.0:
+            out.append(("battery_remaining_pct", bat.remaining_pct))
+        return out
+    if mtype == "BATTERY_STATUS":
+        out = []
+        if m.energy_consumed >= 0:
+            out.append(("energy_consumed_j", m.energy_consumed * 100.0))
+        return out
+    return None
 
 
 def vectors_from_messages(

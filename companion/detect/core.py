@@ -1,0 +1,241 @@
+"""The online fault detector: per-flight self-normalised residuals, a time-integrated CUSUM.
+
+For every configured channel (commanded-minus-measured residuals such as ``roll_error_deg`` or
+``aspd_error_m_s``, and measured rates such as ``ang_vel_x_rad_s``) the detector learns *this
+flight's* normal level and spread during a warm-up (Welford mean/variance), then keeps them up
+to date with an exponentially weighted mean/variance of time constant ``tau_s`` (updates are
+skipped while ``|z| >= z_cap``, so a fault is not learnt as normal). Each new value gives a
+z-score ``z = (v - mean) / sigma``; a one-sided CUSUM on ``|z|`` integrated over *time*
+
+    S <- max(0, S + (|z| - k_z) * dt)          (units: z·s)
+
+raises an alarm when ``max_channel S >= h_z_s``. Time integration makes the statistic
+independent of the sample rate (20 Hz ALFA rows, 2.5 Hz raw IMU, 10 Hz live ATTITUDE), and the
+z-scores make the thresholds independent of airframe and units: the same ``k_z``/``h_z_s``
+apply to the ALFA fixed-wing and to the mock quadrotor.
+
+Why this design: Keipour, Mousaei & Scherer (ICRA 2019, "Automatic real-time anomaly detection
+for autonomous aerial vehicles") model correlated input/output pairs online (recursive least
+squares) and threshold the normalised residual; the autopilot's own *commanded - measured*
+errors (NAV_CONTROLLER_OUTPUT) are the simplest input/output residual, the CUSUM is Page's
+(1954) sequential test, and the per-flight normalisation replaces a model of the airframe.
+
+The detector latches: the first alarm is returned once; call :meth:`OnlineDetector.reset` for a
+new flight. It never raises for bad input (non-finite values/times, times going back are
+dropped and counted in ``stats``) and reads no clock: time is passed in.
+
+Examples
+--------
+>>> cfg = DetectorConfig(channels=("aspd_error_m_s",), k_z=2.0, h_z_s=1.0, warmup_s=5.0)
+>>> det = OnlineDetector(cfg)
+>>> hits = [det.feed({"aspd_error_m_s": 0.1 * (-1) ** i}, 0.1 * i) for i in range(100)]
+>>> any(hits)
+False
+>>> hit = next(d for i in range(100, 200) if (d := det.feed({"aspd_error_m_s": 5.0}, 0.1 * i)))
+>>> hit.channels, round(hit.t_s, 1)
+(('aspd_error_m_s',), 10.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from companion.features.samples import Sample
+
+DT_MAX_S = 1.0
+"""A gap longer than this counts as this long in the CUSUM (a link outage is not evidence)."""
+
+DEFAULT_CHANNELS: tuple[str, ...] = (
+    "roll_error_deg",
+    "pitch_error_deg",
+    "aspd_error_m_s",
+    "alt_error_m",
+    "xtrack_error_m",
+)
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Settings of the :class:`OnlineDetector` (see :mod:`companion.detect.offline`).
+
+    Attributes
+    ----------
+    channels : tuple of str
+        Sample channels watched (names of :data:`companion.features.samples.CHANNELS`).
+    k_z : float
+        CUSUM allowance: ``|z|`` below this is normal and drains the sum.
+    h_z_s : float
+        Alarm threshold on the time-integrated excess (z·s).
+    warmup_s : float
+        Seconds from the first sample used only to learn the flight's normal level.
+    tau_s : float
+        Time constant of the running mean/variance after the warm-up.
+    z_cap : float
+        No running update while ``|z| >= z_cap``.
+    sigma_floor_frac : float
+        ``sigma >= sigma_floor_frac * (warm-up RMS) + 1e-6`` (a constant channel cannot make
+        every small change infinite).
+    hints : tuple of (channel, fault)
+        Fault hint per channel that fires first (learnt from training flights; may be empty).
+    """
+
+    channels: tuple[str, ...] = DEFAULT_CHANNELS
+    k_z: float = 2.0
+    h_z_s: float = 2.0
+    warmup_s: float = 10.0
+    tau_s: float = 30.0
+    z_cap: float = 4.0
+    sigma_floor_frac: float = 0.05
+    hints: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.channels:
+            raise ValueError("detector: channels must not be empty")
+        for name in ("k_z", "h_z_s", "tau_s", "z_cap"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"detector: {name} must be positive")
+        if not self.warmup_s >= 0 or not self.sigma_floor_frac >= 0:
+            raise ValueError("detector: warmup_s and sigma_floor_frac must be >= 0")
+
+
+@dataclass(frozen=True)
+class Detection:
+    """An alarm of the online detector.
+
+    Attributes
+    ----------
+    t_s : float
+        Time of the sample that raised it (the caller's clock).
+    score : float
+        The CUSUM value ``max_channel S`` (z·s) at the alarm.
+    channels : tuple of str
+        Channels whose sum reached the threshold, highest first.
+    fault_hint : str
+        Likely fault type (from :attr:`DetectorConfig.hints`; ``""`` unknown).
+    """
+
+    t_s: float
+    score: float
+    channels: tuple[str, ...]
+    fault_hint: str = ""
+
+
+@dataclass
+class DetectorStats:
+    """Counters of an :class:`OnlineDetector`."""
+
+    samples: int = 0
+    values: int = 0
+    dropped: int = 0
+    late: int = 0
+
+
+@dataclass
+class _Channel:
+    n: int = 0
+    mean: float = 0.0
+    m2: float = 0.0
+    sq: float = 0.0
+    var: float = 0.0
+    floor: float = 1e-6
+    last_t: float | None = None
+    s: float = 0.0
+    ready: bool = False
+
+
+@dataclass
+class OnlineDetector:
+    """Causal, latched residual-CUSUM detector over raw-rate samples (sans-IO).
+
+    ``feed(sample, t_s)`` with a :class:`~companion.features.samples.Sample` or a plain
+    ``{channel: value}`` mapping; channels not configured are ignored.
+    """
+
+    cfg: DetectorConfig
+    stats: DetectorStats = field(default_factory=DetectorStats)
+    detection: Detection | None = None
+    score: float = 0.0
+    _ch: dict[str, _Channel] = field(default_factory=dict)
+    _t0: float | None = None
+    _last_t: float | None = None
+
+    def __post_init__(self) -> None:
+        self._ch = {c: _Channel() for c in self.cfg.channels}
+
+    def reset(self) -> None:
+        """Forget the flight (a new flight learns its own normal)."""
+        self._ch = {c: _Channel() for c in self.cfg.channels}
+        self._t0 = self._last_t = None
+        self.detection = None
+        self.score = 0.0
+
+    def channel_scores(self) -> dict[str, float]:
+        """Current CUSUM value per channel (z·s)."""
+        return {c: st.s for c, st in self._ch.items()}
+
+    def feed(self, sample: Sample | Mapping[str, float], t_s: float) -> Detection | None:
+        """One sample at ``t_s``; the :class:`Detection` on the first alarm, else ``None``."""
+        if not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+            self.stats.dropped += 1
+            return None
+        t = float(t_s)
+        if self._last_t is not None and t < self._last_t:
+            self.stats.late += 1
+            return None
+        self._last_t = t
+        if self._t0 is None:
+            self._t0 = t
+        self.stats.samples += 1
+        items = sample.values if isinstance(sample, Sample) else tuple(sample.items())
+        warm = t - self._t0 < self.cfg.warmup_s
+        for name, value in items:
+            st = self._ch.get(name)
+            if st is None:
+                continue
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                self.stats.dropped += 1
+                continue
+            if not math.isfinite(v):
+                self.stats.dropped += 1
+                continue
+            self.stats.values += 1
+            self._update(st, v, t, warm)
+        self.score = max((st.s for st in self._ch.values()), default=0.0)
+        if self.detection is None and self.score >= self.cfg.h_z_s:
+            fired = sorted(
+                (c for c, st in self._ch.items() if st.s >= self.cfg.h_z_s),
+                key=lambda c: -self._ch[c].s,
+            )
+            hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
+            self.detection = Detection(t, self.score, tuple(fired), hint)
+            return self.detection
+        return None
+
+    def _update(self, st: _Channel, v: float, t: float, warm: bool) -> None:
+        cfg = self.cfg
+        if warm or st.n < 2:
+            st.n += 1
+            d = v - st.mean
+            st.mean += d / st.n
+            st.m2 += d * (v - st.mean)
+            st.sq += v * v
+            st.last_t = t
+            return
+        if not st.ready:
+            st.var = st.m2 / (st.n - 1)
+            st.floor = cfg.sigma_floor_frac * math.sqrt(st.sq / st.n) + 1e-6
+            st.ready = True
+        sigma = max(math.sqrt(st.var), st.floor)
+        z = (v - st.mean) / sigma
+        dt = 0.0 if st.last_t is None else min(max(t - st.last_t, 0.0), DT_MAX_S)
+        st.s = max(0.0, st.s + (abs(z) - cfg.k_z) * dt)
+        if abs(z) < cfg.z_cap and dt > 0:
+            a = 1.0 - math.exp(-dt / cfg.tau_s)
+            d = v - st.mean
+            st.mean += a * d
+            st.var = (1.0 - a) * (st.var + a * d * d)
+        st.last_t = t
