@@ -3,16 +3,18 @@
 For every configured channel (commanded-minus-measured residuals such as ``roll_error_deg`` or
 ``aspd_error_m_s``, and measured rates such as ``ang_vel_x_rad_s``) the detector learns *this
 flight's* normal level and spread during a warm-up (Welford mean/variance), then keeps them up
-to date with an exponentially weighted mean/variance of time constant ``tau_s`` (updates are
-skipped while ``|z| >= z_cap``, so a fault is not learnt as normal). Each new value gives a
-z-score ``z = (v - mean) / sigma``; a one-sided CUSUM on ``|z|`` integrated over *time*
+to date with an exponentially weighted mean/variance of time constant ``tau_s``; a deviation
+enters the update clipped to ``z_cap`` sigmas (a Huber-type robust update: an outlier or a fault
+is learnt as normal only slowly, a flight that turns harder than in its warm-up still widens
+its spread). Each new value gives a
+z-score ``z = (v - mean) / sigma``; Page's two-sided CUSUM integrated over *time*
 
-    S <- max(0, S + (|z| - k_z) * dt)          (units: z·s)
+    S+ <- max(0, S+ + (z - k_z) * dt),  S- <- max(0, S- + (-z - k_z) * dt)    (units: z·s)
 
-raises an alarm when ``max_channel S >= h_z_s``. Time integration makes the statistic
-independent of the sample rate (20 Hz ALFA rows, 2.5 Hz raw IMU, 10 Hz live ATTITUDE), and the
-z-scores make the thresholds independent of airframe and units: the same ``k_z``/``h_z_s``
-apply to the ALFA fixed-wing and to the mock quadrotor.
+raises an alarm when ``max over channels of max(S+, S-) >= h_z_s``. Time integration makes the
+statistic independent of the sample rate (20 Hz ALFA rows, 2.5 Hz raw IMU, 10 Hz live
+ATTITUDE), and the z-scores make the thresholds independent of airframe and units: the same
+``k_z``/``h_z_s`` apply to the ALFA fixed-wing and to the mock quadrotor.
 
 Why this design: Keipour, Mousaei & Scherer (ICRA 2019, "Automatic real-time anomaly detection
 for autonomous aerial vehicles") model correlated input/output pairs online (recursive least
@@ -42,6 +44,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from companion.detect.rls import RlsPair
 from companion.features.samples import Sample
 
 DT_MAX_S = 1.0
@@ -54,6 +57,19 @@ DEFAULT_CHANNELS: tuple[str, ...] = (
     "alt_error_m",
     "xtrack_error_m",
 )
+
+RLS_PAIRS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "rls:ang_vel_x_rad_s": ("ang_vel_x_rad_s", ("roll_error_deg",)),
+    "rls:ang_vel_y_rad_s": ("ang_vel_y_rad_s", ("pitch_error_deg",)),
+    "rls:ang_vel_z_rad_s": ("ang_vel_z_rad_s", ("ang_vel_x_rad_s", "roll_error_deg")),
+    "rls:aspd_error_m_s": ("aspd_error_m_s", ("pitch_error_deg", "vel_d_m_s")),
+    "rls:roll_error_deg": ("roll_error_deg", ("ang_vel_x_rad_s",)),
+    "rls:pitch_error_deg": ("pitch_error_deg", ("ang_vel_y_rad_s",)),
+}
+"""Model-residual channels ``rls:<output>``: output <- inputs (ARX(1) RLS, :mod:`.rls`):
+roll rate from the roll error (ailerons), pitch rate from the pitch error (elevator), yaw rate
+from roll rate and roll error (rudder, coordinated turns), airspeed error from pitch error and
+sink rate (engine: no thrust), and the attitude errors from the body rates."""
 
 
 @dataclass(frozen=True)
@@ -73,12 +89,14 @@ class DetectorConfig:
     tau_s : float
         Time constant of the running mean/variance after the warm-up.
     z_cap : float
-        No running update while ``|z| >= z_cap``.
+        Deviations enter the running update clipped to ``z_cap`` sigmas.
     sigma_floor_frac : float
         ``sigma >= sigma_floor_frac * (warm-up RMS) + 1e-6`` (a constant channel cannot make
         every small change infinite).
     hints : tuple of (channel, fault)
         Fault hint per channel that fires first (learnt from training flights; may be empty).
+    rls_tau_s : float
+        Memory of the RLS models behind ``rls:*`` channels (:data:`RLS_PAIRS`).
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS
@@ -89,10 +107,14 @@ class DetectorConfig:
     z_cap: float = 4.0
     sigma_floor_frac: float = 0.05
     hints: tuple[tuple[str, str], ...] = ()
+    rls_tau_s: float = 20.0
 
     def __post_init__(self) -> None:
         if not self.channels:
             raise ValueError("detector: channels must not be empty")
+        for c in self.channels:
+            if c.startswith("rls:") and c not in RLS_PAIRS:
+                raise ValueError(f"detector: unknown model channel {c!r}")
         for name in ("k_z", "h_z_s", "tau_s", "z_cap"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"detector: {name} must be positive")
@@ -142,6 +164,8 @@ class _Channel:
     floor: float = 1e-6
     last_t: float | None = None
     s: float = 0.0
+    s_pos: float = 0.0
+    s_neg: float = 0.0
     ready: bool = False
 
 
@@ -158,15 +182,21 @@ class OnlineDetector:
     detection: Detection | None = None
     score: float = 0.0
     _ch: dict[str, _Channel] = field(default_factory=dict)
+    _pairs: list[RlsPair] = field(default_factory=list)
     _t0: float | None = None
     _last_t: float | None = None
 
     def __post_init__(self) -> None:
-        self._ch = {c: _Channel() for c in self.cfg.channels}
+        self.reset()
 
     def reset(self) -> None:
         """Forget the flight (a new flight learns its own normal)."""
         self._ch = {c: _Channel() for c in self.cfg.channels}
+        self._pairs = [
+            RlsPair(*RLS_PAIRS[c], tau_s=self.cfg.rls_tau_s)
+            for c in self.cfg.channels
+            if c.startswith("rls:")
+        ]
         self._t0 = self._last_t = None
         self.detection = None
         self.score = 0.0
@@ -177,19 +207,49 @@ class OnlineDetector:
 
     def feed(self, sample: Sample | Mapping[str, float], t_s: float) -> Detection | None:
         """One sample at ``t_s``; the :class:`Detection` on the first alarm, else ``None``."""
+        k = self.cfg.k_z
+        for name, z, dt in self.zscores(sample, t_s):
+            st = self._ch[name]
+            st.s_pos = max(0.0, st.s_pos + (z - k) * dt)
+            st.s_neg = max(0.0, st.s_neg + (-z - k) * dt)
+            st.s = max(st.s_pos, st.s_neg)
+        self.score = max((st.s for st in self._ch.values()), default=0.0)
+        if self.detection is None and self.score >= self.cfg.h_z_s and self._last_t is not None:
+            fired = sorted(
+                (c for c, st in self._ch.items() if st.s >= self.cfg.h_z_s),
+                key=lambda c: -self._ch[c].s,
+            )
+            hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
+            self.detection = Detection(self._last_t, self.score, tuple(fired), hint)
+            return self.detection
+        return None
+
+    def zscores(
+        self, sample: Sample | Mapping[str, float], t_s: float
+    ) -> list[tuple[str, float, float]]:
+        """Normalise one sample: ``(channel, z, dt_s)`` for each watched channel past warm-up.
+
+        Updates the running statistics (and the RLS models) but not the CUSUM sums; ``feed``
+        is this plus the CUSUM (the offline grid search runs several allowances on one pass).
+        """
         if not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
             self.stats.dropped += 1
-            return None
+            return []
         t = float(t_s)
         if self._last_t is not None and t < self._last_t:
             self.stats.late += 1
-            return None
+            return []
         self._last_t = t
         if self._t0 is None:
             self._t0 = t
         self.stats.samples += 1
         items = sample.values if isinstance(sample, Sample) else tuple(sample.items())
+        if self._pairs:
+            values = {n: v for n, v in items if isinstance(v, (int, float)) and math.isfinite(v)}
+            derived = [(p.name, p.step(values, t)) for p in self._pairs]
+            items = tuple(items) + tuple((n, r) for n, r in derived if r is not None)
         warm = t - self._t0 < self.cfg.warmup_s
+        out: list[tuple[str, float, float]] = []
         for name, value in items:
             st = self._ch.get(name)
             if st is None:
@@ -203,19 +263,14 @@ class OnlineDetector:
                 self.stats.dropped += 1
                 continue
             self.stats.values += 1
-            self._update(st, v, t, warm)
-        self.score = max((st.s for st in self._ch.values()), default=0.0)
-        if self.detection is None and self.score >= self.cfg.h_z_s:
-            fired = sorted(
-                (c for c, st in self._ch.items() if st.s >= self.cfg.h_z_s),
-                key=lambda c: -self._ch[c].s,
-            )
-            hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
-            self.detection = Detection(t, self.score, tuple(fired), hint)
-            return self.detection
-        return None
+            got = self._normalise(st, v, t, warm)
+            if got is not None:
+                out.append((name, got[0], got[1]))
+        return out
 
-    def _update(self, st: _Channel, v: float, t: float, warm: bool) -> None:
+    def _normalise(
+        self, st: _Channel, v: float, t: float, warm: bool
+    ) -> tuple[float, float] | None:
         cfg = self.cfg
         if warm or st.n < 2:
             st.n += 1
@@ -224,7 +279,7 @@ class OnlineDetector:
             st.m2 += d * (v - st.mean)
             st.sq += v * v
             st.last_t = t
-            return
+            return None
         if not st.ready:
             st.var = st.m2 / (st.n - 1)
             st.floor = cfg.sigma_floor_frac * math.sqrt(st.sq / st.n) + 1e-6
@@ -232,10 +287,11 @@ class OnlineDetector:
         sigma = max(math.sqrt(st.var), st.floor)
         z = (v - st.mean) / sigma
         dt = 0.0 if st.last_t is None else min(max(t - st.last_t, 0.0), DT_MAX_S)
-        st.s = max(0.0, st.s + (abs(z) - cfg.k_z) * dt)
-        if abs(z) < cfg.z_cap and dt > 0:
+        if dt > 0:
             a = 1.0 - math.exp(-dt / cfg.tau_s)
-            d = v - st.mean
+            lim = cfg.z_cap * sigma
+            d = min(max(v - st.mean, -lim), lim)
             st.mean += a * d
             st.var = (1.0 - a) * (st.var + a * d * d)
         st.last_t = t
+        return z, dt

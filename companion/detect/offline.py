@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import itertools
 import math
+import weakref
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from companion.detect.core import DEFAULT_CHANNELS, DetectorConfig, OnlineDetector
+from companion.detect.core import DEFAULT_CHANNELS, RLS_PAIRS, DetectorConfig, OnlineDetector
 from companion.detect.metrics import AlarmScores, score_alarms
 from companion.features.samples import CHANNELS, SampleSeries, widen
 from companion.features.vectors import Flight, FloatArray
@@ -45,18 +46,29 @@ MOTION_CHANNELS: tuple[str, ...] = (
     "lin_acc_z_m_s2",
     "vel_d_m_s",
 )
+MODEL_CHANNELS: tuple[str, ...] = tuple(RLS_PAIRS)
 CHANNEL_SETS: dict[str, tuple[str, ...]] = {
     "residuals": DEFAULT_CHANNELS,
     "residuals+rates": DEFAULT_CHANNELS + RATE_CHANNELS,
     "all": DEFAULT_CHANNELS + RATE_CHANNELS + MOTION_CHANNELS,
+    "rls": MODEL_CHANNELS,
+    "rls+residuals": MODEL_CHANNELS + DEFAULT_CHANNELS,
+    "rls+all": MODEL_CHANNELS + DEFAULT_CHANNELS + RATE_CHANNELS + MOTION_CHANNELS,
 }
 """Candidate channel sets, fixed before any evaluation (docs/detection.md)."""
-K_GRID: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
-H_GRID: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
+K_GRID: tuple[float, ...] = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
+H_GRID: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+STAT_GRID: tuple[tuple[float, float], ...] = (
+    (10.0, 30.0),
+    (10.0, 120.0),
+    (25.0, 120.0),
+    (25.0, 300.0),
+)
+"""(warm-up s, running time constant s) candidates."""
 DELAY_PENALTY_PER_S = 0.02
 """Objective = F1 - DELAY_PENALTY_PER_S x mean delay (s): 1 s of delay is worth 0.02 of F1."""
 
-ALL_CHANNELS: tuple[str, ...] = CHANNEL_SETS["all"]
+ALL_CHANNELS: tuple[str, ...] = CHANNEL_SETS["rls+all"]
 
 
 def flight_series(flight: Flight) -> SampleSeries:
@@ -110,23 +122,62 @@ class Crossings:
     first: dict[str, tuple[float, ...]]
 
 
-def crossings(flight: Flight, k_z: float, base: DetectorConfig | None = None) -> Crossings:
+def crossings(
+    flight: Flight, k_grid: Sequence[float] = K_GRID, base: DetectorConfig | None = None
+) -> dict[float, Crossings]:
     """Run every candidate channel once (threshold off) and record the threshold crossings.
 
-    The channels' sums are independent of each other and of the threshold, so the alarm of any
-    channel set and threshold is ``min over its channels`` of these times.
+    The channels' sums are independent of each other and of the threshold, and the running
+    statistics do not depend on the allowance, so one pass gives the alarm of any channel set,
+    allowance in ``k_grid`` and threshold in :data:`H_GRID` (``min`` over its channels).
     """
     b = base if base is not None else DetectorConfig()
-    det = OnlineDetector(replace(b, channels=ALL_CHANNELS, k_z=k_z, h_z_s=math.inf, hints=()))
-    first = {c: [math.inf] * len(H_GRID) for c in ALL_CHANNELS}
+    det = OnlineDetector(replace(b, channels=ALL_CHANNELS, h_z_s=math.inf, hints=()))
+    ks = list(k_grid)
+    pos = {c: [0.0] * len(ks) for c in ALL_CHANNELS}
+    neg = {c: [0.0] * len(ks) for c in ALL_CHANNELS}
+    first = {k: {c: [math.inf] * len(H_GRID) for c in ALL_CHANNELS} for k in ks}
     for t, values in _rows(flight_series(flight), ALL_CHANNELS):
-        det.feed(values, t)
-        for c, s in det.channel_scores().items():
-            fc = first[c]
-            for j, h in enumerate(H_GRID):
-                if s >= h and fc[j] == math.inf:
-                    fc[j] = t
-    return Crossings(k_z, {c: tuple(v) for c, v in first.items()})
+        if not values:
+            continue
+        for c, z, dt in det.zscores(values, t):
+            sp, sn = pos[c], neg[c]
+            for i, k in enumerate(ks):
+                sp[i] = max(0.0, sp[i] + (z - k) * dt)
+                sn[i] = max(0.0, sn[i] + (-z - k) * dt)
+                s = max(sp[i], sn[i])
+                fc = first[k][c]
+                for j, h in enumerate(H_GRID):
+                    if s < h:
+                        break
+                    if fc[j] == math.inf:
+                        fc[j] = t
+    return {k: Crossings(k, {c: tuple(v) for c, v in first[k].items()}) for k in ks}
+
+
+StatKey = tuple[float, float, float]
+"""(warmup_s, tau_s, k_z): one column of the crossing table."""
+
+
+_TABLES: weakref.WeakKeyDictionary[Flight, dict[StatKey, Crossings]] = weakref.WeakKeyDictionary()
+
+
+def crossing_table(flight: Flight) -> dict[StatKey, Crossings]:
+    """:func:`crossings` for every (warm-up, time constant) of :data:`STAT_GRID` and k of K_GRID.
+
+    Cached per :class:`Flight` object (flights are immutable; the table depends on that flight
+    alone, so a cross-validation computes it once per flight, never across flights).
+    """
+    cached = _TABLES.get(flight)
+    if cached is not None:
+        return cached
+    out: dict[StatKey, Crossings] = {}
+    for warmup_s, tau_s in STAT_GRID:
+        base = DetectorConfig(warmup_s=warmup_s, tau_s=tau_s)
+        for k, cr in crossings(flight, K_GRID, base).items():
+            out[(warmup_s, tau_s, k)] = cr
+    _TABLES[flight] = out
+    return out
 
 
 def objective(s: AlarmScores) -> float:
@@ -145,25 +196,32 @@ def _alarm(cr: Crossings, channels: Sequence[str], j: int) -> tuple[float | None
 
 
 def fit_from_crossings(
-    flights: Sequence[Flight], table: dict[float, list[Crossings]]
+    flights: Sequence[Flight], tables: Sequence[dict[StatKey, Crossings]]
 ) -> DetectorConfig:
-    """:func:`fit_detector` on precomputed :func:`crossings` (``table[k_z][i]`` for flight i)."""
-    best: tuple[float, float, DetectorConfig] | None = None
-    for k_z, chans, j in itertools.product(
-        sorted(table), CHANNEL_SETS.values(), range(len(H_GRID))
-    ):
+    """:func:`fit_detector` on precomputed :func:`crossing_table` s (one per flight, in order).
+
+    Maximises :func:`objective`; ties go to the larger threshold, then the first candidate in
+    grid order (so the choice is deterministic).
+    """
+    best: tuple[float, float, DetectorConfig, StatKey] | None = None
+    keys = sorted(tables[0]) if tables else []
+    for key, chans, j in itertools.product(keys, CHANNEL_SETS.values(), range(len(H_GRID))):
         pairs = [
-            (f.onset_s, _alarm(cr, chans, j)[0]) for f, cr in zip(flights, table[k_z], strict=True)
+            (f.onset_s, _alarm(t[key], chans, j)[0]) for f, t in zip(flights, tables, strict=True)
         ]
         value = objective(score_alarms(pairs))
-        cfg = DetectorConfig(channels=chans, k_z=k_z, h_z_s=H_GRID[j])
         if best is None or (value, H_GRID[j]) > (best[0], best[1]):
-            best = (value, H_GRID[j], cfg)
-    assert best is not None
-    cfg = best[2]
+            cfg = DetectorConfig(
+                channels=chans, k_z=key[2], h_z_s=H_GRID[j], warmup_s=key[0], tau_s=key[1]
+            )
+            best = (value, H_GRID[j], cfg, key)
+    if best is None:
+        return DetectorConfig()
+    cfg, key = best[2], best[3]
     j = H_GRID.index(cfg.h_z_s)
     votes: dict[str, dict[str, int]] = {}
-    for f, cr in zip(flights, table[cfg.k_z], strict=True):
+    for f, tab in zip(flights, tables, strict=True):
+        cr = tab[key]
         alarm, top = _alarm(cr, cfg.channels, j)
         if f.onset_s is not None and alarm is not None and alarm >= f.onset_s:
             votes.setdefault(top, {}).setdefault(f.fault, 0)
@@ -175,8 +233,7 @@ def fit_from_crossings(
 def fit_detector(flights: Sequence[Flight], *, seed: int = 0) -> DetectorConfig:
     """Choose the detector's settings on these (training) flights only."""
     del seed  # the grid search is deterministic
-    table = {k: [crossings(f, k) for f in flights] for k in K_GRID}
-    return fit_from_crossings(flights, table)
+    return fit_from_crossings(flights, [crossing_table(f) for f in flights])
 
 
 __all__ = [

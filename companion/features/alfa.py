@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from companion.features.samples import CH_IDX, series_from_rows, widen
+from companion.features.samples import CH_IDX, series_from_rows, unfill, widen
 from companion.features.vectors import (
     ASPD_ERROR_SCALE,
     IDX,
@@ -246,7 +246,7 @@ def load_processed_flight(
         duration,
         onset_s,
         start_utc,
-        samples=series_from_rows(t_rel, rows_x),
+        samples=series_from_rows(t_rel, unfill(rows_x)),
     )
 
 

@@ -213,6 +213,24 @@ def series_from_rows(t_s: FloatArray, x: FloatArray) -> SampleSeries:
     return SampleSeries(t[order], xx[order])
 
 
+def unfill(x: FloatArray) -> FloatArray:
+    """Undo a forward fill: a value equal to the previous row's (same column) becomes ``NaN``.
+
+    ALFA's processed CSVs repeat each topic's last value on every 20-Hz row; the repeats are
+    not measurements (IMU rows, for instance, change about 2.6 times a second there).
+
+    Examples
+    --------
+    >>> unfill(np.array([[1.0], [1.0], [2.0], [np.nan], [2.0]])).ravel().tolist()
+    [1.0, nan, 2.0, nan, 2.0]
+    """
+    out = np.array(x, dtype=np.float64, copy=True)
+    if out.shape[0] > 1:
+        same = out[1:] == x[:-1]
+        out[1:][same] = np.nan
+    return out
+
+
 def widen(features: FloatArray) -> FloatArray:
     """Feature-ordered sample rows ``(n, len(FEATURES))`` -> channel rows (extras ``NaN``)."""
     out = np.full((features.shape[0], len(CHANNELS)), np.nan)
