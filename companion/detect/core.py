@@ -50,6 +50,11 @@ from companion.features.samples import Sample
 DT_MAX_S = 1.0
 """A gap longer than this counts as this long in the CUSUM (a link outage is not evidence)."""
 
+DEAD_SD_FRAC = 1e-4
+"""A channel whose warm-up spread is below ``DEAD_SD_FRAC x (1 + RMS)`` is not watched: it did
+not vary (e.g. the mock's attitude residual, exactly 0 up to float rounding), so it has no
+normal spread to compare against."""
+
 DEFAULT_CHANNELS: tuple[str, ...] = (
     "roll_error_deg",
     "pitch_error_deg",
@@ -167,6 +172,7 @@ class _Channel:
     s_pos: float = 0.0
     s_neg: float = 0.0
     ready: bool = False
+    dead: bool = False
 
 
 @dataclass
@@ -282,8 +288,12 @@ class OnlineDetector:
             return None
         if not st.ready:
             st.var = st.m2 / (st.n - 1)
-            st.floor = cfg.sigma_floor_frac * math.sqrt(st.sq / st.n) + 1e-6
+            rms = math.sqrt(st.sq / st.n)
+            st.floor = cfg.sigma_floor_frac * rms + 1e-6
+            st.dead = math.sqrt(st.var) < DEAD_SD_FRAC * (1.0 + rms)
             st.ready = True
+        if st.dead:
+            return None
         sigma = max(math.sqrt(st.var), st.floor)
         z = (v - st.mean) / sigma
         dt = 0.0 if st.last_t is None else min(max(t - st.last_t, 0.0), DT_MAX_S)

@@ -1,4 +1,4 @@
-"""``python -m tools.experiments composition|prediction ...`` (installed: ``failsentient
+"""``python -m tools.experiments composition|prediction|detection ...`` (installed: ``failsentient
 experiments ...``)."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ PROG = "python -m tools.experiments"
 SUBCOMMANDS = {
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
+    "detection": "tools.experiments.detection",
 }
 
 

@@ -1,0 +1,397 @@
+"""``python -m tools.experiments detection``: online fault detection on ALFA, nested evaluation.
+
+The detector (:mod:`companion.detect`) runs causally over each flight's raw-rate samples. Its
+settings (channel set, warm-up, time constant, CUSUM allowance and threshold) are chosen by
+:func:`companion.detect.offline.fit_detector` on the *training* flights of each outer fold only
+and scored once on the fold's test flights; nothing is chosen on a test flight. ``--cv fault``:
+``--folds`` folds stratified by fault type, flights shuffled within each fault by the seed
+(``--seeds``); ``--cv day``: leave one flying day out. Scores per fault type and pooled
+(definitions: :mod:`companion.detect.metrics`), the spread over folds and seeds, side by side with
+Keipour, Mousaei & Scherer (ICRA 2019) on ALFA. ``--raw DIR``: also run the detector fitted on
+the other processed flights over one flight's *raw* mavros topics (their own rates).
+
+Writes ``OUT/detection.json`` and ``OUT/detection_timelines.png`` (per flight: score, threshold,
+onset, alarm). :func:`detection_results` is the JSON block ``results.json["detection"]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import random
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from tools._cli import ToolError
+
+_log = logging.getLogger("tools.experiments.detection")
+HELP = "online fault detection on ALFA (nested CV): precision, recall, delay vs Keipour et al."
+
+KEIPOUR_2019: dict[str, Any] = {
+    "source": "Keipour, Mousaei, Scherer: Automatic real-time anomaly detection for autonomous "
+    "aerial vehicles, ICRA 2019 (arXiv:1907.00511), RLS on ALFA flights, 22 flights",
+    "precision": 0.8823,
+    "recall": 0.8823,
+    "accuracy": 0.8636,
+    "delay_mean_s": 2.02,
+    "delay_max_s": 5.6,
+    "per_fault": {
+        "engine": {"flights": 7, "delay_mean_s": 2.28, "delay_max_s": 3.37},
+        "rudder": {"flights": 3, "delay_mean_s": 0.21, "delay_max_s": 0.25},
+        "elevator": {"flights": 2, "delay_mean_s": 0.36, "delay_max_s": 0.36},
+        "ailerons": {"flights": 4, "delay_mean_s": 3.31, "delay_max_s": 5.6},
+        "rudder_and_aileron": {"flights": 1, "delay_mean_s": 3.48, "delay_max_s": 3.48},
+        "no_failure": {"flights": 5},
+    },
+    "note": "their 22-flight set is not our 36 flights (a different ALFA release); no per-fault "
+    "precision/recall was published",
+}
+GOAL = {"delay_mean_s_max": 2.0, "precision_min": 0.9, "recall_min": 0.9}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line options."""
+    parser.add_argument(
+        "--data", required=True, help="ALFA processed folder (flights.csv + <fault>/*.csv.gz)"
+    )
+    parser.add_argument(
+        "--cv",
+        choices=("fault", "day"),
+        default="fault",
+        help="outer folds: 'fault' = --folds folds stratified by fault type (default); "
+        "'day' = leave one flying day out",
+    )
+    parser.add_argument("--folds", type=int, default=4, help="outer folds with --cv fault (4)")
+    parser.add_argument("--seeds", type=int, default=3, help="fold shuffles with --cv fault (3)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (0)")
+    parser.add_argument("--raw", help="raw mavros topic folder of one flight (raw_one_flight)")
+    parser.add_argument("--out", default="out/detection", help="output folder")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
+    parser.add_argument(
+        "--fit-all",
+        action="store_true",
+        help="print the settings fit_detector chooses on ALL flights of --data (the shipped "
+        "companion/detect/shipped.py) and exit",
+    )
+
+
+def fault_folds(flights: Sequence[Any], k: int, seed: int) -> list[tuple[list[Any], list[Any]]]:
+    """Stratified by fault type: within each fault (shuffled by ``seed``) flight i -> fold i % k.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> fl = [NS(name=str(i), fault="a" if i < 4 else "b") for i in range(6)]
+    >>> [len(te) for _, te in fault_folds(fl, 2, 0)]
+    [3, 3]
+    """
+    rng = random.Random(seed)
+    by: dict[str, list[Any]] = {}
+    for f in sorted(flights, key=lambda f: f.name):
+        by.setdefault(f.fault, []).append(f)
+    for fault in sorted(by):
+        rng.shuffle(by[fault])
+    out = []
+    for r in range(k):
+        tr: list[Any] = []
+        te: list[Any] = []
+        for fault in sorted(by):
+            for i, f in enumerate(by[fault]):
+                (te if i % k == r else tr).append(f)
+        out.append((tr, te))
+    return out
+
+
+def day_folds(flights: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
+    """Leave one day out: one fold per UTC start date (``start_utc[:10]``), in date order."""
+    days = sorted({str(f.start_utc)[:10] for f in flights})
+    return [
+        (
+            [f for f in flights if str(f.start_utc)[:10] != d],
+            [f for f in flights if str(f.start_utc)[:10] == d],
+        )
+        for d in days
+    ]
+
+
+def _spread(values: Sequence[float]) -> dict[str, float | None]:
+    xs = [v for v in values if v is not None and not math.isnan(v)]
+    if not xs:
+        return {"mean": None, "sd": None, "min": None, "max": None, "n": 0}
+    return {
+        "mean": statistics.fmean(xs),
+        "sd": statistics.stdev(xs) if len(xs) > 1 else 0.0,
+        "min": min(xs),
+        "max": max(xs),
+        "n": len(xs),
+    }
+
+
+def detection_results(
+    flights: Sequence[Any],
+    *,
+    cv: str = "fault",
+    seed: int = 0,
+    folds: int = 4,
+    seeds: int = 3,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Nested evaluation of the online detector (JSON-able; ``results.json["detection"]``).
+
+    Parameters
+    ----------
+    flights : sequence of Flight
+        ALFA flights (with ``samples``: raw-rate rows; else the 1-s vectors are used at 1 Hz).
+    cv : {"fault", "day"}
+        Outer folds: fault-stratified ``folds`` folds (``seeds`` shuffles from ``seed``) or
+        leave one day out (one arrangement; ``seeds`` ignored).
+    """
+    from companion.detect.metrics import score_alarms
+    from companion.detect.offline import (
+        CHANNEL_SETS,
+        H_GRID,
+        K_GRID,
+        STAT_GRID,
+        alarm_time_s,
+        crossing_table,
+        fit_from_crossings,
+    )
+
+    if cv not in ("fault", "day"):
+        raise ValueError(f"cv must be 'fault' or 'day', not {cv!r}")
+    say = progress or (lambda msg: None)
+    for i, f in enumerate(flights):  # per-flight tables: no information crosses flights
+        crossing_table(f)
+        if (i + 1) % 6 == 0 or i + 1 == len(flights):
+            say(f"detector statistics {i + 1}/{len(flights)} flights")
+    arrangements: list[tuple[int, list[tuple[list[Any], list[Any]]]]]
+    if cv == "day":
+        arrangements = [(seed, day_folds(flights))]
+    else:
+        arrangements = [(s, fault_folds(flights, folds, s)) for s in range(seed, seed + seeds)]
+    fold_rows: list[dict[str, Any]] = []
+    per_seed: list[dict[str, Any]] = []
+    per_flight: list[dict[str, Any]] = []
+    pooled_by_fault: dict[str, list[tuple[float | None, float | None]]] = {}
+    for s, splits in arrangements:
+        pairs_seed: list[tuple[float | None, float | None]] = []
+        for k, (train, test) in enumerate(splits):
+            if not test or not train:
+                continue
+            cfg = fit_from_crossings(train, [crossing_table(f) for f in train])
+            pairs = []
+            for f in test:
+                alarm = alarm_time_s(f, cfg)
+                pairs.append((f.onset_s, alarm))
+                pooled_by_fault.setdefault(f.fault, []).append((f.onset_s, alarm))
+                per_flight.append(
+                    {
+                        "seed": s,
+                        "fold": k,
+                        "flight": f.name,
+                        "fault": f.fault,
+                        "onset_s": f.onset_s,
+                        "alarm_s": alarm,
+                    }
+                )
+            pairs_seed.extend(pairs)
+            sc = score_alarms(pairs)
+            fold_rows.append(
+                {
+                    "seed": s,
+                    "fold": k,
+                    "n_train": len(train),
+                    "n_test": len(test),
+                    "config": _cfg_dict(cfg),
+                    "scores": sc.as_dict(),
+                }
+            )
+            say(f"seed {s} fold {k}: P {sc.precision:.2f} R {sc.recall:.2f}")
+        per_seed.append({"seed": s, "scores": score_alarms(pairs_seed).as_dict()})
+    all_pairs = [p for v in pooled_by_fault.values() for p in v]
+    overall = score_alarms(all_pairs).as_dict()
+    keys = ("precision", "recall", "f1", "delay_mean_s", "delay_p90_s")
+    spread_folds = {k: _spread([r["scores"][k] for r in fold_rows]) for k in keys}
+    spread_seeds = {k: _spread([r["scores"][k] for r in per_seed]) for k in keys}
+    met = (
+        overall["precision"] is not None
+        and overall["recall"] is not None
+        and overall["delay_mean_s"] is not None
+        and overall["precision"] >= GOAL["precision_min"]
+        and overall["recall"] >= GOAL["recall_min"]
+        and overall["delay_mean_s"] <= GOAL["delay_mean_s_max"]
+    )
+    return {
+        "protocol": {
+            "cv": cv,
+            "folds": len(arrangements[0][1]),
+            "seeds": [s for s, _ in arrangements],
+            "choice": "fit_detector on each outer fold's training flights only (grid: "
+            f"{len(CHANNEL_SETS)} channel sets x {len(STAT_GRID)} (warm-up, tau) x "
+            f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)",
+            "definitions": "flight level: TP = first alarm at/after the onset; FP = an alarm "
+            "before the onset (also a miss) or in a no-failure flight; precision TP/(TP+FP), "
+            "recall TP/failure flights; delay = first alarm - onset (TP only)",
+            "pooled": "overall/per_fault pool every test flight of every seed",
+        },
+        "overall": overall,
+        "per_fault": {k: score_alarms(v).as_dict() for k, v in sorted(pooled_by_fault.items())},
+        "spread_over_folds": spread_folds,
+        "spread_over_seeds": spread_seeds,
+        "per_seed": per_seed,
+        "folds": fold_rows,
+        "per_flight": per_flight,
+        "keipour_2019": KEIPOUR_2019,
+        "goal": {**GOAL, "met": met},
+    }
+
+
+def _cfg_dict(cfg: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    d = asdict(cfg)
+    d["channels"] = list(cfg.channels)
+    d["hints"] = {c: h for c, h in cfg.hints}
+    return d
+
+
+def raw_flight_check(raw_dir: Path, flights: Sequence[Any]) -> dict[str, Any]:
+    """Fit on the processed flights other than the raw one; run on its raw topics and rows."""
+    from companion.detect.offline import alarm_time_s, fit_detector
+    from companion.features.alfa import load_raw_flight
+    from companion.features.vectors import FeatureError
+
+    try:
+        raw = load_raw_flight(raw_dir)
+    except FeatureError as exc:
+        raise ToolError(str(exc)) from None
+    name = raw.name
+    train = [f for f in flights if f.name != name]
+    cfg = fit_detector(train)
+    same = [f for f in flights if f.name == name]
+    alarm_raw = alarm_time_s(raw, cfg)
+    alarm_proc = alarm_time_s(same[0], cfg) if same else None
+    series = raw.samples
+    rates = {}
+    if series is not None:
+        rates = {c: round(series.rate_hz(c), 2) for c in cfg.channels if c in series.channels}
+    return {
+        "flight": name,
+        "onset_s": raw.onset_s,
+        "alarm_raw_s": alarm_raw,
+        "delay_raw_s": None
+        if alarm_raw is None or raw.onset_s is None
+        else alarm_raw - raw.onset_s,
+        "onset_processed_s": same[0].onset_s if same else None,
+        "alarm_processed_s": alarm_proc,
+        "delay_processed_s": None
+        if alarm_proc is None or not same or same[0].onset_s is None
+        else alarm_proc - same[0].onset_s,
+        "channel_rates_hz": rates,
+        "config": _cfg_dict(cfg),
+        "n_train": len(train),
+    }
+
+
+def _plot(out: Path, flights: Sequence[Any], res: dict[str, Any]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from companion.detect.core import DetectorConfig
+    from companion.detect.offline import score_timeline
+
+    first_seed = res["protocol"]["seeds"][0]
+    cfg_of = {r["fold"]: r["config"] for r in res["folds"] if r["seed"] == first_seed}
+    row_of = {r["flight"]: r for r in res["per_flight"] if r["seed"] == first_seed}
+    fl = sorted(flights, key=lambda f: (f.fault, f.name))
+    n = len(fl)
+    cols = 4
+    rows = max(1, math.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(16, 2.0 * rows), squeeze=False)
+    for ax, f in zip(axes.ravel(), fl, strict=False):
+        r = row_of.get(f.name)
+        if r is None:
+            continue
+        c = dict(cfg_of[r["fold"]])
+        c["channels"] = tuple(c["channels"])
+        c["hints"] = tuple(c["hints"].items())
+        cfg = DetectorConfig(**c)
+        t, s = score_timeline(f, cfg)
+        ax.plot(t, s, lw=0.7, color="tab:blue")
+        ax.axhline(cfg.h_z_s, color="tab:gray", ls="--", lw=0.8)
+        if f.onset_s is not None:
+            ax.axvline(f.onset_s, color="tab:red", lw=1.0)
+        if r["alarm_s"] is not None:
+            ax.axvline(r["alarm_s"], color="tab:green", lw=1.0, ls=":")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_title(f"{f.fault}: {f.name[8:30]}", fontsize=7)
+        ax.tick_params(labelsize=6)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    fig.suptitle(
+        "detector score max S (z·s, blue), threshold (grey), onset (red), first alarm "
+        f"(green); outer-fold settings, seed {first_seed}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    p = out / "detection_timelines.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the nested evaluation and write ``OUT/detection.json`` (+ the timeline figure)."""
+    from companion.features.alfa import LoadReport, load_processed_folder
+    from companion.features.vectors import FeatureError
+
+    t0 = time.perf_counter()
+    if args.folds < 2:
+        raise ToolError("--folds must be >= 2")
+    if args.seeds < 1:
+        raise ToolError("--seeds must be >= 1")
+    rep = LoadReport()
+    try:
+        flights = load_processed_folder(args.data, report=rep)
+    except FeatureError as exc:
+        raise ToolError(str(exc)) from None
+    if len(flights) < 4:
+        raise ToolError(f"{args.data}: needs at least 4 usable flights, found {len(flights)}")
+    if args.fit_all:
+        from companion.detect.offline import fit_detector
+
+        print(repr(fit_detector(flights, seed=args.seed)))
+        return 0
+
+    def say(msg: str) -> None:
+        _log.info("[%6.1fs] %s", time.perf_counter() - t0, msg)
+
+    res = detection_results(
+        flights, cv=args.cv, seed=args.seed, folds=args.folds, seeds=args.seeds, progress=say
+    )
+    if args.raw:
+        say("raw-topic flight")
+        res["raw_flight"] = raw_flight_check(Path(args.raw), flights)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "detection.json").write_text(json.dumps(res, indent=2, allow_nan=False))
+    if not args.no_plots:
+        say(f"figure {_plot(out, flights, res)}")
+    o = res["overall"]
+    say(
+        f"wrote {out / 'detection.json'}: precision {o['precision']:.3f} recall "
+        f"{o['recall']:.3f} delay mean {_s(o['delay_mean_s'])} p90 {_s(o['delay_p90_s'])} "
+        f"(Keipour et al. 2019: 0.882 / 0.882 / 2.02 s)"
+    )
+    return 0
+
+
+def _s(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.2f} s"
