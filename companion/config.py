@@ -17,6 +17,9 @@ Example (``companion/configs/demo_swarm.toml`` is a complete one)::
     ready_timeout_s = 120                         # longest wait for the vehicle to be ready
     peer_lost_s = 180                             # a companion silent this long is lost
 
+    [detect]                                      # online fault detection (optional table)
+    enabled = true                                # default true; shipped settings otherwise
+
     [request]
     source = 0
     destination = 85
@@ -55,14 +58,17 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from companion.app.detection import DetectSettings
 from companion.core.compose import make_composer
 from companion.core.energy import PROFILES
 from companion.core.flight_phases import DEFAULT_PHASES
 from companion.core.model import DeliveryWindow, Request
+from companion.detect.core import RLS_PAIRS
+from companion.features.samples import CHANNELS
 from companion.mavlink.connection import EndpointError, parse_endpoint
 
 __all__ = ["ConfigError", "DroneConfig", "SwarmConfig", "load_config", "loads_config"]
@@ -110,6 +116,10 @@ class SwarmConfig:
     ready_timeout_s: float = 120.0
     """Longest wait for the vehicle's readiness (monotonic s from its first heartbeat, or from
     a detected reboot); on timeout the mission stops (:mod:`companion.app.departure`)."""
+    detect: DetectSettings = field(default_factory=DetectSettings)
+    """The ``[detect]`` table: online fault detection on/off and its settings
+    (:mod:`companion.app.detection`; keys ``enabled``, ``channels``, ``warmup_s``, ``tau_s``,
+    ``k_z``, ``h_z_s``; the rest of the shipped settings stay)."""
     peer_lost_s: float = 180.0
     """Silence (monotonic s without a status) after which a drone's companion is lost: the
     others go on without it and the delivery is partial (:mod:`companion.app.completion`);
@@ -140,6 +150,7 @@ _SWARM_KEYS = {
 }  # fmt: skip
 _REQUEST_KEYS = {"id", "source", "destination", "window_start_s", "window_end_s"}
 _DRONE_KEYS = {"id", "payload_kg", "vehicle", "peer"}
+_DETECT_KEYS = {"enabled", "warmup_s", "tau_s", "k_z", "h_z_s", "channels"}
 
 
 class _Reader:
@@ -207,8 +218,8 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
     for k in data:
-        if k not in ("swarm", "request", "drone"):
-            raise r.fail(k, "unknown section (known: swarm, request, drone)")
+        if k not in ("swarm", "request", "drone", "detect"):
+            raise r.fail(k, "unknown section (known: swarm, request, drone, detect)")
     sw = r.table(data, "swarm", _SWARM_KEYS)
     rq = r.table(data, "request", _REQUEST_KEYS)
 
@@ -348,6 +359,37 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         telemetry_hz=r.num(sw, "telemetry_hz", "swarm.telemetry_hz", 2.0, 0.1, 50.0),
         ready_timeout_s=r.num(sw, "ready_timeout_s", "swarm.ready_timeout_s", 120.0, 1.0, 3600.0),
         peer_lost_s=r.num(sw, "peer_lost_s", "swarm.peer_lost_s", 180.0, 10.0, 86400.0),
+        detect=_detect(r, r.table(data, "detect", _DETECT_KEYS)),
+    )
+
+
+def _detect(r: _Reader, t: dict[str, Any]) -> DetectSettings:
+    """The ``[detect]`` table over the shipped detector settings."""
+    enabled = t.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise r.fail("detect.enabled", f"must be true or false, got {enabled!r}")
+    base = DetectSettings().detector
+    channels = t.get("channels", list(base.channels))
+    known = set(CHANNELS) | set(RLS_PAIRS)
+    if (
+        not isinstance(channels, list)
+        or not channels
+        or not all(isinstance(c, str) and c in known for c in channels)
+    ):
+        raise r.fail(
+            "detect.channels",
+            f"must be a non-empty list of sample or rls:* channels, got {channels!r}",
+        )
+    return DetectSettings(
+        enabled,
+        replace(
+            base,
+            channels=tuple(channels),
+            warmup_s=r.num(t, "warmup_s", "detect.warmup_s", base.warmup_s, 0.0, 600.0),
+            tau_s=r.num(t, "tau_s", "detect.tau_s", base.tau_s, 1.0, 3600.0),
+            k_z=r.num(t, "k_z", "detect.k_z", base.k_z, 0.1, 20.0),
+            h_z_s=r.num(t, "h_z_s", "detect.h_z_s", base.h_z_s, 0.1, 1000.0),
+        ),
     )
 
 

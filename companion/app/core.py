@@ -39,6 +39,7 @@ import numpy as np
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.completion import PeerLost, PeerWatch, delivery_outcome, leg_progress
 from companion.app.core_vehicle import VehicleWatchMixin
+from companion.app.detection import DetectionWatch, act_on_detection, steady_cruise
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -204,6 +205,8 @@ class CompanionCore(VehicleWatchMixin):
         """Who the autopilot is (HEARTBEAT, AUTOPILOT_VERSION): the pilot's flow follows it."""
         self.pilot = self._new_pilot()
         self.watch = EnergyWatch(self.profile, self.me.payload_kg, cfg.energy_epsilon)
+        self.detect = DetectionWatch(cfg.detect)
+        """Online fault detection on the live telemetry (:mod:`companion.app.detection`)."""
         self.window: FeatureWindow | None = None
         self.vectors: list[FeatureVector] = []
         self.last_prediction: tuple[float, float, float] | None = None
@@ -275,6 +278,11 @@ class CompanionCore(VehicleWatchMixin):
             self._take_view_changes(ev.at_s)
             if ev.compid == 1:  # all the autopilot's telemetry (the window ignores the rest)
                 self._features(ev.message)
+                if self.view.vehicle_s is not None:
+                    steady = steady_cruise(self.pilot.stage is Stage.CRUISE, self.view, self.pilot)
+                    d = self.detect.on_message(ev.message, self.view.vehicle_s, cruising=steady)
+                    if d is not None:
+                        act_on_detection(self, d)
             if used is None:
                 return
             if used == "SYS_STATUS":
@@ -336,6 +344,7 @@ class CompanionCore(VehicleWatchMixin):
             return None
         self.last_prediction = (p.ttf_s, p.uptime_s, origin + p.t_s)
         self.forecast = forecast_latest(p, self.drone_id, origin, self.profile, self.me.payload_kg)
+        self.forecast = self.detected_forecast() or self.forecast  # a detection: failing now
         with contextlib.suppress(ValueError):  # distance from the training data, same window
             self.last_ood_z = model.feature_distance_z(cruise_window(self.vectors))
         return self.last_prediction
@@ -878,11 +887,13 @@ class CompanionCore(VehicleWatchMixin):
         with (aged from the leg's take-off; uptime from the battery it was composed with)."""
         now = self.view.vehicle_s or 0.0
         c = self.watch.confirmed
-        if c is not None:
+        det = self.detected_forecast() if c is None else None
+        if c is not None or det is not None:
+            k = c.multiplier if c is not None else det.multiplier if det is not None else 1.0
             v = self.pilot.commanded_m_s or self.profile.base_speed_m_s
-            rate = consumption_pct_per_s(self.profile, v, self.me.payload_kg) * c.multiplier
+            rate = consumption_pct_per_s(self.profile, v, self.me.payload_kg) * k
             left = self.view.battery_pct if self.view.battery_pct is not None else 100.0
-            return FailureForecast(self.drone_id, 0.0, c.multiplier, now), max(0.0, left) / rate
+            return FailureForecast(self.drone_id, 0.0, k, now), max(0.0, left) / rate
         leg = self.plan.current
         if leg is not None and self.index < len(leg.forecasts):
             p = leg.forecasts[self.index]
@@ -892,6 +903,10 @@ class CompanionCore(VehicleWatchMixin):
                 up = uptime_after_onset_s(self.profile, self.me.payload_kg, battery, p[0], p[1])
                 return FailureForecast(self.drone_id, p[0], p[1], start).aged(now), up
         return None
+
+    def detected_forecast(self) -> FailureForecast | None:
+        """ "Failing now" from the online detection (``None`` without one)."""
+        return self.detect.forecast(self.drone_id, self.forecast, 1.0 + self.cfg.energy_epsilon)
 
     def _gcs_int(self, name: str, value: int) -> None:
         """A NAMED_VALUE_INT for the ground station."""
@@ -989,6 +1004,7 @@ class CompanionCore(VehicleWatchMixin):
             "legs": self.leg_times,
             "legs_done": self.legs_done,
             "confirmed_failure": None if c is None else asdict(c),
+            "detection": self.detect.report(),
             "last_prediction": self.last_prediction,
             "model_predictions_used": self.prediction_log,
             "rounds": [asdict(r) for r in self.rounds],

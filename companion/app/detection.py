@@ -3,8 +3,9 @@
 :class:`DetectionWatch` takes every autopilot message with the vehicle time it arrived at,
 turns it into a raw-rate :class:`~companion.features.samples.Sample` (the feature pipeline's
 channel mapping) and feeds :class:`~companion.detect.core.OnlineDetector` while the drone
-cruises (the detector's "flight" is the mission's cruise: its warm-up is the first cruise
-seconds, take-off, climbs, landings and the ground are not fed). One detector per mission, so
+cruises, from ``CRUISE_SETTLE_S`` after entering cruise (the detector's "flight" is the
+mission's cruise: its warm-up is the first cruise seconds; take-off, climbs, landings and the
+ground are not fed). One detector per mission, so
 a failure that begins between two legs is still compared against the drone's healthy cruise.
 
 On the first alarm the core (:mod:`companion.app.core`) acts on the :class:`Detection`:
@@ -27,9 +28,9 @@ Examples
 ...     channels=("aspd_error_m_s",), warmup_s=5.0, k_z=2.0, h_z_s=1.0)))
 >>> def nav(e): return NS(get_type=lambda: "NAV_CONTROLLER_OUTPUT", nav_roll=0.0, nav_pitch=0.0,
 ...                      alt_error=0.0, aspd_error=e, xtrack_error=0.0, wp_dist=10)
->>> [w.on_message(nav(10.0 * (-1) ** i), 0.5 * i, cruising=True) for i in range(40)].count(None)
-40
->>> d = w.on_message(nav(400.0), 20.0, cruising=True)
+>>> [w.on_message(nav(10.0 * (-1) ** i), 0.5 * i, cruising=True) for i in range(50)].count(None)
+50
+>>> d = w.on_message(nav(400.0), 25.0, cruising=True)
 >>> d is not None and d.channels
 ('aspd_error_m_s',)
 >>> w.forecast(3, None, 1.2).ttf_s
@@ -45,6 +46,10 @@ from companion.core.forecast import FailureForecast
 from companion.detect.core import Detection, DetectorConfig, OnlineDetector
 from companion.detect.shipped import SHIPPED_DETECTOR
 from companion.features.samples import MessageSampler
+
+CRUISE_SETTLE_S = 5.0
+"""Seconds after entering cruise before the detector is fed (the acceleration to cruise speed
+after a climb is a transition, not the drone's cruise)."""
 
 DETECTED_CONFIRM_SAMPLES = 2
 """Consecutive over-consumption samples the energy watch needs after a detection (else its
@@ -67,6 +72,7 @@ class DetectionWatch:
         self.sampler = MessageSampler()
         self.detector = OnlineDetector(self.settings.detector)
         self.fed = 0
+        self._cruise_since: float | None = None
 
     @property
     def detection(self) -> Detection | None:
@@ -75,7 +81,13 @@ class DetectionWatch:
 
     def on_message(self, msg: Any, vehicle_s: float, *, cruising: bool) -> Detection | None:
         """One autopilot message at vehicle time ``vehicle_s``; the detection when it fires."""
-        if not self.settings.enabled or not cruising or self.detector.detection is not None:
+        if not cruising:
+            self._cruise_since = None
+            return None
+        if self._cruise_since is None:
+            self._cruise_since = vehicle_s
+        settled = vehicle_s - self._cruise_since >= CRUISE_SETTLE_S
+        if not self.settings.enabled or not settled or self.detector.detection is not None:
             return None
         sample = self.sampler.sample(msg, vehicle_s)
         if sample is None:
@@ -116,6 +128,26 @@ class DetectionWatch:
         }
 
 
+def steady_cruise(cruise_stage: bool, view: Any, pilot: Any) -> bool:
+    """The steady cruise the energy watch samples too: cruise stage, level (|climb| < 0.3 m/s),
+    at the commanded speed (>= 5 m/s, within 1.5 m/s): no take-off, turn-in or arrival
+    deceleration is fed to the detector (:class:`~companion.app.vehicle.EnergyWatch`'s gate).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> steady_cruise(True, NS(climb_m_s=0.1, groundspeed_m_s=10.0), NS(commanded_m_s=10.5))
+    True
+    >>> steady_cruise(True, NS(climb_m_s=0.1, groundspeed_m_s=6.0), NS(commanded_m_s=10.5))
+    False
+    """
+    cmd = pilot.commanded_m_s
+    speed = view.groundspeed_m_s
+    if not cruise_stage or cmd is None or speed is None:
+        return False
+    return bool(abs(view.climb_m_s) < 0.3 and speed >= 5.0 and abs(speed - cmd) <= 1.5)
+
+
 def hurry_energy_watch(watch: Any) -> None:
     """Make the energy watch confirm from fewer samples (a detection already points at it)."""
     watch.confirm_samples = max(1, min(int(watch.confirm_samples), DETECTED_CONFIRM_SAMPLES))
@@ -135,3 +167,22 @@ def detection_line(drone_id: int, d: Detection, when: str) -> str:
         f"drone {drone_id}: fault detected at {when} (score {d.score:.1f} z·s on {chans}{hint}): "
         "time to failure 0"
     )
+
+
+def act_on_detection(core: Any, d: Detection) -> None:
+    """What the companion core does on a detection (see the module docstring): forecast
+    "failing now", the energy watch hurried and sampled now, a log line, STATUSTEXT, event 23.
+
+    ``core`` is the :class:`~companion.app.core.CompanionCore` (its ``watch``, ``forecast``,
+    ``say``, ``_statustext``, ``_gcs_event``, ``_energy_sample`` and ``_clock`` helpers)."""
+    from companion.mavlink.dialect import mavlink2
+    from companion.mavlink.names import Event
+
+    core.forecast = core.detected_forecast() or core.forecast
+    hurry_energy_watch(core.watch)
+    core.say(detection_line(core.drone_id, d, core._clock(d.t_s)))
+    hint = f" {d.fault_hint}" if d.fault_hint else ""
+    text = f"D{core.drone_id} fault detected{hint}: TTF 0"[:50]
+    core._statustext(text, mavlink2.MAV_SEVERITY_WARNING)
+    core._gcs_event(Event.FAULT_DETECTED)
+    core._energy_sample()

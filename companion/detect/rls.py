@@ -81,6 +81,7 @@ class RlsPair:
     inputs: tuple[str, ...]
     tau_s: float = 20.0
     min_updates: int = 20
+    gap_s: float = 1.0
     _rls: Rls = field(init=False)
     _u: dict[str, float] = field(default_factory=dict)
     _y: float | None = None
@@ -104,6 +105,8 @@ class RlsPair:
         if y is None or not math.isfinite(y):
             return None
         out: float | None = None
+        if self._t is not None and t_s - self._t > self.gap_s:
+            self._y = None  # no prediction across a gap (a link outage, a landing)
         if self._y is not None and self._t is not None and len(self._u) == len(self.inputs):
             phi = (1.0, self._y, *(self._u[c] for c in self.inputs))
             err = self._rls.update(phi, y, t_s - self._t)

@@ -126,6 +126,10 @@ class Event(IntEnum):
     DELIVERY_PARTIAL = 22
     """The mission ended with drones lost: the others landed at the destination, the lost
     drones' packages are undelivered (:mod:`companion.app.completion`)."""
+    # 23: online fault detection (issue 15)
+    FAULT_DETECTED = 23
+    """The online detector (:mod:`companion.app.detection`) raised its alarm: the drone's time
+    to failure is 0 from now on and the energy watch looks for the confirmation."""
 
     @property
     def label(self) -> str:
