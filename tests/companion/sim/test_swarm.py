@@ -61,6 +61,21 @@ def test_demo_soft_failure_is_confirmed_from_energy(demo: InMemorySwarm) -> None
     assert all(demo.core(d).watch.confirmed is None for d in (1, 2, 4, 5))
 
 
+def test_demo_online_detection_finds_the_failing_drone_after_its_onset_only(
+    demo: InMemorySwarm,
+) -> None:
+    """Issue 15: drone 3 fails at vehicle 260 s (on the ground); its detector fires in the next
+    steady cruise; the four healthy drones raise no alarm in the whole mission."""
+    d3 = demo.core(3).detect.detection
+    assert d3 is not None and d3.t_s > 260.0
+    assert all(demo.core(d).detect.detection is None for d in (1, 2, 4, 5))
+    f = demo.core(3).forecast
+    assert f is not None and f.ttf_s == 0.0 and f.made_at_vehicle_s >= d3.t_s
+    lines = [line for line in demo.lines if "fault detected" in line]
+    assert len(lines) == 1 and "drone 3: fault detected" in lines[0]
+    assert demo.core(3).report()["detection"]["detection"]["vehicle_s"] == d3.t_s
+
+
 def test_leader_killed_mid_leg_is_replaced_and_delivery_completes(tmp_path: Path) -> None:
     cfg = swarm_toml(3, (0.3, 0.5, 0.4), 63, (150.0, 500.0), history_dir=tmp_path / "h",
                      predictor="model")  # fmt: skip
