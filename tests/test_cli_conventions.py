@@ -64,6 +64,8 @@ COMMANDS: list[tuple[str, str, list[str], list[str]]] = [
      ["prediction", "--train", "/nonexistent"]),
     ("python -m tools.experiments composition", "tools.experiments.__main__", ["composition"],
      ["--requests", "0"]),
+    ("python -m tools.experiments detection", "tools.experiments.__main__", ["detection"],
+     ["--data", "/nonexistent"]),
     ("python -m tools.bench", "tools.bench.__main__", [], ["replay", NO_TLOG]),
     ("python -m tools.bench mock", "tools.bench.__main__", ["mock"], ["--sizes", "0"]),
 ]  # fmt: skip

@@ -1,0 +1,30 @@
+"""``tools.experiments detection``: the nested evaluation on tiny synthetic flights."""
+
+from __future__ import annotations
+
+import json
+
+from tests.companion.detect.test_offline import _flight
+from tools.experiments.detection import day_folds, detection_results, fault_folds
+
+
+def test_detection_results_is_json_and_scores_every_test_flight_once_per_seed() -> None:
+    fails = [_flight(i, 40.0 + 2 * i) for i in range(6)]
+    flights = fails + [_flight(20 + i, None) for i in range(3)]
+    res = detection_results(flights, cv="fault", seed=0, folds=3, seeds=2)
+    json.dumps(res, allow_nan=False)
+    assert len(res["per_flight"]) == 2 * len(flights)
+    assert res["protocol"]["seeds"] == [0, 1] and res["protocol"]["folds"] == 3
+    assert res["overall"]["recall"] >= 0.75 and res["overall"]["precision"] >= 0.75
+    assert res["overall"]["delay_mean_s"] < 2.0
+    assert set(res["per_fault"]) == {"engine", "no_failure"}
+    assert res["keipour_2019"]["delay_mean_s"] == 2.02
+    for row in res["folds"]:  # nested: each fold's settings come from its own training flights
+        assert row["n_train"] + row["n_test"] == len(flights)
+
+
+def test_folds_hold_out_every_flight_once() -> None:
+    flights = [_flight(i, 40.0) for i in range(5)] + [_flight(9, None)]
+    for splits in (fault_folds(flights, 2, 3), day_folds(flights)):
+        held = sorted(f.name for _, te in splits for f in te)
+        assert held == sorted(f.name for f in flights)
