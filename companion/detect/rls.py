@@ -15,7 +15,7 @@ Examples
 >>> for i in range(200):
 ...     u = float(i % 7)
 ...     _ = r.update((1.0, u), 3.0 + 2.0 * u, 0.05)
->>> [round(float(v), 2) for v in r.theta]
+>>> [round(v, 2) for v in r.theta]
 [3.0, 2.0]
 >>> round(r.predict((1.0, 1.0)), 2)
 5.0
@@ -27,46 +27,54 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from companion.features.vectors import FloatArray
-
 P0 = 1e3
 """Initial covariance scale (a vague prior on the coefficients)."""
 
 
 @dataclass
 class Rls:
-    """Exponentially weighted recursive least squares ``y ~ theta . phi`` (sans-IO)."""
+    """Exponentially weighted recursive least squares ``y ~ theta . phi`` (sans-IO).
+
+    Plain Python lists: the models are 3-4 coefficients, where numpy's per-call overhead would
+    dominate (the companion runs several per telemetry message).
+    """
 
     n: int
     tau_s: float
-    theta: FloatArray = field(init=False)
-    p: FloatArray = field(init=False)
+    theta: list[float] = field(init=False)
+    p: list[list[float]] = field(init=False)
     updates: int = 0
 
     def __post_init__(self) -> None:
-        self.theta = np.zeros(self.n)
-        self.p = np.eye(self.n) * P0
+        self.theta = [0.0] * self.n
+        self.p = _eye(self.n)
 
     def predict(self, phi: Sequence[float]) -> float:
         """The model's prediction for regressor ``phi``."""
-        return float(self.theta @ np.asarray(phi, dtype=np.float64))
+        return sum(t * x for t, x in zip(self.theta, phi, strict=True))
 
     def update(self, phi: Sequence[float], y: float, dt_s: float) -> float:
         """Fold in one observation ``(phi, y)``, ``dt_s`` after the previous; the a priori error."""
-        x = np.asarray(phi, dtype=np.float64)
+        x = [float(v) for v in phi]
         lam = math.exp(-max(dt_s, 0.0) / self.tau_s)
         lam = min(max(lam, 0.5), 1.0)
-        err = y - float(self.theta @ x)
-        px = self.p @ x
-        gain = px / (lam + float(x @ px))
-        self.theta = self.theta + gain * err
-        self.p = (self.p - np.outer(gain, px)) / lam
-        if not np.all(np.isfinite(self.p)) or float(np.trace(self.p)) > 1e9:
-            self.p = np.eye(self.n) * P0  # numerical blow-up: restart the covariance
+        err = y - self.predict(x)
+        n = self.n
+        p = self.p
+        px = [sum(p[i][j] * x[j] for j in range(n)) for i in range(n)]
+        denom = lam + sum(x[i] * px[i] for i in range(n))
+        gain = [v / denom for v in px]
+        self.theta = [self.theta[i] + gain[i] * err for i in range(n)]
+        self.p = [[(p[i][j] - gain[i] * px[j]) / lam for j in range(n)] for i in range(n)]
+        trace = sum(self.p[i][i] for i in range(n))
+        if not math.isfinite(trace) or trace > 1e9:
+            self.p = _eye(n)  # numerical blow-up: restart the covariance
         self.updates += 1
         return err
+
+
+def _eye(n: int) -> list[list[float]]:
+    return [[P0 if i == j else 0.0 for j in range(n)] for i in range(n)]
 
 
 @dataclass
