@@ -126,7 +126,10 @@ class Event(IntEnum):
     DELIVERY_PARTIAL = 22
     """The mission ended with drones lost: the others landed at the destination, the lost
     drones' packages are undelivered (:mod:`companion.app.completion`)."""
-    # 23, 24: taken by other issue-13 work
+    FAULT_DETECTED = 23
+    """The online detector (:mod:`companion.app.detection`) raised its alarm: the drone's time
+    to failure is 0 from now on and the energy watch looks for the confirmation."""
+    # 24: PLAN_NOT_HELD (issue 17)
     REPLANNED = 25
     """After a vehicle change the leader re-composed the rest of the delivery from the drones'
     actual state (:mod:`companion.app.recompose`)."""

@@ -1,4 +1,4 @@
-"""``python -m tools.experiments calibration|composition|prediction|fleet ...``
+"""``python -m tools.experiments calibration|composition|detection|fleet|prediction ...``
 (installed: ``failsentient experiments ...``)."""
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
     "fleet": "tools.experiments.fleet",
+    "detection": "tools.experiments.detection",
 }
 
 
