@@ -44,7 +44,7 @@ def _subset(dest: Path, picks: dict[str, int], offset: int = 0, broken: bool = F
 
 FAST = [
     *("--epochs", "40", "--local-epochs", "10", "--nodes", "2", "--node-rounds", "1"),
-    *("--drones", "2", "--seeds", "0,1"),
+    *("--drones", "2", "--seeds", "0,1", "--blocks", "none"),
 ]
 
 

@@ -72,20 +72,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--seed", type=int, default=0, help="--unnested: seed of the central models (0)")
     a("--out", default="out/prediction", help="output folder")
     a("--no-plots", action="store_true", help="skip the PNG figures")
+    a(
+        "--blocks",
+        default="detection,calibration",
+        help="extra results.json blocks, each its own nested evaluation over all the flights "
+        "(detection,calibration; 'none': skip them)",
+    )
     a("--make-split", metavar="DIR", help="only write DIR/train and DIR/test (CV fold 1), exit")
 
 
 def extra_blocks(
     train_flights: Sequence[Flight], test_flights: Sequence[Flight], args: argparse.Namespace
 ) -> dict[str, Any]:
-    """Blocks the integrator adds to results.json (``detection``, ``calibration``).
+    """The ``detection`` and ``calibration`` blocks of results.json (``--blocks``).
 
-    Called once per run: with ``--test`` (nested split or ``--frozen``) the two folders'
-    flights; in cross-validation ``test_flights`` is empty and ``train_flights`` holds every
-    flight (make your own folds). Returns ``{}`` on this branch.
+    Each is its own nested evaluation (settings chosen inside training folds only, scored on the
+    outer test flights) over every flight of the run (``--train`` plus ``--test``), with the
+    outer folds of ``--cv`` (``both``/unset: fault-stratified):
+    :func:`tools.experiments.detection.detection_results` (the online detector against Keipour
+    et al.) and :func:`tools.experiments.calibration.calibration_results` (coverage of the
+    calibrated intervals around the shipped MLP point model).
     """
-    del train_flights, test_flights, args
-    return {}
+    wanted = {b.strip() for b in str(getattr(args, "blocks", "")).split(",") if b.strip()}
+    wanted.discard("none")
+    unknown = wanted - {"detection", "calibration"}
+    if unknown:
+        raise ToolError(f"--blocks: unknown block(s) {', '.join(sorted(unknown))}")
+    flights = [*train_flights, *test_flights]
+    cv = "day" if getattr(args, "cv", None) == "day" else "fault"
+    blocks: dict[str, Any] = {}
+    if "detection" in wanted:
+        from tools.experiments.detection import detection_results
+
+        _log.info("detection block: nested %s folds over %d flights", cv, len(flights))
+        blocks["detection"] = detection_results(flights, cv=cv, seed=0)
+    if "calibration" in wanted:
+        from tools.experiments.calibration import calibration_results
+
+        _log.info("calibration block: nested %s folds over %d flights", cv, len(flights))
+        blocks["calibration"] = calibration_results(flights, cv=cv, seed=0)
+    return blocks
 
 
 def _seeds(text: str) -> tuple[int, ...]:

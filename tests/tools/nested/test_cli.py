@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ SUB = {"prediction": "tools.experiments.prediction"}
 TINY = [
     *("--epochs", "20", "--local-epochs", "10", "--node-rounds", "1", "--drones", "2"),
     *("--nodes", "2", "--seeds", "0,1", "--wcfl-seeds", "0", "--lr-epochs", "30"),
-    *("--candidates", "prior_b5,prior_b20", "--no-detector", "--no-plots"),
+    *("--candidates", "prior_b5,prior_b20", "--no-detector", "--no-plots", "--blocks", "none"),
 ]
 
 
@@ -88,3 +89,34 @@ def test_bad_input_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture
     argv = [*base, "--frozen", "--test", str(train), "--model-file", str(plain)]
     assert dispatch("x", "", SUB, argv) == 2
     assert "provenance names no selected configuration" in capsys.readouterr().err
+
+
+def test_results_carry_the_detection_and_calibration_blocks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--blocks`` puts each block's own nested evaluation under its key in results.json (the
+    two evaluations are replaced by fakes here: they have their own tests)."""
+    import tools.experiments.calibration as calibration
+    import tools.experiments.detection as detection
+
+    seen: dict[str, int] = {}
+
+    def fake(name: str) -> Any:
+        def run(flights: Any, **kw: Any) -> dict[str, Any]:
+            seen[name] = len(flights)
+            return {"fake": name, "cv": kw["cv"]}
+
+        return run
+
+    monkeypatch.setattr(detection, "detection_results", fake("detection"))
+    monkeypatch.setattr(calibration, "calibration_results", fake("calibration"))
+    train = _subset(tmp_path / "train", {"engine": 4, "ailerons": 2, "no_failure": 2})
+    out = tmp_path / "o"
+    tiny = [t for t in TINY if t not in ("--blocks", "none")]
+    argv = ["prediction", "--train", str(train), "--cv", "fault", "--folds", "2", "--no-wcfl"]
+    assert dispatch("x", "", SUB, [*argv, *tiny, "--out", str(out)]) == 0
+    r = json.loads((out / "results.json").read_text())
+    assert r["detection"] == {"fake": "detection", "cv": "fault"}
+    assert r["calibration"] == {"fake": "calibration", "cv": "fault"}
+    assert seen == {"detection": 8, "calibration": 8}
+    assert dispatch("x", "", SUB, [*argv, *tiny, "--blocks", "nope", "--out", str(out)]) == 2
