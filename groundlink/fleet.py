@@ -494,6 +494,7 @@ _EVENT_SEVERITY: Final = {
     gn.Event.SIGNING_MISMATCH: 3,
     gn.Event.DRONE_LOST: 3,
     gn.Event.DELIVERY_PARTIAL: 4,
+    gn.Event.PLAN_NOT_HELD: 4,
 }
 """MAV_SEVERITY of each companion event in the log (others: 6, info)."""
 

@@ -52,6 +52,8 @@ from companion.app.mission import MissionLeader
 from companion.app.old_history import old_history
 from companion.app.persist import Persister, StateStore, note_leg_start
 from companion.app.pilot import Stage
+from companion.app.plan_hold import PlanHold, replan_within
+from companion.app.plan_watch import PlanNotHeld
 from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
     TAG_PLAN,
@@ -253,6 +255,8 @@ class CompanionCore(VehicleWatchMixin):
         self.starts = 1
         """How many times this companion started for this flight (restored state + 1)."""
         self.persister: Persister | None = None
+        self.plan_hold = PlanHold(self.net)
+        """Whether the vehicle holds its plan (:mod:`companion.app.plan_hold`)."""
         self._init_vehicle_watch()
 
     def attach_state(self, store: StateStore) -> None:
@@ -593,6 +597,7 @@ class CompanionCore(VehicleWatchMixin):
             v.charging,
             self.vwatch.last.reason if blocked else "",
             self.vwatch.stopped or "",
+            flown_m_s=self.plan_hold.flown_m_s,
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -670,6 +675,10 @@ class CompanionCore(VehicleWatchMixin):
             return
         v_now = self.view.vehicle_s
         assert v_now is not None
+        m, name = self.mission, self.composer_name
+        line = replan_within(m, self.statuses, name, self.net, self.profile)
+        if line is not None:
+            self.say(f"drone {self.drone_id} (leader): {line}")
         try:
             nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:
@@ -825,6 +834,18 @@ class CompanionCore(VehicleWatchMixin):
                 f"(battery {v.battery_pct:.0f} %)"
             )
         self._send(self.pilot.step(v, v.vehicle_s, wall))
+        held = self.plan_hold.update(self.pilot, v)
+        if held is not None:
+            self._plan_not_held(held)
+
+    def _plan_not_held(self, ev: PlanNotHeld) -> None:
+        """The vehicle does not hold its plan: log, STATUSTEXT, ground event, leg record (the
+        speed flown goes to the leader in the status)."""
+        self.say(f"drone {self.drone_id}: {ev.line()} at {self._clock(ev.at_vehicle_s)}")
+        self._statustext(ev.short(self.drone_id), mavlink2.MAV_SEVERITY_WARNING)
+        self._gcs_event(Event.PLAN_NOT_HELD)
+        if self.leg_times:
+            self.leg_times[-1].setdefault("plan_not_held", []).append(asdict(ev))
 
     def _send(self, actions: Sequence[CommandSpec | PositionTarget]) -> None:
         """Send the pilot's (or the identity's) commands and setpoint messages."""
@@ -1010,6 +1031,7 @@ class CompanionCore(VehicleWatchMixin):
             "peers": self.peers.log,
             "starts": self.starts,
             "state_saves": None if self.persister is None else self.persister.saves,
+            "plan_watch": {**self.plan_hold.report(), "speed_cap_m_s": self.mission.speed_cap_m_s},
         }
 
     def finished(self, mono_s: float) -> bool:

@@ -36,6 +36,7 @@ from companion.core.compose.wording import mission_clock
 from companion.core.energy import DroneProfile
 from companion.core.forecast import FailureForecast
 from companion.core.model import Request
+from companion.core.plan_within import capped_leg
 from companion.core.sim import FailureScenario, ScenarioPredictor, fly_leg
 from companion.core.skyway import SkywayNetwork
 
@@ -93,6 +94,9 @@ class MissionLeader:
         self.truth_vehicle = tuple(truth_vehicle) or (None,) * len(self.drone_ids)
         self.horizon_s = horizon_s
         self.distrusted: set[int] = set()
+        self.speed_cap_m_s: float | None = None
+        """The speed the swarm was measured to fly at most (:mod:`companion.app.plan_hold`):
+        the leg flown is re-timed at it (``None``: every drone held its plan)."""
 
     def initial_plan(self, leader: int) -> Plan:
         """No leg yet: the swarm at its source."""
@@ -177,7 +181,7 @@ class MissionLeader:
         state = plan.state(self.request)
         if state.node_id == leg_p.path[-1]:
             return plan  # already advanced
-        leg = leg_from_planned(leg_p, self.request)
+        leg = capped_leg(leg_from_planned(leg_p, self.request), self.speed_cap_m_s)
         out = fly_leg(self.profile, self.net, state, leg, self.known(statuses, plan.t0_vehicle_s))
         nxt = state.after_leg(leg, out.arrival_s, out.node.total_s, out.battery_pct)
         return replace(

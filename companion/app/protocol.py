@@ -45,7 +45,9 @@ class Status:
     both, once, when it composes); ``not_ready``: while the vehicle is not ready to depart
     (:mod:`companion.app.readiness`), the one-line reason (``""`` otherwise); ``stopped``: the
     reason this companion stopped the mission (a readiness timeout, a replaced vehicle), for
-    the leader to abort the plan.
+    the leader to abort the plan; ``flown_m_s``: the speed this drone was measured to fly when
+    it could not hold its plan (:mod:`companion.app.plan_hold`; ``None``: it held), for the
+    leader to re-plan with.
     """
 
     drone_id: int
@@ -62,6 +64,7 @@ class Status:
     charging: bool = False
     not_ready: str = ""
     stopped: str = ""
+    flown_m_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,16 @@ def _pair(v: Any) -> tuple[float, float] | None:
     return (float(a), float(b))
 
 
+def _speed(v: Any) -> float | None:
+    """A positive finite speed, or ``None``."""
+    if v is None:
+        return None
+    x = float(v)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"flown speed must be > 0, got {v!r}")
+    return x
+
+
 def _forecast_pair(v: Any) -> tuple[float, float] | None:
     """A leg's ``(ttf_s, multiplier)``, checked like a :class:`FailureForecast`."""
     p = _pair(v)
@@ -219,6 +232,7 @@ def decode_status(data: bytes) -> Status:
             bool(d.get("charging", False)),
             str(d.get("not_ready", "")),
             str(d.get("stopped", "")),
+            _speed(d.get("flown_m_s")),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

@@ -126,6 +126,11 @@ class Event(IntEnum):
     DELIVERY_PARTIAL = 22
     """The mission ended with drones lost: the others landed at the destination, the lost
     drones' packages are undelivered (:mod:`companion.app.completion`)."""
+    # 24: plans the vehicle can fly (issue 17)
+    PLAN_NOT_HELD = 24
+    """The vehicle does not hold its plan: achieved ground speed, climb or projected leg time
+    beyond the tolerance (:mod:`companion.app.plan_watch`; commanded vs achieved goes alongside
+    as STATUSTEXT); the leader re-plans the rest with the speed flown."""
 
     @property
     def label(self) -> str:

@@ -24,10 +24,11 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from companion.core.compose import APPROACHES, NoFailurePredictor, make_composer
+from companion.core.compose import APPROACHES, SPEEDS_KMH, NoFailurePredictor, make_composer
 from companion.core.compose.base import Composer, Degradation, Predictor
 from companion.core.energy import DroneProfile, get_profile
 from companion.core.model import Request
+from companion.core.plan_within import composer_within
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
 from companion.core.sim import (
     DEFAULT_RHO_S,
@@ -64,6 +65,9 @@ class ExperimentConfig:
     exact_predictions: bool = False
     rho_s: float = DEFAULT_RHO_S
     charger_power_w: float | None = None
+    speeds_kmh: tuple[float, ...] = SPEEDS_KMH
+    max_speed_kmh: float | None = None
+    """An envelope's top speed (issue 17): the speed set and the profile's base/max capped."""
 
 
 def _row(r: MissionResult, req: Request) -> dict[str, Any]:
@@ -98,8 +102,10 @@ class _Worker:
         self.requests: list[Request] = generate_requests(
             self.net, self.profile, RequestParams(n_requests=cfg.n_requests, seed=cfg.seed)
         )
-        self.composers: dict[str, Composer] = {
-            a: make_composer(a, self.net, self.profile) for a in cfg.approaches
+        top = None if cfg.max_speed_kmh is None else cfg.max_speed_kmh / 3.6
+        self.composers: dict[str, Composer] = {  # requests' windows stay the profile's own
+            a: composer_within(a, self.net, self.profile, top, cfg.speeds_kmh)
+            for a in cfg.approaches
         }
         self.model = cfg.failures.exact() if cfg.exact_predictions else cfg.failures
 
@@ -443,6 +449,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--charger-w", type=float, help="pad charger power in W (default: the profile's)"
     )
+    parser.add_argument(
+        "--speeds-kmh", help="comma-separated composer speed set, km/h (default 70,75,...,120)"
+    )
+    parser.add_argument(
+        "--max-speed-kmh",
+        type=float,
+        help="an envelope's top speed, km/h: caps the speed set and base speed (phantom3 57.6)",
+    )
     parser.add_argument("--failure-prob", type=float, default=fm.failure_prob)
     parser.add_argument("--miss-prob", type=float, default=fm.miss_prob)
     parser.add_argument("--false-alarm-prob", type=float, default=fm.false_alarm_prob)
@@ -479,6 +493,17 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         raise ToolError(f"--charger-w must be > 0, got {args.charger_w}")
     if args.network is not None:
         network_or_default(args.network)  # fail fast with a one-line error
+    speeds = SPEEDS_KMH
+    if args.speeds_kmh is not None:
+        try:
+            speeds = tuple(sorted(float(v) for v in args.speeds_kmh.split(",") if v.strip()))
+        except ValueError:
+            raise ToolError(f"--speeds-kmh: not numbers: {args.speeds_kmh!r}") from None
+        if not speeds or not all(math.isfinite(v) and v > 0.0 for v in speeds):
+            raise ToolError(f"--speeds-kmh must be positive numbers, got {args.speeds_kmh!r}")
+    top = args.max_speed_kmh
+    if top is not None and not (math.isfinite(top) and top > 0.0):
+        raise ToolError(f"--max-speed-kmh must be > 0, got {top}")
     return ExperimentConfig(
         n_requests=args.requests,
         seed=args.seed,
@@ -488,6 +513,8 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         failures=failures,
         exact_predictions=args.exact_predictions,
         charger_power_w=args.charger_w,
+        speeds_kmh=speeds,
+        max_speed_kmh=top,
     )
 
 
