@@ -27,6 +27,7 @@ from companion.app.protocol import PlannedLeg, Status
 from companion.app.vehicle import VehicleView
 from companion.core.compose.base import leg_travel_s
 from companion.core.energy import DroneProfile
+from companion.core.envelope import Envelope, merge
 from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.plan_within import composer_within
 from companion.core.skyway import SkywayNetwork, haversine_m
@@ -94,6 +95,7 @@ class PlanHold:
                 view.rel_alt_m,
                 remaining_m(self.net, leg, pilot.waypoint, view),
                 climbing=not cruising,
+                heading_to=pilot.waypoint,
             )
         )
 
@@ -113,9 +115,12 @@ def replan_within(
     composer_name: str,
     net: SkywayNetwork,
     profile: DroneProfile,
+    planned_within: Envelope | None = None,
 ) -> str | None:
     """The leader: bound the rest of the plan by the slowest speed flown (see the module's
-    notes); a line saying so when the bound tightens, else ``None``."""
+    notes): the composer is rebuilt within ``Envelope(max_speed_m_s=flown, source="flown")``
+    merged into ``planned_within`` (what the leader plans with otherwise: the swarm's envelope
+    read from the vehicles); a line saying so when the bound tightens, else ``None``."""
     flown = [
         (s.flown_m_s, d)
         for d, s in sorted(statuses.items())
@@ -127,7 +132,8 @@ def replan_within(
     old = mission.speed_cap_m_s
     if old is not None and cap >= old - 1e-6:
         return None
-    mission.composer = composer_within(composer_name, net, profile, cap)
+    env = merge(planned_within or Envelope(), Envelope(max_speed_m_s=cap, source="flown"))
+    mission.composer = composer_within(composer_name, net, profile, env)
     mission.speed_cap_m_s = cap
     return (
         f"drone {who} flies at most {cap:.1f} m/s ({cap * 3.6:.0f} km/h): the rest of the "

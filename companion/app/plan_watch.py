@@ -11,7 +11,8 @@ path from GLOBAL_POSITION_INT), with the vehicle time passed in. It reads no clo
 It judges three things, each once per leg (:class:`PlanNotHeld`, ``kind``):
 
 * ``"speed"``: in cruise, once the vehicle had time to reach the commanded speed
-  (``commanded / accel + settle_margin_s`` after the command changed) and before it must brake
+  (``commanded / accel + settle_margin_s`` after the command changed or the pilot turned for
+  the next node of the path: a turn over an inner node slows the vehicle) and before it must brake
   for the leg's end (the braking distance of the commanded speed plus ``brake_margin_m``), the
   achieved ground speed stays below ``speed_ratio`` (90 %) of the commanded one for
   ``hold_s`` (10 s of vehicle time). Short dips (a turn over an inner node, a gust, noise)
@@ -139,6 +140,8 @@ class Sample:
     remaining_m: float
     climbing: bool = False
     """The pilot is in the take-off stage (airborne or about to be)."""
+    heading_to: int = 0
+    """The node of the path the pilot heads for (a turn over an inner node re-settles)."""
 
 
 @dataclass(frozen=True)
@@ -192,7 +195,7 @@ class _LegState:
     lifted_s: float | None = None
     climb_rates: list[float] = field(default_factory=list)
     climb_judged: bool = False
-    cmd_m_s: float | None = None
+    cmd_key: tuple[float, int] | None = None
     cmd_since_s: float = 0.0
     slow_since_s: float | None = None
     slow_speeds: list[tuple[float, float]] = field(default_factory=list)
@@ -287,9 +290,10 @@ class PlanWatch:
         cmd = s.commanded_m_s
         if cmd is None or cmd <= 0.0:
             return None
-        if cmd != leg.cmd_m_s:
-            leg.cmd_m_s, leg.cmd_since_s = cmd, s.vehicle_s
+        if (cmd, s.heading_to) != leg.cmd_key:  # a new speed, or a turn over an inner node
+            leg.cmd_key, leg.cmd_since_s = (cmd, s.heading_to), s.vehicle_s
             leg.slow_since_s, leg.slow_speeds, leg.late_since_s = None, [], None
+            leg.recent = []
         settled = s.vehicle_s - leg.cmd_since_s >= cmd / fp.accel_m_s2 + cfg.settle_margin_s
         braking = s.remaining_m <= brake_distance_m(cmd, fp) + cfg.brake_margin_m
         if not settled or braking:

@@ -1,18 +1,21 @@
-"""Composers and legs bounded by a top speed (pure): planning with the speed a vehicle flies.
+"""Composers and legs within an :class:`~companion.core.envelope.Envelope` (pure).
 
 Issue 17: a plan is only as good as the speed the vehicle can hold. The composers already take
-their speed set (``speeds_kmh=``); this module builds them with a set capped at a top speed and
-with the profile's minimum-energy, base (the heuristic's "maintain") and maximum speeds capped
-too, so that no decision, not even "maintain", asks for more than the cap. :func:`capped_leg`
-re-times a leg already flown as if cruised at no more than the cap (the leader's arithmetic of
-the flown leg after the vehicle could not hold its plan).
+their speed set (``speeds_kmh=``); :func:`composer_within` builds one with the set capped by the
+envelope (:func:`~companion.core.envelope.speeds_within`) and the profile's minimum-energy (the
+greedy's), base (the heuristic's "maintain") and maximum speeds capped too
+(:func:`~companion.core.envelope.profile_within`), so that no decision, not even "maintain",
+asks for more than the vehicle flies. :func:`capped_leg` re-times a leg already flown as if
+cruised at no more than a top speed (the leader's arithmetic of the flown leg after the vehicle
+could not hold its plan).
 
 Examples
 --------
->>> capped_speeds_kmh((70.0, 80.0, 90.0), 80.0)
-(70.0, 80.0)
->>> capped_speeds_kmh((70.0, 80.0), 54.0)
-(54.0,)
+>>> from companion.core.skyway import default_network
+>>> from companion.core.energy import PAPER_PROFILE
+>>> c = composer_within("heuristic", default_network(), PAPER_PROFILE, Envelope(20.0))
+>>> [round(v * 3.6, 1) for v in c.fm.speeds_m_s], round(c.fm.base_m_s, 1)
+([70.0, 72.0], 20.0)
 """
 
 from __future__ import annotations
@@ -28,70 +31,28 @@ from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.lookahead import LookaheadComposer
 from companion.core.compose.optimal import OptimalComposer
 from companion.core.energy import DroneProfile
+from companion.core.envelope import Envelope, profile_within, speeds_within
 from companion.core.skyway import SkywayNetwork
 
-__all__ = ["capped_leg", "capped_profile", "capped_speeds_kmh", "composer_within"]
-
-
-def capped_speeds_kmh(speeds_kmh: Sequence[float], max_kmh: float | None) -> tuple[float, ...]:
-    """The speeds of ``speeds_kmh`` at or below ``max_kmh``; the cap itself if none is
-    (never empty); all of them when ``max_kmh`` is ``None``.
-
-    Examples
-    --------
-    >>> capped_speeds_kmh((70.0, 120.0), None)
-    (70.0, 120.0)
-    >>> capped_speeds_kmh((120.0, 70.0), 100.0)
-    (70.0,)
-    """
-    if not speeds_kmh:
-        raise ValueError("empty speed set")
-    if max_kmh is None:
-        return tuple(sorted(float(v) for v in speeds_kmh))
-    if not max_kmh > 0.0:
-        raise ValueError(f"the top speed must be > 0 km/h, got {max_kmh!r}")
-    kept = tuple(sorted(float(v) for v in speeds_kmh if v <= max_kmh + 1e-9))
-    return kept or (round(float(max_kmh), 3),)
-
-
-def capped_profile(profile: DroneProfile, max_speed_m_s: float | None) -> DroneProfile:
-    """``profile`` with its minimum-energy (the greedy's), base (the heuristic's "maintain")
-    and maximum speeds at most ``max_speed_m_s`` (the energy model is a function of speed and
-    stays as it is).
-
-    Examples
-    --------
-    >>> from companion.core.energy import PAPER_PROFILE
-    >>> p = capped_profile(PAPER_PROFILE, 15.0)
-    >>> p.base_speed_m_s, p.max_speed_m_s
-    (15.0, 15.0)
-    """
-    if max_speed_m_s is None:
-        return profile
-    return replace(
-        profile,
-        min_speed_m_s=min(profile.min_speed_m_s, max_speed_m_s),
-        base_speed_m_s=min(profile.base_speed_m_s, max_speed_m_s),
-        max_speed_m_s=min(profile.max_speed_m_s, max_speed_m_s),
-    )
+__all__ = ["capped_leg", "composer_within"]
 
 
 def composer_within(
     name: str,
     net: SkywayNetwork,
     profile: DroneProfile,
-    max_speed_m_s: float | None = None,
+    env: Envelope | None = None,
     speeds_kmh: Sequence[float] = SPEEDS_KMH,
 ) -> Composer:
     """The approach ``name`` (as :func:`~companion.core.compose.make_composer`) choosing from
-    ``speeds_kmh`` capped at ``max_speed_m_s``, with :func:`capped_profile`; exactly
+    ``speeds_kmh`` within ``env`` (``None``: unbounded), with the profile within it; exactly
     ``make_composer(name, net, profile)`` with the defaults. ``ValueError`` for an unknown name.
     """
-    top_kmh = None if max_speed_m_s is None else max_speed_m_s * 3.6
-    speeds = capped_speeds_kmh(speeds_kmh, top_kmh)
-    if max_speed_m_s is None and tuple(speeds) == tuple(sorted(SPEEDS_KMH)):
+    env = env or Envelope()
+    speeds = speeds_within(speeds_kmh, env)
+    if env.max_speed_m_s is None and speeds == tuple(sorted(SPEEDS_KMH)):
         return make_composer(name, net, profile)
-    prof = capped_profile(profile, max_speed_m_s)
+    prof = profile_within(profile, env)
     if name in ("baseline", "heuristic"):
         return HeuristicComposer(net, prof, 0, speeds, name=name)
     if name == "greedy":

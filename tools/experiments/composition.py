@@ -27,6 +27,7 @@ from typing import Any
 from companion.core.compose import APPROACHES, SPEEDS_KMH, NoFailurePredictor, make_composer
 from companion.core.compose.base import Composer, Degradation, Predictor
 from companion.core.energy import DroneProfile, get_profile
+from companion.core.envelope import Envelope
 from companion.core.model import Request
 from companion.core.plan_within import composer_within
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
@@ -103,8 +104,9 @@ class _Worker:
             self.net, self.profile, RequestParams(n_requests=cfg.n_requests, seed=cfg.seed)
         )
         top = None if cfg.max_speed_kmh is None else cfg.max_speed_kmh / 3.6
+        env = Envelope(max_speed_m_s=top, source="--max-speed-kmh")
         self.composers: dict[str, Composer] = {  # requests' windows stay the profile's own
-            a: composer_within(a, self.net, self.profile, top, cfg.speeds_kmh)
+            a: composer_within(a, self.net, self.profile, env, cfg.speeds_kmh)
             for a in cfg.approaches
         }
         self.model = cfg.failures.exact() if cfg.exact_predictions else cfg.failures

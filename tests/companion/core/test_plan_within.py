@@ -11,14 +11,10 @@ from companion.core.compose import (
     expected_route,
     make_composer,
 )
-from companion.core.energy import PAPER_PROFILE, PHANTOM3_PROFILE
+from companion.core.energy import PAPER_PROFILE
+from companion.core.envelope import Envelope
 from companion.core.model import DeliveryWindow, Request
-from companion.core.plan_within import (
-    capped_leg,
-    capped_profile,
-    capped_speeds_kmh,
-    composer_within,
-)
+from companion.core.plan_within import capped_leg, composer_within
 from companion.core.skyway import default_network
 
 NET = default_network()
@@ -28,7 +24,7 @@ REQ = Request(1, 0, 85, (0.3, 0.4), DeliveryWindow(300.0, 3000.0))
 @pytest.mark.parametrize("name", APPROACHES)
 def test_every_approach_plans_within_the_top_speed(name: str) -> None:
     top = 57.6 / 3.6
-    comp = composer_within(name, NET, PAPER_PROFILE, top)
+    comp = composer_within(name, NET, PAPER_PROFILE, Envelope(max_speed_m_s=top))
     legs = expected_route(comp, NoFailurePredictor(), MissionState.start(REQ))
     assert legs and legs[-1].to_node == 85
     assert all(p.speed_m_s <= top + 1e-9 for leg in legs for p in leg.phases)
@@ -41,19 +37,7 @@ def test_no_cap_is_make_composer() -> None:
     s = MissionState.start(REQ)
     assert a.next_leg(s, (None, None)) == b.next_leg(s, (None, None))
     with pytest.raises(ValueError, match="unknown approach"):
-        composer_within("bogus", NET, PAPER_PROFILE, 10.0)
-
-
-def test_caps_and_their_edges() -> None:
-    assert capped_speeds_kmh((70.0, 120.0, 90.0), 95.0) == (70.0, 90.0)
-    assert capped_speeds_kmh((70.0,), 50.0) == (50.0,)  # never empty
-    with pytest.raises(ValueError):
-        capped_speeds_kmh((), 50.0)
-    with pytest.raises(ValueError):
-        capped_speeds_kmh((70.0,), 0.0)
-    p = capped_profile(PHANTOM3_PROFILE, 20.0)
-    assert p == PHANTOM3_PROFILE  # 16 m/s airframe: nothing to cap
-    assert capped_profile(PAPER_PROFILE, None) is PAPER_PROFILE
+        composer_within("bogus", NET, PAPER_PROFILE, Envelope(10.0))
 
 
 def test_a_capped_leg_lasts_longer_over_the_same_distance() -> None:

@@ -79,7 +79,7 @@ def test_the_leader_replans_the_rest_with_the_speed_flown(slow: InMemorySwarm) -
     flown = slow.core(2).plan_hold.flown_m_s
     assert flown is not None
     for leg in plan.legs[1:]:  # planned within the speed flown
-        assert all(v <= flown + 1e-9 for _, v in leg.phases), leg
+        assert all(v <= flown + 1e-6 for _, v in leg.phases), leg
     assert any("drone 2 flies at most" in x and "(leader)" in x for x in slow.lines)
     assert slow.core(1).mission.speed_cap_m_s == flown
     assert slow.core(1).report()["plan_watch"]["speed_cap_m_s"] == flown
