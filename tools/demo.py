@@ -37,6 +37,7 @@ from companion.paths import runs_dir
 from sitl_mock.scenario import SCENARIOS_DIR
 from tools._cli import ToolError, run_guarded
 from tools.demo_links import describe_links, mock_link_args, pty_link, use_serial
+from tools.demo_plan import plan_watch_lines, plan_watch_summary
 from tools.demo_ports import GCS_PORT, PEER_BASE, VEHICLE_BASE, choose_offset
 
 REPO = Path(__file__).resolve().parent.parent
@@ -339,6 +340,7 @@ def build_report(run_dir: Path, n: int, meta: dict[str, Any]) -> dict[str, Any]:
         "readiness": {
             str(i): _readiness_summary(c.get("readiness") or {}) for i, c in sorted(comps.items())
         },
+        "plan_watch": plan_watch_summary(comps),
     }
 
 
@@ -566,6 +568,8 @@ def print_report(rep: dict[str, Any], out: IO[str]) -> None:
     planned = rep["planned_delivery_s"]
     dl = rep["delivery_s"]
     p(f"delivery: {_clock(dl)} measured ({_clock(planned)} planned), window T+{w0:.0f}-{w1:.0f} s")
+    for line in plan_watch_lines(rep.get("plan_watch") or {}):
+        p(line, "  ")
     rp = rep.get("offline_replay")
     if rp is not None:
         same = "yes" if rp.get("same_legs") else "NO"

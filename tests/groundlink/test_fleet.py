@@ -309,3 +309,13 @@ def test_modes_seen_accumulate() -> None:
     for custom in (0, 5, 6, 5):
         feed(r, v, heartbeat(custom=custom), T0)
     assert r.snapshot(T0).systems[0].modes_seen == ("STABILIZE", "LOITER", "RTL")
+
+
+def test_plan_not_held_is_shown_by_its_label_as_a_warning() -> None:
+    r = FleetReducer()
+    feed(r, Vehicle(2), heartbeat(), T0)
+    feed(r, Vehicle(2, 191), event(Event.PLAN_NOT_HELD), T0)
+    s = r.snapshot(T0)
+    assert [(e.severity, e.text) for e in s.log] == [(4, "event: plan not held")]
+    comp = s.systems[0].companion
+    assert comp is not None and comp.last_event == "plan not held"
