@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from tools.demo_plan import plan_watch_lines, plan_watch_summary
 
 
@@ -9,7 +11,7 @@ def test_plan_not_held_is_in_the_report_with_the_bound_the_leader_used() -> None
     ev = {"leg_index": 0, "kind": "speed", "commanded_m_s": 29.2, "flown_m_s": 15.0,
           "planned_climb_m_s": 3.0, "flown_climb_m_s": None}  # fmt: skip
     climb = {**ev, "kind": "climb", "flown_m_s": None, "flown_climb_m_s": 1.9}
-    comps = {
+    comps: dict[int, dict[str, Any]] = {
         1: {"plan_watch": {"events": [], "speed_cap_m_s": 15.0}},
         2: {"plan_watch": {"events": [ev, climb], "speed_cap_m_s": None}},
         3: {},  # an older companion: no plan watch
