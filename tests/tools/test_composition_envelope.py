@@ -42,3 +42,22 @@ def test_bad_envelope_flags_give_one_line_errors(
     assert _exp(["composition", *argv, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err and "Traceback" not in err
+
+
+def test_envelope_compare_tables_and_plots_runs_over_seeds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dirs = []
+    for i, ok in enumerate((10, 12)):
+        d = tmp_path / f"s{i}"
+        d.mkdir()
+        figures = {"successful": ok, "on_time": ok - 1, "mean_delivery_s": 100.0 + i}
+        (d / "results.json").write_text(json.dumps({"approaches": {"heuristic": figures}}))
+        dirs.append(str(d))
+    png = tmp_path / "cmp.png"
+    assert _exp(["envelope-compare", "--run", f"paper={','.join(dirs)}", "--out", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "11.0 [10-12]" in out and "100.5 [100-101]" in out
+    assert png.stat().st_size > 1000
+    assert _exp(["envelope-compare", "--run", "nolabel"]) == 2
+    assert _exp(["envelope-compare", "--run", f"x={tmp_path}/missing"]) == 2

@@ -12,6 +12,7 @@ PROG = "python -m tools.experiments"
 SUBCOMMANDS = {
     "composition": "tools.experiments.composition",
     "prediction": "tools.experiments.prediction",
+    "envelope-compare": "tools.experiments.envelope_compare",
 }
 
 
