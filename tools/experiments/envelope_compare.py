@@ -1,8 +1,8 @@
 """Compare composition runs side by side over seeds (issue 17: the paper profile vs envelopes).
 
 ``python -m tools.experiments envelope-compare --run "paper=DIR1,DIR2" --run "phantom3=DIR3"
---out compare.png`` reads each run's ``results.json`` (one per seed, all with the same
-approaches), prints per label and approach the mean and the range over the seeds of the
+--out compare.png`` reads each run's ``results.json`` (one per seed; the approaches every
+seed's run has), prints per label and approach the mean and the range over the seeds of the
 successful and on-time requests and of the mean delivery time, and draws them as grouped bars
 with min-max whiskers.
 
@@ -55,10 +55,11 @@ def load_runs(specs: list[str]) -> dict[str, list[dict[str, Any]]]:
 
 
 def table(runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """One row per label and approach: each metric's (mean, min, max) over the seeds."""
+    """One row per label and approach (those every seed's run has): each metric's (mean, min,
+    max) over the seeds."""
     rows = []
     for label, docs in runs.items():
-        for a in docs[0]["approaches"]:
+        for a in [a for a in docs[0]["approaches"] if all(a in d["approaches"] for d in docs)]:
             row: dict[str, Any] = {"label": label, "approach": a, "seeds": len(docs)}
             for key, _ in METRICS:
                 row[key] = spread([float(d["approaches"][a][key]) for d in docs])
