@@ -17,13 +17,18 @@ It judges three things, each once per leg (:class:`PlanNotHeld`, ``kind``):
   achieved ground speed stays below ``speed_ratio`` (90 %) of the commanded one for
   ``hold_s`` (10 s of vehicle time). Short dips (a turn over an inner node, a gust, noise)
   do not last 10 s; a steady wind of less than 10 % of the speed is tolerated. The speed flown
-  is the median ground speed of that run (robust to noise).
-* ``"climb"``: the take-off climb (from lift-off to ``cruise_alt_m - climb_done_m``, where the
-  pilot starts its cruise) takes more than ``climb_ratio`` (1.2) times the planned time to that
-  height (:func:`planned_climb_s`: the vertical acceleration, then the climb rate) plus
-  ``climb_margin_s`` (2 s, for the telemetry steps: 1.5 s of vehicle time at the demo's 15x).
-  The climb flown is the median climb rate in the middle of the climb. The issue's SITL
-  (28 m in 14.7 s, ``WPNAV_SPEED_UP`` 2.5 m/s against the planned 3 m/s) is caught.
+  is the median ground speed of that run (robust to noise). Only a *steady* run (its middle
+  80 % within ``steady_spread``, 20 %, of the median, and the median at least
+  ``min_flown_m_s``, 1 m/s: :func:`steady`) is a speed the vehicle holds and bounds the plan
+  (:attr:`PlanWatch.flown_m_s`); a stalled or erratic vehicle (a command late, a starved
+  companion on a loaded machine) is reported with ``steady=False`` and never planned with.
+* ``"climb"``: once off the pad (a late take-off is not a slow climb), the climb from lift-off
+  to ``cruise_alt_m - climb_done_m`` (where the pilot starts its cruise) takes more than
+  ``climb_ratio`` (1.2) times the planned time to that height (:func:`planned_climb_s`: the
+  vertical acceleration, then the climb rate) plus ``climb_margin_s`` (2 s, for the telemetry
+  steps: 1.5 s of vehicle time at the demo's 15x). The climb flown is the median climb rate in
+  the middle of the climb. The issue's SITL (28 m in 14.7 s, ``WPNAV_SPEED_UP`` 2.5 m/s
+  against the planned 3 m/s) is caught.
 * ``"leg time"``: in cruise (under the same conditions as the speed check), the projected
   pad-to-pad time (time since take-off, plus the distance left at the median recent ground
   speed, plus the planned braking, settling and descent) exceeds the planned one by more than
@@ -49,7 +54,8 @@ from __future__ import annotations
 
 import math
 import statistics
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 
 from companion.core.flight_phases import (
     DEFAULT_PHASES,
@@ -59,7 +65,35 @@ from companion.core.flight_phases import (
     descent_s,
 )
 
-__all__ = ["LegPlan", "PlanNotHeld", "PlanWatch", "Sample", "WatchSettings", "planned_climb_s"]
+__all__ = [
+    "LegPlan",
+    "PlanNotHeld",
+    "PlanWatch",
+    "Sample",
+    "WatchSettings",
+    "planned_climb_s",
+    "steady",
+]
+
+
+def steady(speeds: Sequence[float], spread: float = 0.2, floor_m_s: float = 1.0) -> bool:
+    """Whether ``speeds`` are one speed held: the middle 80 % within ``spread`` of their median,
+    and the median at least ``floor_m_s``.
+
+    Examples
+    --------
+    >>> steady([15.0, 15.2, 14.9, 15.1, 14.8])
+    True
+    >>> steady([0.0, 3.0, 9.0, 14.0, 2.0]), steady([0.2, 0.3, 0.2])
+    (False, False)
+    """
+    xs = sorted(speeds)
+    if not xs:
+        return False
+    cut = int(len(xs) * 0.1)
+    mid = xs[cut : len(xs) - cut]
+    med = statistics.median(xs)
+    return med >= floor_m_s and mid[-1] - mid[0] <= spread * med
 
 
 def planned_climb_s(height_m: float, fp: FlightPhases = DEFAULT_PHASES) -> float:
@@ -93,6 +127,8 @@ class WatchSettings:
     climb_done_m: float = 1.5
     leg_time_ratio: float = 1.10
     leg_time_margin_s: float = 5.0
+    steady_spread: float = 0.2
+    min_flown_m_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.speed_ratio < 1.0:
@@ -158,6 +194,10 @@ class PlanNotHeld:
     projected_leg_s: float | None
     planned_climb_m_s: float
     flown_climb_m_s: float | None = None
+    steady: bool = True
+    """A ``speed`` run at a steady speed of at least ``min_flown_m_s`` (a speed the vehicle
+    holds: it bounds the plan); ``False`` for a stalled or erratic vehicle (a late command, a
+    starved companion, a gusty hold): reported, never planned with."""
 
     def line(self) -> str:
         """One log line, commanded vs achieved."""
@@ -218,8 +258,12 @@ class PlanWatch:
     @property
     def flown_m_s(self) -> float | None:
         """The lowest speed estimated as flown when the speed did not hold (``None``: held;
-        a late leg whose speed held does not bound the speed)."""
-        xs = [e.flown_m_s for e in self.events if e.kind == "speed" and e.flown_m_s is not None]
+        a late leg whose speed held, or an unsteady slow run, does not bound the speed)."""
+        xs = [
+            e.flown_m_s
+            for e in self.events
+            if e.kind == "speed" and e.steady and e.flown_m_s is not None
+        ]
         return min(xs) if xs else None
 
     @property
@@ -259,11 +303,14 @@ class PlanWatch:
         top = fp.cruise_alt_m - cfg.climb_done_m
         if leg.lifted_s is None and s.rel_alt_m > 0.5:
             leg.lifted_s = s.vehicle_s
+        if leg.lifted_s is None:
+            if s.cruising:  # resumed in the air: no climb to judge
+                leg.climb_judged = True
+            return None  # not off the pad yet: a late take-off is not a slow climb
         if 0.25 * fp.cruise_alt_m <= s.rel_alt_m <= 0.75 * fp.cruise_alt_m:
             leg.climb_rates.append(s.climb_m_s)
         allowed = cfg.climb_ratio * planned_climb_s(top, fp) + cfg.climb_margin_s
-        start = leg.lifted_s if leg.lifted_s is not None else leg.takeoff_s
-        took = s.vehicle_s - start
+        took = s.vehicle_s - leg.lifted_s
         done = s.rel_alt_m >= top or s.cruising
         if not done and took <= allowed:
             return None
@@ -308,8 +355,10 @@ class PlanWatch:
                     leg.slow_since_s = s.vehicle_s
                 leg.slow_speeds.append((s.vehicle_s, gs))
                 if s.vehicle_s - leg.slow_since_s >= cfg.hold_s:
-                    flown = statistics.median(v for _, v in leg.slow_speeds)
-                    return self._event(leg, s, "speed", cmd, flown)
+                    speeds = [v for _, v in leg.slow_speeds]
+                    flown = statistics.median(speeds)
+                    ev = self._event(leg, s, "speed", cmd, flown)
+                    return replace(ev, steady=steady(speeds, cfg.steady_spread, cfg.min_flown_m_s))
             else:
                 leg.slow_since_s, leg.slow_speeds = None, []
         if leg.fired & {"leg time", "speed"} or leg.takeoff_s is None:  # speed: the cause

@@ -156,3 +156,27 @@ def test_no_leg_no_judgement_and_each_leg_judged_afresh() -> None:
 def test_meaningless_tolerances_are_refused(kw: dict[str, float]) -> None:
     with pytest.raises(ValueError):
         WatchSettings(**kw)
+
+
+def test_a_stalled_or_erratic_vehicle_is_reported_but_never_bounds_the_plan() -> None:
+    """A starved companion on a loaded machine: commands late, the vehicle hovers, then
+    lurches; the run is slow but no speed is held."""
+    w = PlanWatch()
+    w.start_leg(LegPlan(0, planned(3000.0, 27.8), FP), 0.0)
+    rng = random.Random(1)
+    evs = []
+    for t in range(1, 80):
+        gs = 0.0 if t < 40 else rng.uniform(0.0, 20.0)
+        e = w.observe(Sample(float(t), True, 27.8, gs, 0.0, 30.0, 3000.0 - 5 * t))
+        if e is not None:
+            evs.append(e)
+    assert [(e.kind, e.steady) for e in evs] == [("speed", False)]
+    assert w.flown_m_s is None
+
+
+def test_a_late_take_off_is_not_a_slow_climb() -> None:
+    w = PlanWatch()
+    w.start_leg(LegPlan(0, 200.0, FP), 0.0)
+    on_pad = [Sample(float(t), False, None, 0.0, 0.0, 0.0, 3000.0, True) for t in range(30)]
+    climb = [Sample(30.0 + t, False, None, 0.0, 3.0, 3.0 * t, 3000.0, True) for t in range(1, 11)]
+    assert [w.observe(x) for x in on_pad + climb] == [None] * 40
