@@ -34,8 +34,10 @@ It judges three things, each once per leg (:class:`PlanNotHeld`, ``kind``):
   speed, plus the planned braking, settling and descent) exceeds the planned one by more than
   ``leg_time_ratio`` (10 %) plus ``leg_time_margin_s`` (5 s), for ``hold_s``.
 
-Leg times are counted from the take-off (the ARM before it is not flight: refused ARMs
-back off for seconds and are reported elsewhere).
+Leg times are counted from the lift-off (the ARM and the take-off command before it are not
+flight: refused ARMs back off for seconds and are reported elsewhere, and a starved companion's
+late command is its own delay, not the vehicle's) against the planned pad-to-pad time less the
+planned ``arm_s``.
 
 Examples
 --------
@@ -287,6 +289,8 @@ class PlanWatch:
             return None
         if (s.climbing or s.cruising) and leg.takeoff_s is None:
             leg.takeoff_s = s.vehicle_s
+        if leg.takeoff_s is not None and leg.lifted_s is None and s.rel_alt_m > 0.5:
+            leg.lifted_s = s.vehicle_s
         ev = self._climb(leg, s)
         if ev is None and s.cruising:
             ev = self._cruise(leg, s)
@@ -301,8 +305,6 @@ class PlanWatch:
         if leg.climb_judged or leg.takeoff_s is None:
             return None
         top = fp.cruise_alt_m - cfg.climb_done_m
-        if leg.lifted_s is None and s.rel_alt_m > 0.5:
-            leg.lifted_s = s.vehicle_s
         if leg.lifted_s is None:
             if s.cruising:  # resumed in the air: no climb to judge
                 leg.climb_judged = True
@@ -367,7 +369,7 @@ class PlanWatch:
         if v <= 0.1:
             return None
         after = brake_excess_s(v, fp) + fp.settle_s + descent_s(fp)
-        projected = s.vehicle_s - leg.takeoff_s + s.remaining_m / v + after
+        projected = s.vehicle_s - self._flight_start(leg) + s.remaining_m / v + after
         limit = cfg.leg_time_ratio * leg.plan.planned_from_takeoff_s + cfg.leg_time_margin_s
         if projected <= limit:
             leg.late_since_s = None
@@ -377,6 +379,14 @@ class PlanWatch:
         if s.vehicle_s - leg.late_since_s >= cfg.hold_s:
             return self._event(leg, s, "leg time", cmd, v, projected)
         return None
+
+    @staticmethod
+    def _flight_start(leg: _LegState) -> float:
+        """Lift-off (else the take-off command): a take-off command late on the pad is the
+        companion's delay, not the vehicle's."""
+        start = leg.lifted_s if leg.lifted_s is not None else leg.takeoff_s
+        assert start is not None
+        return start
 
     def _event(
         self,
@@ -390,7 +400,7 @@ class PlanWatch:
         if projected is None and leg.takeoff_s is not None and flown > 0.1:
             fp = leg.plan.flight
             after = brake_excess_s(flown, fp) + fp.settle_s + descent_s(fp)
-            projected = s.vehicle_s - leg.takeoff_s + s.remaining_m / flown + after
+            projected = s.vehicle_s - self._flight_start(leg) + s.remaining_m / flown + after
         return PlanNotHeld(
             leg.plan.leg_index,
             s.vehicle_s,
