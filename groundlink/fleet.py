@@ -495,6 +495,7 @@ _EVENT_SEVERITY: Final = {
     gn.Event.DRONE_LOST: 3,
     gn.Event.DELIVERY_PARTIAL: 4,
     gn.Event.FAULT_DETECTED: 3,
+    gn.Event.PLAN_NOT_HELD: 4,
 }
 """MAV_SEVERITY of each companion event in the log (others: 6, info)."""
 

@@ -55,6 +55,8 @@ from companion.app.mission import MissionLeader
 from companion.app.old_history import old_history
 from companion.app.persist import Persister, StateStore, note_leg_start
 from companion.app.pilot import Stage
+from companion.app.plan_hold import PlanHold, replan_within
+from companion.app.plan_watch import PlanNotHeld
 from companion.app.ports import PeerPort, Store, VehiclePort, round_config
 from companion.app.protocol import (
     TAG_PLAN,
@@ -259,6 +261,8 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
         self.starts = 1
         """How many times this companion started for this flight (restored state + 1)."""
         self.persister: Persister | None = None
+        self.plan_hold = PlanHold(self.net)
+        """Whether the vehicle holds its plan (:mod:`companion.app.plan_hold`)."""
         self._init_vehicle_watch()
         self._init_recompose()
         self._init_envelope()
@@ -614,6 +618,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             None if self.pilot.busy else self._at_node(),
             self._change_count(),
             self.vlimits.envelope,
+            flown_m_s=self.plan_hold.flown_m_s,
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -701,6 +706,16 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
     def _compose_next(self, plan: Plan, v_now: float) -> None:
         """The leader composes the next leg from the plan's state (or marks the mission done)."""
         self._plan_within()
+        line = replan_within(
+            self.mission,
+            self.statuses,
+            self.composer_name,
+            self.net,
+            self.mission.profile,
+            planned_within=self.planned_envelope,
+        )
+        if line is not None:
+            self.say(f"drone {self.drone_id} (leader): {line}")
         try:
             nxt = self.mission.next_plan(plan, self.drone_id, self.statuses, v_now)
         except ValueError as exc:
@@ -865,6 +880,18 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
                 f"(battery {v.battery_pct:.0f} %)"
             )
         self._send(self.pilot.step(v, v.vehicle_s, wall))
+        held = self.plan_hold.update(self.pilot, v)
+        if held is not None:
+            self._plan_not_held(held)
+
+    def _plan_not_held(self, ev: PlanNotHeld) -> None:
+        """The vehicle does not hold its plan: log, STATUSTEXT, ground event, leg record (the
+        speed flown goes to the leader in the status)."""
+        self.say(f"drone {self.drone_id}: {ev.line()} at {self._clock(ev.at_vehicle_s)}")
+        self._statustext(ev.short(self.drone_id), mavlink2.MAV_SEVERITY_WARNING)
+        self._gcs_event(Event.PLAN_NOT_HELD)
+        if self.leg_times:
+            self.leg_times[-1].setdefault("plan_not_held", []).append(asdict(ev))
 
     def _send(self, actions: Sequence[CommandSpec | PositionTarget]) -> None:
         """Send the pilot's (or the identity's) commands and setpoint messages."""
@@ -1058,6 +1085,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             "starts": self.starts,
             "state_saves": None if self.persister is None else self.persister.saves,
             **self.envelope_report(),
+            "plan_watch": {**self.plan_hold.report(), "speed_cap_m_s": self.mission.speed_cap_m_s},
         }
 
     def finished(self, mono_s: float) -> bool:

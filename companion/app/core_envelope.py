@@ -20,6 +20,7 @@ from typing import Any
 
 from companion.app.autopilot import AutopilotIdentity
 from companion.app.mission import MissionLeader
+from companion.app.plan_hold import PlanHold
 from companion.app.ports import VehiclePort
 from companion.app.protocol import Plan, Status
 from companion.app.vehicle import EnergyWatch
@@ -30,10 +31,12 @@ from companion.core.energy import DroneProfile
 from companion.core.envelope import (
     Envelope,
     envelope_to_dict,
+    phases_within,
     profile_within,
     speeds_within,
     swarm_envelope,
 )
+from companion.core.flight_phases import DEFAULT_PHASES
 from companion.core.skyway import SkywayNetwork
 from companion.link.codec import MessageReceived
 
@@ -52,6 +55,7 @@ class EnvelopeMixin:
     composer_name: str
     mission: MissionLeader
     watch: EnergyWatch
+    plan_hold: PlanHold
     autopilot: AutopilotIdentity
     plan: Plan
     statuses: dict[int, Status]
@@ -102,6 +106,8 @@ class EnvelopeMixin:
         own = profile_within(self.base_profile, env)
         self.profile = own
         self.watch.profile = own
+        # the plan watch judges climb and leg time at the rates this vehicle flies
+        self.plan_hold.flight = phases_within(DEFAULT_PHASES, env)
 
     def envelope_report(self) -> dict[str, Any]:
         """The report's envelope part: this vehicle's, and the one the leader planned within."""
@@ -141,6 +147,7 @@ class EnvelopeMixin:
         self.composer = make_composer(self.composer_name, self.net, profile, speeds)
         self.mission.composer = self.composer
         self.mission.profile = profile
+        self.mission.speed_cap_m_s = None  # a speed flown (plan_hold) bounds the new one again
         lo, hi = min(speeds), max(speeds)
         band = f"{lo:g} km/h" if lo == hi else f"{lo:g}-{hi:g} km/h"
         self.say(

@@ -54,7 +54,10 @@ class Status:
     ``envelope``: what bounds this drone's flight, read from its
     vehicle (:mod:`companion.app.vehicle_limits`), ``None`` until known (and from companions
     older than it: the body's ``envelope`` object is optional, its unknown fields ignored), for
-    the leader to plan at the slowest member.
+    the leader to plan at the slowest member;
+    ``flown_m_s``: the speed this drone was measured to fly when
+    it could not hold its plan (:mod:`companion.app.plan_hold`; ``None``: it held), for the
+    leader to re-plan with.
     """
 
     drone_id: int
@@ -74,6 +77,7 @@ class Status:
     at_node: int | None = None
     changes: int = 0
     envelope: Envelope | None = None
+    flown_m_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -201,6 +205,16 @@ def _pair(v: Any) -> tuple[float, float] | None:
     return (float(a), float(b))
 
 
+def _speed(v: Any) -> float | None:
+    """A positive finite speed, or ``None``."""
+    if v is None:
+        return None
+    x = float(v)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"flown speed must be > 0, got {v!r}")
+    return x
+
+
 def _forecast_pair(v: Any) -> tuple[float, float] | None:
     """A leg's ``(ttf_s, multiplier)``, checked like a :class:`FailureForecast`."""
     p = _pair(v)
@@ -243,6 +257,7 @@ def decode_status(data: bytes) -> Status:
             None if d.get("at_node") is None else int(d["at_node"]),
             int(d.get("changes", 0)),
             None if d.get("envelope") is None else envelope_from_dict(d["envelope"]),
+            _speed(d.get("flown_m_s")),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

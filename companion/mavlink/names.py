@@ -129,7 +129,10 @@ class Event(IntEnum):
     FAULT_DETECTED = 23
     """The online detector (:mod:`companion.app.detection`) raised its alarm: the drone's time
     to failure is 0 from now on and the energy watch looks for the confirmation."""
-    # 24: PLAN_NOT_HELD (issue 17)
+    PLAN_NOT_HELD = 24
+    """The vehicle does not hold its plan: achieved ground speed, climb or projected leg time
+    beyond the tolerance (:mod:`companion.app.plan_watch`; commanded vs achieved goes alongside
+    as STATUSTEXT); the leader re-plans the rest with the speed flown."""
     REPLANNED = 25
     """After a vehicle change the leader re-composed the rest of the delivery from the drones'
     actual state (:mod:`companion.app.recompose`)."""

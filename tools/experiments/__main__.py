@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "prediction": "tools.experiments.prediction",
     "fleet": "tools.experiments.fleet",
     "detection": "tools.experiments.detection",
+    "envelope-compare": "tools.experiments.envelope_compare",
 }
 
 
