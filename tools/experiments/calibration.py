@@ -32,6 +32,7 @@ from companion.features.vectors import Flight
 from companion.predict.intervals import DEFAULT_LEVELS, IntervalModel, fit_intervals
 from tools._cli import ToolError
 from tools.experiments.calibration_metrics import HeldOut, coverage_block, reliability_figure
+from tools.experiments.nested import folds
 
 _log = logging.getLogger("tools.experiments.calibration")
 HELP = "calibrated TTF/uptime intervals: nested coverage on held-out ALFA flights (+ plot)"
@@ -64,33 +65,15 @@ def shipped_point_model(epochs: int = SHIPPED_EPOCHS, kind: str = "mlp") -> Poin
 
 
 def fault_folds(flights: Sequence[Flight], k: int) -> list[tuple[list[Flight], list[Flight]]]:
-    """Stratified by fault type: within each fault (sorted by name) flight i goes to fold i % k
-    (the folds of ``tools.experiments prediction``)."""
-    by: dict[str, list[Flight]] = {}
-    for f in sorted(flights, key=lambda f: f.name):
-        by.setdefault(f.fault, []).append(f)
-    out = []
-    for r in range(k):
-        tr: list[Flight] = []
-        te: list[Flight] = []
-        for fault in sorted(by):
-            for i, f in enumerate(by[fault]):
-                (te if i % k == r else tr).append(f)
-        if te and tr:
-            out.append((tr, te))
-    return out
+    """Stratified by fault type (the folds of ``tools.experiments prediction``,
+    :func:`tools.experiments.nested.folds.fault_folds`), folds without a test or training
+    flight left out."""
+    return [(tr, te) for tr, te in folds.fault_folds(flights, k) if te and tr]
 
 
 def day_folds(flights: Sequence[Flight]) -> list[tuple[list[Flight], list[Flight]]]:
     """Leave one day out: one fold per UTC start date, in date order."""
-    days = sorted({str(f.start_utc)[:10] for f in flights})
-    return [
-        (
-            [f for f in flights if str(f.start_utc)[:10] != d],
-            [f for f in flights if str(f.start_utc)[:10] == d],
-        )
-        for d in days
-    ]
+    return folds.day_folds(flights)
 
 
 def splits(flights: Sequence[Flight], cv: str) -> list[tuple[list[Flight], list[Flight]]]:

@@ -20,7 +20,6 @@ import argparse
 import json
 import logging
 import math
-import random
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -28,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from tools._cli import ToolError
+from tools.experiments.nested import folds
 
 _log = logging.getLogger("tools.experiments.detection")
 HELP = "online fault detection on ALFA (nested CV): precision, recall, delay vs Keipour et al."
@@ -81,7 +81,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def fault_folds(flights: Sequence[Any], k: int, seed: int) -> list[tuple[list[Any], list[Any]]]:
-    """Stratified by fault type: within each fault (shuffled by ``seed``) flight i -> fold i % k.
+    """Stratified by fault type: within each fault (shuffled by ``seed``) flight i -> fold i % k
+    (:func:`tools.experiments.nested.folds.fault_folds`).
 
     Examples
     --------
@@ -90,33 +91,12 @@ def fault_folds(flights: Sequence[Any], k: int, seed: int) -> list[tuple[list[An
     >>> [len(te) for _, te in fault_folds(fl, 2, 0)]
     [3, 3]
     """
-    rng = random.Random(seed)
-    by: dict[str, list[Any]] = {}
-    for f in sorted(flights, key=lambda f: f.name):
-        by.setdefault(f.fault, []).append(f)
-    for fault in sorted(by):
-        rng.shuffle(by[fault])
-    out = []
-    for r in range(k):
-        tr: list[Any] = []
-        te: list[Any] = []
-        for fault in sorted(by):
-            for i, f in enumerate(by[fault]):
-                (te if i % k == r else tr).append(f)
-        out.append((tr, te))
-    return out
+    return folds.fault_folds(flights, k, seed=seed)
 
 
 def day_folds(flights: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
     """Leave one day out: one fold per UTC start date (``start_utc[:10]``), in date order."""
-    days = sorted({str(f.start_utc)[:10] for f in flights})
-    return [
-        (
-            [f for f in flights if str(f.start_utc)[:10] != d],
-            [f for f in flights if str(f.start_utc)[:10] == d],
-        )
-        for d in days
-    ]
+    return folds.day_folds(flights)
 
 
 def _spread(values: Sequence[float]) -> dict[str, float | None]:

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from tools._cli import ToolError
+from tools.experiments.nested import folds
 
 _log = logging.getLogger("tools.experiments.prediction")
 
@@ -64,30 +65,12 @@ def _fmt_w(w: float) -> str:
 
 def _folds(flights: Sequence[Any], k: int) -> list[tuple[list[Any], list[Any]]]:
     """Stratified by fault type: within each fault (sorted by name) flight i goes to fold i % k."""
-    by: dict[str, list[Any]] = {}
-    for f in sorted(flights, key=lambda f: f.name):
-        by.setdefault(f.fault, []).append(f)
-    out = []
-    for r in range(k):
-        tr: list[Any] = []
-        te: list[Any] = []
-        for fault in sorted(by):
-            for i, f in enumerate(by[fault]):
-                (te if i % k == r else tr).append(f)
-        out.append((tr, te))
-    return out
+    return folds.fault_folds(flights, k)
 
 
 def _day_folds(flights: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
     """Leave one day out: one fold per UTC start date (``start_utc[:10]``), in date order."""
-    days = sorted({str(f.start_utc)[:10] for f in flights})
-    return [
-        (
-            [f for f in flights if str(f.start_utc)[:10] != d],
-            [f for f in flights if str(f.start_utc)[:10] == d],
-        )
-        for d in days
-    ]
+    return folds.day_folds(flights)
 
 
 def make_split(source: Path, dest: Path, folds: int) -> tuple[int, int]:

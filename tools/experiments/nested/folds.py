@@ -14,6 +14,7 @@ Examples
 
 from __future__ import annotations
 
+import random
 from collections.abc import Sequence
 
 from companion.features.vectors import Flight
@@ -21,14 +22,20 @@ from companion.features.vectors import Flight
 Split = tuple[list[Flight], list[Flight]]
 
 
-def fault_folds(flights: Sequence[Flight], k: int) -> list[Split]:
-    """``k`` folds stratified by fault type: within each fault (name order) flight ``i`` goes to
-    fold ``i % k``; faults in name order. Same rule as issue 5's cross-validation."""
+def fault_folds(flights: Sequence[Flight], k: int, seed: int | None = None) -> list[Split]:
+    """``k`` folds stratified by fault type: within each fault (name order, or shuffled by
+    ``random.Random(seed)`` fault by fault in name order when ``seed`` is given) flight ``i``
+    goes to fold ``i % k``; faults in name order. Same rule as issue 5's cross-validation; the
+    one fold rule of every experiment (prediction, detection, calibration)."""
     if k < 2:
         raise ValueError("need k >= 2 folds")
     by: dict[str, list[Flight]] = {}
     for f in sorted(flights, key=lambda f: f.name):
         by.setdefault(f.fault, []).append(f)
+    if seed is not None:
+        rng = random.Random(seed)
+        for fault in sorted(by):
+            rng.shuffle(by[fault])
     out: list[Split] = []
     for r in range(k):
         tr: list[Flight] = []
