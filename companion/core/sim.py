@@ -400,7 +400,7 @@ def run_mission(
             return failed("no_route", str(exc), exec_s * 1e3, tuple(route), tuple(legs))
         finally:
             exec_s += (clock() - t0) if clock else 0.0
-        bad = _invalid_leg(net, state, leg)
+        bad = invalid_leg(net, state, leg)
         if bad:
             return failed("no_route", bad, exec_s * 1e3, tuple(route), tuple(legs))
         legs.append(leg)
@@ -434,7 +434,8 @@ def run_mission(
     )
 
 
-def _invalid_leg(net: SkywayNetwork, state: MissionState, leg: Leg) -> str:
+def invalid_leg(net: SkywayNetwork, state: MissionState, leg: Leg) -> str:
+    """Why a composer's ``leg`` cannot be flown from ``state`` (``""``: it can)."""
     if leg.path[0] != state.node_id or len(leg.path) < 2:
         return f"composer returned a leg from node {leg.path[0]}, swarm is at {state.node_id}"
     g = net.graph

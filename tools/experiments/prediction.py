@@ -114,7 +114,8 @@ def extra_blocks(
     return blocks
 
 
-def _seeds(text: str) -> tuple[int, ...]:
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``--seeds``: distinct integers, comma-separated (one-line ToolError otherwise)."""
     try:
         seeds = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -167,4 +168,4 @@ def run(args: argparse.Namespace) -> int:
         return prediction_cv.run(args)
     from tools.experiments.nested.main import run_nested
 
-    return run_nested(args, _seeds(args.seeds), _weights(args.weights), _load, extra_blocks)
+    return run_nested(args, parse_seeds(args.seeds), _weights(args.weights), _load, extra_blocks)

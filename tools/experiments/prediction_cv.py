@@ -49,16 +49,6 @@ def _weights(text: str) -> list[float]:
     return ws
 
 
-def _seeds(text: str) -> list[int]:
-    try:
-        seeds = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ToolError(f"--seeds: not a comma-separated list of integers: {text!r}") from None
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise ToolError("--seeds: need one or more distinct integers")
-    return seeds
-
-
 def _fmt_w(w: float) -> str:
     return str(int(w)) if float(w).is_integer() else str(w)
 
@@ -133,7 +123,9 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
     weights = _weights(args.weights)
-    seeds = _seeds(args.seeds)
+    from tools.experiments.prediction import parse_seeds
+
+    seeds = list(parse_seeds(args.seeds))
     if args.wcfl_weight < 1:
         raise ToolError("--wcfl-weight must be >= 1")
     for name in ("drones", "epochs", "local_epochs", "node_rounds"):

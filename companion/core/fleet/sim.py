@@ -71,6 +71,7 @@ from companion.core.sim import (
     ScenarioPredictor,
     check_request,
     fly_leg,
+    invalid_leg,
 )
 from companion.core.skyway import SkywayNetwork
 from companion.core.taxonomy import delivery_outcome
@@ -313,7 +314,7 @@ class _Day:
         except CompositionError as exc:
             self.fail(t, i, "no_route", str(exc))
             return
-        bad = _invalid_leg(self.net, state, leg)
+        bad = invalid_leg(self.net, state, leg)
         if bad:
             self.fail(t, i, "no_route", bad)
             return
@@ -394,13 +395,3 @@ def run_fleet(
     composition errors ``no_route``: neither stops the day.
     """
     return _Day(orders, scenarios, composer, net, profile, cfg).run()
-
-
-def _invalid_leg(net: SkywayNetwork, state: MissionState, leg: Leg) -> str:
-    if leg.path[0] != state.node_id or len(leg.path) < 2:
-        return f"composer returned a leg from node {leg.path[0]}, swarm is at {state.node_id}"
-    g = net.graph
-    for a, b in itertools.pairwise(leg.path):
-        if not g.has_edge(a, b):
-            return f"composer returned a leg over a missing segment {a}-{b}"
-    return ""
