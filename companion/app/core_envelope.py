@@ -9,8 +9,11 @@
   plan made without it);
 * the leader, before it composes a leg, plans at the slowest member: the
   :func:`~companion.core.envelope.swarm_envelope` of the envelopes in the statuses of every drone
-  not lost, the composer rebuilt with ``speeds_within(SPEEDS_KMH, env)`` and
-  ``profile_within(profile, env)`` when that envelope changes (one log line each time).
+  not lost, the composer rebuilt with ``speeds_within(SPEEDS_KMH, env)``,
+  ``profile_within(profile, env)`` and its legs' take-off, climb, acceleration, braking and
+  descent at ``phases_within(DEFAULT_PHASES, env)`` (the offline simulator's composers the same,
+  :func:`~companion.core.plan_within.composer_within`) when that envelope changes (one log line
+  each time).
 """
 
 from __future__ import annotations
@@ -144,7 +147,8 @@ class EnvelopeMixin:
             return  # nothing bounds the configured profile: keep the composer as built
         profile = profile_within(self.base_profile, env)
         speeds = speeds_within(SPEEDS_KMH, env)
-        self.composer = make_composer(self.composer_name, self.net, profile, speeds)
+        flight = phases_within(DEFAULT_PHASES, env)
+        self.composer = make_composer(self.composer_name, self.net, profile, speeds, flight)
         self.mission.composer = self.composer
         self.mission.profile = profile
         self.mission.speed_cap_m_s = None  # a speed flown (plan_hold) bounds the new one again

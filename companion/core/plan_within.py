@@ -5,9 +5,11 @@ their speed set (``speeds_kmh=``); :func:`composer_within` builds one with the s
 envelope (:func:`~companion.core.envelope.speeds_within`) and the profile's minimum-energy (the
 greedy's), base (the heuristic's "maintain") and maximum speeds capped too
 (:func:`~companion.core.envelope.profile_within`), so that no decision, not even "maintain",
-asks for more than the vehicle flies. :func:`capped_leg` re-times a leg already flown as if
-cruised at no more than a top speed (the leader's arithmetic of the flown leg after the vehicle
-could not hold its plan).
+asks for more than the vehicle flies; and every leg's take-off, climb, acceleration, braking and
+descent are planned at the envelope's climb, descent and acceleration
+(:func:`~companion.core.envelope.phases_within`), as the live leader plans them.
+:func:`capped_leg` re-times a leg already flown as if cruised at no more than a top speed (the
+leader's arithmetic of the flown leg after the vehicle could not hold its plan).
 
 Examples
 --------
@@ -16,6 +18,10 @@ Examples
 >>> c = composer_within("heuristic", default_network(), PAPER_PROFILE, Envelope(20.0))
 >>> [round(v * 3.6, 1) for v in c.fm.speeds_m_s], round(c.fm.base_m_s, 1)
 ([70.0, 72.0], 20.0)
+>>> slow = Envelope(5.0, climb_m_s=2.5, descent_m_s=1.5, accel_m_s2=1.0)
+>>> c = composer_within("greedy", default_network(), PAPER_PROFILE, slow)
+>>> c.fm.flight.climb_rate_m_s, c.fm.flight.accel_m_s2, round(c.fm.leg_time_s(1574.0, 5.0), 1)
+(2.5, 1.0, 358.2)
 """
 
 from __future__ import annotations
@@ -25,13 +31,9 @@ from dataclasses import replace
 
 from companion.core.compose import Composer, Leg, SpeedPhase, make_composer
 from companion.core.compose.base import SPEEDS_KMH
-from companion.core.compose.exhaustive import ExhaustiveComposer
-from companion.core.compose.greedy import GreedyComposer
-from companion.core.compose.heuristic import HeuristicComposer
-from companion.core.compose.lookahead import LookaheadComposer
-from companion.core.compose.optimal import OptimalComposer
 from companion.core.energy import DroneProfile
-from companion.core.envelope import Envelope, profile_within, speeds_within
+from companion.core.envelope import Envelope, phases_within, profile_within, speeds_within
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.skyway import SkywayNetwork
 
 __all__ = ["capped_leg", "composer_within"]
@@ -43,27 +45,18 @@ def composer_within(
     profile: DroneProfile,
     env: Envelope | None = None,
     speeds_kmh: Sequence[float] = SPEEDS_KMH,
+    phases: FlightPhases = DEFAULT_PHASES,
 ) -> Composer:
     """The approach ``name`` (as :func:`~companion.core.compose.make_composer`) choosing from
-    ``speeds_kmh`` within ``env`` (``None``: unbounded), with the profile within it; exactly
+    ``speeds_kmh`` within ``env`` (``None``: unbounded), with the profile within it and every
+    leg's take-off, climb, acceleration, braking and descent at the envelope's rates
+    (:func:`~companion.core.envelope.phases_within` of ``phases``); exactly
     ``make_composer(name, net, profile)`` with the defaults. ``ValueError`` for an unknown name.
     """
     env = env or Envelope()
     speeds = speeds_within(speeds_kmh, env)
-    if env.max_speed_m_s is None and speeds == tuple(sorted(SPEEDS_KMH)):
-        return make_composer(name, net, profile)
     prof = profile_within(profile, env)
-    if name in ("baseline", "heuristic"):
-        return HeuristicComposer(net, prof, 0, speeds, name=name)
-    if name == "greedy":
-        return GreedyComposer(net, prof, speeds)
-    if name.startswith("lookahead") and name[9:].isdigit() and int(name[9:]) >= 1:
-        return LookaheadComposer(net, prof, int(name[9:]), speeds)
-    if name == "exhaustive":
-        return ExhaustiveComposer(net, prof, speeds_kmh=speeds)
-    if name == "optimal":
-        return OptimalComposer(net, prof, speeds)
-    return make_composer(name, net, prof)  # raises ValueError naming the known ones
+    return make_composer(name, net, prof, speeds, phases_within(phases, env))
 
 
 def capped_leg(leg: Leg, max_speed_m_s: float | None) -> Leg:

@@ -71,6 +71,7 @@ from companion.core.compose.base import (
 )
 from companion.core.compose.risk import ForecastSpread
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.forecast import FailureForecast
 from companion.core.model import Request
 from companion.core.requests import RequestError, validate_request
@@ -312,11 +313,13 @@ def check_request(
     profile: DroneProfile,
     request: Request,
     reserve_pct: float = LANDING_RESERVE_PCT,
+    flight: FlightPhases | None = DEFAULT_PHASES,
 ) -> str | None:
     """Why ``request`` cannot be served at all (``None`` if it can be attempted).
 
     Unknown or unreachable nodes, payloads over the limits, a window already past, or a payload
-    so heavy that no route has every segment within the loaded drone's healthy range.
+    so heavy that no route has every segment within the loaded drone's healthy range (each leg
+    flown with ``flight``'s take-off, climb and landing: the composers' phases).
     """
     try:
         validate_request(net, profile, request)
@@ -324,7 +327,7 @@ def check_request(
         return str(exc)
     if request.window.end_s <= 0.0:
         return f"request {request.request_id}: delivery window already past"
-    fm = FlightModel(net, profile, reserve_pct=reserve_pct)
+    fm = FlightModel(net, profile, reserve_pct=reserve_pct, flight=flight)
     reach = fm.max_range_m(request.packages_kg)
     seen = {request.source_node}
     todo = deque([request.source_node])
@@ -353,12 +356,16 @@ def run_mission(
     rho_s: float = DEFAULT_RHO_S,
     clock: Callable[[], float] | None = None,
     max_legs: int | None = None,
+    flight: FlightPhases | None = DEFAULT_PHASES,
 ) -> MissionResult:
     """Serve ``request`` with ``composer``: compose, fly against ``true``, repeat.
 
     ``clock`` (for example ``time.process_time``) times the composer's calls; without it the
     execution time is reported as 0. Bad requests and composition errors give a failed result
-    with a reason, never an exception.
+    with a reason, never an exception. Every leg is flown with the phases its composer planned
+    (:attr:`Leg.flight`); ``flight`` is what the request check (:func:`check_request`) assumes:
+    give the composer's (``composer_within``'s ``phases_within(DEFAULT_PHASES, env)``) when it
+    plans within an envelope.
     """
     name = composer.name
 
@@ -373,7 +380,7 @@ def run_mission(
             request.request_id, name, False, False, None, exec_ms, outcome, reason, route, legs
         )
 
-    why = check_request(net, profile, request)
+    why = check_request(net, profile, request, flight=flight)
     if why is not None:
         return failed("rejected", why)
     if len(true) != len(request.packages_kg):

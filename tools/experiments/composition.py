@@ -33,7 +33,8 @@ from companion.core.compose.risk import (
     validate_risk_q,
 )
 from companion.core.energy import DroneProfile, get_profile
-from companion.core.envelope import Envelope
+from companion.core.envelope import Envelope, phases_within
+from companion.core.flight_phases import DEFAULT_PHASES
 from companion.core.model import Request
 from companion.core.plan_within import composer_within
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
@@ -128,6 +129,7 @@ class _Worker:
         )
         top = None if cfg.max_speed_kmh is None else cfg.max_speed_kmh / 3.6
         env = Envelope(max_speed_m_s=top, source="--max-speed-kmh")
+        self.flight = phases_within(DEFAULT_PHASES, env)  # the composers' (composer_within)
         self.composers: dict[str, Composer] = {  # requests' windows stay the profile's own
             a: composer_within(a, self.net, self.profile, env, cfg.speeds_kmh)
             for a in cfg.approaches
@@ -186,6 +188,7 @@ class _Worker:
                 true,
                 self.cfg.rho_s,
                 clock=time.process_time,
+                flight=self.flight,
             )
             rows.append(_row(res, req))
         return rows

@@ -30,6 +30,7 @@ from companion.core.compose.lookahead import LookaheadComposer
 from companion.core.compose.optimal import OptimalComposer
 from companion.core.compose.risk import ForecastSpread, RiskComposer, with_risk
 from companion.core.energy import DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.skyway import SkywayNetwork
 
 APPROACHES: tuple[str, ...] = (
@@ -45,25 +46,32 @@ APPROACHES: tuple[str, ...] = (
 
 
 def make_composer(
-    name: str, net: SkywayNetwork, profile: DroneProfile, speeds_kmh: Sequence[float] = SPEEDS_KMH
+    name: str,
+    net: SkywayNetwork,
+    profile: DroneProfile,
+    speeds_kmh: Sequence[float] = SPEEDS_KMH,
+    flight: FlightPhases | None = DEFAULT_PHASES,
 ) -> Composer:
     """A composer by approach name; ``ValueError`` naming the known ones otherwise.
 
-    ``speeds_kmh`` is the speed set it chooses from (planning within a vehicle's envelope:
-    :func:`companion.core.envelope.speeds_within`)."""
-    v = speeds_kmh
+    ``speeds_kmh`` is the speed set it chooses from and ``flight`` the take-off, climb,
+    acceleration, braking and descent it plans every leg with (planning within a vehicle's
+    envelope: :func:`companion.core.envelope.speeds_within`,
+    :func:`companion.core.envelope.phases_within`; both at once:
+    :func:`companion.core.plan_within.composer_within`)."""
+    v, f = speeds_kmh, flight
     if name == "baseline":
-        return BaselineComposer(net, profile, v)
+        return BaselineComposer(net, profile, v, flight=f)
     if name == "greedy":
-        return GreedyComposer(net, profile, v)
+        return GreedyComposer(net, profile, v, flight=f)
     if name == "heuristic":
-        return HeuristicComposer(net, profile, speeds_kmh=v)
+        return HeuristicComposer(net, profile, speeds_kmh=v, flight=f)
     if name.startswith("lookahead") and name[9:].isdigit() and int(name[9:]) >= 1:
-        return LookaheadComposer(net, profile, k=int(name[9:]), speeds_kmh=v)
+        return LookaheadComposer(net, profile, k=int(name[9:]), speeds_kmh=v, flight=f)
     if name == "exhaustive":
-        return ExhaustiveComposer(net, profile, speeds_kmh=v)
+        return ExhaustiveComposer(net, profile, speeds_kmh=v, flight=f)
     if name == "optimal":
-        return OptimalComposer(net, profile, v)
+        return OptimalComposer(net, profile, v, flight=f)
     raise ValueError(f"unknown approach {name!r}; known: {', '.join(APPROACHES)}, lookaheadK")
 
 

@@ -37,7 +37,12 @@ import networkx as nx
 
 from companion.core.charging import recharge_times_s, schedule_charging
 from companion.core.compose.wording import mission_clock
-from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile, kmh_to_m_s
+from companion.core.energy import (
+    LANDING_RESERVE_PCT,
+    DroneProfile,
+    energy_per_metre_j_m,
+    kmh_to_m_s,
+)
 from companion.core.flight_phases import (
     DEFAULT_PHASES,
     FlightPhases,
@@ -400,6 +405,31 @@ def phases_for(
     return (SpeedPhase(switch_s, base_m_s), SpeedPhase((distance_m - d1) / speed_m_s, speed_m_s))
 
 
+def min_energy_speed_in(profile: DroneProfile, speeds_m_s: Sequence[float]) -> float:
+    """The speed of ``speeds_m_s`` with the least energy per metre at the profile's reference
+    payload (ties: the slower): the airframe's *minimum-energy speed* as the paper uses it (its
+    greedy baseline flies it; section V), taken within the speed set the composers choose from.
+
+    The ``paper`` profile is calibrated so that this is its 70 km/h (``min_speed_m_s``); for the
+    ``phantom3`` profile, whose ``min_speed_m_s`` (3 m/s) is the airframe's slowest speed and not
+    its most economical one, it is the set's speed nearest its 47 km/h optimum.
+
+    Examples
+    --------
+    >>> from companion.core.energy import PAPER_PROFILE, PHANTOM3_PROFILE, kmh_to_m_s
+    >>> v = min_energy_speed_in(PAPER_PROFILE, [kmh_to_m_s(k) for k in SPEEDS_KMH])
+    >>> v == PAPER_PROFILE.min_speed_m_s
+    True
+    >>> set48 = [kmh_to_m_s(k * 0.48) for k in SPEEDS_KMH]  # 33.6..57.6 km/h
+    >>> round(min_energy_speed_in(PHANTOM3_PROFILE, set48) * 3.6, 1)
+    48.0
+    """
+    if not speeds_m_s:
+        raise ValueError("the speed set is empty")
+    payload = profile.reference_payload_kg
+    return min(sorted(speeds_m_s), key=lambda v: energy_per_metre_j_m(profile, v, payload))
+
+
 class FlightModel:
     """Network, profile, speed set and leg phase profile shared by the composers, with small
     per-request caches. Every leg is flown pad to pad: ``flight``'s take-off, climb and
@@ -420,7 +450,8 @@ class FlightModel:
         self.flight = flight
         self.base_m_s = profile.base_speed_m_s
         self.max_m_s = max(self.speeds_m_s)
-        self.min_energy_m_s = profile.min_speed_m_s
+        self.min_energy_m_s = min_energy_speed_in(profile, self.speeds_m_s)
+        """The greedy's speed: the set's minimum-energy speed (:func:`min_energy_speed_in`)."""
         self.overhead_min_s = min(self.overhead_s(v, v) for v in self.speeds_m_s)
         """Least time the phases add to any leg (a lower bound per leg)."""
         self._graph = net.graph

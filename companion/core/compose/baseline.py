@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from companion.core.compose.base import SPEEDS_KMH
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.energy import DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.skyway import SkywayNetwork
 
 
@@ -19,6 +20,10 @@ class BaselineComposer(HeuristicComposer):
     """The heuristic, named ``baseline``; fly it with no predictions and no true failures."""
 
     def __init__(
-        self, net: SkywayNetwork, profile: DroneProfile, speeds_kmh: Sequence[float] = SPEEDS_KMH
+        self,
+        net: SkywayNetwork,
+        profile: DroneProfile,
+        speeds_kmh: Sequence[float] = SPEEDS_KMH,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
-        super().__init__(net, profile, 0, speeds_kmh, name="baseline")
+        super().__init__(net, profile, 0, speeds_kmh, name="baseline", flight=flight)

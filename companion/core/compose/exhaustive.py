@@ -27,6 +27,7 @@ from companion.core.compose.base import (
 )
 from companion.core.compose.heuristic import heuristic_speed
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.forecast import FailureForecast
 from companion.core.skyway import SkywayNetwork
 
@@ -41,10 +42,11 @@ class ExhaustiveComposer:
         top_k: int = 100,
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
         if top_k < 1:
             raise ValueError(f"top_k must be >= 1, got {top_k}")
-        self.fm = FlightModel(net, profile, speeds_kmh, reserve_pct)
+        self.fm = FlightModel(net, profile, speeds_kmh, reserve_pct, flight)
         self.top_k = top_k
         self.name = "exhaustive"
 

@@ -2,6 +2,13 @@
 
 The next node is chosen by the same rule as the heuristic (travel + node time + lower bound to
 the destination, one hop at a time); only the speed policy differs.
+
+The minimum-energy speed is the speed of the composer's set with the least energy per metre at
+the profile's reference payload (:func:`~companion.core.compose.base.min_energy_speed_in`), the
+paper's definition (its greedy flies "the minimum energy speed", 70 km/h for its airframe). It
+used to be read from the profile's ``min_speed_m_s``, which is that speed only for the ``paper``
+profile (calibrated so); for ``phantom3`` it is the airframe's slowest speed, 3 m/s, and the
+greedy flew 10.8 km/h, outside its own speed set (issue 17; docs/composition.md).
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ from collections.abc import Sequence
 from companion.core.compose.base import SPEEDS_KMH, Decision, Degradation, MissionState, phases_for
 from companion.core.compose.heuristic import HeuristicComposer, SpeedChoice
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.skyway import SkywayNetwork
 
 
@@ -23,8 +31,9 @@ class GreedyComposer(HeuristicComposer):
         profile: DroneProfile,
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
-        super().__init__(net, profile, 0, speeds_kmh, reserve_pct, name="greedy")
+        super().__init__(net, profile, 0, speeds_kmh, reserve_pct, name="greedy", flight=flight)
 
     def speed(
         self,

@@ -67,6 +67,7 @@ from companion.core.compose.base import (
 )
 from companion.core.compose.wording import failing_reason, kmh, mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.forecast import FailureForecast
 from companion.core.severity import (
     DroneSeverity,
@@ -239,10 +240,11 @@ class HeuristicComposer:
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
         name: str | None = None,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
         if lookahead < 0:
             raise ValueError(f"lookahead must be >= 0, got {lookahead}")
-        self.fm = FlightModel(net, profile, speeds_kmh, reserve_pct)
+        self.fm = FlightModel(net, profile, speeds_kmh, reserve_pct, flight)
         self.lookahead = lookahead
         self.name = name or ("heuristic" if lookahead == 0 else f"lookahead{lookahead}")
 

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from companion.core.compose.base import SPEEDS_KMH
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
 from companion.core.skyway import SkywayNetwork
 
 
@@ -33,7 +34,10 @@ class LookaheadComposer(HeuristicComposer):
         k: int = 1,
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
         if k < 1:
             raise ValueError(f"lookahead k must be >= 1, got {k}")
-        super().__init__(net, profile, lookahead=k, speeds_kmh=speeds_kmh, reserve_pct=reserve_pct)
+        super().__init__(
+            net, profile, lookahead=k, speeds_kmh=speeds_kmh, reserve_pct=reserve_pct, flight=flight
+        )

@@ -111,7 +111,7 @@ from companion.core.compose.optimal_bounds import (
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
-from companion.core.flight_phases import after_cruise, before_cruise
+from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases, after_cruise, before_cruise
 from companion.core.forecast import FailureForecast
 from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
@@ -148,11 +148,12 @@ class OptimalComposer:
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
         below_reserve: str = "earlier",
+        flight: FlightPhases | None = DEFAULT_PHASES,
     ) -> None:
         if below_reserve not in BELOW_RESERVE_RULES:
             raise ValueError(f"below_reserve must be one of {BELOW_RESERVE_RULES}")
         self.below_reserve = below_reserve
-        self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct)
+        self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct, flight=flight)
         self.fm = self._fallback.fm
         self.name = "optimal"
         self.last_arrival_s = math.inf
