@@ -9,6 +9,14 @@ Reference" (v1.15). Values that describe the simulated airframe (cruise, climb, 
 acceleration, battery capacity and cells) come from the drone profile instead of the stacks'
 defaults; so does PX4's MPC_XY_VEL_MAX (the airframe's top speed: the ``paper`` airframe's
 33.3 m/s is above PX4's documented 20 m/s maximum, so the mock widens that range).
+
+ArduCopter's WPNAV_SPEED defaults to the airframe's top speed too (unless the mock's cruise is
+configured, ``VehicleConfig.cruise_m_s``, as a SITL-like 500 cm/s is): it is what
+the companion reads as the envelope's top speed (:mod:`companion.core.autopilot_limits`), so a
+mock at its defaults bounds the plan where the airframe does, as PX4's MPC_XY_VEL_MAX does, and
+the live composers choose from the same 70-120 km/h set as the offline ones (with the cruise,
+105 km/h, the live band stopped at 105). Like MPC_XY_VEL_MAX, its range is widened to the
+airframe's top speed (ArduPilot documents 20-2000 cm/s).
 """
 
 from __future__ import annotations
@@ -57,6 +65,8 @@ class Airframe:
     max_speed_m_s: float
     """The airframe's top speed at a 45° lean (the speed drag allows at ANGLE_MAX 4500)."""
     accel_m_s2: float = 4.0
+    wpnav_speed_m_s: float | None = None
+    """ArduCopter's WPNAV_SPEED when the mock's cruise is configured (``None``: the top speed)."""
     cells: int = 4
 
 
@@ -85,8 +95,8 @@ def ardupilot(a: Airframe) -> list[ParamSpec]:
             REAL32,
             20,
             a.max_speed_m_s * 100,
-            a.cruise_m_s * 100,
-            doc="horizontal speed, cm/s",
+            (a.max_speed_m_s if a.wpnav_speed_m_s is None else a.wpnav_speed_m_s) * 100,
+            doc="horizontal speed, cm/s (default: the airframe's top speed, see the module)",
         ),
         ParamSpec("WPNAV_SPEED_UP", REAL32, 10, 1000, a.climb_m_s * 100, doc="climb, cm/s"),
         ParamSpec("WPNAV_SPEED_DN", REAL32, 10, 500, a.descent_m_s * 100, doc="descent, cm/s"),

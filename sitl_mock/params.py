@@ -70,8 +70,10 @@ class ParamTable:
         max_speed_m_s: float = 33.0,
         accel_m_s2: float = DEFAULT_PHASES.accel_m_s2,
         cells: int = 4,
+        wpnav_speed_m_s: float | None = None,
     ) -> ParamTable:
-        """The parameters of an ArduPilot Copter or a PX4 multicopter."""
+        """The parameters of an ArduPilot Copter or a PX4 multicopter (ArduCopter's WPNAV_SPEED
+        is ``wpnav_speed_m_s``, by default ``max_speed_m_s``: see :mod:`sitl_mock.param_defs`)."""
         a = Airframe(
             sysid=sysid,
             cruise_m_s=cruise_m_s,
@@ -81,6 +83,7 @@ class ParamTable:
             max_speed_m_s=max_speed_m_s,
             accel_m_s2=accel_m_s2,
             cells=cells,
+            wpnav_speed_m_s=wpnav_speed_m_s,
         )
         if autopilot is Autopilot.ARDUPILOT:
             return cls(param_defs.ardupilot(a))

@@ -118,7 +118,8 @@ class VehicleConfig:
     protocol_timeout_s: float = 1.5
     """Mission-protocol retry timeout in simulated seconds (scale with the speed-up)."""
     cruise_m_s: float | None = None
-    """Default horizontal speed (None: the profile's base speed)."""
+    """Default horizontal speed (None: the profile's base speed; ArduCopter's WPNAV_SPEED is
+    this when given, else the airframe's top speed, :mod:`sitl_mock.param_defs`)."""
     limits: Limits | None = None
     strict: bool = True
     """Behave as strictly as the real stack (GUIDED-only takeoff and NaN rules on ArduPilot,
@@ -206,6 +207,7 @@ class Vehicle:
             limits.max_speed_m_s,
             limits.max_accel_m_s2,
             max(1, round(self.profile.battery_voltage_v / 3.8)),
+            None if config.cruise_m_s is None else min(config.cruise_m_s, limits.max_speed_m_s),
         )
         self.pm = PointMass(limits, config.wind)
         self.pm.set_speed(self.params.cruise_m_s())

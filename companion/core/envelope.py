@@ -32,8 +32,9 @@ from companion.core.energy import DroneProfile
 from companion.core.flight_phases import FlightPhases
 
 _KMH_PER_M_S = 3.6
-_SPEED_EPS_KMH = 1e-6
-"""A set speed within this of the envelope's maximum counts as within it (float rounding)."""
+_SPEED_EPS_KMH = 1e-4
+"""A set speed within this of the envelope's maximum counts as within it (float rounding: a
+speed parameter travels as a MAVLink float32, 3333.33 cm/s arrives as 119.999997 km/h)."""
 _MIN_GAP_KMH = 0.01
 """The cap joins the set only if at least this much above the fastest speed kept (WPNAV_SPEED
 2916.67 cm/s is 105.0001 km/h: the set keeps 105, not 105 and 105.0001)."""
@@ -166,6 +167,8 @@ def speeds_within(speeds_kmh: Sequence[float], env: Envelope) -> tuple[float, ..
     (70.0, 80.0, 90.0)
     >>> speeds_within((70.0, 80.0, 105.0, 120.0), Envelope(max_speed_m_s=29.1667))
     (70.0, 80.0, 105.0)
+    >>> speeds_within((115.0, 120.0), Envelope(max_speed_m_s=33.333332))  # 120 km/h as float32
+    (115.0, 120.0)
     """
     if not speeds_kmh:
         raise EnvelopeError("the speed set is empty")
@@ -207,7 +210,7 @@ def profile_within(profile: DroneProfile, env: Envelope) -> DroneProfile:
     cap = None if env.max_speed_m_s is None else _cap_m_s(env.max_speed_m_s)
     if cap is not None:
         for name in ("max_speed_m_s", "base_speed_m_s", "min_speed_m_s"):
-            if getattr(profile, name) > cap:
+            if getattr(profile, name) > cap + _SPEED_EPS_KMH / _KMH_PER_M_S:
                 changes[name] = cap
     if env.battery_mah is not None or env.battery_v is not None:
         mah = profile.battery_capacity_mah if env.battery_mah is None else env.battery_mah
