@@ -27,6 +27,17 @@ the acceleration and braking distances together (about 240 m at 105 km/h; skyway
 1.5 km and more). Speed changes within a leg (a base phase then a slower one) are taken as
 instantaneous: at 4 m/s² a 105 → 70 km/h change costs under 1.5 s.
 
+Planning within a vehicle's envelope, :func:`companion.core.envelope.phases_within` replaces the
+climb, descent and horizontal acceleration with the vehicle's (ArduPilot WPNAV_SPEED_UP/DN,
+WPNAV_ACCEL; PX4 MPC_Z_VEL_MAX_UP/DN, MPC_ACC_HOR), and the composers plan with that
+(``flight=``). ArduCopter's waypoint controller accelerates and brakes along a jerk-limited
+S-curve at WPNAV_ACCEL (``AC_WPNav``: jerk at most WPNAV_JERK, default 1 m/s³,
+``calc_scurve_jerk_and_snap``): from rest to ``v`` it takes ``v/a + a/j`` over ``v(v/a + a/j)/2``
+metres, ``(v/a + a/j)/2`` longer than cruising them. At the SITL's 5 m/s and 1 m/s² that is
+3.0 s against :func:`brake_excess_s`' 3.1 s and :func:`accel_excess_s`' 2.5 s: under 0.5 s a
+leg, so the constant-rate braking at ``brake_fraction × accel`` (what the mock flies) is kept
+(docs/real_sitl.md, what is left of the leg-time gap).
+
 Examples
 --------
 >>> from companion.core.energy import PAPER_PROFILE as P
