@@ -16,6 +16,7 @@ from companion.predict.predictor import History, MeanBaseline
 from tests.tools.test_prediction_experiment import PROCESSED, _subset
 from tools._cli import dispatch
 from tools.experiments.calibration import Predict, calibration_results, splits
+from tools.experiments.calibration_select import METHODS
 
 pytestmark = pytest.mark.skipif(not (PROCESSED / "flights.csv").is_file(), reason="no ALFA data")
 SUB = {"calibration": "tools.experiments.calibration"}
@@ -36,10 +37,10 @@ def test_calibration_never_sees_the_outer_test_flights(tmp_path: Path) -> None:
         return lambda fl: mb.predict_history(History.from_flights(fl))
 
     res = calibration_results(flights, cv="fault", seed=0, point_model=fit)
-    outer = splits(flights, "fault")
+    outer = splits(flights, "fault", 0)
     at = 0
     for tr, te in outer:
-        calls = len(splits(tr, "fault")) + 1  # the inner models, then the final one
+        calls = len(splits(tr, "fault", 0)) + 1  # the inner models, then the final one
         names = {f.name for f in te}
         for seen in trained_on[at : at + calls]:
             assert not seen & names  # inner models and the final model: training flights only
@@ -60,7 +61,7 @@ def test_calibration_never_sees_the_outer_test_flights(tmp_path: Path) -> None:
 def test_cli_writes_results_plot_and_a_fitted_model(tmp_path: Path) -> None:
     folder = _subset(tmp_path / "d", {"engine": 5, "ailerons": 3, "no_failure": 2})
     out, fitted = tmp_path / "out", tmp_path / "iv.json"
-    argv = ["calibration", "--data", str(folder), "--cv", "fault", "--epochs", "5"]
+    argv = ["calibration", "--data", str(folder), "--cv", "fault,day"]
     rc = dispatch(
         "x", "", SUB, [*argv, "--seeds", "0,1", "--out", str(out), "--fit-out", str(fitted)]
     )
@@ -68,14 +69,25 @@ def test_cli_writes_results_plot_and_a_fitted_model(tmp_path: Path) -> None:
     doc = json.loads((out / "results.json").read_text())
     assert len(doc["fault"]["per_seed"]) == 2
     assert "coverage_std_over_seeds" in doc["fault"]["over_seeds"]["ttf_80"]
+    assert doc["point_model"] == "prior_b5" and len(doc["day"]["per_seed"]) == 2
+    run0 = doc["fault"]["per_seed"][0]
+    assert run0["point_model"] == "prior_b5"
+    assert all(c["winner"] in METHODS for c in run0["fold_methods"])
     assert (out / "reliability.png").stat().st_size > 1000
     m = load_intervals(fitted)
     assert np.all(m.interval(np.array([40.0, 10.0]), 0.9)[1] >= 0.0)
+    prov = json.loads(fitted.read_text())["provenance"]
+    assert prov["point_model"] == "prior_b5" and prov["method"] in METHODS
 
 
 @pytest.mark.parametrize(
     ("extra", "needle"),
-    [(["--cv", "week"], "--cv"), (["--seeds", "a"], "--seeds"), (["--epochs", "0"], "--epochs")],
+    [
+        (["--cv", "week"], "--cv"),
+        (["--seeds", "a"], "--seeds"),
+        (["--methods", "magic"], "--methods"),
+        (["--point", "magic"], "magic"),
+    ],
 )
 def test_bad_flags_exit_2_with_one_line(
     extra: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]

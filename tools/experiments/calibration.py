@@ -2,13 +2,15 @@
 
 Nested: for every outer fold (fault-stratified, ``--cv fault``, or leave one flying day out,
 ``--cv day``) the interval model is fitted inside the outer *training* flights only — inner
-folds of the same kind give every training row an out-of-fold prediction, the residuals of which
-calibrate :func:`companion.predict.intervals.fit_intervals` — and the point model retrained on
-all outer training flights predicts the outer test flights, whose exact labels score the
+folds of the same kind give every training row an out-of-fold prediction; the interval method
+is chosen among the declared ones by the declared rule on those rows only
+(:mod:`tools.experiments.calibration_select`) and fitted on them — and the point model retrained
+on all outer training flights predicts the outer test flights, whose exact labels score the
 coverage of the 50 / 80 / 90 % intervals (overall, per fault, per fold, widths, reliability).
-Nothing is chosen on the outer test flights. The point model is a function
-(:data:`PointFit`, default :func:`shipped_point_model`: the shipped MLP through
-``central_training``), so another model family can be swapped in.
+Nothing is chosen on the outer test flights. The point model is a function (:data:`PointFit`,
+default :func:`shipped_point_model`: the shipped configuration, ``prior_b5``, through the
+nested code's ``fit_predict``), so another model family can be swapped in.
+:func:`ship_intervals` writes the shipped ``intervals_default.json`` (``prediction --ship``).
 
 ``calibration_results(flights, cv=..., seed=...)`` is the JSON block ``results.json
 ["calibration"]`` of ``tools.experiments prediction`` (wired by the integrator).
@@ -29,9 +31,10 @@ import numpy.typing as npt
 
 from companion.features.labels import LABEL_EXACT
 from companion.features.vectors import Flight
-from companion.predict.intervals import DEFAULT_LEVELS, IntervalModel, fit_intervals
+from companion.predict.intervals import DEFAULT_LEVELS, IntervalModel
 from tools._cli import ToolError
 from tools.experiments.calibration_metrics import HeldOut, coverage_block, reliability_figure
+from tools.experiments.calibration_select import METHODS, MethodChoice, fit_method, select_method
 from tools.experiments.nested import folds
 
 _log = logging.getLogger("tools.experiments.calibration")
@@ -43,32 +46,56 @@ PointFit = Callable[[Sequence[Flight], int], Predict]
 """``fit(train_flights, seed) -> predict(flights) -> (rows, 2)`` seconds (TTF, uptime), rows of
 the flights in order (``History.from_flights``)."""
 
-SHIPPED_EPOCHS = 3000
 INNER_FOLDS = 4
 
 
-def shipped_point_model(epochs: int = SHIPPED_EPOCHS, kind: str = "mlp") -> PointFit:
-    """The shipped configuration (``central_training(train, "mlp", epochs=3000)``) as a
-    :data:`PointFit`; ``epochs`` lower for speed (tests)."""
-    from companion.predict.predictor import History
-    from companion.predict.wcfl import central_training
+def shipped_candidate_name(model_file: str | Path | None = None) -> str:
+    """The candidate named ``selected`` in the shipped predictor's provenance (``prior_b5``)."""
+    from companion.predict.predictor import DEFAULT_MODEL_PATH
+    from tools.experiments.nested.ship import read_provenance
+
+    path = Path(model_file) if model_file else DEFAULT_MODEL_PATH
+    try:
+        name = read_provenance(path).get("selected")
+    except ValueError as exc:
+        raise ToolError(str(exc)) from None
+    if not isinstance(name, str):
+        raise ToolError(f"{path}: provenance names no selected configuration (rebuild: --ship)")
+    return name
+
+
+def shipped_point_model(name: str | None = None) -> PointFit:
+    """Candidate ``name`` (default: the shipped one, :func:`shipped_candidate_name`) as a
+    :data:`PointFit`, fitted and predicted by the nested code's own
+    :func:`tools.experiments.nested.candidates.fit_predict` (so exactly the model ``--ship``
+    writes is calibrated; an MLP candidate such as ``mlp_h8_e3000`` works too)."""
+    from tools.experiments.nested.candidates import by_name, fit_predict
+    from tools.experiments.nested.gating import shared_detector
+
+    try:
+        cand = by_name(name or shipped_candidate_name())
+    except ValueError as exc:
+        raise ToolError(str(exc)) from None
+    detector = shared_detector() if cand.gated else None
+    if cand.gated and detector is None:
+        raise ToolError(f"{cand.name} is detector-gated but companion.detect.offline is missing")
 
     def fit(train: Sequence[Flight], seed: int) -> Predict:
-        model, _ = central_training(train, kind, epochs=epochs, seed=seed)
-
         def predict(flights: Sequence[Flight]) -> FloatArray:
-            return model.predict_history(History.from_flights(flights))
+            return fit_predict([cand], train, flights, seed=seed, detector=detector)[cand.name]
 
         return predict
 
     return fit
 
 
-def fault_folds(flights: Sequence[Flight], k: int) -> list[tuple[list[Flight], list[Flight]]]:
+def fault_folds(
+    flights: Sequence[Flight], k: int, seed: int | None = None
+) -> list[tuple[list[Flight], list[Flight]]]:
     """Stratified by fault type (the folds of ``tools.experiments prediction``,
-    :func:`tools.experiments.nested.folds.fault_folds`), folds without a test or training
-    flight left out."""
-    return [(tr, te) for tr, te in folds.fault_folds(flights, k) if te and tr]
+    :func:`tools.experiments.nested.folds.fault_folds`, shuffled within each fault by ``seed``
+    when given), folds without a test or training flight left out."""
+    return [(tr, te) for tr, te in folds.fault_folds(flights, k, seed=seed) if te and tr]
 
 
 def day_folds(flights: Sequence[Flight]) -> list[tuple[list[Flight], list[Flight]]]:
@@ -76,16 +103,18 @@ def day_folds(flights: Sequence[Flight]) -> list[tuple[list[Flight], list[Flight
     return folds.day_folds(flights)
 
 
-def splits(flights: Sequence[Flight], cv: str) -> list[tuple[list[Flight], list[Flight]]]:
-    """Outer or inner folds of kind ``cv`` (``fault``: 4 stratified folds; ``day``: one per
-    day, falling back to ``fault`` when fewer than 2 days)."""
+def splits(
+    flights: Sequence[Flight], cv: str, seed: int | None = None
+) -> list[tuple[list[Flight], list[Flight]]]:
+    """Outer or inner folds of kind ``cv`` (``fault``: 4 stratified folds, shuffled by
+    ``seed``; ``day``: one per day, falling back to ``fault`` when fewer than 2 days)."""
     if cv == "day":
         out = day_folds(flights)
         if len(out) >= 2:
             return out
     elif cv != "fault":
         raise ToolError(f"--cv must be fault or day, got {cv!r}")
-    return fault_folds(flights, INNER_FOLDS)
+    return fault_folds(flights, INNER_FOLDS, seed)
 
 
 def _labels(flights: Sequence[Flight]) -> tuple[FloatArray, npt.NDArray[np.int64]]:
@@ -102,25 +131,29 @@ def fit_calibrated(
     seed: int = 0,
     cv: str = "fault",
     levels: Sequence[float] = DEFAULT_LEVELS,
-) -> tuple[Predict, IntervalModel]:
-    """Point model on all of ``train`` plus intervals from inner out-of-fold residuals."""
-    preds, ys, kinds, groups = [], [], [], []
-    for itr, ite in splits(train, cv):
+    methods: Sequence[str] = METHODS,
+) -> tuple[Predict, IntervalModel, MethodChoice]:
+    """Point model on all of ``train`` plus intervals from inner out-of-fold residuals.
+
+    The inner folds are of kind ``cv`` (leave one training day out for ``day``); each is a
+    calibration group. The interval method is chosen among ``methods`` by the declared rule
+    (:func:`tools.experiments.calibration_select.select_method`) on these rows only, then
+    fitted on all of them."""
+    preds, ys, kinds, flights, groups = [], [], [], [], []
+    for g, (itr, ite) in enumerate(splits(train, cv, seed)):
         predict = fit_point(itr, seed)
         preds.append(predict(ite))
         y, k = _labels(ite)
         ys.append(y)
         kinds.append(k)
-        groups.append(np.concatenate([np.full(f.t_s.size, f.name, dtype=object) for f in ite]))
-    kind = np.vstack(kinds)
-    model = fit_intervals(
-        np.vstack(preds),
-        np.vstack(ys),
-        np.concatenate(groups),
-        exact=kind == LABEL_EXACT,
-        levels=levels,
-    )
-    return fit_point(train, seed), model
+        flights.append(np.concatenate([np.full(f.t_s.size, f.name, dtype=object) for f in ite]))
+        groups.append(np.full(y.shape[0], g, dtype=np.int64))
+    p, yy = np.vstack(preds), np.vstack(ys)
+    exact = np.vstack(kinds) == LABEL_EXACT
+    fl, grp = np.concatenate(flights), np.concatenate(groups)
+    choice = select_method(p, yy, exact, fl, grp, methods)
+    model = fit_method(choice.winner, p, yy, exact, fl, grp, levels)
+    return fit_point(train, seed), model, choice
 
 
 def calibration_results(
@@ -129,8 +162,9 @@ def calibration_results(
     cv: str = "fault",
     seed: int = 0,
     point_model: PointFit | None = None,
-    epochs: int = SHIPPED_EPOCHS,
+    point_name: str | None = None,
     levels: Sequence[float] = DEFAULT_LEVELS,
+    methods: Sequence[str] = METHODS,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Nested coverage of the calibrated intervals on outer test flights (JSON-able).
@@ -142,19 +176,28 @@ def calibration_results(
     cv : {"fault", "day"}
         Outer (and inner) folds: fault-stratified 4-fold, or leave one flying day out.
     seed : int
-        Seed of the point model's training.
+        Seed of the point model's training and, for ``fault``, of the fold shuffle (outer and
+        inner folds, :func:`tools.experiments.nested.folds.fault_folds`).
     point_model : PointFit, optional
-        Default: the shipped MLP with ``epochs`` epochs.
+        Default: :func:`shipped_point_model` of ``point_name`` (default: the shipped
+        configuration named in ``predictor_default.npz``'s provenance).
+    methods : sequence of str
+        The declared interval methods the rule chooses among in every outer training set.
     """
-    fit_point = point_model or shipped_point_model(epochs)
-    outer = splits(flights, cv)
+    name = None if point_model is not None else (point_name or shipped_candidate_name())
+    fit_point = point_model or shipped_point_model(name)
+    outer = splits(flights, cv, seed)
     start = time.process_time()
     parts: dict[str, list[Any]] = {k: [] for k in ("pred", "y", "kind", "fault", "flight", "fold")}
     models: list[IntervalModel] = []
+    choices: list[MethodChoice] = []
     for i, (tr, te) in enumerate(outer):
         te = sorted(te, key=lambda f: f.name)
-        predict, model = fit_calibrated(tr, fit_point, seed=seed, cv=cv, levels=levels)
+        predict, model, choice = fit_calibrated(
+            tr, fit_point, seed=seed, cv=cv, levels=levels, methods=methods
+        )
         models.append(model)
+        choices.append(choice)
         y, kind = _labels(te)
         parts["pred"].append(predict(te))
         parts["y"].append(y)
@@ -167,7 +210,7 @@ def calibration_results(
         )
         parts["fold"].append(np.full(y.shape[0], i, dtype=np.int64))
         if progress:
-            progress(f"cv {cv} seed {seed}: outer fold {i + 1}/{len(outer)} done")
+            progress(f"cv {cv} seed {seed}: outer fold {i + 1}/{len(outer)}: {choice.winner}")
     h = HeldOut(
         np.vstack(parts["pred"]),
         np.vstack(parts["y"]),
@@ -180,13 +223,17 @@ def calibration_results(
     exact = h.kind == LABEL_EXACT
     mae = [float(np.abs(h.pred[exact[:, j], j] - h.y[exact[:, j], j]).mean()) for j in (0, 1)]
     return {
-        "method": models[0].method if models else "",
+        "method": "chosen per outer fold by the declared rule (tools.experiments."
+        "calibration_select): " + ", ".join(c.winner for c in choices),
+        "fold_methods": [
+            {"winner": c.winner, "inner_loss": c.loss, "groups": c.groups} for c in choices
+        ],
         "cv": cv,
         "seed": seed,
         "outer_folds": len(outer),
         "inner_folds": "same kind as the outer folds, inside each outer training set",
-        "point_model": "shipped MLP" if point_model is None else "custom",
-        "epochs": epochs if point_model is None else None,
+        "point_model": name or "custom",
+        "epochs": None,
         "levels": list(levels),
         "test_flights": int(np.unique(h.flight).size),
         "point_ttf_mae_s": round(mae[0], 3),
@@ -203,8 +250,58 @@ def headline(res: dict[str, Any]) -> dict[str, Any]:
     for name in ("ttf", "uptime"):
         for lv in res["levels"]:
             c = res["coverage"][name][f"{round(100 * lv)}"]
-            out[f"{name}_{round(100 * lv)}"] = (c["coverage"], c["mean_width_s"])
+            out[f"{name}_{round(100 * lv)}"] = (c["coverage"], c["mean_width_s"], c["fold_std"])
     return out
+
+
+SHIP_CV = "day"
+"""Inner-fold kind of the shipped intervals (the harder shift, docs/calibration.md round 2)."""
+SHIP_COMMAND = (
+    "python -m tools.experiments prediction --train ../shared/data/alfa/processed "
+    "--ship companion/data/predictor_default.npz --out out/nested"
+)
+
+
+def intervals_path_for(predictor_path: Path) -> Path:
+    """Where ``--ship FILE`` writes the intervals: ``intervals_default.json`` next to a
+    ``predictor_default.npz``, else ``FILE`` with suffix ``.intervals.json``."""
+    if predictor_path.name == "predictor_default.npz":
+        return predictor_path.with_name("intervals_default.json")
+    return predictor_path.with_suffix(".intervals.json")
+
+
+def ship_intervals(
+    path: Path,
+    flights: Sequence[Flight],
+    *,
+    candidate: str,
+    seed: int = 0,
+    command: str = SHIP_COMMAND,
+    predictor_sha256_16: str | None = None,
+) -> dict[str, Any]:
+    """Fit the intervals of ``candidate`` on all ``flights`` (inner folds of kind
+    :data:`SHIP_CV`, method by the declared rule) and write them with provenance to ``path``;
+    returns the provenance."""
+    _, model, choice = fit_calibrated(
+        flights, shipped_point_model(candidate), seed=seed, cv=SHIP_CV
+    )
+    d = model.to_dict()
+    prov: dict[str, Any] = {
+        "command": command,
+        "point_model": candidate,
+        "predictor_sha256_16": predictor_sha256_16,
+        "flights": len(flights),
+        "seed": seed,
+        "inner_folds": f"{SHIP_CV}: leave one flying day out over all flights (calibration groups)",
+        "method": choice.winner,
+        "inner_loss": choice.loss,
+        "rule": "docs/calibration.md, round 2 (tools.experiments.calibration_select)",
+        "data": "ALFA processed flights (Keipour et al., IJRR 2021), ../shared/data/README.md",
+    }
+    d["provenance"] = prov
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
+    return prov
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -213,16 +310,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--cv", default="fault,day", help="outer folds: fault, day or both (fault,day)"
     )
-    parser.add_argument("--seeds", default="0", help="comma-separated training seeds (0)")
     parser.add_argument(
-        "--epochs", type=int, default=SHIPPED_EPOCHS, help="MLP epochs (3000, shipped)"
+        "--seeds", default="0,1,2", help="seeds: training and fault-fold shuffles (0,1,2)"
+    )
+    parser.add_argument(
+        "--point",
+        help="point model: a declared candidate name (default: the shipped one, from "
+        "companion/data/predictor_default.npz's provenance)",
+    )
+    parser.add_argument(
+        "--methods",
+        default=",".join(METHODS),
+        help=f"interval methods the rule chooses among ({','.join(METHODS)})",
     )
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1)")
     parser.add_argument("--out", default="results/calibration", help="output folder")
     parser.add_argument(
         "--fit-out",
         help="also fit intervals on ALL flights (inner folds only) and write them to this JSON "
-        "(the composition experiment's --intervals)",
+        "(what --ship writes; the composition experiment's --intervals)",
     )
 
 
@@ -246,8 +352,11 @@ def run(args: argparse.Namespace) -> int:
     if not cvs or any(c not in ("fault", "day") for c in cvs):
         raise ToolError(f"--cv must list fault and/or day, got {args.cv!r}")
     seeds = _ints(args.seeds, "--seeds")
-    if args.epochs < 1:
-        raise ToolError(f"--epochs must be >= 1, got {args.epochs}")
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if not methods or any(m not in METHODS for m in methods):
+        raise ToolError(f"--methods must list some of {','.join(METHODS)}, got {args.methods!r}")
+    point = args.point or shipped_candidate_name()
+    shipped_point_model(point)  # a bad name: one line, before any work
     torch.set_num_threads(max(1, args.threads))
     flights = load_processed_folder(args.data)
     if len(flights) < 4:
@@ -260,25 +369,21 @@ def run(args: argparse.Namespace) -> int:
         _log.info("[%6.1fs] %s", time.perf_counter() - t0, msg)
 
     if args.fit_out:
-        _, model = fit_calibrated(
-            flights, shipped_point_model(args.epochs), seed=seeds[0], cv="fault"
+        prov = ship_intervals(
+            Path(args.fit_out),
+            flights,
+            candidate=point,
+            seed=seeds[0],
+            command="python -m tools.experiments calibration --data ../shared/data/alfa/processed"
+            f" --point {point} --fit-out {args.fit_out}",
         )
-        d = model.to_dict()
-        d["provenance"] = {
-            "command": "python -m tools.experiments calibration "
-            "--data ../shared/data/alfa/processed "
-            "--fit-out companion/data/intervals_default.json",
-            "flights": len(flights),
-            "epochs": args.epochs,
-            "seed": seeds[0],
-            "inner_folds": "fault-stratified 4-fold over all flights",
-        }
-        Path(args.fit_out).write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
-        log(f"wrote {args.fit_out}")
-    doc: dict[str, Any] = {"data": str(args.data), "seeds": seeds, "epochs": args.epochs}
+        log(f"wrote {args.fit_out} (method {prov['method']})")
+    doc: dict[str, Any] = {"data": str(args.data), "seeds": seeds, "point_model": point}
     for cv in cvs:
         runs = [
-            calibration_results(flights, cv=cv, seed=s, epochs=args.epochs, progress=log)
+            calibration_results(
+                flights, cv=cv, seed=s, point_name=point, methods=methods, progress=log
+            )
             for s in seeds
         ]
         heads = [headline(r) for r in runs]
@@ -286,6 +391,7 @@ def run(args: argparse.Namespace) -> int:
             k: {
                 "coverage_mean": round(float(np.mean([h[k][0] for h in heads])), 4),
                 "coverage_std_over_seeds": round(float(np.std([h[k][0] for h in heads])), 4),
+                "fold_std_mean": round(float(np.mean([h[k][2] for h in heads])), 4),
                 "mean_width_s": round(float(np.mean([h[k][1] for h in heads])), 2),
             }
             for k in heads[0]
@@ -296,7 +402,7 @@ def run(args: argparse.Namespace) -> int:
     reliability_figure(
         {cv: doc[cv]["per_seed"][0]["coverage"] for cv in cvs},
         out / "reliability.png",
-        f"Calibrated intervals on held-out ALFA flights (nested, seed {seeds[0]})",
+        f"Calibrated intervals around {point} on held-out ALFA flights (nested, seed {seeds[0]})",
     )
     log(f"wrote {out}/results.json and reliability.png")
     return 0
@@ -305,8 +411,10 @@ def run(args: argparse.Namespace) -> int:
 def _print(cv: str, runs: Sequence[dict[str, Any]], spread: dict[str, Any]) -> None:
     print(f"cv {cv}: {runs[0]['test_flights']} held-out flights, {len(runs)} seed(s)")
     print(f"  point TTF MAE {np.mean([r['point_ttf_mae_s'] for r in runs]):.2f} s")
+    for r in runs:
+        print(f"  seed {r['seed']}: methods per outer fold {r['method'].split(': ', 1)[-1]}")
     for k, v in spread.items():
         print(
             f"  {k:<10} coverage {v['coverage_mean']:.3f} ± {v['coverage_std_over_seeds']:.3f}"
-            f"  mean width {v['mean_width_s']:.1f} s"
+            f" (seeds), ± {v['fold_std_mean']:.3f} (folds)  mean width {v['mean_width_s']:.1f} s"
         )
