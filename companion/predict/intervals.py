@@ -65,8 +65,10 @@ TARGETS = ("ttf", "uptime")
 MIN_BIN_FLIGHTS = 3
 """A Mondrian bin calibrated on fewer flights than this is merged into its neighbour."""
 DEFAULT_INTERVALS_PATH = Path(__file__).resolve().parent.parent / "data" / "intervals_default.json"
-"""Intervals of the shipped MLP on all 36 ALFA flights (``tools.experiments calibration
---fit-out``), what the composition experiment's calibrated noise and ``--risk`` use."""
+"""Intervals of the shipped predictor (``prior_b5``) on all 36 ALFA flights, written with it by
+``tools.experiments prediction --ship`` (or alone: ``tools.experiments calibration --fit-out``);
+what the composition experiment's calibrated noise and ``--risk`` and the companion's
+``[swarm] risk_q`` use."""
 
 
 class IntervalError(ValueError):

@@ -96,3 +96,27 @@ def test_bad_flags_exit_2_with_one_line(
     assert dispatch("x", "", SUB, argv) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err
+
+
+def test_prediction_ship_writes_the_same_models_intervals(tmp_path: Path) -> None:
+    from tests.tools.nested.test_cli import TINY
+    from tools.experiments.calibration import intervals_path_for, ship_intervals
+    from tools.experiments.nested.ship import read_provenance
+
+    train = _subset(tmp_path / "train", {"engine": 4, "ailerons": 2, "no_failure": 2})
+    ship, out = tmp_path / "predictor_default.npz", tmp_path / "nested"
+    argv = ["prediction", "--train", str(train), "--cv", "fault", "--folds", "2", "--no-wcfl"]
+    sub = {"prediction": "tools.experiments.prediction"}
+    assert dispatch("x", "", sub, [*argv, *TINY, "--ship", str(ship), "--out", str(out)]) == 0
+    ipath = intervals_path_for(ship)
+    assert ipath == tmp_path / "intervals_default.json" and ipath.is_file()
+    shipped = json.loads((out / "results.json").read_text())["shipped"]
+    winner = read_provenance(ship)["selected"]
+    doc = json.loads(ipath.read_text())
+    assert doc["provenance"]["point_model"] == winner == shipped["intervals"]["point_model"]
+    assert doc["provenance"]["predictor_sha256_16"] == shipped["sha256_16"]
+    again = tmp_path / "again.json"
+    ship_intervals(again, load_processed_folder(train), candidate=winner)
+    redo = json.loads(again.read_text())
+    assert redo["ttf"] == doc["ttf"] and redo["uptime"] == doc["uptime"]  # one model, one fit
+    assert intervals_path_for(tmp_path / "m.npz") == tmp_path / "m.intervals.json"

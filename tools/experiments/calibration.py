@@ -304,6 +304,15 @@ def ship_intervals(
     return prov
 
 
+def _default_predictor_sha() -> str:
+    """First 16 hex of the shipped predictor file's sha256 (as its provenance ``.md``)."""
+    import hashlib
+
+    from companion.predict.predictor import DEFAULT_MODEL_PATH
+
+    return hashlib.sha256(DEFAULT_MODEL_PATH.read_bytes()).hexdigest()[:16]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Command-line options."""
     parser.add_argument("--data", required=True, help="ALFA processed folder (flights.csv)")
@@ -375,7 +384,9 @@ def run(args: argparse.Namespace) -> int:
             candidate=point,
             seed=seeds[0],
             command="python -m tools.experiments calibration --data ../shared/data/alfa/processed"
-            f" --point {point} --fit-out {args.fit_out}",
+            f" --cv {args.cv} --seeds {args.seeds} --fit-out {args.fit_out}"
+            + (f" --point {args.point}" if args.point else ""),
+            predictor_sha256_16=None if args.point else _default_predictor_sha(),
         )
         log(f"wrote {args.fit_out} (method {prov['method']})")
     doc: dict[str, Any] = {"data": str(args.data), "seeds": seeds, "point_model": point}

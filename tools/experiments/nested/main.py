@@ -169,6 +169,15 @@ def run_nested(
 
         results["shipped"] = ship(Path(args.ship), sel, train, results, cfg)
         log(f"wrote {args.ship} and its .md")
+        from tools.experiments.calibration import intervals_path_for, ship_intervals
+
+        ipath = intervals_path_for(Path(args.ship))  # the same model's intervals, same command
+        iprov = ship_intervals(
+            ipath, train, candidate=sel.winner,
+            predictor_sha256_16=results["shipped"]["sha256_16"],
+        )  # fmt: skip
+        results["shipped"]["intervals"] = {"path": str(ipath), **iprov}
+        log(f"wrote {ipath} (intervals, method {iprov['method']})")
     results["flights"] = {"train_folder": len(train), "test_folder": len(test)}
     results["data"] = {"train": rep_tr.as_dict(), "test": rep_te.as_dict()}
     results.update(extra(train, test, args))
