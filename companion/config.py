@@ -18,6 +18,7 @@ Example (``companion/configs/demo_swarm.toml`` is a complete one)::
     peer_lost_s = 180                             # a companion silent this long is lost
     envelope = "vehicle"                          # plan within its parameters, or "config"
     vehicle_limits = "read"                       # "set": raise the speed limit to the plan's
+    risk_q = "off"                                # or 0 < Q < 1: plan on the Q-quantile
 
     [detect]                                      # online fault detection (optional table)
     enabled = true                                # default true; shipped settings otherwise
@@ -132,6 +133,12 @@ class SwarmConfig:
     vehicle_limits: str = "read"
     """``"read"``: plan within the vehicle's speed limit; ``"set"``: raise it (WPNAV_SPEED /
     MPC_XY_VEL_MAX) to the profile's top speed within its documented maximum, read back."""
+    risk_q: float | None = None
+    """``None`` (``"off"``, the default): the leader plans on the point forecasts; a number in
+    (0, 1): on the ``risk_q``-quantile of the calibrated spread (``RiskComposer``)."""
+    intervals: Path | None = None
+    """The spread's interval model JSON (``None``: the model file's own intervals if it has
+    them, else the shipped ``companion/data/intervals_default.json``)."""
 
     def drone(self, drone_id: int) -> DroneConfig:
         """The drone with this id; :class:`ConfigError` if it is not in the file."""
@@ -154,7 +161,7 @@ class SwarmConfig:
 _SWARM_KEYS = {
     "id", "key", "network", "profile", "composer", "predictor", "predict_horizon_s", "scenario",
     "gcs", "sign_key", "cruise_alt_m", "energy_epsilon", "history_dir", "telemetry_hz",
-    "ready_timeout_s", "peer_lost_s", "envelope", "vehicle_limits",
+    "ready_timeout_s", "peer_lost_s", "envelope", "vehicle_limits", "risk_q", "intervals",
 }  # fmt: skip
 _REQUEST_KEYS = {"id", "source", "destination", "window_start_s", "window_end_s"}
 _DRONE_KEYS = {"id", "payload_kg", "vehicle", "peer"}
@@ -266,6 +273,7 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         raise r.fail("swarm.vehicle_limits", f'must be "read" or "set", got {vehicle_limits!r}')
     if vehicle_limits == "set" and envelope != "vehicle":
         raise r.fail("swarm.vehicle_limits", '"set" needs swarm.envelope = "vehicle"')
+    risk_q, intervals = _risk(r, sw, base)
     composer = r.text(sw, "composer", "swarm.composer", "lookahead1")
     check_composer(composer, lambda msg: r.fail("swarm.composer", msg))
     predictor = r.text(sw, "predictor", "swarm.predictor", "model")
@@ -378,7 +386,36 @@ def loads_config(text: str, source: str = "<config>", base_dir: Path | None = No
         envelope=envelope,
         vehicle_limits=vehicle_limits,
         detect=_detect(r, r.table(data, "detect", _DETECT_KEYS)),
+        risk_q=risk_q,
+        intervals=intervals,
     )
+
+
+def _risk(r: _Reader, sw: dict[str, Any], base: Path) -> tuple[float | None, Path | None]:
+    """``swarm.risk_q`` ("off" or a number strictly between 0 and 1) and ``swarm.intervals``
+    (an interval model JSON, loaded to check it)."""
+    v = sw.get("risk_q", "off")
+    q: float | None = None
+    if v is False or (isinstance(v, str) and v.lower() == "off"):
+        q = None
+    elif isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 < float(v) < 1.0:
+        raise r.fail(
+            "swarm.risk_q", f'must be "off" or a number strictly between 0 and 1, got {v!r}'
+        )
+    else:
+        q = float(v)
+    if "intervals" not in sw:
+        return q, None
+    text = r.text(sw, "intervals", "swarm.intervals", None)
+    p = Path(text)
+    p = p if p.is_absolute() else base / p
+    from companion.predict.intervals import IntervalError, load_intervals
+
+    try:
+        load_intervals(p)
+    except IntervalError as exc:
+        raise r.fail("swarm.intervals", str(exc)) from None
+    return q, p
 
 
 def _detect(r: _Reader, t: dict[str, Any]) -> DetectSettings:

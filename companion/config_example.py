@@ -57,6 +57,8 @@ composer = "lookahead1"        # baseline, greedy, heuristic, lookaheadK, exhaus
                                # failures from `scenario`: tests only)
 predict_horizon_s = 150        # act on a model prediction only if its time to failure is
                                # <= this many seconds (0 = never act on the model)
+risk_q = "off"                 # "off": plan on the point forecasts; 0 < Q < 1: plan on the
+                               # Q-quantile of the calibrated intervals (docs/calibration.md)
 # scenario = "scenario.toml"   # a sitl-mock scenario; required with predictor = "oracle"
 gcs = "udpout:127.0.0.1:14550" # ground station to send status to (udpout:HOST:PORT or "none")
 # sign_key = "..."             # MAVLink 2 signing key of the vehicle links, 64 hex digits

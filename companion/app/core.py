@@ -72,6 +72,7 @@ from companion.app.protocol import (
 )
 from companion.app.recompose import change_counts
 from companion.app.records import Counters, RoundRecord
+from companion.app.risk import risk_spread
 from companion.app.vehicle import EnergyWatch, VehicleView
 from companion.config import ConfigError, SwarmConfig
 from companion.core.compose import Composer, make_composer
@@ -188,6 +189,14 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             for d in cfg.drone_ids:
                 sf = sc.drone(d).soft_failure
                 truth.append(None if sf is None else (sf.at_s, sf.multiplier))
+        if predictor is None:
+            path = None if cfg.predictor in ("model", "oracle") else cfg.predictor
+            try:
+                predictor = load_default_predictor(path)
+            except PredictorError as exc:
+                raise ConfigError(f"swarm.predictor: {exc}") from None
+        self.predictor: Predictor = predictor
+        spread, spread_from = risk_spread(cfg, predictor)
         self.mission = MissionLeader(
             self.net,
             self.profile,
@@ -197,14 +206,11 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             oracle=cfg.predictor == "oracle",
             truth_vehicle=truth,
             horizon_s=cfg.predict_horizon_s,
+            risk_q=cfg.risk_q,
+            spread=spread,
         )
-        if predictor is None:
-            path = None if cfg.predictor in ("model", "oracle") else cfg.predictor
-            try:
-                predictor = load_default_predictor(path)
-            except PredictorError as exc:
-                raise ConfigError(f"swarm.predictor: {exc}") from None
-        self.predictor: Predictor = predictor
+        if spread is not None:
+            self.say(f"drone {drone_id}: plans on the {cfg.risk_q:g}-quantile of {spread_from}")
         self.view = VehicleView()
         self.autopilot = AutopilotIdentity()
         """Who the autopilot is (HEARTBEAT, AUTOPILOT_VERSION): the pilot's flow follows it."""
@@ -1055,6 +1061,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
         return {
             "drone_id": self.drone_id,
             "composer": self.composer_name,
+            "risk_q": self.cfg.risk_q,
             "predictor": self.cfg.predictor,
             "request": request_to_dict(self.cfg.request),
             "plan": json.loads(encode_plan(self.plan)),

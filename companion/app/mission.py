@@ -22,6 +22,12 @@ passed without being confirmed is withdrawn, noted as a correction, and that dro
 are not acted upon again in this mission (the paper's "failures not occurring as predicted").
 With ``predictor = "oracle"`` the forecasts are the scenario's truth
 (:class:`companion.core.sim.ScenarioPredictor` with exact predictions), as in the sim.
+
+Planning on a pessimistic quantile (``[swarm] risk_q``): the composer is called through
+:func:`companion.core.compose.risk.with_risk` (a :class:`~companion.core.compose.risk.RiskComposer`
+around whichever composer is current, also after an envelope rebuild), so it sees every forecast
+at risk level ``risk_q`` of the calibrated spread; the plan records the point forecasts, and the
+offline simulator given the same wrapper and those forecasts composes the same legs.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from dataclasses import replace
 from companion.app.protocol import Plan, PlannedLeg, Status
 from companion.core.compose import Composer, Decision, Degradation, Leg, MissionState
 from companion.core.compose.base import leg_travel_s
+from companion.core.compose.risk import ForecastSpread, with_risk
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import DroneProfile
 from companion.core.forecast import FailureForecast
@@ -71,6 +78,8 @@ class MissionLeader:
     ----------
     truth_vehicle : per-drone (onset vehicle s, multiplier) or None
         Only with the oracle predictor: the scenario's true soft failures in vehicle time.
+    risk_q, spread : float and ForecastSpread, optional
+        Plan on the ``risk_q``-quantile of ``spread`` (``None``: the point forecasts).
     """
 
     def __init__(
@@ -84,7 +93,12 @@ class MissionLeader:
         oracle: bool = False,
         truth_vehicle: Sequence[tuple[float, float] | None] = (),
         horizon_s: float = 0.0,
+        risk_q: float | None = None,
+        spread: ForecastSpread | None = None,
     ) -> None:
+        self.risk_q = risk_q
+        self.spread = spread
+        with_risk(composer, risk_q, spread)  # a bad risk level or a missing spread: ValueError
         self.net = net
         self.profile = profile
         self.composer = composer
@@ -194,6 +208,11 @@ class MissionLeader:
             done=nxt.at_destination,
         )
 
+    @property
+    def planner(self) -> Composer:
+        """The current composer, wrapped in a ``RiskComposer`` when ``risk_q`` is set."""
+        return with_risk(self.composer, self.risk_q, self.spread)
+
     def next_plan(
         self,
         plan: Plan,
@@ -217,7 +236,7 @@ class MissionLeader:
         """The composer's next leg from ``state`` as broadcast (with the take-off time of a
         leg to the destination)."""
         preds, notes = self.forecasts(state, statuses, t0, plan.current)
-        leg = self.composer.next_leg(state, preds)
+        leg = self.planner.next_leg(state, preds)
         pairs = tuple(None if p is None else (p.ttf_s, p.multiplier) for p in preds)
         takeoff = state.time_s + leg.wait_before_s if state_is_last(state, leg) else None
         return PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes, takeoff)
