@@ -91,7 +91,7 @@ def extra_blocks(
     outer folds of ``--cv`` (``both``/unset: fault-stratified):
     :func:`tools.experiments.detection.detection_results` (the online detector against Keipour
     et al.) and :func:`tools.experiments.calibration.calibration_results` (coverage of the
-    calibrated intervals around the shipped MLP point model).
+    calibrated intervals around the shipped point model, `prior_b5`).
     """
     wanted = {b.strip() for b in str(getattr(args, "blocks", "")).split(",") if b.strip()}
     wanted.discard("none")
