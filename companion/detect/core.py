@@ -43,9 +43,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from companion.detect.rls import RlsPair
 from companion.features.samples import Sample
+
+if TYPE_CHECKING:
+    from companion.detect.logit import LogitModel, ModelScorer
 
 DT_MAX_S = 1.0
 """A gap longer than this counts as this long in the CUSUM (a link outage is not evidence)."""
@@ -102,6 +106,11 @@ class DetectorConfig:
         Fault hint per channel that fires first (learnt from training flights; may be empty).
     rls_tau_s : float
         Memory of the RLS models behind ``rls:*`` channels (:data:`RLS_PAIRS`).
+    model : LogitModel, optional
+        The supervised detector (:mod:`companion.detect.logit`, round 2 of docs/detection.md):
+        when set, the alarm is the model's log-odds CUSUM (its ``allowance``/``threshold``)
+        over :mod:`companion.detect.features`, after ``warmup_s``; ``channels`` then only
+        lists the sample channels read, and ``k_z``/``h_z_s``/``tau_s`` are not used.
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS
@@ -113,6 +122,7 @@ class DetectorConfig:
     sigma_floor_frac: float = 0.05
     hints: tuple[tuple[str, str], ...] = ()
     rls_tau_s: float = 20.0
+    model: LogitModel | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -191,6 +201,7 @@ class OnlineDetector:
     _pairs: list[RlsPair] = field(default_factory=list)
     _t0: float | None = None
     _last_t: float | None = None
+    _scorer: ModelScorer | None = None
 
     def __post_init__(self) -> None:
         self.reset()
@@ -206,6 +217,13 @@ class OnlineDetector:
         self._t0 = self._last_t = None
         self.detection = None
         self.score = 0.0
+        self._scorer = None
+        if self.cfg.model is not None:
+            from companion.detect.logit import ModelScorer
+
+            self._scorer = ModelScorer(
+                self.cfg.model, warmup_s=self.cfg.warmup_s, rls_tau_s=self.cfg.rls_tau_s
+            )
 
     def channel_scores(self) -> dict[str, float]:
         """Current CUSUM value per channel (z·s)."""
@@ -213,6 +231,8 @@ class OnlineDetector:
 
     def feed(self, sample: Sample | Mapping[str, float], t_s: float) -> Detection | None:
         """One sample at ``t_s``; the :class:`Detection` on the first alarm, else ``None``."""
+        if self._scorer is not None:
+            return self._feed_model(self._scorer, sample, t_s)
         k = self.cfg.k_z
         for name, z, dt in self.zscores(sample, t_s):
             st = self._ch[name]
@@ -227,6 +247,35 @@ class OnlineDetector:
             )
             hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
             self.detection = Detection(self._last_t, self.score, tuple(fired), hint)
+            return self.detection
+        return None
+
+    def _feed_model(
+        self, scorer: ModelScorer, sample: Sample | Mapping[str, float], t_s: float
+    ) -> Detection | None:
+        if not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+            self.stats.dropped += 1
+            return None
+        t = float(t_s)
+        if self._last_t is not None and t < self._last_t:
+            self.stats.late += 1
+            return None
+        self._last_t = t
+        self.stats.samples += 1
+        items = sample.values if isinstance(sample, Sample) else tuple(sample.items())
+        values: dict[str, float] = {}
+        for name, v in items:
+            if isinstance(v, (int, float)) and math.isfinite(v):
+                values[name] = float(v)
+                self.stats.values += 1
+            else:
+                self.stats.dropped += 1
+        self.score = scorer.step(values, t)
+        model = scorer.model
+        if self.detection is None and self.score >= model.threshold:
+            fired = scorer.top_channels()
+            hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
+            self.detection = Detection(t, self.score, fired, hint)
             return self.detection
         return None
 

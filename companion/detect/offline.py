@@ -230,15 +230,34 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-def fit_detector(flights: Sequence[Flight], *, seed: int = 0) -> DetectorConfig:
-    """Choose the detector's settings on these (training) flights only."""
-    del seed  # the grid search is deterministic
+FAMILIES: tuple[str, ...] = ("cusum", "logit")
+"""``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2
+(supervised cross-flight model, :mod:`companion.detect.supervised`)."""
+DEFAULT_FAMILY = "cusum"
+
+
+def fit_detector(
+    flights: Sequence[Flight], *, seed: int = 0, family: str = DEFAULT_FAMILY
+) -> DetectorConfig:
+    """Choose the detector's settings on these (training) flights only.
+
+    ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
+    round 2's supervised model (inner folds shuffled by ``seed``).
+    """
+    if family == "logit":
+        from companion.detect.supervised import fit_logit_detector
+
+        return fit_logit_detector(flights, seed=seed)
+    if family != "cusum":
+        raise ValueError(f"unknown detector family {family!r} (one of {', '.join(FAMILIES)})")
     return fit_from_crossings(flights, [crossing_table(f) for f in flights])
 
 
 __all__ = [
     "CHANNELS",
     "CHANNEL_SETS",
+    "DEFAULT_FAMILY",
+    "FAMILIES",
     "DetectorConfig",
     "alarm_time_s",
     "crossings",

@@ -73,6 +73,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/detection", help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
+        "--family",
+        choices=("cusum", "logit"),
+        default="cusum",
+        help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
+        "'logit' = round 2's supervised cross-flight model (docs/detection.md)",
+    )
+    parser.add_argument(
         "--fit-all",
         action="store_true",
         help="print the settings fit_detector chooses on ALL flights of --data (the shipped "
@@ -119,6 +126,7 @@ def detection_results(
     seed: int = 0,
     folds: int = 4,
     seeds: int = 3,
+    family: str = "cusum",
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Nested evaluation of the online detector (JSON-able; ``results.json["detection"]``).
@@ -130,6 +138,9 @@ def detection_results(
     cv : {"fault", "day"}
         Outer folds: fault-stratified ``folds`` folds (``seeds`` shuffles from ``seed``) or
         leave one day out (one arrangement; ``seeds`` ignored).
+    family : {"cusum", "logit"}
+        Round 1's per-flight CUSUM grid or round 2's supervised model
+        (:func:`companion.detect.offline.fit_detector`; docs/detection.md).
     """
     from companion.detect.metrics import score_alarms
     from companion.detect.offline import (
@@ -139,14 +150,21 @@ def detection_results(
         STAT_GRID,
         alarm_time_s,
         crossing_table,
+        fit_detector,
         fit_from_crossings,
     )
+    from companion.detect.supervised import feature_trace
 
     if cv not in ("fault", "day"):
         raise ValueError(f"cv must be 'fault' or 'day', not {cv!r}")
     say = progress or (lambda msg: None)
+    if family not in ("cusum", "logit"):
+        raise ValueError(f"family must be 'cusum' or 'logit', not {family!r}")
     for i, f in enumerate(flights):  # per-flight tables: no information crosses flights
-        crossing_table(f)
+        if family == "cusum":
+            crossing_table(f)
+        else:
+            feature_trace(f)
         if (i + 1) % 6 == 0 or i + 1 == len(flights):
             say(f"detector statistics {i + 1}/{len(flights)} flights")
     arrangements: list[tuple[int, list[tuple[list[Any], list[Any]]]]]
@@ -163,7 +181,10 @@ def detection_results(
         for k, (train, test) in enumerate(splits):
             if not test or not train:
                 continue
-            cfg = fit_from_crossings(train, [crossing_table(f) for f in train])
+            if family == "cusum":
+                cfg = fit_from_crossings(train, [crossing_table(f) for f in train])
+            else:
+                cfg = fit_detector(train, seed=s, family="logit")
             pairs = []
             for f in test:
                 alarm = alarm_time_s(f, cfg)
@@ -211,9 +232,15 @@ def detection_results(
             "cv": cv,
             "folds": len(arrangements[0][1]),
             "seeds": [s for s, _ in arrangements],
+            "family": family,
             "choice": "fit_detector on each outer fold's training flights only (grid: "
             f"{len(CHANNEL_SETS)} channel sets x {len(STAT_GRID)} (warm-up, tau) x "
-            f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)",
+            f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)"
+            if family == "cusum"
+            else "fit_detector(family='logit') on each outer fold's training flights only: "
+            "3 inner fault-stratified folds choose feature set A/B/C x label window W x "
+            "allowance c x threshold h by the pre-registered rule (precision >= 0.90, then "
+            "max recall - 0.02 x delay; else max F1 - 0.02 x delay); refit on the fold",
             "definitions": "flight level: TP = first alarm at/after the onset; FP = an alarm "
             "before the onset (also a miss) or in a no-failure flight; precision TP/(TP+FP), "
             "recall TP/failure flights; delay = first alarm - onset (TP only)",
@@ -237,10 +264,29 @@ def _cfg_dict(cfg: Any) -> dict[str, Any]:
     d = asdict(cfg)
     d["channels"] = list(cfg.channels)
     d["hints"] = {c: h for c, h in cfg.hints}
+    if cfg.model is not None:
+        d["model"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["model"].items()}
     return d
 
 
-def raw_flight_check(raw_dir: Path, flights: Sequence[Any]) -> dict[str, Any]:
+def _cfg_from_dict(c: dict[str, Any]) -> Any:
+    from companion.detect.core import DetectorConfig
+    from companion.detect.logit import LogitModel
+
+    c = dict(c)
+    c["channels"] = tuple(c["channels"])
+    c["hints"] = tuple(c["hints"].items())
+    if c.get("model") is not None:
+        m: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in c["model"].items()
+        }
+        c["model"] = LogitModel(**m)
+    return DetectorConfig(**c)
+
+
+def raw_flight_check(
+    raw_dir: Path, flights: Sequence[Any], *, family: str = "cusum"
+) -> dict[str, Any]:
     """Fit on the processed flights other than the raw one; run on its raw topics and rows."""
     from companion.detect.offline import alarm_time_s, fit_detector
     from companion.features.alfa import load_raw_flight
@@ -252,7 +298,7 @@ def raw_flight_check(raw_dir: Path, flights: Sequence[Any]) -> dict[str, Any]:
         raise ToolError(str(exc)) from None
     name = raw.name
     train = [f for f in flights if f.name != name]
-    cfg = fit_detector(train)
+    cfg = fit_detector(train, family=family)
     same = [f for f in flights if f.name == name]
     alarm_raw = alarm_time_s(raw, cfg)
     alarm_proc = alarm_time_s(same[0], cfg) if same else None
@@ -284,7 +330,6 @@ def _plot(out: Path, flights: Sequence[Any], res: dict[str, Any]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from companion.detect.core import DetectorConfig
     from companion.detect.offline import score_timeline
 
     first_seed = res["protocol"]["seeds"][0]
@@ -299,13 +344,11 @@ def _plot(out: Path, flights: Sequence[Any], res: dict[str, Any]) -> Path:
         r = row_of.get(f.name)
         if r is None:
             continue
-        c = dict(cfg_of[r["fold"]])
-        c["channels"] = tuple(c["channels"])
-        c["hints"] = tuple(c["hints"].items())
-        cfg = DetectorConfig(**c)
+        cfg = _cfg_from_dict(cfg_of[r["fold"]])
         t, s = score_timeline(f, cfg)
         ax.plot(t, s, lw=0.7, color="tab:blue")
-        ax.axhline(cfg.h_z_s, color="tab:gray", ls="--", lw=0.8)
+        h = cfg.h_z_s if cfg.model is None else cfg.model.threshold
+        ax.axhline(h, color="tab:gray", ls="--", lw=0.8)
         if f.onset_s is not None:
             ax.axvline(f.onset_s, color="tab:red", lw=1.0)
         if r["alarm_s"] is not None:
@@ -316,7 +359,8 @@ def _plot(out: Path, flights: Sequence[Any], res: dict[str, Any]) -> Path:
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(
-        "detector score max S (z·s, blue), threshold (grey), onset (red), first alarm "
+        f"detector ({res['protocol']['family']}) score S (blue), threshold (grey), onset "
+        "(red), first alarm "
         f"(green); outer-fold settings, seed {first_seed}",
         fontsize=9,
     )
@@ -347,18 +391,24 @@ def run(args: argparse.Namespace) -> int:
     if args.fit_all:
         from companion.detect.offline import fit_detector
 
-        print(repr(fit_detector(flights, seed=args.seed)))
+        print(repr(fit_detector(flights, seed=args.seed, family=args.family)))
         return 0
 
     def say(msg: str) -> None:
         _log.info("[%6.1fs] %s", time.perf_counter() - t0, msg)
 
     res = detection_results(
-        flights, cv=args.cv, seed=args.seed, folds=args.folds, seeds=args.seeds, progress=say
+        flights,
+        cv=args.cv,
+        seed=args.seed,
+        folds=args.folds,
+        seeds=args.seeds,
+        family=args.family,
+        progress=say,
     )
     if args.raw:
         say("raw-topic flight")
-        res["raw_flight"] = raw_flight_check(Path(args.raw), flights)
+        res["raw_flight"] = raw_flight_check(Path(args.raw), flights, family=args.family)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "detection.json").write_text(json.dumps(res, indent=2, allow_nan=False))

@@ -1,0 +1,199 @@
+"""Online, causal per-sample features for the supervised detector (sans-IO, rate-free).
+
+Every channel is updated when *its* value arrives (the sources' own rates: 20-Hz ALFA rows,
+2.5-Hz raw ALFA IMU, the MAVLink messages' rates live), with time-based exponentially weighted
+means, so the features do not depend on the sample rate:
+
+* ``lvl:<c>`` the fast mean (``TAU_FAST_S``) of the value, ``rms:<c>`` the square root of the
+  fast mean of its square (cross-flight levels: the same airframe's post-fault telemetry looks
+  alike from flight to flight);
+* ``z:<c>`` the fast mean of the per-flight z-score (round 1's normaliser of
+  :mod:`companion.detect.core`: warm-up Welford statistics, then an exponentially weighted,
+  Huber-clipped mean/variance);
+* ``trend:<c>`` fast mean minus slow mean (``TAU_SLOW_S``): e.g. an airspeed decay or a drop
+  of the body-x specific force after an engine failure.
+
+``rls:*`` channels are the a priori residuals of the RLS models of
+:data:`companion.detect.core.RLS_PAIRS` (Keipour, Mousaei & Scherer, ICRA 2019), computed here.
+The feature sets ``A``, ``B``, ``C`` are those pre-registered in docs/detection.md (round 2).
+
+Examples
+--------
+>>> tr = FeatureTracker(warmup_s=1.0)
+>>> for i in range(40):
+...     tr.update({"aspd_error_m_s": 2.0}, 0.1 * i)
+>>> round(tr.values()[FEATURE_INDEX["lvl:aspd_error_m_s"]], 3)
+2.0
+>>> tr.warm(3.9)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from companion.detect.core import DEFAULT_CHANNELS, RLS_PAIRS
+from companion.detect.rls import RlsPair
+
+TAU_FAST_S = 1.0
+TAU_SLOW_S = 10.0
+WARMUP_S = 25.0
+"""Seconds from the first sample before features are used (round 1's chosen warm-up)."""
+NORM_TAU_S = 120.0
+Z_CAP = 4.0
+SIGMA_FLOOR_FRAC = 0.05
+GAP_S = 1.0
+"""A channel silent for longer restarts its fast/slow means from the new value."""
+
+RESIDUALS: tuple[str, ...] = DEFAULT_CHANNELS
+MODEL_RESIDUALS: tuple[str, ...] = tuple(RLS_PAIRS)
+RATES: tuple[str, ...] = ("ang_vel_x_rad_s", "ang_vel_y_rad_s", "ang_vel_z_rad_s")
+FORCES: tuple[str, ...] = ("lin_acc_x_m_s2", "lin_acc_y_m_s2", "lin_acc_z_m_s2")
+TREND_CHANNELS: tuple[str, ...] = (
+    "aspd_error_m_s",
+    "alt_error_m",
+    "vel_d_m_s",
+    "lin_acc_x_m_s2",
+    "lin_acc_z_m_s2",
+)
+BASE_CHANNELS: tuple[str, ...] = RESIDUALS + RATES + FORCES + ("vel_d_m_s",)
+"""Sample channels the tracker reads (the RLS inputs are among them)."""
+WATCHED: tuple[str, ...] = RESIDUALS + MODEL_RESIDUALS + RATES + FORCES + ("vel_d_m_s",)
+
+_RM = RESIDUALS + MODEL_RESIDUALS
+_A = tuple(f"lvl:{c}" for c in _RM) + tuple(f"rms:{c}" for c in _RM)
+_B = _A + tuple(f"z:{c}" for c in _RM)
+_C = (
+    _B
+    + tuple(f"trend:{c}" for c in TREND_CHANNELS)
+    + tuple(f"rms:{c}" for c in RATES + FORCES)
+    + tuple(f"z:{c}" for c in RATES + FORCES)
+)
+FEATURE_SETS: dict[str, tuple[str, ...]] = {"A": _A, "B": _B, "C": _C}
+"""Pre-registered feature sets (docs/detection.md, round 2); each extends the previous."""
+FEATURES: tuple[str, ...] = _C
+FEATURE_INDEX: dict[str, int] = {n: i for i, n in enumerate(FEATURES)}
+
+
+@dataclass
+class _Track:
+    fast: float = math.nan
+    fast_sq: float = math.nan
+    slow: float = math.nan
+    zfast: float = math.nan
+    last_t: float | None = None
+    # per-flight normaliser (round 1's)
+    n: int = 0
+    mean: float = 0.0
+    m2: float = 0.0
+    sq: float = 0.0
+    var: float = 0.0
+    floor: float = 1e-6
+    ready: bool = False
+    dead: bool = False
+
+
+def _ew(old: float, new: float, a: float) -> float:
+    return new if math.isnan(old) else old + a * (new - old)
+
+
+class FeatureTracker:
+    """Per-channel running features of one flight; :meth:`values` gives :data:`FEATURES`.
+
+    ``update(values, t_s)`` with one sample's ``{channel: value}`` (finite values only are
+    used); times must not go back (the caller drops late samples).
+    """
+
+    def __init__(self, *, warmup_s: float = WARMUP_S, rls_tau_s: float = 20.0) -> None:
+        self.warmup_s = warmup_s
+        self._tr: dict[str, _Track] = {c: _Track() for c in WATCHED}
+        self._pairs = [RlsPair(*RLS_PAIRS[c], tau_s=rls_tau_s) for c in MODEL_RESIDUALS]
+        self._t0: float | None = None
+
+    def warm(self, t_s: float) -> bool:
+        """Past the warm-up at ``t_s``."""
+        return self._t0 is not None and t_s - self._t0 >= self.warmup_s
+
+    def update(self, values: Mapping[str, float], t_s: float) -> None:
+        """Fold in one sample at ``t_s``."""
+        if self._t0 is None:
+            self._t0 = t_s
+        vals = {c: v for c, v in values.items() if c in self._tr and math.isfinite(v)}
+        for p in self._pairs:
+            r = p.step(vals, t_s)
+            if r is not None and math.isfinite(r):
+                vals[p.name] = r
+        warm = t_s - self._t0 < self.warmup_s
+        for c, v in vals.items():
+            self._one(self._tr[c], v, t_s, warm)
+
+    def _one(self, st: _Track, v: float, t: float, warm: bool) -> None:
+        dt = math.inf if st.last_t is None else t - st.last_t
+        if dt > GAP_S:
+            st.fast = st.slow = st.fast_sq = math.nan
+        if math.isfinite(dt):
+            a_f = 1.0 - math.exp(-max(dt, 0.0) / TAU_FAST_S)
+            a_s = 1.0 - math.exp(-max(dt, 0.0) / TAU_SLOW_S)
+        else:
+            a_f = a_s = 1.0
+        st.fast = _ew(st.fast, v, a_f)
+        st.fast_sq = _ew(st.fast_sq, v * v, a_f)
+        st.slow = _ew(st.slow, v, a_s)
+        st.last_t = t
+        z = self._z(st, v, min(max(dt, 0.0), 1.0) if math.isfinite(dt) else 0.0, warm)
+        if z is not None:
+            st.zfast = _ew(st.zfast, z, a_f)
+
+    def _z(self, st: _Track, v: float, dt: float, warm: bool) -> float | None:
+        if warm or st.n < 2:
+            st.n += 1
+            d = v - st.mean
+            st.mean += d / st.n
+            st.m2 += d * (v - st.mean)
+            st.sq += v * v
+            return None
+        if not st.ready:
+            st.var = st.m2 / (st.n - 1)
+            rms = math.sqrt(st.sq / st.n)
+            st.floor = SIGMA_FLOOR_FRAC * rms + 1e-6
+            st.dead = math.sqrt(st.var) < 1e-4 * (1.0 + rms)
+            st.ready = True
+        if st.dead:
+            return None
+        sigma = max(math.sqrt(st.var), st.floor)
+        z = (v - st.mean) / sigma
+        if dt > 0:
+            a = 1.0 - math.exp(-dt / NORM_TAU_S)
+            lim = Z_CAP * sigma
+            d = min(max(v - st.mean, -lim), lim)
+            st.mean += a * d
+            st.var = (1.0 - a) * (st.var + a * d * d)
+        return max(-10.0, min(10.0, z))
+
+    def values(self) -> list[float]:
+        """The current :data:`FEATURES` (``NaN``: not available yet)."""
+        out: list[float] = []
+        tr = self._tr
+        for name in FEATURES:
+            kind, c = name.split(":", 1)
+            st = tr[c]
+            if kind == "lvl":
+                out.append(st.fast)
+            elif kind == "rms":
+                out.append(math.sqrt(st.fast_sq) if st.fast_sq >= 0 else math.nan)
+            elif kind == "z":
+                out.append(st.zfast)
+            else:
+                out.append(st.fast - st.slow)
+        return out
+
+
+def channel_of(feature: str) -> str:
+    """The channel a feature is computed from.
+
+    >>> channel_of("trend:aspd_error_m_s")
+    'aspd_error_m_s'
+    """
+    return feature.split(":", 1)[1]
