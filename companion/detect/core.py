@@ -49,7 +49,7 @@ from companion.detect.rls import RlsPair
 from companion.features.samples import Sample
 
 if TYPE_CHECKING:
-    from companion.detect.logit import LogitModel, ModelScorer
+    from companion.detect.logit import FaultModel, ModelScorer
 
 DT_MAX_S = 1.0
 """A gap longer than this counts as this long in the CUSUM (a link outage is not evidence)."""
@@ -106,8 +106,9 @@ class DetectorConfig:
         Fault hint per channel that fires first (learnt from training flights; may be empty).
     rls_tau_s : float
         Memory of the RLS models behind ``rls:*`` channels (:data:`RLS_PAIRS`).
-    model : LogitModel, optional
-        The supervised detector (:mod:`companion.detect.logit`, round 2 of docs/detection.md):
+    model : LogitModel or TreeModel, optional
+        The supervised detector (:mod:`companion.detect.logit`, :mod:`companion.detect.trees`;
+        round 2 of docs/detection.md):
         when set, the alarm is the model's log-odds CUSUM (its ``allowance``/``threshold``)
         over :mod:`companion.detect.features`, after ``warmup_s``; ``channels`` then only
         lists the sample channels read, and ``k_z``/``h_z_s``/``tau_s`` are not used.
@@ -122,7 +123,7 @@ class DetectorConfig:
     sigma_floor_frac: float = 0.05
     hints: tuple[tuple[str, str], ...] = ()
     rls_tau_s: float = 20.0
-    model: LogitModel | None = None
+    model: FaultModel | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.detect.features import FEATURE_INDEX, FeatureTracker, channel_of
+from companion.detect.trees import TreeModel
 from companion.features.vectors import FloatArray
 
 DT_MAX_S = 1.0
@@ -52,6 +53,8 @@ class LogitModel:
         The ``W`` it was trained with (samples in [onset, onset + W] were positives).
     feature_set : str
         Name of the pre-registered feature set (``"A"``, ``"B"``, ``"C"``).
+    kind : str
+        ``"logit"`` (:class:`~companion.detect.trees.TreeModel` says ``"trees"``).
     """
 
     features: tuple[str, ...]
@@ -63,6 +66,7 @@ class LogitModel:
     threshold: float = 1.0
     label_window_s: float = 10.0
     feature_set: str = ""
+    kind: str = "logit"
 
     def __post_init__(self) -> None:
         n = len(self.features)
@@ -121,10 +125,14 @@ def fit_logistic(
     return beta[:-1].astype(np.float64), float(beta[-1])
 
 
-class ModelScorer:
-    """One flight's online alarm from a :class:`LogitModel` (latched by the caller)."""
+FaultModel = LogitModel | TreeModel
+"""A per-sample fault model the detector can run (round 2 of docs/detection.md)."""
 
-    def __init__(self, model: LogitModel, *, warmup_s: float, rls_tau_s: float) -> None:
+
+class ModelScorer:
+    """One flight's online alarm from a :data:`FaultModel` (latched by the caller)."""
+
+    def __init__(self, model: FaultModel, *, warmup_s: float, rls_tau_s: float) -> None:
         self.model = model
         self.tracker = FeatureTracker(warmup_s=warmup_s, rls_tau_s=rls_tau_s)
         self.s = 0.0

@@ -230,9 +230,10 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-FAMILIES: tuple[str, ...] = ("cusum", "logit")
-"""``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2
-(supervised cross-flight model, :mod:`companion.detect.supervised`)."""
+FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost")
+"""``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2 run 1
+(supervised cross-flight logistic model, :mod:`companion.detect.supervised`); ``boost``: round 2
+run 2 (logistic and boosted-tree candidates)."""
 DEFAULT_FAMILY = "cusum"
 
 
@@ -244,10 +245,10 @@ def fit_detector(
     ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
     round 2's supervised model (inner folds shuffled by ``seed``).
     """
-    if family == "logit":
+    if family in ("logit", "boost"):
         from companion.detect.supervised import fit_logit_detector
 
-        return fit_logit_detector(flights, seed=seed)
+        return fit_logit_detector(flights, seed=seed, family=family)
     if family != "cusum":
         raise ValueError(f"unknown detector family {family!r} (one of {', '.join(FAMILIES)})")
     return fit_from_crossings(flights, [crossing_table(f) for f in flights])

@@ -26,8 +26,9 @@ import numpy as np
 
 from companion.detect.core import DetectorConfig
 from companion.detect.features import BASE_CHANNELS, FEATURE_SETS, FeatureTracker, channel_of
-from companion.detect.logit import DT_MAX_S, LogitModel, fit_logistic
+from companion.detect.logit import DT_MAX_S, FaultModel, LogitModel, fit_logistic
 from companion.detect.metrics import score_alarms
+from companion.detect.trees import TreeModel, fit_trees
 from companion.features.vectors import Flight, FloatArray
 
 WARMUP_S = 25.0
@@ -39,6 +40,8 @@ INNER_FOLDS = 3
 MIN_PRECISION = 0.90
 DELAY_PENALTY_PER_S = 0.02
 SETS: tuple[str, ...] = ("A", "B", "C")
+TREE_ROW_STEP = 4
+"""Candidate D trains on every 4th feature row (20-Hz ALFA rows -> 5 Hz), for speed only."""
 
 
 @dataclass(frozen=True)
@@ -137,8 +140,11 @@ def _training_rows(
     return np.vstack(xs), np.concatenate(ys)
 
 
-def fit_model(flights: Sequence[Flight], feature_set: str, w_s: float) -> LogitModel | None:
-    """The logistic model of one candidate on these flights (``None``: no positives)."""
+def fit_model(
+    flights: Sequence[Flight], feature_set: str, w_s: float, kind: str = "logit"
+) -> FaultModel | None:
+    """The model (``kind`` ``"logit"`` or ``"trees"``) of one candidate on these flights
+    (``None``: no positives)."""
     names = FEATURE_SETS[feature_set]
     x, y = _training_rows(flights, names, w_s)
     if y.size == 0 or y.sum() == 0 or y.sum() == y.size:
@@ -152,6 +158,18 @@ def fit_model(flights: Sequence[Flight], feature_set: str, w_s: float) -> LogitM
     z = np.where(np.isnan(x), 0.0, (x - center) / scale)
     pos = y.sum()
     sw = np.where(y > 0, (y.size - pos) / pos, 1.0)
+    if kind == "trees":  # rows thinned (speed; features have a 1-s memory, rows are 20 Hz)
+        th = slice(None, None, TREE_ROW_STEP)
+        trees, base = fit_trees(z[th], y[th], sample_weight=sw[th])
+        return TreeModel(
+            tuple(names),
+            tuple(float(v) for v in center),
+            tuple(float(v) for v in scale),
+            trees,
+            base,
+            label_window_s=w_s,
+            feature_set=feature_set,
+        )
     w, b = fit_logistic(z, y, lam=LAM, sample_weight=sw)
     return LogitModel(
         tuple(names),
@@ -195,36 +213,47 @@ def _inner_splits(flights: Sequence[Flight], seed: int) -> list[tuple[list[Fligh
     return [(tr, va) for tr, va in fault_folds(flights, k, seed=seed) if tr and va]
 
 
-def fit_logit_detector(flights: Sequence[Flight], *, seed: int = 0) -> DetectorConfig:
-    """Choose and fit the supervised detector on these (training) flights only."""
-    cands = [(fs, w) for fs in SETS for w in W_GRID]
-    alarms: dict[tuple[str, float], list[tuple[float | None, Crossed]]] = {c: [] for c in cands}
+KINDS: dict[str, tuple[str, ...]] = {"logit": ("logit",), "boost": ("logit", "trees")}
+"""Family -> model kinds among the candidates: run 1 ``logit``; run 2 ``boost`` adds D."""
+
+
+def fit_logit_detector(
+    flights: Sequence[Flight], *, seed: int = 0, family: str = "logit"
+) -> DetectorConfig:
+    """Choose and fit the supervised detector on these (training) flights only.
+
+    ``family`` ``"logit"`` (run 1: logistic candidates) or ``"boost"`` (run 2: logistic and
+    boosted-tree candidates, in that order).
+    """
+    cands = [(k, fs, w) for k in KINDS[family] for fs in SETS for w in W_GRID]
+    alarms: dict[tuple[str, str, float], list[tuple[float | None, Crossed]]]
+    alarms = {c: [] for c in cands}
     for tr, va in _inner_splits(flights, seed):
-        for fs, w in cands:
-            m = fit_model(tr, fs, w)
+        for kind, fs, w in cands:
+            m = fit_model(tr, fs, w, kind)
             for f in va:
                 trace = feature_trace(f)
                 if m is None or trace.t_s.size == 0:
                     cross: Crossed = {(c, h): None for c in C_GRID for h in H_GRID}
                 else:
                     cross = first_crossings(trace.t_s, m.log_odds_rows(trace.x))
-                alarms[(fs, w)].append((f.onset_s, cross))
-    keys: list[tuple[str, float, float, float]] = []
+                alarms[(kind, fs, w)].append((f.onset_s, cross))
+    keys: list[tuple[str, str, float, float, float]] = []
     rows: list[tuple[float, float, float, float]] = []
-    for fs, w in cands:
+    for kind, fs, w in cands:
         for c in C_GRID:
             for h in H_GRID:
-                sc = score_alarms([(o, cr[(c, h)]) for o, cr in alarms[(fs, w)]])
-                keys.append((fs, w, c, h))
+                sc = score_alarms([(o, cr[(c, h)]) for o, cr in alarms[(kind, fs, w)]])
+                keys.append((kind, fs, w, c, h))
                 rows.append((sc.recall, sc.precision, sc.f1, sc.delay_mean_s))
     # ties go to the later row: order rows so "later" = larger h, then larger c, then earlier
     # candidate (pre-registered tie order)
     order = sorted(
-        range(len(keys)), key=lambda i: (keys[i][3], keys[i][2], -cands.index(keys[i][:2]))
+        range(len(keys)), key=lambda i: (keys[i][4], keys[i][3], -cands.index(keys[i][:3]))
     )
     chosen = keys[order[select_rule([rows[i] for i in order])]]
-    fs, w, c, h = chosen
-    model = fit_model(flights, fs, w)
+    kind, fs, w, c, h = chosen
+    model = fit_model(flights, fs, w, kind)
     if model is None:
         return DetectorConfig()
     from dataclasses import replace
@@ -234,7 +263,7 @@ def fit_logit_detector(flights: Sequence[Flight], *, seed: int = 0) -> DetectorC
     return replace(cfg, hints=_hints(flights, model))
 
 
-def _hints(flights: Sequence[Flight], model: LogitModel) -> tuple[tuple[str, str], ...]:
+def _hints(flights: Sequence[Flight], model: FaultModel) -> tuple[tuple[str, str], ...]:
     """Per top channel at the training alarms, the fault type it most often announced."""
     votes: dict[str, dict[str, int]] = {}
     for f in flights:

@@ -74,10 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit"),
+        choices=("cusum", "logit", "boost"),
         default="cusum",
         help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
-        "'logit' = round 2's supervised cross-flight model (docs/detection.md)",
+        "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
+        "boosted-tree candidates (docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -158,8 +159,8 @@ def detection_results(
     if cv not in ("fault", "day"):
         raise ValueError(f"cv must be 'fault' or 'day', not {cv!r}")
     say = progress or (lambda msg: None)
-    if family not in ("cusum", "logit"):
-        raise ValueError(f"family must be 'cusum' or 'logit', not {family!r}")
+    if family not in ("cusum", "logit", "boost"):
+        raise ValueError(f"family must be 'cusum', 'logit' or 'boost', not {family!r}")
     for i, f in enumerate(flights):  # per-flight tables: no information crosses flights
         if family == "cusum":
             crossing_table(f)
@@ -184,7 +185,7 @@ def detection_results(
             if family == "cusum":
                 cfg = fit_from_crossings(train, [crossing_table(f) for f in train])
             else:
-                cfg = fit_detector(train, seed=s, family="logit")
+                cfg = fit_detector(train, seed=s, family=family)
             pairs = []
             for f in test:
                 alarm = alarm_time_s(f, cfg)
@@ -237,8 +238,9 @@ def detection_results(
             f"{len(CHANNEL_SETS)} channel sets x {len(STAT_GRID)} (warm-up, tau) x "
             f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)"
             if family == "cusum"
-            else "fit_detector(family='logit') on each outer fold's training flights only: "
-            "3 inner fault-stratified folds choose feature set A/B/C x label window W x "
+            else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
+            "3 inner fault-stratified folds choose model kind x feature set A/B/C x label "
+            "window W x "
             "allowance c x threshold h by the pre-registered rule (precision >= 0.90, then "
             "max recall - 0.02 x delay; else max F1 - 0.02 x delay); refit on the fold",
             "definitions": "flight level: TP = first alarm at/after the onset; FP = an alarm "
@@ -265,22 +267,29 @@ def _cfg_dict(cfg: Any) -> dict[str, Any]:
     d["channels"] = list(cfg.channels)
     d["hints"] = {c: h for c, h in cfg.hints}
     if cfg.model is not None:
-        d["model"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["model"].items()}
+        d["model"] = {k: _lists(v) for k, v in d["model"].items()}
     return d
+
+
+def _lists(v: Any) -> Any:
+    return [_lists(x) for x in v] if isinstance(v, tuple) else v
+
+
+def _tup(v: Any) -> Any:
+    return tuple(_tup(x) for x in v) if isinstance(v, list) else v
 
 
 def _cfg_from_dict(c: dict[str, Any]) -> Any:
     from companion.detect.core import DetectorConfig
     from companion.detect.logit import LogitModel
+    from companion.detect.trees import TreeModel
 
     c = dict(c)
     c["channels"] = tuple(c["channels"])
     c["hints"] = tuple(c["hints"].items())
     if c.get("model") is not None:
-        m: dict[str, Any] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in c["model"].items()
-        }
-        c["model"] = LogitModel(**m)
+        m: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items()}
+        c["model"] = TreeModel(**m) if m.get("kind") == "trees" else LogitModel(**m)
     return DetectorConfig(**c)
 
 

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from companion.detect.core import DetectorConfig, OnlineDetector
-from companion.detect.features import FEATURE_SETS, FeatureTracker
+from companion.detect.features import BASE_CHANNELS, FEATURE_SETS, FeatureTracker
 from companion.detect.logit import LogitModel, fit_logistic
 from companion.detect.offline import alarm_time_s, fit_detector
-from companion.detect.supervised import feature_trace, first_crossings, select_rule
+from companion.detect.supervised import feature_trace, first_crossings, fit_model, select_rule
+from companion.detect.trees import TreeModel
 from companion.features.samples import CH_IDX, CHANNELS, series_from_rows
 from companion.features.vectors import N_FEATURES, Flight
 
@@ -89,3 +91,17 @@ def test_logistic_regression_and_the_selection_rule() -> None:
     # precision >= 0.9 feasible: the highest recall - 0.02 delay among them; else best F1
     assert select_rule([(0.9, 0.8, 0.9, 1.0), (0.6, 0.95, 0.7, 1.0)]) == 1
     assert select_rule([(0.9, 0.8, 0.85, 1.0), (0.6, 0.5, 0.55, 1.0)]) == 0
+
+
+def test_boosted_trees_run_online_as_offline() -> None:
+    train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
+    m = fit_model(train, "A", 10.0, "trees")
+    assert isinstance(m, TreeModel)
+    m = replace(m, allowance=0.0, threshold=0.5)
+    cfg = DetectorConfig(channels=BASE_CHANNELS, warmup_s=25.0, model=m)
+    f = _flight(95, 50.0)
+    tr = feature_trace(f)
+    offline = first_crossings(tr.t_s, m.log_odds_rows(tr.x))[(0.0, 0.5)]
+    alarm = alarm_time_s(f, cfg)
+    assert alarm == offline and alarm is not None and alarm >= 50.0
+    assert alarm_time_s(_flight(94, None), cfg) is None
