@@ -28,3 +28,15 @@ def test_folds_hold_out_every_flight_once() -> None:
     for splits in (fault_folds(flights, 2, 3), day_folds(flights)):
         held = sorted(f.name for _, te in splits for f in te)
         assert held == sorted(f.name for f in flights)
+
+
+def test_the_supervised_family_is_nested_too_and_its_configs_round_trip() -> None:
+    from tools.experiments.detection import _cfg_dict, _cfg_from_dict
+
+    fails = [_flight(i, 40.0 + 2 * i) for i in range(6)]
+    flights = fails + [_flight(20 + i, None) for i in range(3)]
+    res = detection_results(flights, cv="fault", seed=0, folds=3, seeds=1, family="logit")
+    json.dumps(res, allow_nan=False)
+    assert res["protocol"]["family"] == "logit" and len(res["per_flight"]) == len(flights)
+    cfg = _cfg_from_dict(res["folds"][0]["config"])
+    assert cfg.model is not None and _cfg_dict(cfg) == res["folds"][0]["config"]
