@@ -39,6 +39,9 @@ ROUNDS = 50
 LEARNING_RATE = 0.1
 BINS = 16
 LAM = 1.0
+NO_SPLIT = 1e30
+"""Threshold of a node that does not split (every finite standardised value goes left; finite
+so a model is JSON-able)."""
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,7 @@ def _best_split(
     jj, kk = np.unravel_index(int(np.argmax(gain)), gain.shape)
     j, k = int(jj), int(kk)
     if not gain[j, k] > 0:
-        return 0, math.inf, 0.0
+        return 0, NO_SPLIT, 0.0
     return j, float(edges[j][k]), float(gain[j, k])
 
 
@@ -159,7 +162,7 @@ def fit_trees(
         for side in (left, ~left):
             idx = np.flatnonzero(side)
             fj, tj, _ = (
-                _best_split(xb_flat, d, edges, g, h, idx) if idx.size else (0, math.inf, 0.0)
+                _best_split(xb_flat, d, edges, g, h, idx) if idx.size else (0, NO_SPLIT, 0.0)
             )
             sub.append((fj, tj))
             lo = side & (z[:, fj] <= tj)
