@@ -230,10 +230,11 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost")
+FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select")
 """``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2 run 1
 (supervised cross-flight logistic model, :mod:`companion.detect.supervised`); ``boost``: round 2
-run 2 (logistic and boosted-tree candidates)."""
+run 2 (logistic and boosted-tree candidates); ``select``: round 2 run 3 (the family chosen inside
+the training folds: round 1's CUSUM or run 1's logistic candidates)."""
 DEFAULT_FAMILY = "cusum"
 
 
@@ -245,7 +246,7 @@ def fit_detector(
     ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
     round 2's supervised model (inner folds shuffled by ``seed``).
     """
-    if family in ("logit", "boost"):
+    if family in ("logit", "boost", "select"):
         from companion.detect.supervised import fit_logit_detector
 
         return fit_logit_detector(flights, seed=seed, family=family)

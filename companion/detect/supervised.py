@@ -213,8 +213,29 @@ def _inner_splits(flights: Sequence[Flight], seed: int) -> list[tuple[list[Fligh
     return [(tr, va) for tr, va in fault_folds(flights, k, seed=seed) if tr and va]
 
 
-KINDS: dict[str, tuple[str, ...]] = {"logit": ("logit",), "boost": ("logit", "trees")}
-"""Family -> model kinds among the candidates: run 1 ``logit``; run 2 ``boost`` adds D."""
+KINDS: dict[str, tuple[str, ...]] = {
+    "logit": ("logit",),
+    "boost": ("logit", "trees"),
+    "select": ("logit",),
+}
+"""Family -> model kinds among the candidates: run 1 ``logit``; run 2 ``boost`` adds D; run 3
+``select`` = run 1's candidates plus round 1's CUSUM (:func:`_cusum_row`)."""
+
+
+def _cusum_row(flights: Sequence[Flight], seed: int) -> tuple[float, float, float, float]:
+    """Round 1's CUSUM as one candidate: fitted on each inner training set by its own grid and
+    objective, its alarms on the inner validation flights pooled, as (R, P, F1, delay)."""
+    from companion.detect.offline import H_GRID as CUSUM_H
+    from companion.detect.offline import _alarm, crossing_table, fit_from_crossings
+
+    pairs: list[tuple[float | None, float | None]] = []
+    for tr, va in _inner_splits(flights, seed):
+        cfg = fit_from_crossings(tr, [crossing_table(f) for f in tr])
+        key = (cfg.warmup_s, cfg.tau_s, cfg.k_z)
+        j = CUSUM_H.index(cfg.h_z_s)
+        pairs.extend((f.onset_s, _alarm(crossing_table(f)[key], cfg.channels, j)[0]) for f in va)
+    sc = score_alarms(pairs)
+    return sc.recall, sc.precision, sc.f1, sc.delay_mean_s
 
 
 def fit_logit_detector(
@@ -222,8 +243,10 @@ def fit_logit_detector(
 ) -> DetectorConfig:
     """Choose and fit the supervised detector on these (training) flights only.
 
-    ``family`` ``"logit"`` (run 1: logistic candidates) or ``"boost"`` (run 2: logistic and
-    boosted-tree candidates, in that order).
+    ``family`` ``"logit"`` (run 1: logistic candidates), ``"boost"`` (run 2: logistic and
+    boosted-tree candidates, in that order) or ``"select"`` (run 3: run 1's candidates and
+    round 1's CUSUM, ties to the CUSUM; the CUSUM winning returns its settings fitted on all
+    ``flights``).
     """
     cands = [(k, fs, w) for k in KINDS[family] for fs in SETS for w in W_GRID]
     alarms: dict[tuple[str, str, float], list[tuple[float | None, Crossed]]]
@@ -251,7 +274,14 @@ def fit_logit_detector(
     order = sorted(
         range(len(keys)), key=lambda i: (keys[i][4], keys[i][3], -cands.index(keys[i][:3]))
     )
-    chosen = keys[order[select_rule([rows[i] for i in order])]]
+    ordered = [rows[i] for i in order]
+    if family == "select":
+        best = select_rule(ordered)
+        if select_rule([ordered[best], _cusum_row(flights, seed)]) == 1:
+            from companion.detect.offline import fit_detector
+
+            return fit_detector(flights, seed=seed, family="cusum")
+    chosen = keys[order[select_rule(ordered)]]
     kind, fs, w, c, h = chosen
     model = fit_model(flights, fs, w, kind)
     if model is None:

@@ -74,11 +74,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit", "boost"),
+        choices=("cusum", "logit", "boost", "select"),
         default="cusum",
         help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
-        "boosted-tree candidates (docs/detection.md)",
+        "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
+        "training folds (docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -146,6 +147,7 @@ def detection_results(
     from companion.detect.metrics import score_alarms
     from companion.detect.offline import (
         CHANNEL_SETS,
+        FAMILIES,
         H_GRID,
         K_GRID,
         STAT_GRID,
@@ -159,12 +161,12 @@ def detection_results(
     if cv not in ("fault", "day"):
         raise ValueError(f"cv must be 'fault' or 'day', not {cv!r}")
     say = progress or (lambda msg: None)
-    if family not in ("cusum", "logit", "boost"):
-        raise ValueError(f"family must be 'cusum', 'logit' or 'boost', not {family!r}")
+    if family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES}, not {family!r}")
     for i, f in enumerate(flights):  # per-flight tables: no information crosses flights
-        if family == "cusum":
+        if family in ("cusum", "select"):
             crossing_table(f)
-        else:
+        if family != "cusum":
             feature_trace(f)
         if (i + 1) % 6 == 0 or i + 1 == len(flights):
             say(f"detector statistics {i + 1}/{len(flights)} flights")

@@ -105,3 +105,13 @@ def test_boosted_trees_run_online_as_offline() -> None:
     alarm = alarm_time_s(f, cfg)
     assert alarm == offline and alarm is not None and alarm >= 50.0
     assert alarm_time_s(_flight(94, None), cfg) is None
+
+
+def test_the_select_family_chooses_a_family_inside_the_training_flights() -> None:
+    train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
+    cfg = fit_detector(train, seed=0, family="select")
+    alarm = alarm_time_s(_flight(93, 45.0), cfg)
+    assert alarm is not None and 45.0 <= alarm < 48.0
+    assert alarm_time_s(_flight(92, None), cfg) is None
+    with pytest.raises(ValueError, match="unknown detector family"):
+        fit_detector(train, family="nope")
