@@ -20,14 +20,22 @@ import math
 import warnings
 import weakref
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from companion.detect.core import DetectorConfig
-from companion.detect.features import BASE_CHANNELS, FEATURE_SETS, FeatureTracker, channel_of
+from companion.detect.features import (
+    BASE_CHANNELS,
+    FEATURE_INDEX,
+    FEATURE_SETS,
+    FeatureTracker,
+    channel_of,
+)
 from companion.detect.logit import DT_MAX_S, FaultModel, LogitModel, fit_logistic
 from companion.detect.metrics import score_alarms
+from companion.detect.offline import H_GRID as CUSUM_H
+from companion.detect.offline import _alarm, crossing_table, fit_from_crossings, flight_series
 from companion.detect.trees import TreeModel, fit_trees
 from companion.features.vectors import Flight, FloatArray
 
@@ -59,8 +67,6 @@ _TRACES: weakref.WeakKeyDictionary[Flight, Trace] = weakref.WeakKeyDictionary()
 
 
 def _rows(flight: Flight) -> Iterator[tuple[float, dict[str, float]]]:
-    from companion.detect.offline import flight_series
-
     series = flight_series(flight)
     idx = [(c, series.channels.index(c)) for c in BASE_CHANNELS if c in series.channels]
     for i, t in enumerate(series.t_s.tolist()):
@@ -119,8 +125,6 @@ def first_crossings(t_s: FloatArray, lo: FloatArray) -> Crossed:
 def _training_rows(
     flights: Sequence[Flight], names: Sequence[str], w_s: float
 ) -> tuple[FloatArray, FloatArray]:
-    from companion.detect.features import FEATURE_INDEX
-
     cols = [FEATURE_INDEX[n] for n in names]
     xs, ys = [], []
     for f in flights:
@@ -225,9 +229,6 @@ KINDS: dict[str, tuple[str, ...]] = {
 def _cusum_row(flights: Sequence[Flight], seed: int) -> tuple[float, float, float, float]:
     """Round 1's CUSUM as one candidate: fitted on each inner training set by its own grid and
     objective, its alarms on the inner validation flights pooled, as (R, P, F1, delay)."""
-    from companion.detect.offline import H_GRID as CUSUM_H
-    from companion.detect.offline import _alarm, crossing_table, fit_from_crossings
-
     pairs: list[tuple[float | None, float | None]] = []
     for tr, va in _inner_splits(flights, seed):
         cfg = fit_from_crossings(tr, [crossing_table(f) for f in tr])
@@ -278,16 +279,12 @@ def fit_logit_detector(
     if family == "select":
         best = select_rule(ordered)
         if select_rule([ordered[best], _cusum_row(flights, seed)]) == 1:
-            from companion.detect.offline import fit_detector
-
-            return fit_detector(flights, seed=seed, family="cusum")
+            return fit_from_crossings(flights, [crossing_table(f) for f in flights])
     chosen = keys[order[select_rule(ordered)]]
     kind, fs, w, c, h = chosen
     model = fit_model(flights, fs, w, kind)
     if model is None:
         return DetectorConfig()
-    from dataclasses import replace
-
     model = replace(model, allowance=c, threshold=h)
     cfg = DetectorConfig(channels=BASE_CHANNELS, warmup_s=WARMUP_S, model=model)
     return replace(cfg, hints=_hints(flights, model))
