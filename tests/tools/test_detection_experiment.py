@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from tests.companion.detect.test_offline import _flight
 from tools.experiments.detection import day_folds, detection_results, fault_folds
 
@@ -30,9 +32,13 @@ def test_folds_hold_out_every_flight_once() -> None:
         assert held == sorted(f.name for f in flights)
 
 
-def test_the_supervised_family_is_nested_too_and_its_configs_round_trip() -> None:
+def test_the_supervised_family_is_nested_too_and_its_configs_round_trip(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     from tools.experiments.detection import _cfg_dict, _cfg_from_dict
 
+    monkeypatch.setattr("companion.detect.supervised.SETS", ("A",))
+    monkeypatch.setattr("companion.detect.supervised.W_GRID", (10.0,))
     fails = [_flight(i, 40.0 + 2 * i) for i in range(6)]
     flights = fails + [_flight(20 + i, None) for i in range(3)]
     res = detection_results(flights, cv="fault", seed=0, folds=3, seeds=1, family="logit")

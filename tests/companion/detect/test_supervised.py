@@ -18,6 +18,13 @@ from companion.features.samples import CH_IDX, CHANNELS, series_from_rows
 from companion.features.vectors import N_FEATURES, Flight
 
 
+@pytest.fixture
+def small_grid(monkeypatch: pytest.MonkeyPatch) -> None:
+    """One feature set and one label window: the selection machinery, a quarter of the time."""
+    monkeypatch.setattr("companion.detect.supervised.SETS", ("A",))
+    monkeypatch.setattr("companion.detect.supervised.W_GRID", (10.0,))
+
+
 def _flight(seed: int, onset_s: float | None, fault: str = "engine") -> Flight:
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, 70.0, 0.1)
@@ -40,6 +47,7 @@ def _flight(seed: int, onset_s: float | None, fault: str = "engine") -> Flight:
     )
 
 
+@pytest.mark.usefixtures("small_grid")
 def test_logit_family_learns_on_training_flights_and_detects_unseen_ones() -> None:
     train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
     cfg = fit_detector(train, seed=0, family="logit")
@@ -49,6 +57,7 @@ def test_logit_family_learns_on_training_flights_and_detects_unseen_ones() -> No
     assert alarm_time_s(_flight(98, None), cfg) is None
 
 
+@pytest.mark.usefixtures("small_grid")
 def test_the_online_detector_alarms_where_the_offline_trace_says() -> None:
     train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
     cfg = fit_detector(train, seed=1, family="logit")
@@ -107,6 +116,7 @@ def test_boosted_trees_run_online_as_offline() -> None:
     assert alarm_time_s(_flight(94, None), cfg) is None
 
 
+@pytest.mark.usefixtures("small_grid")
 def test_the_select_family_chooses_a_family_inside_the_training_flights() -> None:
     train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
     cfg = fit_detector(train, seed=0, family="select")
