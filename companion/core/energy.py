@@ -82,6 +82,10 @@ class DroneProfile:
     max_speed_m_s: float
     reference_payload_kg: float = 0.5
     air_density_kg_m3: float = RHO_SEA_LEVEL_KG_M3
+    speed_power_scale: float = 1.0
+    """Scale of the speed-dependent part of the power, ``P(V) - P(hover)`` (1: the model as
+    written); a per-vehicle correction learned from measured consumption
+    (:mod:`companion.core.energy_fit`) sets it, with ``power_efficiency`` scaling the rest."""
 
     @property
     def rotor_disk_area_m2(self) -> float:
@@ -95,6 +99,36 @@ class DroneProfile:
             cd_area_body_m2=self.cd_area_body_m2 * scale,
             cd_area_battery_m2=self.cd_area_battery_m2 * scale,
             cd_area_payload_m2_per_kg=self.cd_area_payload_m2_per_kg * scale,
+        )
+
+    def with_power_scale(
+        self, hover_scale: float, speed_scale: float | None = None
+    ) -> DroneProfile:
+        """A copy drawing ``hover_scale`` times the hover (and climb) power and ``speed_scale``
+        (default: the same) times the speed-dependent part ``P(V) - P(hover)``.
+
+        The hover scale divides ``power_efficiency`` (every power and the climb work are
+        ``/ η``); the speed term's ratio to it goes in ``speed_power_scale``.
+
+        Examples
+        --------
+        >>> p = PHANTOM3_PROFILE.with_power_scale(0.5)
+        >>> round(power_w(p, 10.0, 0.0) / power_w(PHANTOM3_PROFILE, 10.0, 0.0), 6)
+        0.5
+        >>> q = PHANTOM3_PROFILE.with_power_scale(1.0, 2.0)
+        >>> h = power_w(PHANTOM3_PROFILE, HOVER_SPEED_M_S, 0.0)
+        >>> d = power_w(PHANTOM3_PROFILE, 15.0, 0.0) - h
+        >>> round(power_w(q, 15.0, 0.0) - (h + 2.0 * d), 9)
+        0.0
+        """
+        speed = hover_scale if speed_scale is None else speed_scale
+        for name, v in (("hover", hover_scale), ("speed", speed)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise EnergyModelError(f"{name} power scale must be positive, got {v!r}")
+        return replace(
+            self,
+            power_efficiency=self.power_efficiency / hover_scale,
+            speed_power_scale=self.speed_power_scale * speed / hover_scale,
         )
 
 
@@ -123,9 +157,17 @@ def _induced_speed_m_s(thrust_n: float, speed_m_s: float, alpha_rad: float, k: f
     return v
 
 
+HOVER_SPEED_M_S = 0.1
+"""Airspeed at which hover power is evaluated (the model needs a positive speed; the same
+value as :data:`companion.core.flight_phases.HOVER_AIRSPEED_M_S`)."""
+
+
 @lru_cache(maxsize=65536)
 def power_w(profile: DroneProfile, speed_m_s: float, payload_kg: float) -> float:
     """Electrical power drawn in steady level flight at airspeed ``speed_m_s``.
+
+    With ``profile.speed_power_scale`` r != 1 it is ``P_h + r (P(V) - P_h)``, ``P_h`` the
+    hover power (:meth:`DroneProfile.with_power_scale`).
 
     Examples
     --------
@@ -133,6 +175,16 @@ def power_w(profile: DroneProfile, speed_m_s: float, payload_kg: float) -> float
     True
     """
     _check(profile, speed_m_s, payload_kg)
+    p = _model_power_w(profile, speed_m_s, payload_kg)
+    r = profile.speed_power_scale
+    if r == 1.0:
+        return p
+    hover = _model_power_w(profile, HOVER_SPEED_M_S, payload_kg)
+    return hover + r * (p - hover)
+
+
+def _model_power_w(profile: DroneProfile, speed_m_s: float, payload_kg: float) -> float:
+    """The model as written (Stolaroff et al. 2018), before ``speed_power_scale``."""
     rho = profile.air_density_kg_m3
     cd_area = (
         profile.cd_area_body_m2
