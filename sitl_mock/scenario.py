@@ -90,6 +90,9 @@ class DroneSpec:
     link_loss: tuple[LinkLoss, ...] = ()
     reboot_at_s: float | None = None
     """Simulated time of a brown-out: the autopilot restarts (``Vehicle.reboot``)."""
+    power_scale: float = 1.0
+    """This airframe draws ``power_scale`` times the energy model's power, always (a vehicle
+    whose power curve differs from the profile's; a soft failure multiplies on top)."""
 
     def link_down(self, now_s: float) -> bool:
         """True while a link-loss window is open."""
@@ -286,7 +289,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
         _unknown(
             d,
             {"id", "payload_kg", "start_node", "battery_pct", "soft_failure", "link_loss",
-             "reboot_at_s"},
+             "reboot_at_s", "power_scale"},
             derr,
         )  # fmt: skip
         sysid = _int(d, "id", None, derr, lo=1)
@@ -331,6 +334,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
                 precursor_vibration_m_s2=_num(sf, "precursor_vibration_m_s2", 0.8, ferr, 0.0, 20.0),
             )
         reboot_at = _num(d, "reboot_at_s", None, derr, 0.0) if "reboot_at_s" in d else None
+        power_scale = _num(d, "power_scale", 1.0, derr, 0.05, 20.0)
         windows: list[LinkLoss] = []
         raw_ll = d.get("link_loss", [])
         if not isinstance(raw_ll, list):
@@ -359,6 +363,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
             soft_failure=soft,
             link_loss=tuple(windows),
             reboot_at_s=reboot_at,
+            power_scale=power_scale,
         )
     return Scenario(
         seed=seed,

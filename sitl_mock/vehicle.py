@@ -483,4 +483,4 @@ class Vehicle:
         if self.pm.vu_m_s > 0.0:
             mass = self.profile.body_mass_kg + self.profile.battery_mass_kg + self.payload_kg
             p += mass * G_M_S2 * self.pm.vu_m_s / self.profile.power_efficiency
-        return p * self.multiplier
+        return p * self.multiplier * self.spec.power_scale

@@ -42,6 +42,7 @@ from companion.app.core_envelope import EnvelopeMixin
 from companion.app.core_recompose import RecomposeMixin
 from companion.app.core_vehicle import VehicleWatchMixin
 from companion.app.detection import DetectionWatch, act_on_detection, steady_cruise
+from companion.app.energy_learning import EnergyLearningMixin
 from companion.app.ground import leg_severities, mission_progress
 from companion.app.learning import (
     HEALTHY_TTF_S,
@@ -142,7 +143,7 @@ def _mav_gcs(drone_id: int) -> Any:
     return mavlink2.MAVLink(None, srcSystem=drone_id, srcComponent=191)
 
 
-class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
+class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin, EnergyLearningMixin):
     """Every decision of one drone's companion, sans-IO (see the module's notes).
 
     Parameters
@@ -265,6 +266,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
         """Whether the vehicle holds its plan (:mod:`companion.app.plan_hold`)."""
         self._init_vehicle_watch()
         self._init_recompose()
+        self._init_energy()
         self._init_envelope()
 
     def attach_state(self, store: StateStore) -> None:
@@ -363,6 +365,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
 
     def _energy_sample(self) -> None:
         v = self.view
+        self._learn_energy()  # the power curve (companion.app.energy_learning)
         if v.vehicle_s is None or v.power_w is None:
             return
         self.counters.energy_samples += 1
@@ -619,6 +622,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             self._change_count(),
             self.vlimits.envelope,
             flown_m_s=self.plan_hold.flown_m_s,
+            energy_fit=self.energy_status(),
         )
         self.status_mono[self.drone_id] = self.mono_s
 
@@ -1013,6 +1017,9 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
         if self.last_ood_z is not None:  # inf (nothing the model knows measured) -> 999
             values[gcs_names.KEY_OOD] = min(self.last_ood_z, 999.0)
         values.update(self._mission_progress())
+        fit = self.energy_fit
+        if fit.known:  # the learned power factor (companion.app.energy_learning)
+            values["PWR_K"] = fit.hover_scale
         self._gcs_events_from_state(acted)
         self._send_gcs(
             mavlink2.MAVLink_heartbeat_message(
@@ -1085,6 +1092,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin):
             "starts": self.starts,
             "state_saves": None if self.persister is None else self.persister.saves,
             **self.envelope_report(),
+            **self.energy_report(),
             "plan_watch": {**self.plan_hold.report(), "speed_cap_m_s": self.mission.speed_cap_m_s},
         }
 

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 from companion.app.autopilot import AutopilotIdentity
+from companion.app.energy_learning import fit_moved
 from companion.app.mission import MissionLeader
 from companion.app.plan_hold import PlanHold
 from companion.app.ports import VehiclePort
@@ -28,6 +29,7 @@ from companion.app.vehicle_limits import VehicleLimits
 from companion.config import SwarmConfig
 from companion.core.compose import SPEEDS_KMH, Composer, make_composer
 from companion.core.energy import DroneProfile
+from companion.core.energy_fit import EnergyFit, apply_fit
 from companion.core.envelope import (
     Envelope,
     envelope_to_dict,
@@ -62,6 +64,9 @@ class EnvelopeMixin:
     link: VehiclePort | None
     mono_s: float
     say: Callable[[str], None]
+    # provided by EnergyLearningMixin
+    _energy_profiles: Callable[..., None]
+    swarm_energy_fit: Callable[[dict[int, Status], list[int]], EnergyFit]
 
     def _init_envelope(self) -> None:
         self.base_profile = self.profile
@@ -71,6 +76,8 @@ class EnvelopeMixin:
         )
         self.planned_envelope: Envelope | None = None
         """The swarm envelope the leader's composer was last built with."""
+        self.planned_fit: EnergyFit | None = None
+        """The swarm's power correction it was built with (:mod:`companion.app.energy_learning`)."""
         self._vehicle_sysid: int | None = None
         if self.vlimits.settled:
             self._own_envelope(self.vlimits.envelope)
@@ -106,6 +113,7 @@ class EnvelopeMixin:
         own = profile_within(self.base_profile, env)
         self.profile = own
         self.watch.profile = own
+        self._energy_profiles(again=True)  # the learned power correction on the new model
         # the plan watch judges climb and leg time at the rates this vehicle flies
         self.plan_hold.flight = phases_within(DEFAULT_PHASES, env)
 
@@ -136,13 +144,16 @@ class EnvelopeMixin:
             if d not in lost and d in self.cfg.drone_ids and s.envelope is not None
         ]
         env = swarm_envelope(envs)
-        if env == self.planned_envelope:
+        members = [d for d in self.cfg.drone_ids if d not in lost]
+        fit = self.swarm_energy_fit(self.statuses, members)
+        if env == self.planned_envelope and not fit_moved(self.planned_fit, fit):
             return
         first = self.planned_envelope is None
         self.planned_envelope = env
-        if first and not env.known:
+        self.planned_fit = fit
+        if first and not env.known and not fit.known:
             return  # nothing bounds the configured profile: keep the composer as built
-        profile = profile_within(self.base_profile, env)
+        profile = apply_fit(profile_within(self.base_profile, env), fit)
         speeds = speeds_within(SPEEDS_KMH, env)
         self.composer = make_composer(self.composer_name, self.net, profile, speeds)
         self.mission.composer = self.composer
@@ -154,5 +165,5 @@ class EnvelopeMixin:
             f"drone {self.drone_id} (leader): planning within the swarm's envelope "
             f"({len(envs)} of {len(self.cfg.drone_ids)} drones): speeds {band}, base "
             f"{profile.base_speed_m_s:.1f} m/s, battery {profile.battery_capacity_mah:g} mAh at "
-            f"{profile.battery_voltage_v:g} V; {env.describe()}"
+            f"{profile.battery_voltage_v:g} V; {env.describe()}; energy: {fit.describe()}"
         )

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from companion.core.compose import Decision, Leg, MissionState, SpeedPhase
+from companion.core.energy_fit import EnergyFit, fit_from_dict
 from companion.core.envelope import Envelope, envelope_from_dict
 from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
@@ -57,7 +58,10 @@ class Status:
     the leader to plan at the slowest member;
     ``flown_m_s``: the speed this drone was measured to fly when
     it could not hold its plan (:mod:`companion.app.plan_hold`; ``None``: it held), for the
-    leader to re-plan with.
+    leader to re-plan with;
+    ``energy_fit``: this drone's power correction learned from its measured consumption
+    (:mod:`companion.app.energy_learning`; ``None`` from companions older than it), for the
+    leader to plan the swarm's energy with.
     """
 
     drone_id: int
@@ -78,6 +82,7 @@ class Status:
     changes: int = 0
     envelope: Envelope | None = None
     flown_m_s: float | None = None
+    energy_fit: EnergyFit | None = None
 
 
 @dataclass(frozen=True)
@@ -258,6 +263,7 @@ def decode_status(data: bytes) -> Status:
             int(d.get("changes", 0)),
             None if d.get("envelope") is None else envelope_from_dict(d["envelope"]),
             _speed(d.get("flown_m_s")),
+            None if d.get("energy_fit") is None else fit_from_dict(d["energy_fit"]),
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ProtocolError(f"bad status: {exc}") from None

@@ -86,6 +86,9 @@ __all__ = [
     "FitStats",
     "apply_fit",
     "estimate",
+    "fit_from_dict",
+    "fit_to_dict",
+    "planning_fit",
     "power_parts_w",
     "swarm_fit",
 ]
@@ -100,6 +103,11 @@ MAX_COLLINEARITY = 0.98
 """The two-factor fit needs the weighted correlation of H and S below this."""
 BIC_MARGIN = 2.0
 """The two-factor fit must lower the BIC by more than this (Kass & Raftery 1995)."""
+MIN_EFFECT = 0.05
+"""A correction is planned with only if a factor differs from 1 by more than this and by more
+than :data:`SIGNIFICANT_SD` standard errors (:func:`planning_fit`)."""
+SIGNIFICANT_SD = 2.0
+"""See :data:`MIN_EFFECT`."""
 RATIO_MIN, RATIO_MAX = 0.1, 10.0
 """An interval measured outside [0.1, 10] × its prediction is dropped (not the vehicle's draw)."""
 
@@ -329,6 +337,69 @@ def _two_factor(stats: FitStats, rss1: float, measured_pct: float) -> EnergyFit 
         stats.predicted_pct,
         measured_pct,
     )
+
+
+def planning_fit(fit: EnergyFit) -> EnergyFit:
+    """The fit if it is worth planning with, else :data:`UNKNOWN_FIT`.
+
+    A factor counts when it differs from 1 by more than :data:`MIN_EFFECT` (5 %) *and* by more
+    than :data:`SIGNIFICANT_SD` standard errors: a vehicle that draws what the model says keeps
+    the model exactly (the mock), and noise never moves a plan by a few percent.
+
+    Examples
+    --------
+    >>> planning_fit(EnergyFit("scale", 0.98, 0.98, 0.01, 0.01, 40, 400.0, 60.0, 59.0)).known
+    False
+    >>> planning_fit(EnergyFit("scale", 0.42, 0.42, 0.01, 0.01, 40, 400.0, 150.0, 63.0)).known
+    True
+    >>> planning_fit(EnergyFit("scale", 0.8, 0.8, 0.15, 0.15, 4, 40.0, 6.0, 5.0)).known
+    False
+    """
+    if not fit.known:
+        return UNKNOWN_FIT
+    for k, sd in ((fit.hover_scale, fit.hover_sd), (fit.speed_scale, fit.speed_sd)):
+        if abs(k - 1.0) > MIN_EFFECT and abs(k - 1.0) > SIGNIFICANT_SD * (sd or 0.0):
+            return fit
+    return UNKNOWN_FIT
+
+
+def fit_to_dict(fit: EnergyFit) -> dict[str, Any]:
+    """Plain data for the wire and the report (inverse :func:`fit_from_dict`)."""
+    return asdict(fit)
+
+
+def fit_from_dict(d: object) -> EnergyFit:
+    """An :class:`EnergyFit` from plain data; ``ValueError`` if malformed (unknown keys ignored).
+
+    Examples
+    --------
+    >>> f = EnergyFit("scale", 0.42, 0.42, 0.01, 0.01, 40, 400.0, 150.0, 63.0)
+    >>> fit_from_dict(fit_to_dict(f)) == f
+    True
+    >>> fit_from_dict({"model": "scale", "hover_scale": -1})
+    Traceback (most recent call last):
+    ...
+    ValueError: energy fit hover_scale must be a positive number, got -1
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"energy fit must be an object, got {type(d).__name__}")
+    model = d.get("model", "none")
+    if model not in ("none", "scale", "hover+speed"):
+        raise ValueError(f"energy fit model must be none, scale or hover+speed, got {model!r}")
+    vals: dict[str, Any] = {"model": model}
+    for f in fields(EnergyFit):
+        if f.name == "model":
+            continue
+        v = d.get(f.name, None if f.name.endswith("_sd") else (1.0 if "scale" in f.name else 0))
+        if v is None and f.name.endswith("_sd"):
+            vals[f.name] = None
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"energy fit {f.name} must be a number, got {v!r}")
+        if ("scale" in f.name and v <= 0) or v < 0:
+            raise ValueError(f"energy fit {f.name} must be a positive number, got {v!r}")
+        vals[f.name] = int(v) if f.name == "intervals" else float(v)
+    return EnergyFit(**vals)
 
 
 def apply_fit(profile: DroneProfile, fit: EnergyFit) -> DroneProfile:
