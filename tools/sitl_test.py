@@ -85,8 +85,17 @@ def drone_state(t: Truth, pad: tuple[float, float]) -> str:
     return f"{boot}{mode} {'armed' if t.armed else 'disarmed'}{alt}{where}"
 
 
-async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list[DroneResult]:
-    """One run with ``n`` drones; returns their results (processes stopped on any exit)."""
+async def fly(
+    args: argparse.Namespace,
+    n: int,
+    run_dir: Path,
+    say: Any,
+    flight: int = 1,
+    history_dir: Path | None = None,
+) -> list[DroneResult]:
+    """One run with ``n`` drones (request id ``flight``; the companions' history in
+    ``history_dir``, default ``run_dir/history``); returns their results (processes stopped on
+    any exit)."""
     net = default_network()
     src, dst = net.node(args.source), net.node(args.destination)
     pad = (dst.lat_deg, dst.lon_deg)
@@ -98,13 +107,13 @@ async def fly(args: argparse.Namespace, n: int, run_dir: Path, say: Any) -> list
                 raise ToolError(f"TCP port {port} is in use (another SITL?): stop it first")
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_path = run_dir / "swarm.toml"
-    request = LegRequest(args.source, args.destination, 0.0, args.window_end_s)
+    request = LegRequest(args.source, args.destination, 0.0, args.window_end_s, flight)
     taps = [CommandTap() for _ in instances] if args.tap else []
     relays = [await relay(inst.tcp_port, tap) for inst, tap in zip(instances, taps, strict=False)]
     vehicles = [f"tcp:127.0.0.1:{r.sockets[0].getsockname()[1]}" for r in relays] or None
     cfg_path.write_text(
         swarm_config_toml(DEMO_SWARM.read_text(), instances, free_udp_ports(n),
-                          run_dir / "history", request, vehicles)
+                          history_dir or run_dir / "history", request, vehicles)
     )  # fmt: skip
     sitls: list[Child] = []
     comps: list[Child] = []
@@ -288,11 +297,13 @@ def _runs(args: argparse.Namespace) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
     base = (args.run_dir or (runs_dir() / f"sitl-{stamp}")).resolve()
     ok = True
-    for n in args.drones or [1]:
-        run_dir = base / f"n{n}"
-        say(f"n={n}: run folder {run_dir}")
+    runs = [(n, k) for n in args.drones or [1] for k in range(1, args.flights + 1)]
+    for n, k in runs:
+        run_dir = base / f"n{n}" if args.flights == 1 else base / f"n{n}" / f"flight{k}"
+        history = base / f"n{n}" / "history"  # the flights of one swarm share their history
+        say(f"n={n}: flight {k} of {args.flights}: run folder {run_dir}")
         t0 = time.monotonic()
-        results = asyncio.run(fly(args, n, run_dir, say))
+        results = asyncio.run(fly(args, n, run_dir, say, k, history))
         meta = {
             "command": " ".join([PROG, *sys.argv[1:]]),
             "arducopter": str(binary),
@@ -301,12 +312,14 @@ def _runs(args: argparse.Namespace) -> int:
             "source": args.source,
             "destination": args.destination,
             "n_drones": n,
+            "flight": k,
             "wall_s": round(time.monotonic() - t0, 1),
         }
         figs = _envelope_figures(results, run_dir)
         meta["planned_vs_flown"] = [asdict(f) for f in figs]
         (run_dir / "summary.json").write_text(json.dumps(summary_dict(results, meta), indent=1))
-        print(f"\nn={n} ({run_dir / 'summary.json'})\n{format_table(results)}", flush=True)
+        head = f"n={n}" if args.flights == 1 else f"n={n} flight {k}"
+        print(f"\n{head} ({run_dir / 'summary.json'})\n{format_table(results)}", flush=True)
         print(format_envelope_table(figs), flush=True)
         ok = ok and all_landed(results)
     return 0 if ok else 1
@@ -364,6 +377,14 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         default=900.0,
         help="delivery window end, mission seconds (900; the window starts at 0)",
     )
+    p.add_argument(
+        "--flights",
+        type=int,
+        default=1,
+        metavar="K",
+        help="fly each run K times in a row, the companions keeping one history (each flight a "
+        "new request id: the earlier ones are its old history, e.g. the power curve learned; 1)",
+    )
     p.add_argument("--timeout", type=float, default=300.0, help="wall seconds per run (300)")
     p.add_argument(
         "--settle-s",
@@ -392,8 +413,11 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     if any(not 1 <= n <= 10 for n in args.drones or [1]):
         error_line(prog, "--drones must be 1..10")
         return 2
-    if any(not 0 <= args.first_instance <= 20 - n for n in args.drones or [1]):
-        error_line(prog, "--first-instance + --drones must stay within SITL -I0..19")
+    if any(not 0 <= args.first_instance <= 40 - n for n in args.drones or [1]):
+        error_line(prog, "--first-instance + --drones must stay within SITL -I0..39")
+        return 2
+    if not 1 <= args.flights <= 10:
+        error_line(prog, "--flights must be 1..10")
         return 2
     if not 0.0 < args.speedup <= 20.0 or args.timeout <= 0:
         error_line(prog, "--speedup must be in (0, 20] and --timeout positive")

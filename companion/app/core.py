@@ -738,6 +738,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin, EnergyLear
                     "node": nxt.legs[-1].path[0],
                     "vehicle_s": v_now,
                     "model": self._forecasts_seen(),
+                    "expected_battery_pct": list(self.mission.expected_battery_pct),
                 }
             )
         first = plan.t0_vehicle_s is None and nxt.t0_vehicle_s is not None

@@ -94,6 +94,8 @@ class MissionLeader:
         self.truth_vehicle = tuple(truth_vehicle) or (None,) * len(self.drone_ids)
         self.horizon_s = horizon_s
         self.distrusted: set[int] = set()
+        self.expected_battery_pct: tuple[float, ...] = ()
+        """Each drone's battery at arrival as the last composed leg expected it (%)."""
         self.speed_cap_m_s: float | None = None
         """The speed the swarm was measured to fly at most (:mod:`companion.app.plan_hold`):
         the leg flown is re-timed at it (``None``: every drone held its plan)."""
@@ -218,6 +220,7 @@ class MissionLeader:
         leg to the destination)."""
         preds, notes = self.forecasts(state, statuses, t0, plan.current)
         leg = self.composer.next_leg(state, preds)
+        self.expected_battery_pct = leg.expected_battery_pct  # the report's "planned" battery
         pairs = tuple(None if p is None else (p.ttf_s, p.multiplier) for p in preds)
         takeoff = state.time_s + leg.wait_before_s if state_is_last(state, leg) else None
         return PlannedLeg.from_leg(len(plan.legs), leg, pairs, notes, takeoff)

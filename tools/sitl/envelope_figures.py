@@ -6,9 +6,14 @@ it landed) and the harness's :class:`~tools.sitl.summary.DroneResult` (the watch
 * ``planned_speed_m_s``: the fastest cruise phase of leg 0; ``flown_max_speed_m_s``: the
   highest ground speed the watcher saw;
 * ``planned_leg_s`` / ``flown_leg_s`` and their ratio (issue 17: within 10 %);
-* ``planned_battery_used_pct``: 100 − the plan's battery at the destination (the composer's
-  energy model with the envelope's battery); ``flown_battery_used_pct``: 100 − the battery the
-  vehicle reported when the companion saw it land (SITL's own battery model);
+* ``planned_battery_used_pct``: 100 − the battery the composer expected at the destination when
+  it composed leg 0 (``model_predictions_used[0].expected_battery_pct``; older reports: the
+  plan's final state) — its energy model with the envelope's battery and the power correction
+  it planned with; ``flown_battery_used_pct``: 100 − the battery the vehicle reported when the
+  companion saw it land (SITL's own battery model);
+* ``plan_power_factor``: the power correction the leader planned with (1: none,
+  :mod:`companion.app.energy_learning`); ``learned_power_factor``: this drone's estimate at the
+  end of the flight (``None``: too little data);
 * ``envelope``: the envelope this drone read (its ``source`` names the parameters).
 
 Examples
@@ -19,6 +24,11 @@ Examples
 >>> f = envelope_figures(1, rep, planned_leg_s=340.0, flown_leg_s=350.0, flown_max_m_s=4.96)
 >>> f.planned_speed_m_s, f.flown_over_planned, f.planned_battery_used_pct, f.flown_battery_used_pct
 (5.0, 1.029, 37.5, 30.0)
+>>> rep["model_predictions_used"] = [{"expected_battery_pct": [70.5]}]
+>>> rep["energy_fit"] = {"model": "scale", "hover_scale": 0.43}
+>>> f = envelope_figures(1, rep, planned_leg_s=340.0, flown_leg_s=350.0, flown_max_m_s=4.96)
+>>> f.planned_battery_used_pct, f.plan_power_factor, f.learned_power_factor
+(29.5, 1.0, 0.43)
 """
 
 from __future__ import annotations
@@ -41,6 +51,8 @@ class EnvelopeFigures:
     planned_battery_used_pct: float | None
     flown_battery_used_pct: float | None
     envelope: str
+    plan_power_factor: float | None = None
+    learned_power_factor: float | None = None
 
 
 def _get(d: Any, *keys: Any) -> Any:
@@ -66,6 +78,15 @@ def envelope_figures(
     planned_v = max(speeds) if speeds else None
     done = bool(_get(report, "plan", "done"))
     left = _get(report, "plan", "state_battery_pct", drone_id - 1) if done else None
+    composed = _get(report, "model_predictions_used", 0, "expected_battery_pct", drone_id - 1)
+    if composed is not None:
+        left = composed
+    plan_k = None if report is None else 1.0
+    if _get(report, "energy_fit_planned", "model") not in (None, "none"):
+        plan_k = float(_get(report, "energy_fit_planned", "hover_scale"))
+    learned = None
+    if _get(report, "energy_fit", "model") not in (None, "none"):
+        learned = float(_get(report, "energy_fit", "hover_scale"))
     landed = _get(report, "legs", 0, "battery_pct")
     ratio = None
     if planned_leg_s and flown_leg_s is not None:
@@ -81,6 +102,8 @@ def envelope_figures(
         None if left is None else round(100.0 - float(left), 1),
         None if landed is None else round(100.0 - float(landed), 1),
         str(env) if env else "-",
+        plan_k,
+        None if learned is None else round(learned, 3),
     )
 
 
@@ -91,11 +114,13 @@ def _f(v: float | None, fmt: str = ".1f") -> str:
 def format_envelope_table(figs: Sequence[EnvelopeFigures]) -> str:
     """Planned vs flown, one row per drone, then each drone's envelope source.
 
-    >>> f = EnvelopeFigures(1, 5.0, 4.96, 340.0, 350.0, 1.029, 37.5, 30.0, "ArduPilot params")
+    >>> f = EnvelopeFigures(1, 5.0, 4.96, 340.0, 350.0, 1.029, 37.5, 30.0, "ArduPilot params",
+    ...                     1.0, 0.43)
     >>> print(format_envelope_table([f]))
     drone  plan m/s  flown max m/s  planned s  flown s  flown/planned  plan batt %  flown batt %
         1       5.0            5.0      340.0    350.0          1.029         37.5          30.0
     drone 1 envelope: ArduPilot params
+    drone 1 energy: planned with power x1.00, learned x0.430
     """
     rows = [
         "drone  plan m/s  flown max m/s  planned s  flown s  flown/planned  plan batt %  "
@@ -109,4 +134,10 @@ def format_envelope_table(figs: Sequence[EnvelopeFigures]) -> str:
             f"{_f(f.flown_battery_used_pct):>12}"
         )
     rows += [f"drone {f.drone_id} envelope: {f.envelope}" for f in figs]
+    rows += [
+        f"drone {f.drone_id} energy: planned with power x{_f(f.plan_power_factor, '.2f')}, "
+        f"learned x{_f(f.learned_power_factor, '.3f')}"
+        for f in figs
+        if f.plan_power_factor is not None or f.learned_power_factor is not None
+    ]
     return "\n".join(rows)

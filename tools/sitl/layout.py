@@ -107,7 +107,7 @@ def plan_instances(
     Parameters
     ----------
     n
-        Number of instances (1..20: ports 5760..5952).
+        Number of instances (1..40 from -I0: ports 5760..6152).
     pad
         Instance 0's home (the source node's pad).
     run_dir
@@ -117,8 +117,8 @@ def plan_instances(
     first
         The first ``-I`` (ports from ``5760 + 10 first``), to keep clear of another SITL.
     """
-    if n < 1 or first < 0 or first + n > 20:
-        raise ValueError(f"instances must be within -I0..19, got {n} from -I{first}")
+    if n < 1 or first < 0 or first + n > 40:
+        raise ValueError(f"instances must be within -I0..39, got {n} from -I{first}")
     out = []
     for i in range(n):
         dlat, dlon = offset_deg(pad.lat_deg, i * spacing_m, 0.0)

@@ -62,6 +62,9 @@ class LegRequest:
     destination: int
     window_start_s: float
     window_end_s: float
+    request_id: int = 1
+    """The request's id (the companions' flight id is ``req<ID>-d<drone>``: a new id is a new
+    flight in the history, the earlier ones its old history)."""
 
 
 def _value(v: Any) -> str:
@@ -156,7 +159,7 @@ def swarm_config_toml(
         for i, (inst, port) in enumerate(zip(instances, peer_ports, strict=True))
     ]
     req = {
-        "id": 1,
+        "id": request.request_id,
         "source": request.source,
         "destination": request.destination,
         "window_start_s": float(request.window_start_s),

@@ -32,9 +32,9 @@ def test_every_instance_has_its_own_directory_and_a_nearby_distinct_home(tmp_pat
     assert gaps == pytest.approx([3.0, 3.0], abs=0.01)
 
 
-@pytest.mark.parametrize(("n", "first"), [(0, 0), (21, 0), (3, 18), (1, -1)])
+@pytest.mark.parametrize(("n", "first"), [(0, 0), (41, 0), (3, 38), (1, -1)])
 def test_instances_stay_within_the_sitl_range(n: int, first: int, tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match=r"-I0\.\.19"):
+    with pytest.raises(ValueError, match=r"-I0\.\.39"):
         plan_instances(n, PAD, tmp_path, first=first)
 
 
