@@ -1,4 +1,4 @@
-"""``python -m tools.bench composer|mock|companion|replay|ood|envelope ...`` (installed:
+"""``python -m tools.bench composer|mock|companion|replay|ood|envelope|energy ...`` (installed:
 ``failsentient bench ...``): print measured figures."""
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     "replay": "tools.bench.replay",
     "ood": "tools.bench.ood",
     "envelope": "tools.bench.envelope",
+    "energy": "tools.bench.energy",
 }
 
 
