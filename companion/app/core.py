@@ -739,6 +739,7 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin, EnergyLear
                     "vehicle_s": v_now,
                     "model": self._forecasts_seen(),
                     "expected_battery_pct": list(self.mission.expected_battery_pct),
+                    "energy_fit": self.planned_fit_dict(),
                 }
             )
         first = plan.t0_vehicle_s is None and nxt.t0_vehicle_s is not None

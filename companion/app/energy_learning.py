@@ -194,8 +194,9 @@ class EnergyLearningMixin:
         first = self._energy_applied is None
         self._energy_applied = fit
         self.profile = apply_fit(model, fit)
-        if fit.known or not first:
-            self._energy_say(f"own energy model: {fit.describe()}")
+        line = f"own energy model: {fit.describe()}"
+        if (fit.known or not first) and line not in self.energy_log[-1:]:
+            self._energy_say(line)
 
     def energy_status(self) -> EnergyFit | None:
         """The estimate for this drone's status (``None`` before any data)."""
@@ -211,6 +212,11 @@ class EnergyLearningMixin:
             if d in members and getattr(s, "energy_fit", None) is not None
         ]
         return swarm_fit(fits) if fits else UNKNOWN_FIT
+
+    def planned_fit_dict(self) -> dict[str, Any] | None:
+        """The correction the leader's composer uses now (``None``: not built with one yet)."""
+        planned: EnergyFit | None = getattr(self, "planned_fit", None)
+        return None if planned is None else fit_to_dict(planned)
 
     def energy_report(self) -> dict[str, Any]:
         """The report's energy part: the estimate, the earlier flights', the one this drone's

@@ -38,7 +38,12 @@ def test_make_sitl_test_without_arducopter_prints_one_line_and_exits_0() -> None
 
 @pytest.mark.parametrize(
     ("argv", "what"),
-    [(["--drones", "0"], "--drones"), (["--speedup", "0"], "--speedup")],
+    [
+        (["--drones", "0"], "--drones"),
+        (["--speedup", "0"], "--speedup"),
+        (["--flights", "0"], "--flights"),
+        (["--first-instance", "39", "--drones", "2"], "--first-instance"),
+    ],
 )
 def test_bad_flags_exit_2_with_one_line(
     argv: list[str], what: str, capsys: pytest.CaptureFixture[str]

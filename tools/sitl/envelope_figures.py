@@ -11,7 +11,7 @@ it landed) and the harness's :class:`~tools.sitl.summary.DroneResult` (the watch
   plan's final state) — its energy model with the envelope's battery and the power correction
   it planned with; ``flown_battery_used_pct``: 100 − the battery the vehicle reported when the
   companion saw it land (SITL's own battery model);
-* ``plan_power_factor``: the power correction the leader planned with (1: none,
+* ``plan_power_factor``: the power correction the leader composed leg 0 with (1: none,
   :mod:`companion.app.energy_learning`); ``learned_power_factor``: this drone's estimate at the
   end of the flight (``None``: too little data);
 * ``envelope``: the envelope this drone read (its ``source`` names the parameters).
@@ -82,8 +82,11 @@ def envelope_figures(
     if composed is not None:
         left = composed
     plan_k = None if report is None else 1.0
-    if _get(report, "energy_fit_planned", "model") not in (None, "none"):
-        plan_k = float(_get(report, "energy_fit_planned", "hover_scale"))
+    used = _get(report, "model_predictions_used", 0, "energy_fit")  # when leg 0 was composed
+    if used is None:
+        used = _get(report, "energy_fit_planned")
+    if _get(used, "model") not in (None, "none"):
+        plan_k = float(_get(used, "hover_scale"))
     learned = None
     if _get(report, "energy_fit", "model") not in (None, "none"):
         learned = float(_get(report, "energy_fit", "hover_scale"))

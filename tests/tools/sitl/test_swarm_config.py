@@ -82,3 +82,11 @@ def test_tapped_vehicles_replace_the_instances_links(tmp_path: Path) -> None:
     assert [d.vehicle for d in loads_config(text, "x").drones] == links
     with pytest.raises(ValueError, match="2 instances but 1 vehicle links"):
         swarm_config_toml(DEMO_SWARM.read_text(), inst, [31000, 31001], tmp_path, REQ, links[:1])
+
+
+def test_each_flight_of_a_series_is_a_new_request_id(tmp_path: Path) -> None:
+    inst = plan_instances(1, Home(40.746922, -73.97122), tmp_path)
+    text = swarm_config_toml(DEMO_SWARM.read_text(), inst, [31000], tmp_path / "history",
+                             LegRequest(0, 18, 0.0, 900.0, request_id=2))  # fmt: skip
+    assert loads_config(text, "sitl.toml").request.request_id == 2
+    assert loads_config(_write(tmp_path, 1), "sitl.toml").request.request_id == 1
