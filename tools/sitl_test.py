@@ -252,12 +252,25 @@ def _results(
 
 
 def _envelope_figures(results: Sequence[DroneResult], run_dir: Path) -> list[EnvelopeFigures]:
-    """Planned vs flown per drone, from each companion's report (issue 17)."""
+    """Planned vs flown per drone, from each companion's report (issue 17); the legs as the
+    leader composed them (its ``model_predictions_used``) go into every drone's figures."""
+    reports: dict[int, Any] = {}
+    for r in results:
+        with contextlib.suppress(OSError, ValueError):
+            reports[r.drone_id] = json.loads((run_dir / f"companion{r.drone_id}.json").read_text())
+    composed = next(
+        (
+            rep["model_predictions_used"]
+            for rep in reports.values()
+            if isinstance(rep, dict) and rep.get("is_leader") and rep.get("model_predictions_used")
+        ),
+        None,
+    )
     out = []
     for r in results:
-        report = None
-        with contextlib.suppress(OSError, ValueError):
-            report = json.loads((run_dir / f"companion{r.drone_id}.json").read_text())
+        report = reports.get(r.drone_id)
+        if isinstance(report, dict) and composed is not None:
+            report = {**report, "model_predictions_used": composed}
         out.append(
             envelope_figures(
                 r.drone_id,

@@ -205,13 +205,14 @@ class EnergyLearningMixin:
         return fit if fit.intervals or fit.known else None
 
     def swarm_energy_fit(self, statuses: dict[int, Any], members: list[int]) -> EnergyFit:
-        """What the leader plans with: the members' estimates that count (the hungriest)."""
-        fits = [
-            planning_fit(s.energy_fit)
-            for d, s in statuses.items()
-            if d in members and getattr(s, "energy_fit", None) is not None
-        ]
-        return swarm_fit(fits) if fits else UNKNOWN_FIT
+        """What the leader plans with: the hungriest member's estimate that counts (a member
+        without one, or without a status, counts as the model as written)."""
+        fits = []
+        for d in members:
+            s = statuses.get(d)
+            fit = None if s is None else getattr(s, "energy_fit", None)
+            fits.append(UNKNOWN_FIT if fit is None else planning_fit(fit))
+        return swarm_fit(fits)
 
     def planned_fit_dict(self) -> dict[str, Any] | None:
         """The correction the leader's composer uses now (``None``: not built with one yet)."""

@@ -422,25 +422,29 @@ def apply_fit(profile: DroneProfile, fit: EnergyFit) -> DroneProfile:
 def swarm_fit(fits: list[EnergyFit]) -> EnergyFit:
     """The correction the swarm plans with: the hungriest member bounds it (like the slowest
     bounds the speed, :func:`companion.core.envelope.swarm_envelope`): the largest hover and
-    speed factors of the members that know theirs; unknown if none does.
+    speed factors, a member whose fit is unknown counting as the model as written (factor 1);
+    unknown when that member bounds it (or there are none).
 
     Examples
     --------
     >>> a = EnergyFit("scale", 0.5, 0.5, 0.01, 0.01, 9, 90.0, 20.0, 10.0)
     >>> b = EnergyFit("scale", 0.7, 0.7, 0.02, 0.02, 5, 60.0, 10.0, 7.0)
-    >>> s = swarm_fit([a, b, UNKNOWN_FIT])
+    >>> s = swarm_fit([a, b])
     >>> s.hover_scale, s.intervals
     (0.7, 5)
-    >>> swarm_fit([UNKNOWN_FIT]).known
+    >>> swarm_fit([a, UNKNOWN_FIT]).known  # a drone never measured: the model for all
+    False
+    >>> swarm_fit([EnergyFit("scale", 1.6, 1.6, 0.1, 0.1, 9, 90.0, 20.0, 32.0), UNKNOWN_FIT]).known
+    True
+    >>> swarm_fit([]).known
     False
     """
-    known = [f for f in fits if f.known]
-    if not known:
+    if not fits:
         return UNKNOWN_FIT
-    if len(known) == 1:
-        return known[0]
-    hover = max(known, key=lambda f: f.hover_scale)
-    speed = max(known, key=lambda f: f.speed_scale)
+    hover = max(fits, key=lambda f: f.hover_scale)
+    speed = max(fits, key=lambda f: f.speed_scale)
+    if not (hover.known and speed.known):
+        return UNKNOWN_FIT
     if hover is speed:
         return hover
     return EnergyFit(

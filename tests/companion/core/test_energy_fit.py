@@ -179,3 +179,4 @@ def test_swarm_plans_with_the_hungriest_member() -> None:
     s = swarm_fit([a, b])
     assert (s.hover_scale, s.speed_scale) == (0.5, 0.4)
     assert swarm_fit([]) == UNKNOWN_FIT
+    assert swarm_fit([a, UNKNOWN_FIT]) == UNKNOWN_FIT  # never measured: the model, for all
