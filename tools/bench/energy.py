@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``python -m tools.bench energy``."""
     parser.add_argument("--destination", type=int, default=18, help="destination node (18)")
     parser.add_argument(
-        "--scales", default="1.0,0.42,1.6", help="mock power_scale values (1.0,0.42,1.6)"
+        "--scales", default="1.0,0.42,0.7", help="mock power_scale values (1.0,0.42,0.7)"
     )
     parser.add_argument("--flights", type=int, default=2, help="flights per scale (2)")
 
@@ -55,13 +55,16 @@ def fly(scale: float, destination: int, history: Path, flight: int) -> dict[str,
     sw.run(6000.0, stop=lambda s: s.core(1).finished(s.mono_s))
     sw.close()
     core = sw.core(1)
-    if not core.plan.done or not core.leg_times:
-        raise ToolError(f"power_scale {scale}: the delivery did not complete: {sw.lines[-3:]}")
-    planned_fit = core.planned_fit
+    if not core.plan.done or not core.leg_times or "battery_pct" not in core.leg_times[0]:
+        raise ToolError(
+            f"power_scale {scale}: the delivery did not complete (the battery is too small for "
+            f"this leg at this draw?): {sw.lines[-1:]}"
+        )
+    used = core.prediction_log[0].get("energy_fit") or {}  # as the leg was composed
     return {
         "planned_pct": 100.0 - core.prediction_log[0]["expected_battery_pct"][0],
         "flown_pct": 100.0 - float(core.leg_times[0]["battery_pct"]),
-        "plan_k": planned_fit.hover_scale if planned_fit is not None else 1.0,
+        "plan_k": float(used["hover_scale"]) if used.get("model", "none") != "none" else 1.0,
         "learned_k": core.energy_fit.hover_scale,
         "confirmed": 0.0 if core.watch.confirmed is None else 1.0,
     }
