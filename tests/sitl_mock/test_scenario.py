@@ -124,3 +124,17 @@ def test_a_scenario_brown_out_reboots_the_autopilot() -> None:
     msgs = gcs.run(8.0)
     boot_ms = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
     assert max(boot_ms) > 4_500 and boot_ms[-1] < 3_100 and v.reboots == 1
+
+
+def test_a_drone_power_scale_multiplies_its_draw_and_is_checked() -> None:
+    from sitl_mock.scenario import loads_scenario
+    from tests.sitl_mock.helpers import make_vehicle
+
+    s = loads_scenario("[[drone]]\nid = 1\npower_scale = 0.5\n[[drone]]\nid = 2\n", "p.toml")
+    assert s.drone(1).power_scale == 0.5 and s.drone(2).power_scale == 1.0
+    half, _ = make_vehicle(spec=s.drone(1))
+    full, _ = make_vehicle(spec=s.drone(2))
+    assert half._flight_power_w() == pytest.approx(0.5 * full._flight_power_w())
+    for bad in ("0", "-1", "25", '"x"'):
+        with pytest.raises(ScenarioError, match="power_scale"):
+            loads_scenario(f"[[drone]]\nid = 1\npower_scale = {bad}\n", "p.toml")
