@@ -1019,9 +1019,11 @@ class CompanionCore(VehicleWatchMixin, RecomposeMixin, EnvelopeMixin, EnergyLear
         if self.last_ood_z is not None:  # inf (nothing the model knows measured) -> 999
             values[gcs_names.KEY_OOD] = min(self.last_ood_z, 999.0)
         values.update(self._mission_progress())
-        fit = self.energy_fit
-        if fit.known:  # the learned power factor (companion.app.energy_learning)
-            values["PWR_K"] = fit.hover_scale
+        own, live = self.energy_fit_planned_own, self.energy_fit  # companion.app.energy_learning
+        if own.known:  # the learned power factor planned with, and the one learned so far
+            values["PWR_K"] = own.hover_scale
+        if live.known:
+            values["PWR_K_NOW"] = live.hover_scale
         self._gcs_events_from_state(acted)
         self._send_gcs(
             mavlink2.MAVLink_heartbeat_message(

@@ -11,15 +11,20 @@
   under ``energy_fit:<flight id>`` whenever an interval closes; at start the other flights'
   (the old history: earlier flights) are read back, and this flight's when the companion
   restarts mid-flight. A malformed entry is dropped with one log line, never raised;
-* **plan**: the estimate (old flights + this one, :func:`~companion.core.energy_fit.estimate`)
-  goes in this drone's :class:`~companion.app.protocol.Status` (``energy_fit``) and report; its
-  own profile (forecasts, severities) is the model corrected by it when the correction counts
-  (:func:`~companion.core.energy_fit.planning_fit`); the energy watch (soft-failure
-  confirmation) uses the old flights' correction only, so a failure in this flight is not
-  learned away before it is confirmed. The leader plans with
+* **plan**: with the *earlier flights'* estimate (:func:`~companion.core.energy_fit.estimate`
+  of the stored statistics): it goes in this drone's :class:`~companion.app.protocol.Status`
+  (``energy_fit``); its own profile (forecasts, severities) and its energy watch (soft-failure
+  confirmation) are the model corrected by it when the correction counts
+  (:func:`~companion.core.energy_fit.planning_fit`). The leader plans with
   :func:`~companion.core.energy_fit.swarm_fit` of the members' estimates
   (:mod:`companion.app.core_envelope`), rebuilding its composer when it moves by more than
-  :data:`REPLAN_REL`; every later composition (the next leg, a re-composition) uses it.
+  :data:`REPLAN_REL`; every later composition (the next leg, a re-composition) uses it. This
+  flight's data is reported live (``energy_fit`` in the report, ``PWR_K_NOW`` to the ground
+  station) and planned with from the next flight on: within a flight an extra draw is the
+  paper's soft failure (:class:`~companion.app.vehicle.EnergyWatch`), not the airframe — an
+  in-flight re-plan with it absorbed a 1.6 × failure in the live test
+  (``tests/companion/test_app_live.py``) before the watch confirmed it. When a failure is
+  confirmed, the intervals after its onset are dropped and learning stops for the flight.
 """
 
 from __future__ import annotations
@@ -148,16 +153,27 @@ class EnergyLearningMixin:
 
     @property
     def energy_fit(self) -> EnergyFit:
-        """This vehicle's estimate: the earlier flights and this one."""
+        """This vehicle's estimate so far: the earlier flights and this one (reported)."""
         return estimate(self.energy_old + self.energy.stats)
+
+    @property
+    def energy_fit_planned_own(self) -> EnergyFit:
+        """The estimate this drone plans with: the earlier flights'."""
+        return estimate(self.energy_old)
 
     def _learn_energy(self) -> None:
         """One SYS_STATUS sample (called from the core's energy sample)."""
         self._energy_restore()
         v = self.view
-        if self.watch.confirmed is not None and not self._energy_frozen:
+        c = self.watch.confirmed
+        if c is not None and not self._energy_frozen:
             self._energy_frozen = True
-            self._energy_say("energy learning stopped for this flight: soft failure confirmed")
+            dropped = self.energy.truncate_after(c.onset_vehicle_s)
+            self._energy_say(
+                "energy learning stopped for this flight: soft failure confirmed; "
+                f"{dropped} intervals after its onset dropped"
+            )
+            self._save_energy()
         if self._energy_frozen or v.vehicle_s is None or v.battery_pct is None:
             return
         if v.battery_pct < 0.0:
@@ -171,24 +187,27 @@ class EnergyLearningMixin:
             v.climb_m_s,
             self.me.payload_kg,
         )
-        if not closed:
+        if closed:
+            self._save_energy()
+
+    def _save_energy(self) -> None:
+        """This flight's statistics into the history (a failure is said once, never raised)."""
+        if self.history is None:
             return
-        if self.history is not None:
-            try:
-                self.history.set_meta(
-                    META_PREFIX + self.flight_id, json.dumps(self.energy.stats.to_dict())
-                )
-            except Exception as exc:  # a full disk never stops the flight; said once
-                if not any("not saved" in ln for ln in self.energy_log):
-                    self._energy_say(f"energy fit not saved to the history: {exc}")
-        self._energy_profiles()
+        try:
+            self.history.set_meta(
+                META_PREFIX + self.flight_id, json.dumps(self.energy.stats.to_dict())
+            )
+        except Exception as exc:  # a full disk never stops the flight
+            if not any("not saved" in ln for ln in self.energy_log):
+                self._energy_say(f"energy fit not saved to the history: {exc}")
 
     def _energy_profiles(self, *, again: bool = False) -> None:
-        """Own profile corrected by the estimate, the watch by the earlier flights only
-        (``again``: the model changed, e.g. the envelope was read: apply even if unmoved)."""
+        """Own profile and watch corrected by the earlier flights' estimate (``again``: the
+        model changed, e.g. the envelope was read: apply even if unmoved)."""
         model = self._model_profile
-        fit = planning_fit(self.energy_fit)
-        self.watch.profile = apply_fit(model, planning_fit(estimate(self.energy_old)))
+        fit = planning_fit(self.energy_fit_planned_own)
+        self.watch.profile = apply_fit(model, fit)
         if not again and not fit_moved(self._energy_applied, fit):
             return
         first = self._energy_applied is None
@@ -199,9 +218,9 @@ class EnergyLearningMixin:
             self._energy_say(line)
 
     def energy_status(self) -> EnergyFit | None:
-        """The estimate for this drone's status (``None`` before any data)."""
+        """The estimate for this drone's status: the earlier flights' (``None``: none)."""
         self._energy_restore()
-        fit = self.energy_fit
+        fit = self.energy_fit_planned_own
         return fit if fit.intervals or fit.known else None
 
     def swarm_energy_fit(self, statuses: dict[int, Any], members: list[int]) -> EnergyFit:

@@ -475,7 +475,11 @@ class EnergyFitter:
         if not step_pct > 0.0:
             raise ValueError(f"step_pct must be positive, got {step_pct!r}")
         self.step_pct = step_pct
-        self.stats = stats if stats is not None else FitStats()
+        self.base = stats if stats is not None else FitStats()
+        """The statistics continued from."""
+        self.stats = self.base
+        self.closed: list[tuple[float, float, float, float, float, float]] = []
+        """The intervals closed here: (end t_s, hover J, speed J, measured J, airborne s, %)."""
         self.bad_samples = 0
         """Samples refused (not finite, time going back)."""
         self._last: tuple[float, float, bool, float, float, float] | None = None
@@ -534,5 +538,29 @@ class EnergyFitter:
         else:
             pct = 100.0 * x / profile.battery_capacity_j
             self.stats = self.stats.plus_interval(self._h_j, self._s_j, y, self._air_s, pct)
+            self.closed.append((t_s, self._h_j, self._s_j, y, self._air_s, pct))
         self._restart(consumed_pct)
         return True
+
+    def truncate_after(self, t_s: float) -> int:
+        """Forget the intervals closed here that end after ``t_s`` (a soft failure's onset: its
+        extra draw is not the airframe's) and the open one; returns how many were dropped.
+
+        Examples
+        --------
+        >>> from companion.core.energy import PHANTOM3_PROFILE as P
+        >>> f = EnergyFitter()
+        >>> for t in range(12):
+        ...     _ = f.sample(P, 10.0 * t, float(t), True, 5.0, 0.0, 0.0)
+        >>> f.stats.n, f.truncate_after(55.0), f.stats.n
+        (10, 6, 4)
+        """
+        keep = [c for c in self.closed if c[0] <= t_s]
+        dropped = len(self.closed) - len(keep)
+        stats = self.base
+        for _, h, s, y, air, pct in keep:
+            stats = stats.plus_interval(h, s, y, air, pct)
+        self.stats = FitStats(**{**asdict(stats), "dropped": self.stats.dropped})
+        self.closed = keep
+        self._restart(None)
+        return dropped

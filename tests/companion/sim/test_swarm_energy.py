@@ -58,8 +58,8 @@ def test_on_the_mock_the_factor_is_one_and_the_plan_unchanged(tmp_path: Path) ->
     assert core.planned_fit is not None and not core.planned_fit.known  # not worth correcting
     planned, flown = used_pct(sw)
     assert planned == pytest.approx(flown, abs=2.0)
-    assert core.statuses[1].energy_fit is not None
-    assert core.report()["energy_fit"]["model"] == "scale"
+    assert core.statuses[1].energy_fit is None  # no earlier flight: nothing to plan with yet
+    assert core.report()["energy_fit"]["model"] == "scale"  # this flight's, reported
 
 
 def test_a_frugal_airframe_is_learned_and_the_next_flight_plans_with_it(tmp_path: Path) -> None:
@@ -81,7 +81,7 @@ def test_a_hungrier_airframe_first_looks_failing_then_is_learned(tmp_path: Path)
     c1 = first.core(1)
     assert c1.watch.confirmed is not None  # no earlier flight: 1.6 x the model is a failure
     assert any("energy learning stopped" in ln for ln in first.lines)
-    assert c1.energy_fit.known  # what was learned before the confirmation is kept
+    assert c1.energy_fit.known  # what was learned before its onset is kept
     second = fly_once(tmp_path, 1.6, 2)
     c2 = second.core(1)
     assert c2.watch.confirmed is None  # the watch expects this airframe's draw now
