@@ -7,7 +7,10 @@ companions (``tcp:127.0.0.1:5760+10i``, a one-leg request, peers on free loopbac
 history inside the run folder), runs ``companion run`` for every drone and an independent
 watcher on every SITL's SERIAL1 (``5762+10i``) that records what the vehicle really did. It
 prints progress lines, then a table (power-up to departure, leg time planned vs flown, landing
-error from the destination pad) and writes ``summary.json`` in the run folder. Exit 0 only when
+error from the destination pad) and writes ``summary.json`` in the run folder. ``--flights K``
+flies each run K times in a row (``nN/flight<k>/``) with one companion history (``nN/history``),
+each flight a new request id, so the later flights plan with what the earlier ones learned (the
+power curve, docs/real_sitl.md). Exit 0 only when
 every drone of every run landed within 5 m of the pad; 1 when one did not; 2 on a usage error.
 
 Every process it starts is stopped on exit, on ``--timeout`` and on Ctrl-C (its own process
