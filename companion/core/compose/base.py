@@ -26,7 +26,6 @@ Examples
 from __future__ import annotations
 
 import enum
-import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -36,6 +35,7 @@ from typing import Protocol
 import networkx as nx
 
 from companion.core.charging import recharge_times_s, schedule_charging
+from companion.core.compose.cost_to_go import backward_graph, cost_to_go_s
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile, kmh_to_m_s
 from companion.core.flight_phases import (
@@ -425,7 +425,8 @@ class FlightModel:
         """Least time the phases add to any leg (a lower bound per leg)."""
         self._graph = net.graph
         self._pads = {n.node_id: n.pads for n in net.nodes}
-        self._ctg: dict[tuple[int, tuple[float, ...]], dict[int, float]] = {}
+        self._ctg: dict[tuple[int, tuple[float, ...]], list[float]] = {}
+        self._backward = backward_graph(net)
 
     def pads(self, node_id: int) -> int:
         """Charging pads at a node."""
@@ -484,9 +485,12 @@ class FlightModel:
         as it does when one payload is the heaviest). The heuristics rank candidate next nodes
         by ``tt + nt + estimate``.
         """
-        return self._cost_to_go(dest, tuple(payloads_kg)).get(node_id, math.inf)
+        ix = self._backward.index.get(node_id)
+        return math.inf if ix is None else self._cost_to_go(dest, tuple(payloads_kg))[ix]
 
-    def _cost_to_go(self, dest: int, payloads: tuple[float, ...]) -> dict[int, float]:
+    def _cost_to_go(self, dest: int, payloads: tuple[float, ...]) -> list[float]:
+        """Per node index of :func:`~companion.core.compose.cost_to_go.backward_graph`: the
+        estimate to ``dest`` (cached per destination and payloads; one search per request)."""
         key = (dest, payloads)
         hit = self._ctg.get(key)
         if hit is not None:
@@ -498,26 +502,13 @@ class FlightModel:
         counts = sorted(set(self._pads.values()))
         makespan_per_m = {k: schedule_charging(per_m, k).makespan_s for k in counts}
         makespan_per_leg = {k: schedule_charging(per_leg, k).makespan_s for k in counts}
-        node_per_m = {n: makespan_per_m[k] for n, k in self._pads.items()}
-        node_per_leg = {n: makespan_per_leg[k] for n, k in self._pads.items()}
         leg_fixed = self.overhead_s(vb, vb)
-        dist: dict[int, float] = {dest: 0.0}
-        heap = [(0.0, dest)]
-        done: set[int] = set()
-        adj = self._graph.adj
-        while heap:
-            c, y = heapq.heappop(heap)
-            if y in done:
-                continue
-            done.add(y)
-            stop_per_m = 0.0 if y == dest else node_per_m[y]
-            stop_fixed = leg_fixed + (0.0 if y == dest else node_per_leg[y])
-            for x, data in adj[y].items():
-                length = data["length_m"]
-                cx = c + length / vb + stop_fixed + length * stop_per_m
-                if cx < dist.get(x, math.inf):
-                    dist[x] = cx
-                    heapq.heappush(heap, (cx, x))
+        g = self._backward
+        ix = g.index.get(dest)
+        if ix is None:
+            dist = [math.inf] * len(g.ids)
+        else:
+            dist = cost_to_go_s(g, ix, vb, leg_fixed, makespan_per_leg, makespan_per_m)
         if len(self._ctg) > 256:
             self._ctg.clear()
         self._ctg[key] = dist
