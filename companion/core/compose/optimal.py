@@ -121,6 +121,9 @@ FloatArray = npt.NDArray[np.float64]
 EARLY_PENALTY_S = 1e6
 """Added to a plan that can only arrive before the window opens (kept as a last resort)."""
 
+TIE_RULES = ("first", "legacy")
+"""Which of several equally early plans the optimal returns (see the module docstring)."""
+
 BELOW_RESERVE_RULES = ("never", "late", "earlier")
 """When the optimal may plan flights below the reserve (see the module docstring)."""
 
@@ -148,10 +151,14 @@ class OptimalComposer:
         speeds_kmh: Sequence[float] = SPEEDS_KMH,
         reserve_pct: float = LANDING_RESERVE_PCT,
         below_reserve: str = "earlier",
+        tie_rule: str = "first",
     ) -> None:
         if below_reserve not in BELOW_RESERVE_RULES:
             raise ValueError(f"below_reserve must be one of {BELOW_RESERVE_RULES}")
+        if tie_rule not in TIE_RULES:
+            raise ValueError(f"tie_rule must be one of {TIE_RULES}")
         self.below_reserve = below_reserve
+        self.tie_rule = tie_rule
         self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct)
         self.fm = self._fallback.fm
         self.name = "optimal"
@@ -161,6 +168,11 @@ class OptimalComposer:
         self._speeds = np.array(self.fm.speeds_m_s)
         self._base_ix = int(np.argmin(np.abs(self._speeds - self.fm.base_m_s)))
         self._legs: dict[tuple[int, float], FloatArray] = {}
+        self._bounds: dict[
+            tuple[int, tuple[float, ...], bool, tuple[float, ...]],
+            tuple[FloatArray, FloatArray, FloatArray],
+        ] = {}
+        self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -204,53 +216,39 @@ class OptimalComposer:
         km1 = np.array([0.0 if d is None else d.multiplier - 1.0 for d in degradations])
         src = t.index[state.node_id]
         dst = t.index[state.request.destination_node]
-        h = self._lower_bounds(dst, payloads, 0.0 if relax else fm.reserve_pct)
-        if not math.isfinite(h[src]):
-            return None
+        if not math.isfinite(float(t.dist[src, dst])):
+            return None  # (the old bound is inf exactly there)
         reserve = fm.reserve_pct - 1e-9
         reach_floor = REACH_FLOOR_PCT
         cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
         max_pads = int(t.pads.max())
         pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
-
-        usable = 100.0 - (fm.reserve_pct * (not relax))
-        legs = self._fewest_legs(dst, longest_leg_m(speeds, rates, blocks[1], blocks[3], usable))
-        pre_t, pre_p, post_t, post_p = blocks
-        dist_dst = t.dist[:, dst]
-        # per drone, healthy and (from its predicted onset on) degraded: (n, nd) each
-        bounds = []
-        for mult in (np.ones(nd), 1.0 + km1):
-            per_drone = []
-            for j, k in enumerate(mult):
-                one = slice(j, j + 1)
-                per_drone.append(
-                    remaining_lb_s(
-                        dist_dst, speeds, rates[:, one] * k, pre_t, pre_p[:, one] * k, post_t,
-                        post_p[:, one] * k, cap_over_p, usable, legs,
-                    )
-                )  # fmt: skip
-            bounds.append(np.stack(per_drone, axis=1))
+        bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
+        healthy_max = bounds[2] if not np.isfinite(onset).any() else None
 
         def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
             """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
+            if healthy_max is not None:  # no onset predicted: the same maximum, taken once
+                return healthy_max[idx]
             bitten = take_off_s[:, None] >= onset[None, :]
             out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
         n = len(t.ids)
+        n_speeds = len(speeds)
 
         def expand(
             u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[list[int], list[int], list[float], list[bool], list[_Option]]:
+        ) -> tuple[list[int], list[int], list[float], list[bool], list[float | None]]:
             """The best option to each candidate (the same arithmetic row by row whatever the
-            other candidates)."""
+            other candidates): rows, option indices, costs, below-reserve rows and the switch
+            times of the option families (option ``o``: speed ``o % nS`` of family ``o // nS``)."""
             dw = t.dist[u, cand]  # (m,)
             f = onset - t_dep  # (nd,) failure onset relative to take-off
             # two-phase families switch at a predicted onset (phases timed from cruise start)
             switches = sorted({float(x) - lead_s for x in f if lead_s < x < math.inf})
-            options = [_Option(s, sw) for sw in (None, *switches) for s in range(len(speeds))]
             tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1, blocks)
             left = battery - used  # (m, nO, nd)
             ok = np.all(left >= reserve, axis=-1)
@@ -275,21 +273,30 @@ class OptimalComposer:
                     ok_w, wait + tt_all[r], np.where(ok_r, tt_all[r] + EARLY_PENALTY_S, np.inf)
                 )
             ct = np.maximum(0.0, 100.0 - left) * cap_over_p
-            free = np.where(pad_ix[None, None, :] < t.pads[cand][:, None, None], 0.0, np.inf)
-            free = np.broadcast_to(free, (*tt_all.shape, max_pads)).copy()
-            makespan = np.zeros(tt_all.shape)
-            for i in range(nd):
-                k = np.argmin(free, axis=-1)[..., None]
-                fin = np.take_along_axis(free, k, -1)[..., 0] + ct[..., i]
-                np.put_along_axis(free, k, fin[..., None], -1)
-                makespan = np.maximum(makespan, fin)
+            # FCFS batches: with as many pads as drones every drone charges at once (the loop
+            # below then gives 0 + ct and the max of those, the same floats); fewer: the loop
+            makespan = ct.max(axis=-1)
+            pads_c = t.pads[cand]
+            few = np.nonzero(pads_c < nd)[0]
+            if few.size:
+                sub = ct[few]
+                free = np.where(pad_ix[None, None, :] < pads_c[few][:, None, None], 0.0, np.inf)
+                free = np.broadcast_to(free, (*sub.shape[:2], max_pads)).copy()
+                span = np.zeros(sub.shape[:2])
+                for i in range(nd):
+                    k = np.argmin(free, axis=-1)[..., None]
+                    fin = np.take_along_axis(free, k, -1)[..., 0] + sub[..., i]
+                    np.put_along_axis(free, k, fin[..., None], -1)
+                    span = np.maximum(span, fin)
+                makespan[few] = span
             node_s = np.where((cand == dst)[:, None], 0.0, makespan)
             cost = np.where(ok | low, tt_all + node_s, np.inf)
             if dest_cost is not None:
                 cost[int(dest_rows[0])] = dest_cost
             best = np.argmin(cost, axis=1)
             best_cost = cost[np.arange(cand.size), best]
-            return cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), options
+            families: list[float | None] = [None, *switches]
+            return cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), families
 
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
@@ -303,12 +310,60 @@ class OptimalComposer:
             parent: dict[int, tuple[int, _Option]] = {}
             settled = np.zeros(n, dtype=bool)
             h_src = h_new(np.array([src]), np.array([state.time_s]))[0] if key is None else key[src]
-            heap = [(state.time_s + h_src, src)]
+            # pass 1 pops by max(label + bound, window start) (no plan delivers before the
+            # window opens), ties to the smaller bound (the deeper node), then the table index,
+            # and re-opens a node whose label improves after its expansion (label-correcting:
+            # the floor makes keys tie, so a pop no longer proves a label); the old search pops
+            # by label + key, then the index, label-setting
+            correcting = key is None
+            floor = window_start if correcting else -math.inf
+            version = np.zeros(n, dtype=np.int64)  # a heap entry is stale once its node relabels
+            heap = [(max(state.time_s + h_src, floor), 0.0, src, 0)]
             first = True
             cap = cap_s
+
+            def relax_from(
+                u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
+            ) -> bool:
+                """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
+                a plan delivers as the window opens (the search is over)."""
+                nonlocal cap
+                rows, best, cost, below_rows, families = expand(u, t_dep, battery, cand)
+                c_arr = np.array(cost)
+                tws = t_dep + c_arr
+                hv_arr = h_new(cand, tws)
+                key_arr = hv_arr if key is None else key[cand]
+                nr_arr = risky[u] + np.array(below_rows, dtype=np.int64)
+                old_arr = label[cand]
+                # the rows that relax their node (each node is one row: independent tests, in
+                # row order; the cap can only fall within the loop, so it is checked again)
+                keep = np.isfinite(c_arr) & (tws + hv_arr <= cap)
+                keep &= (tws < old_arr - 1e-9) | ((tws <= old_arr + 1e-9) & (nr_arr < risky[cand]))
+                for r in np.nonzero(keep)[0].tolist():
+                    tw = float(tws[r])
+                    if tw + float(hv_arr[r]) > cap:
+                        continue
+                    w = rows[r]
+                    label[w] = tw
+                    risky[w] = nr_arr[r]
+                    o = best[r]
+                    parent[w] = (u, _Option(o % n_speeds, families[o // n_speeds], below_rows[r]))
+                    kv = float(key_arr[r])
+                    tie = kv if key is None else 0.0
+                    version[w] += 1
+                    settled[w] = False  # (correcting: expand again with the better label)
+                    heapq.heappush(heap, (max(tw + kv, floor), tie, w, int(version[w])))
+                    if w == dst and value_only:
+                        cap = min(cap, tw + CAP_MARGIN_S)
+                    if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
+                        settled[dst] = True  # delivers when the window opens: none earlier
+                        heap.clear()
+                        return True
+                return False
+
             while heap:
-                _, u = heapq.heappop(heap)
-                if settled[u]:
+                _, _, u, ver = heapq.heappop(heap)
+                if settled[u] or (correcting and ver != version[u]):
                     continue
                 settled[u] = True
                 if u == dst:
@@ -318,7 +373,8 @@ class OptimalComposer:
                 reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
                 first = False
                 du = t.dist[u]
-                cand = np.nonzero((du > 0.0) & ((du <= reach + 1e-6) | t.adj[u]) & ~settled)[0]
+                near = self._within(u, reach)
+                cand = near if correcting else near[~settled[near]]
                 if cand.size == 0:
                     continue
                 # left out before the flights are evaluated: a candidate whose cheapest
@@ -327,40 +383,33 @@ class OptimalComposer:
                 cand = cand[(tw_lb <= label[cand] + 1e-9) & (tw_lb + h_new(cand, tw_lb) <= cap)]
                 if cand.size == 0:
                     continue
-                rows, best, cost, below_rows, options = expand(u, t_dep, battery, cand)
-                tws = t_dep + np.array(cost)
-                hvs = h_new(cand, tws).tolist()
-                for w, o, c, below, hv in zip(rows, best, cost, below_rows, hvs, strict=True):
-                    if not math.isfinite(c):
+                if key is None and cand.size > 1 and bool((cand == dst).any()):
+                    # the destination first: its label is an incumbent that leaves out the
+                    # other candidates it beats (they would only be popped after it)
+                    if relax_from(u, t_dep, battery, cand[cand == dst]):
+                        break
+                    cand = cand[cand != dst]
+                    tw_lb = t_dep + lb(du[cand], cand == dst)
+                    cand = cand[tw_lb + h_new(cand, tw_lb) <= cap]
+                    if cand.size == 0:
                         continue
-                    tw = t_dep + c
-                    if tw + hv > cap:
-                        continue
-                    nr = int(risky[u]) + int(below)
-                    old = float(label[w])
-                    if tw < old - 1e-9 or (tw <= old + 1e-9 and nr < risky[w]):
-                        label[w] = tw
-                        risky[w] = nr
-                        opt = options[o]
-                        parent[w] = (u, _Option(opt.speed_ix, opt.switch_s, True) if below else opt)
-                        heapq.heappush(heap, (tw + (hv if key is None else key[w]), w))
-                        if w == dst and value_only:
-                            cap = min(cap, tw + CAP_MARGIN_S)
-                        if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
-                            settled[dst] = True  # delivers when the window opens: none earlier
-                            heap.clear()
-                            break
+                if relax_from(u, t_dep, battery, cand):
+                    break
             return label, settled, parent
 
         # 1. the optimum's value, fast (A* on the strong bound, pruned by the incumbent)
-        value, reached, _ = search(None, math.inf, value_only=True)
+        value, reached, first_parent = search(None, math.inf, value_only=True)
         if not reached[dst]:
             self.last_arrival_s = math.inf
             return None
-        # 2. the plan the search has always returned: the same pops (by label + the old bound),
-        # leaving out every node that cannot be on a plan delivering by the cap (see docs)
-        cap_s = max(float(value[dst]), window_start + 2.0 * WAIT_MARGIN_S) + CAP_MARGIN_S
-        label, settled, parent = search(h, cap_s, value_only=False)
+        if self.tie_rule == "first":  # its plan (the documented tie rule)
+            label, settled, parent = value, reached, first_parent
+        else:
+            h = self._lower_bounds(dst, payloads, 0.0 if relax else fm.reserve_pct)
+            # 2. the plan the search used to return: the same pops (by label + the old bound),
+            # leaving out every node that cannot be on a plan delivering by the cap (see docs)
+            cap_s = max(float(value[dst]), window_start + 2.0 * WAIT_MARGIN_S) + CAP_MARGIN_S
+            label, settled, parent = search(h, cap_s, value_only=False)
         self.last_arrival_s = float(label[dst])
         if not settled[dst]:
             return None
@@ -372,6 +421,62 @@ class OptimalComposer:
             node = u
         out.reverse()
         return out
+
+    def _strong_bounds(
+        self,
+        dst: int,
+        payloads: tuple[float, ...],
+        relax: bool,
+        km1: FloatArray,
+        rates: FloatArray,
+        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Per node and drone (n, nd): :func:`remaining_lb_s` healthy and degraded (from the
+        drone's predicted onset on), and per node the healthy maximum over the drones;
+        memoised per destination, payloads, rule and multipliers (a request re-plans with the
+        same ones at most nodes; a pure function of the key)."""
+        key = (dst, payloads, relax, tuple(km1.tolist()))
+        hit = self._bounds.get(key)
+        if hit is not None:
+            return hit
+        fm = self.fm
+        speeds = self._speeds
+        kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
+        usable = 100.0 - (fm.reserve_pct * (not relax))
+        legs = self._fewest_legs(dst, longest_leg_m(speeds, rates, blocks[1], blocks[3], usable))
+        pre_t, pre_p, post_t, post_p = blocks
+        dist_dst = self._t.dist[:, dst]
+        out = []
+        for mult in (np.ones(len(payloads)), 1.0 + km1):
+            per_drone = []
+            for j, k in enumerate(mult):
+                one = slice(j, j + 1)
+                per_drone.append(
+                    remaining_lb_s(
+                        dist_dst, speeds, rates[:, one] * k, pre_t, pre_p[:, one] * k, post_t,
+                        post_p[:, one] * k, kappa, usable, legs,
+                    )
+                )  # fmt: skip
+            out.append(np.stack(per_drone, axis=1))
+        triple = (out[0], out[1], out[0].max(axis=1))
+        if len(self._bounds) > 64:
+            self._bounds.clear()
+        self._bounds[key] = triple
+        return triple
+
+    def _within(self, u: int, reach_m: float) -> npt.NDArray[np.int64]:
+        """The nodes a flight from ``u`` may reach: within ``reach_m`` (+1e-6) or adjacent, in
+        index order (memoised per node and reach; the full-battery reach repeats)."""
+        key = (u, reach_m)
+        hit = self._near.get(key)
+        if hit is None:
+            if len(self._near) > 50_000:
+                self._near.clear()
+            du = self._t.dist[u]
+            hit = self._near[key] = np.nonzero(
+                (du > 0.0) & ((du <= reach_m + 1e-6) | self._t.adj[u])
+            )[0]
+        return hit
 
     def _fewest_legs(self, dst: int, leg_m: float) -> FloatArray:
         """:func:`fewest_legs` to ``dst``, cached per composer (a request re-plans to the same
@@ -452,6 +557,7 @@ class OptimalComposer:
         b = self._base_ix
         rb = rates[b]
         vb = float(speeds[b])
+        degraded = bool(np.any(km1 != 0.0))  # else every km1 term adds 0.0: left out, same floats
 
         def bite(t0: FloatArray | float, t1: FloatArray, f: FloatArray) -> FloatArray:
             """Seconds of [t0, t1) after the onset f."""
@@ -467,16 +573,17 @@ class OptimalComposer:
         c_end = a_t + tt[..., None]
         l_end = c_end + post_t[None, :, None]
         travel = [pre_t[None, :] + tt + post_t[None, :]]
+        healthy = pre_p[None] + rates[None] * tt[..., None] + post_p[None]
         used = [
-            pre_p[None]
-            + rates[None] * tt[..., None]
-            + post_p[None]
+            healthy
             + km1
             * (
                 block_rate(pre_p, pre_t[:, None])[None] * bite(0.0, a_t, fc)
                 + rates[None] * bite(a_t, c_end, fc)
                 + block_rate(post_p, post_t[:, None])[None] * bite(c_end, l_end, fc)
             )
+            if degraded
+            else healthy
         ]
         a_b = float(pre_t[b])
         for q, j in enumerate(switches):
