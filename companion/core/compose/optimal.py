@@ -241,9 +241,9 @@ class OptimalComposer:
 
         def expand(
             u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[list[int], list[int], list[float], list[bool], list[float | None]]:
+        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
             """The best option to each candidate (the same arithmetic row by row whatever the
-            other candidates): rows, option indices, costs, below-reserve rows and the switch
+            other candidates): option indices, costs, below-reserve rows and the switch
             times of the option families (option ``o``: speed ``o % nS`` of family ``o // nS``)."""
             dw = t.dist[u, cand]  # (m,)
             f = onset - t_dep  # (nd,) failure onset relative to take-off
@@ -296,7 +296,7 @@ class OptimalComposer:
             best = np.argmin(cost, axis=1)
             best_cost = cost[np.arange(cand.size), best]
             families: list[float | None] = [None, *switches]
-            return cand.tolist(), best.tolist(), best_cost.tolist(), relax_rows.tolist(), families
+            return best, best_cost, relax_rows, families
 
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
@@ -328,12 +328,11 @@ class OptimalComposer:
                 """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
                 a plan delivers as the window opens (the search is over)."""
                 nonlocal cap
-                rows, best, cost, below_rows, families = expand(u, t_dep, battery, cand)
-                c_arr = np.array(cost)
+                best, c_arr, below_rows, families = expand(u, t_dep, battery, cand)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
                 key_arr = hv_arr if key is None else key[cand]
-                nr_arr = risky[u] + np.array(below_rows, dtype=np.int64)
+                nr_arr = risky[u] + below_rows.astype(np.int64)
                 old_arr = label[cand]
                 # the rows that relax their node (each node is one row: independent tests, in
                 # row order; the cap can only fall within the loop, so it is checked again)
@@ -343,11 +342,12 @@ class OptimalComposer:
                     tw = float(tws[r])
                     if tw + float(hv_arr[r]) > cap:
                         continue
-                    w = rows[r]
+                    w = int(cand[r])
                     label[w] = tw
                     risky[w] = nr_arr[r]
-                    o = best[r]
-                    parent[w] = (u, _Option(o % n_speeds, families[o // n_speeds], below_rows[r]))
+                    o = int(best[r])
+                    below = bool(below_rows[r])
+                    parent[w] = (u, _Option(o % n_speeds, families[o // n_speeds], below))
                     kv = float(key_arr[r])
                     tie = kv if key is None else 0.0
                     version[w] += 1
@@ -566,6 +566,10 @@ class OptimalComposer:
         def block_rate(pct: FloatArray, dur: FloatArray) -> FloatArray:
             return np.where(dur > 0.0, pct / np.where(dur > 0.0, dur, 1.0), 0.0)
 
+        if degraded:
+            rate_pre = block_rate(pre_p, pre_t[:, None])[None]
+            rate_post = block_rate(post_p, post_t[:, None])[None]
+
         # constant speed: [0, A) phases before, [A, A + tt) cruise, [A + tt, A + tt + B) after
         tt = dw[:, None] / speeds[None, :]  # (m, nS)
         fc = f_all[:, :ns, :]
@@ -578,9 +582,9 @@ class OptimalComposer:
             healthy
             + km1
             * (
-                block_rate(pre_p, pre_t[:, None])[None] * bite(0.0, a_t, fc)
+                rate_pre * bite(0.0, a_t, fc)
                 + rates[None] * bite(a_t, c_end, fc)
-                + block_rate(post_p, post_t[:, None])[None] * bite(c_end, l_end, fc)
+                + rate_post * bite(c_end, l_end, fc)
             )
             if degraded
             else healthy
@@ -593,19 +597,14 @@ class OptimalComposer:
             s_end = a_b + j
             c_end = s_end + t2[..., None]
             l_end = c_end + post_t[None, :, None]
-            c = (
-                pre_p[b]
-                + rb * j
-                + rates[None] * t2[..., None]
-                + post_p[None]
-                + km1
-                * (
+            c = pre_p[b] + rb * j + rates[None] * t2[..., None] + post_p[None]
+            if degraded:
+                c = c + km1 * (
                     block_rate(pre_p[b], np.asarray(a_b)) * bite(0.0, np.asarray(a_b), fq)
                     + rb * bite(a_b, np.asarray(s_end), fq)
                     + rates[None] * bite(s_end, c_end, fq)
-                    + block_rate(post_p, post_t[:, None])[None] * bite(c_end, l_end, fq)
+                    + rate_post * bite(c_end, l_end, fq)
                 )
-            )
             c[dw <= d1] = np.inf  # the switch lies beyond the flight: same as constant base
             travel.append(a_b + j + t2 + post_t[None, :])
             used.append(c)
