@@ -54,29 +54,59 @@ All candidate flights of one expansion are evaluated at once with numpy (nodes Ã
 drones). The composer re-plans at every call; it returns the first flight of the plan and the
 remaining stops as :attr:`Leg.planned_route`.
 
-At scale (issue 16): two passes, the same plans
------------------------------------------------
-Which of several equally early plans the search returns depends on its pop order (ties, and the
-stop at the first plan delivering when the window opens), so a faster search with another order
-would change legs. :meth:`OptimalComposer.plan` therefore runs
+At scale (issue 16): one exact search and a documented tie rule
+----------------------------------------------------------------
+``tie_rule="first"`` (the default) returns the plan of one exact search; ``tie_rule="legacy"``
+the plan the composer returned before issue 16 (two passes, below), slower.
 
-1. an exact A* on a much stronger admissible, consistent bound
-   (:mod:`~companion.core.compose.optimal_bounds`: the phases' energy of every leg, the fewest
-   legs the range allows on this network, the predicted degradation of a drone whose onset has
-   passed), pruned by the incumbent, for the optimum's *value* ``C`` only;
-2. the original search (same heap keys, same arithmetic, same tie rules), dropping every
-   relaxation whose label + strong bound exceeds ``cap = max(C, window start + 2 margins) + 1e-6``.
+**The search** (pass 1 of both rules) is an A* on a much stronger admissible, consistent bound
+``h`` (:mod:`~companion.core.compose.optimal_bounds`: the phases' energy of every leg, the fewest
+legs the range allows on this network, the predicted degradation of a drone whose onset has
+passed), with three changes that keep it exact:
 
-Why 2 returns the original plan: every node of the original plan has label + strong bound <=
-its delivery <= cap (admissibility), so none of its relaxations is dropped; a node whose final
-label exceeds the cap is never labelled in pass 2, and by consistency it is not the final parent
-of any node below the cap; the labels below the cap are relaxed in the same order with the same
-values, so the pops of those nodes, their parents and the termination are the same. Before the
-flights of an expansion are evaluated, candidates that are settled, or whose cheapest
-conceivable flight (:meth:`OptimalComposer._leg_lb`) cannot beat or tie their label or exceeds
-the cap, are left out: their rows would not change anything (each row's arithmetic is
+* *window floor*: no plan delivers before the window opens (the last flight waits for it, or,
+  when waiting is infeasible, pays :data:`EARLY_PENALTY_S`), so ``h' = max(h, start - label)`` is
+  admissible, and consistent (``start - label`` falls by exactly the cost of a flight). Entries
+  are popped by ``(max(label + h, start), h, table index)``: equal keys go to the node nearer the
+  destination, so a plan that can wait for the window is found by a dive of a few expansions,
+  and the search stops as soon as the destination is labelled within ``2 * WAIT_MARGIN_S`` of
+  the window start (nothing can be earlier);
+* *label-correcting*: with the floor, keys tie and a pop no longer proves a label, so a node
+  whose label improves after its expansion is expanded again. When the destination is popped
+  every remaining entry's key is at least its label; any earlier plan would have a node in the
+  heap with a key no later than that plan's delivery (admissibility and consistency, and the
+  dominance of earlier take-offs that the label-setting argument above already uses), so the
+  label is the optimum;
+* *incumbent pruning*: a relaxation (or, before any flight is evaluated, a candidate whose
+  cheapest conceivable flight, :meth:`OptimalComposer._leg_lb`) with label + bound above the
+  destination's label + :data:`CAP_MARGIN_S` is left out: it cannot be on an earlier plan. Within
+  an expansion the destination's row is evaluated first so that its label prunes the others.
+
+So the planned delivery (``last_arrival_s``) and the feasibility rules (reserve, below-reserve
+flights only when strictly earlier, ties to fewer of them) are those of the legacy search; only
+the choice among equally early plans differs (ties within the 1e-9 s tolerance of the label
+comparisons included). Tested in every state of the 400 recorded requests
+(``tests/companion/core/compose/test_optimal_scale.py``: same planned delivery to 1e-6 s, same
+feasibility of the first leg); docs/composition.md "At scale" counts the requests whose legs
+differ and the experiment's outcomes before and after.
+
+**Legacy** (pass 2): the original search (same heap keys, arithmetic and tie rules), dropping
+every relaxation whose label + strong bound exceeds ``cap = max(C, window start + 2 margins) +
+1e-6`` with ``C`` pass 1's value. Why it returns the original plan: every node of the original
+plan has label + strong bound <= its delivery <= cap (admissibility), so none of its relaxations
+is dropped; a node whose final label exceeds the cap is never labelled in pass 2, and by
+consistency it is not the final parent of any node below the cap; the labels below the cap are
+relaxed in the same order with the same values, so the pops of those nodes, their parents and
+the termination are the same. Candidates that are settled, or whose cheapest conceivable flight
+cannot beat or tie their label or exceeds the cap, are left out before the flights of an
+expansion are evaluated: their rows would not change anything (each row's arithmetic is
 independent of the others). What is not covered is a relaxation within 1e-9 s of a tie
 threshold; the equivalence test (recorded legs of 400 seeded requests) checks it in practice.
+
+Per expansion (both rules, the same floats): the bounds are memoised per destination, payloads
+and multipliers, the reachable sets per node and range; the charging makespan of a node with at
+least as many pads as drones is the longest recharge (what the FCFS loop gives then); a swarm
+with no predicted degradation skips the degradation terms (they add 0.0).
 """
 
 from __future__ import annotations
@@ -142,7 +172,13 @@ class _Option:
 
 
 class OptimalComposer:
-    """Exact earliest-delivery composer over stops, speeds and nonstop multi-hop flights."""
+    """Exact earliest-delivery composer over stops, speeds and nonstop multi-hop flights.
+
+    ``below_reserve``: when flights below the landing reserve are planned
+    (:data:`BELOW_RESERVE_RULES`). ``tie_rule``: which of several equally early plans is
+    flown (:data:`TIE_RULES`: ``"first"``, that of the one exact search; ``"legacy"``, the plan
+    of the composer before issue 16, slower).
+    """
 
     def __init__(
         self,

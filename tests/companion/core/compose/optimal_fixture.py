@@ -5,6 +5,9 @@ search was changed for large networks (issue 16), with::
 
     .venv/bin/python -m tests.companion.core.compose.optimal_fixture
 
+``--compare`` counts the requests whose legs differ from the recorded ones under the default
+tie rule (``tie_rule="first"``; the legacy rule flies them all, see ``test_optimal_scale.py``).
+
 It holds, per network and request, every leg :func:`companion.core.sim.run_mission` flew with
 the optimal composer under the experiment's seeded failures (noisy predictions): a request whose
 legs are all identical went through identical states, so every ``next_leg`` call matched.
@@ -100,9 +103,19 @@ def run_requests(
     return out
 
 
-def main() -> int:
-    """Record the fixture with the optimal composer as it is now."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """Record the fixture with the optimal composer as it is now (``--compare``: count the
+    requests the default tie rule flies differently)."""
     from companion.core.compose.optimal import OptimalComposer
+
+    if "--compare" in (sys.argv[1:] if argv is None else argv):
+        rec = json.loads(FIXTURE.read_text(encoding="utf-8"))["networks"]
+        for name, n in NETWORKS.items():
+            net = network(name)
+            got = run_requests(OptimalComposer(net, PAPER_PROFILE), net, n)
+            other = [rid for rid, legs in rec[name]["requests"].items() if got[rid] != legs]
+            print(f"{name}: {len(other)} of {n} requests fly other legs: {other}")
+        return 0
 
     doc: dict[str, Any] = {"seed": SEED, "networks": {}}
     for name, n in NETWORKS.items():
