@@ -209,6 +209,10 @@ class OptimalComposer:
             tuple[FloatArray, FloatArray, FloatArray],
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
+        self._rows: dict[
+            tuple[int, tuple[object, ...]],
+            tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]],
+        ] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -334,6 +338,45 @@ class OptimalComposer:
             families: list[float | None] = [None, *switches]
             return best, best_cost, relax_rows, families
 
+        finite_onset = np.isfinite(onset)
+        steady_key = (payloads, tuple(km1.tolist()), tuple(finite_onset.tolist()), relax)
+
+        def steady_expand(
+            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
+        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
+            """:func:`expand`, memoised per node when its rows cannot depend on the take-off
+            time: full batteries and every predicted onset already passed (then each bite is
+            its whole block whatever the onset, and there is no switch family). The
+            destination's row (its wait depends on the take-off) is never memoised."""
+            if not (battery >= 100.0).all() or bool((onset[finite_onset] > t_dep).any()):
+                return expand(u, t_dep, battery, cand)
+            near = self._within(u, range_full)
+            mkey = (u, steady_key)
+            ent = self._rows.get(mkey)
+            if ent is None:
+                if len(self._rows) > 20_000:
+                    self._rows.clear()
+                m = near.size
+                ent = self._rows[mkey] = (
+                    np.zeros(m, dtype=np.int64),
+                    np.zeros(m),
+                    np.zeros(m, dtype=bool),
+                    np.zeros(m, dtype=bool),
+                )
+            e_best, e_cost, e_below, e_done = ent
+            pos = np.searchsorted(near, cand)
+            other = cand != dst
+            need = other & ~e_done[pos]
+            if need.any():
+                b, c, r, _ = expand(u, t_dep, battery, cand[need])
+                e_best[pos[need]], e_cost[pos[need]], e_below[pos[need]] = b, c, r
+                e_done[pos[need]] = True
+            best, cost, below = e_best[pos], e_cost[pos], e_below[pos]
+            if not other.all():
+                b, c, r, _ = expand(u, t_dep, battery, cand[~other])
+                best[~other], cost[~other], below[~other] = b, c, r
+            return best, cost, below, [None]
+
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
         ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, tuple[int, _Option]]]:
@@ -364,7 +407,7 @@ class OptimalComposer:
                 """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
                 a plan delivers as the window opens (the search is over)."""
                 nonlocal cap
-                best, c_arr, below_rows, families = expand(u, t_dep, battery, cand)
+                best, c_arr, below_rows, families = steady_expand(u, t_dep, battery, cand)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
                 key_arr = hv_arr if key is None else key[cand]
