@@ -138,6 +138,7 @@ from companion.core.compose.optimal_bounds import (
     longest_leg_m,
     remaining_lb_s,
 )
+from companion.core.compose.optimal_flights import flight_options
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
@@ -620,74 +621,9 @@ class OptimalComposer:
         km1: FloatArray,
         blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     ) -> tuple[FloatArray, FloatArray]:
-        """Pad-to-pad travel times (m, nO) and battery used (m, nO, nd) of every flight option.
-
-        ``dw``: flight distances; ``f_on``: failure onsets relative to the actual take-off,
-        broadcastable to (m, nO, nd); ``switches``: switch times of the two-phase families
-        (base speed before), relative to the start of the cruise the phases are planned from;
-        ``blocks``: :meth:`_phase_blocks`. The arithmetic is
-        :func:`~companion.core.compose.base.phases_consumption_pct` with the leg's phases.
-        """
-        speeds = self._speeds
-        ns = len(speeds)
-        nd = rates.shape[1]
-        pre_t, pre_p, post_t, post_p = blocks
-        f_all = np.broadcast_to(f_on, (dw.size, ns * (1 + len(switches)), nd))
-        b = self._base_ix
-        rb = rates[b]
-        vb = float(speeds[b])
-        degraded = bool(np.any(km1 != 0.0))  # else every km1 term adds 0.0: left out, same floats
-
-        def bite(t0: FloatArray | float, t1: FloatArray, f: FloatArray) -> FloatArray:
-            """Seconds of [t0, t1) after the onset f."""
-            return np.maximum(0.0, t1 - np.maximum(t0, f))
-
-        def block_rate(pct: FloatArray, dur: FloatArray) -> FloatArray:
-            return np.where(dur > 0.0, pct / np.where(dur > 0.0, dur, 1.0), 0.0)
-
-        if degraded:
-            rate_pre = block_rate(pre_p, pre_t[:, None])[None]
-            rate_post = block_rate(post_p, post_t[:, None])[None]
-
-        # constant speed: [0, A) phases before, [A, A + tt) cruise, [A + tt, A + tt + B) after
-        tt = dw[:, None] / speeds[None, :]  # (m, nS)
-        fc = f_all[:, :ns, :]
-        a_t = pre_t[None, :, None]
-        c_end = a_t + tt[..., None]
-        l_end = c_end + post_t[None, :, None]
-        travel = [pre_t[None, :] + tt + post_t[None, :]]
-        healthy = pre_p[None] + rates[None] * tt[..., None] + post_p[None]
-        used = [
-            healthy
-            + km1
-            * (
-                rate_pre * bite(0.0, a_t, fc)
-                + rates[None] * bite(a_t, c_end, fc)
-                + rate_post * bite(c_end, l_end, fc)
-            )
-            if degraded
-            else healthy
-        ]
-        a_b = float(pre_t[b])
-        for q, j in enumerate(switches):
-            fq = f_all[:, (q + 1) * ns : (q + 2) * ns, :]
-            d1 = vb * j
-            t2 = np.maximum(dw - d1, 0.0)[:, None] / speeds[None, :]  # (m, nS)
-            s_end = a_b + j
-            c_end = s_end + t2[..., None]
-            l_end = c_end + post_t[None, :, None]
-            c = pre_p[b] + rb * j + rates[None] * t2[..., None] + post_p[None]
-            if degraded:
-                c = c + km1 * (
-                    block_rate(pre_p[b], np.asarray(a_b)) * bite(0.0, np.asarray(a_b), fq)
-                    + rb * bite(a_b, np.asarray(s_end), fq)
-                    + rates[None] * bite(s_end, c_end, fq)
-                    + rate_post * bite(c_end, l_end, fq)
-                )
-            c[dw <= d1] = np.inf  # the switch lies beyond the flight: same as constant base
-            travel.append(a_b + j + t2 + post_t[None, :])
-            used.append(c)
-        return np.concatenate(travel, axis=1), np.concatenate(used, axis=1)
+        """:func:`~companion.core.compose.optimal_flights.flight_options` with this composer's
+        speed set."""
+        return flight_options(self._speeds, self._base_ix, dw, f_on, switches, rates, km1, blocks)
 
     def _lower_bounds(
         self, dst: int, payloads: tuple[float, ...], reserve_pct: float
