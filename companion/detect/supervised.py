@@ -3,7 +3,7 @@
 :func:`fit_logit_detector` ``(flights, *, seed=0) -> DetectorConfig`` chooses, **on the flights
 it is given only**, among the pre-registered candidates (feature set A/B/C x label window W x
 CUSUM allowance c x threshold h) by 3 inner folds (fault-stratified, the project's one fold rule
-:func:`tools.experiments.nested.folds.fault_folds` with ``seed``) and the pre-registered rule
+:func:`companion.features.folds.fault_folds` with ``seed``) and the pre-registered rule
 (:func:`select_rule`), then refits the chosen model on all the flights. The per-flight feature
 traces depend on that flight alone and are cached per :class:`Flight` object.
 
@@ -37,6 +37,7 @@ from companion.detect.metrics import score_alarms
 from companion.detect.offline import H_GRID as CUSUM_H
 from companion.detect.offline import _alarm, crossing_table, fit_from_crossings, flight_series
 from companion.detect.trees import TreeModel, fit_trees
+from companion.features.folds import fault_folds
 from companion.features.vectors import Flight, FloatArray
 
 WARMUP_S = 25.0
@@ -211,8 +212,6 @@ def select_rule(rows: Sequence[tuple[float, float, float, float]]) -> int:
 
 
 def _inner_splits(flights: Sequence[Flight], seed: int) -> list[tuple[list[Flight], list[Flight]]]:
-    from tools.experiments.nested.folds import fault_folds  # the one fold rule (offline only)
-
     k = min(INNER_FOLDS, max(2, len(flights)))
     return [(tr, va) for tr, va in fault_folds(flights, k, seed=seed) if tr and va]
 
