@@ -3,8 +3,9 @@
 Every experiment maps a *pure* function ``fn(context, item)`` over seeded work items (requests,
 (policy, seed) pairs, folds): the result depends only on the context and the item, never on
 which process ran it or when, so every executor returns the same ordered list as the serial
-loop. ``context`` is sent once per worker (Ray: one object-store copy); a function may cache
-what it builds from it per process (see :func:`per_process`).
+loop. ``context`` is sent once per worker (local: at the worker's start, inherited under fork;
+Ray: one object-store copy, deserialised per task); a function may cache what it builds from it
+per process (see :func:`per_process`).
 
 * ``local`` (default): ``workers`` processes of a ``multiprocessing`` pool (fork where
   available), or the calling process itself with one worker;
@@ -25,7 +26,6 @@ ExecutorSpec(kind='ray', workers=2, address='10.0.0.5:6379')
 from __future__ import annotations
 
 import argparse
-import functools
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Hashable, Sequence
@@ -115,12 +115,26 @@ def map_ordered(
         return out
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
     results: list[R] = []
-    with ctx.Pool(min(spec.workers, n)) as pool:
-        for r in pool.imap(functools.partial(fn, context), items):
+    # the context goes to each worker once, at its start (fork: inherited, never pickled), so
+    # the objects a worker caches on (per_process, per-object caches) live across its items
+    init = (fn, context)
+    with ctx.Pool(min(spec.workers, n), initializer=_init_worker, initargs=init) as pool:
+        for r in pool.imap(_run_in_worker, items):
             results.append(r)
             if progress:
                 progress(len(results), n)
     return results
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(fn: Callable[[Any, Any], Any], context: Any) -> None:
+    _WORKER["fn"], _WORKER["context"] = fn, context
+
+
+def _run_in_worker(item: Any) -> Any:
+    return _WORKER["fn"](_WORKER["context"], item)
 
 
 _CACHE: dict[tuple[str, Hashable], Any] = {}

@@ -16,6 +16,12 @@ provenance) trained on ``--train``, scored on ``--test``, no choice made on it.
 ``--ship FILE``: after the nested run, the configuration the inner CV selects on all
 ``--train`` flights is trained (seed 0) and written to FILE with FILE.md (provenance).
 ``--unnested``: issue 5's experiment (:mod:`tools.experiments.prediction_cv`), for comparison.
+
+``--executor local|ray [--address HOST:PORT] [--workers N]`` (:mod:`tools.executors`): the
+nested and split modes run their work items (one outer fold's inner selection and refits, its
+NCFL / WCFL variants: :mod:`tools.experiments.nested.fold_work`) on N local processes or Ray,
+with the serial run's results; every worker uses one torch thread (``--threads`` applies when
+``--workers 1``). ``--frozen``, ``--ship``, ``--blocks`` and ``--unnested`` stay serial.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any
 
 from companion.features.vectors import Flight
 from tools._cli import ToolError
+from tools.executors import add_executor_arguments
 
 _log = logging.getLogger("tools.experiments.prediction")
 HELP = (
@@ -68,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--new-history", choices=("all", "exact"), default="all", help="--unnested only")
     a("--seeds", default="0,1,2", help="seeds; figures are mean +- std over them (0,1,2)")
     a("--wcfl-seeds", default="0,1", help="seeds of the NCFL / WCFL simulations (0,1)")
-    a("--threads", type=int, default=1, help="torch CPU threads (1)")
+    a("--threads", type=int, default=1, help="torch CPU threads of a serial run (1)")
     a("--seed", type=int, default=0, help="--unnested: seed of the central models (0)")
     a("--out", default="out/prediction", help="output folder")
     a("--no-plots", action="store_true", help="skip the PNG figures")
@@ -79,6 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(detection,calibration; 'none': skip them)",
     )
     a("--make-split", metavar="DIR", help="only write DIR/train and DIR/test (CV fold 1), exit")
+    add_executor_arguments(parser)
 
 
 def extra_blocks(

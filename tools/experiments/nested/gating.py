@@ -46,6 +46,15 @@ class SharedDetector:
         t = importlib.import_module(self.module).alarm_time_s(flight, cfg)
         return None if t is None else float(t)
 
+    def warm(self, flights: Sequence[Flight]) -> None:
+        """Fill the detector's per-flight cache (``crossing_table``, cached per Flight object)
+        for ``flights`` now: forked workers inherit it instead of each building its own; a
+        no-op if the module keeps no such cache. The fits are unchanged."""
+        table = getattr(importlib.import_module(self.module), "crossing_table", None)
+        if callable(table):
+            for f in flights:
+                table(f)
+
 
 def shared_detector() -> SharedDetector | None:
     """The shared detector, or ``None`` when ``companion.detect.offline`` is not installed."""
@@ -100,3 +109,9 @@ class CachedDetector:
     def alarm(self, flight: Flight, cfg: Any) -> float | None:
         """The inner detector's first alarm."""
         return self.inner.alarm(flight, cfg)
+
+    def warm(self, flights: Sequence[Flight]) -> None:
+        """The inner detector's ``warm(flights)``, if it has one."""
+        warm = getattr(self.inner, "warm", None)
+        if callable(warm):
+            warm(flights)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -12,13 +13,10 @@ from typing import Any
 
 from companion.features.vectors import Flight
 from tools._cli import ToolError
+from tools.executors import ExecutorSpec, parse_executor
 from tools.experiments.nested import protocol
-from tools.experiments.nested.run import (
-    RunConfig,
-    frozen_blocks,
-    scheme_blocks,
-    select_on_all,
-)
+from tools.experiments.nested.folds import Split, outer_splits
+from tools.experiments.nested.run import RunConfig, frozen_blocks, select_on_all
 
 _log = logging.getLogger("tools.experiments.prediction")
 HEADLINE_KEYS = (
@@ -90,6 +88,39 @@ def shipped_candidate(model_file: str | None) -> str:
     return name
 
 
+def _children_cpu_s() -> float:
+    t = os.times()
+    return t.children_user + t.children_system
+
+
+def executor_of(args: argparse.Namespace) -> ExecutorSpec:
+    """``--executor``/``--workers``/``--address`` (defaults: serial in this process)."""
+    return parse_executor(
+        getattr(args, "executor", "local"),
+        getattr(args, "workers", 1),
+        getattr(args, "address", None),
+    )
+
+
+def _spread(
+    cfg: RunConfig,
+    schemes: tuple[tuple[str, tuple[Split, ...]], ...],
+    spec: ExecutorSpec,
+    threads: int,
+    log: Callable[[str], None],
+) -> dict[str, dict[str, Any]]:
+    """The schemes' blocks, their (fold, part) work items run by ``spec`` (fold_work)."""
+    import uuid
+
+    from tools.experiments.nested.fold_work import NestedContext, scheme_results, work_items
+
+    serial = spec.kind == "local" and spec.workers <= 1
+    ctx = NestedContext(cfg, schemes, uuid.uuid4().hex, threads if serial else 1)
+    n = len(work_items(ctx))
+    log(f"{n} work items (outer fold x central/wcfl) on {spec.kind}, {spec.workers} worker(s)")
+    return scheme_results(ctx, spec, lambda d, t: log(f"work items done: {d}/{t}"))
+
+
 def run_nested(
     args: argparse.Namespace,
     seeds: tuple[int, ...],
@@ -102,9 +133,10 @@ def run_nested(
 
     from companion.features.alfa import LoadReport
 
-    t_wall, t_cpu = time.perf_counter(), time.process_time()
+    t_wall, t_cpu, t_kids = time.perf_counter(), time.process_time(), _children_cpu_s()
     torch.set_num_threads(max(1, args.threads))
     cfg = _config(args, seeds, weights)
+    spec = executor_of(args)
     if args.frozen and not args.test:
         raise ToolError("--frozen needs --test DIR")
     if args.frozen and args.ship:
@@ -131,17 +163,19 @@ def run_nested(
             by_scheme["frozen"] = frozen_blocks(train, test, shipped, cfg, log)
             headline, mode = "frozen", "frozen"
         elif test:
-            by_scheme["split"] = scheme_blocks(train, "split", cfg, log, splits=[(train, test)])
+            split: tuple[Split, ...] = ((train, test),)
+            by_scheme = _spread(cfg, (("split", split),), spec, args.threads, log)
             headline, mode = "split", "split"
         else:
-            schemes = protocol.OUTER_SCHEMES if (args.cv or "both") == "both" else (args.cv,)
-            for scheme in schemes:
-                log(f"outer scheme {scheme}: nested evaluation")
-                by_scheme[scheme] = scheme_blocks(train, scheme, cfg, log)
+            names = protocol.OUTER_SCHEMES if (args.cv or "both") == "both" else (args.cv,)
+            schemes = tuple((s, tuple(outer_splits(train, s, cfg.outer_k))) for s in names)
+            log(f"outer schemes {', '.join(names)}: nested evaluation")
+            by_scheme = _spread(cfg, schemes, spec, args.threads, log)
+            for scheme in names:
                 part = Path(args.out) / f"partial_{scheme}.json"  # survives a later failure
                 part.parent.mkdir(parents=True, exist_ok=True)
                 part.write_text(json.dumps(by_scheme[scheme], indent=2) + "\n", encoding="utf-8")
-            headline, mode = schemes[0], "cross-validation"
+            headline, mode = names[0], "cross-validation"
     except ValueError as exc:
         raise ToolError(str(exc)) from None
     head = by_scheme[headline]
@@ -175,6 +209,8 @@ def run_nested(
     results["timing"] = {
         "total_wall_s": round(time.perf_counter() - t_wall, 2),
         "total_cpu_s": round(time.process_time() - t_cpu, 2),
+        "children_cpu_s": round(_children_cpu_s() - t_kids, 2),  # local workers (not Ray's)
+        "executor": {"kind": spec.kind, "workers": spec.workers, "address": spec.address},
     }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

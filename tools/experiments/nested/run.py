@@ -95,7 +95,9 @@ def wcfl_names(cfg: RunConfig, detector: Detector | None) -> list[str]:
     ]
 
 
-def _fp(detector: Detector | None) -> FitPredict:
+def fit_predict_for(detector: Detector | None) -> FitPredict:
+    """:func:`.candidates.fit_predict` with ``detector`` bound (the nested loops' callable)."""
+
     def call(
         cands: Sequence[Candidate], train: Sequence[Flight], test: Sequence[Flight], seed: int
     ) -> dict[str, Any]:
@@ -111,7 +113,9 @@ def scheme_blocks(
     log: Log,
     splits: Sequence[Split] | None = None,
 ) -> dict[str, Any]:
-    """Every results.json block of one outer scheme (or of the given ``splits``)."""
+    """Every results.json block of one outer scheme (or of the given ``splits``), fold after
+    fold in this process (the reference loop; the command spreads the same work over
+    ``--executor`` with :func:`.fold_work.scheme_results`)."""
     det = detector_for(cfg)
     cands = candidate_set(cfg, det)
     folds = list(splits) if splits is not None else outer_splits(flights, scheme, cfg.outer_k)
@@ -119,7 +123,7 @@ def scheme_blocks(
         flights,
         scheme,
         cands,
-        _fp(det),
+        fit_predict_for(det),
         seeds=cfg.seeds,
         select_seed=cfg.select_seed,
         inner_k=cfg.inner_k,
@@ -152,7 +156,11 @@ def select_on_all(flights: Sequence[Flight], cfg: RunConfig) -> Selection:
 
     det = detector_for(cfg)
     return select(
-        flights, candidate_set(cfg, det), _fp(det), seed=cfg.select_seed, inner_k=cfg.inner_k
+        flights,
+        candidate_set(cfg, det),
+        fit_predict_for(det),
+        seed=cfg.select_seed,
+        inner_k=cfg.inner_k,
     )
 
 
@@ -172,7 +180,7 @@ def frozen_blocks(
         [],
         "frozen",
         [cands[shipped]],
-        _fp(det),
+        fit_predict_for(det),
         seeds=cfg.seeds,
         splits=[(list(train), list(test))],
         progress=log,
