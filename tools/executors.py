@@ -26,8 +26,10 @@ ExecutorSpec(kind='ray', workers=2, address='10.0.0.5:6379')
 from __future__ import annotations
 
 import argparse
+import logging
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -38,6 +40,7 @@ R = TypeVar("R")
 H = TypeVar("H", bound=Hashable)
 
 EXECUTORS: tuple[str, ...] = ("local", "ray")
+_log = logging.getLogger("tools.executors")
 
 
 class ExecutorError(ValueError):
@@ -101,20 +104,43 @@ def map_ordered(
     """``[fn(context, x) for x in items]``, run by ``spec``'s executor, in ``items`` order.
 
     ``fn`` must be a module-level function (it is pickled by reference); ``progress(done, total)``
-    is called as items finish.
+    is called as items finish. At the end one line is logged (``tools.executors``, INFO): items,
+    wall seconds, and the CPU seconds the items took in whichever process ran them (Ray's
+    workers are not the caller's children, so this is where their CPU is seen).
     """
+    t0 = time.perf_counter()
+    timed = _map_timed(fn, context, items, spec, progress)
+    cpu_s = sum(c for _, c in timed)
+    _log.info(
+        "%s x%d: %d items, %.1f s wall, %.1f s CPU in the items",
+        spec.kind,
+        spec.workers,
+        len(items),
+        time.perf_counter() - t0,
+        cpu_s,
+    )
+    return [r for r, _ in timed]
+
+
+def _map_timed(
+    fn: Callable[[C, T], R],
+    context: C,
+    items: Sequence[T],
+    spec: ExecutorSpec,
+    progress: Callable[[int, int], None] | None,
+) -> list[tuple[R, float]]:
     n = len(items)
     if spec.kind == "ray":
         return _ray_map(fn, context, items, spec, progress)
     if spec.workers <= 1 or n <= 1:
         out = []
         for i, x in enumerate(items):
-            out.append(fn(context, x))
+            out.append(_timed(fn, context, x))
             if progress:
                 progress(i + 1, n)
         return out
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    results: list[R] = []
+    results: list[tuple[R, float]] = []
     # the context goes to each worker once, at its start (fork: inherited, never pickled), so
     # the objects a worker caches on (per_process, per-object caches) live across its items
     init = (fn, context)
@@ -126,6 +152,13 @@ def map_ordered(
     return results
 
 
+def _timed(fn: Callable[[C, T], R], context: C, item: T) -> tuple[R, float]:
+    """``fn(context, item)`` and the CPU seconds of this process it took."""
+    c0 = time.process_time()
+    r = fn(context, item)
+    return r, time.process_time() - c0
+
+
 _WORKER: dict[str, Any] = {}
 
 
@@ -133,8 +166,8 @@ def _init_worker(fn: Callable[[Any, Any], Any], context: Any) -> None:
     _WORKER["fn"], _WORKER["context"] = fn, context
 
 
-def _run_in_worker(item: Any) -> Any:
-    return _WORKER["fn"](_WORKER["context"], item)
+def _run_in_worker(item: Any) -> tuple[Any, float]:
+    return _timed(_WORKER["fn"], _WORKER["context"], item)
 
 
 _CACHE: dict[tuple[str, Hashable], Any] = {}
@@ -158,7 +191,7 @@ def _ray_map(
     items: Sequence[T],
     spec: ExecutorSpec,
     progress: Callable[[int, int], None] | None,
-) -> list[R]:
+) -> list[tuple[R, float]]:
     try:
         import ray
     except ImportError:
@@ -174,7 +207,7 @@ def _ray_map(
             ray.init(num_cpus=spec.workers, include_dashboard=False, **opts)
         started = True
     try:
-        task: Any = ray.remote(num_cpus=1)(_call)
+        task: Any = ray.remote(num_cpus=1)(_timed)
         ctx_ref = ray.put(context)
         refs = [task.remote(fn, ctx_ref, x) for x in items]
         pending = list(refs)
@@ -182,12 +215,8 @@ def _ray_map(
             _, pending = ray.wait(pending, num_returns=1)
             if progress:
                 progress(len(refs) - len(pending), len(refs))
-        results: list[R] = ray.get(refs)
+        results: list[tuple[R, float]] = ray.get(refs)
         return results
     finally:
         if started:
             ray.shutdown()
-
-
-def _call(fn: Callable[[C, T], R], context: C, item: T) -> R:
-    return fn(context, item)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import logging
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,12 @@ def test_local_processes_return_the_serial_results_in_order() -> None:
     assert local == serial and [i for i, _ in local] == items
     assert seen == list(range(1, 24))
     assert map_ordered(_square_plus, 2, [3, 1], ExecutorSpec("local", 2)) == [2009, 2001]
+
+
+def test_one_summary_line_names_the_items_wall_and_cpu(caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.INFO, logger="tools.executors"):
+        map_ordered(_seeded, 7, [1, 2, 3], ExecutorSpec("local", 2))
+    assert "local x2: 3 items" in caplog.text and "s CPU in the items" in caplog.text
 
 
 def test_bad_specs_are_refused_in_one_line() -> None:
