@@ -29,6 +29,7 @@ import argparse
 import logging
 import multiprocessing as mp
 import os
+import signal
 import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
@@ -144,11 +145,16 @@ def _map_timed(
     # the context goes to each worker once, at its start (fork: inherited, never pickled), so
     # the objects a worker caches on (per_process, per-object caches) live across its items
     init = (fn, context)
-    with ctx.Pool(min(spec.workers, n), initializer=_init_worker, initargs=init) as pool:
+    pool = ctx.Pool(min(spec.workers, n), initializer=_init_worker, initargs=init)
+    try:
         for r in pool.imap(_run_in_worker, items):
             results.append(r)
             if progress:
                 progress(len(results), n)
+        pool.close()  # every result is in: the workers leave on the pool's sentinels
+        pool.join()
+    finally:
+        pool.terminate()  # no-op after join; on an error, ends the workers (SIGTERM)
     return results
 
 
@@ -163,6 +169,10 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(fn: Callable[[Any, Any], Any], context: Any) -> None:
+    # a forked worker inherits the parent's SIGTERM handler (an asyncio no-op one, say, left by
+    # an earlier run in the same process); the pool ends its workers with SIGTERM, so restore
+    # the default, or the pool's exit waits forever on a worker that survived it
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _WORKER["fn"], _WORKER["context"] = fn, context
 
 
