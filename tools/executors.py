@@ -214,7 +214,8 @@ def _ray_map(
         if spec.address is not None:
             ray.init(address=spec.address, **opts)
         else:
-            ray.init(num_cpus=spec.workers, include_dashboard=False, **opts)
+            # "local": a new Ray for this run even if this machine has a cluster (ray start)
+            ray.init(address="local", num_cpus=spec.workers, include_dashboard=False, **opts)
         started = True
     try:
         task: Any = ray.remote(num_cpus=1)(_timed)

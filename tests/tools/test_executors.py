@@ -88,7 +88,7 @@ def test_fleet_cli_local_pool_is_identical_to_serial_and_draws_its_figures(
 def test_ray_is_identical_to_serial(tmp_path: Path) -> None:
     import ray
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)  # one start for all
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         _ray_cases(tmp_path)
     finally:
