@@ -139,7 +139,6 @@ from companion.core.compose.optimal_bounds import (
     remaining_lb_s,
 )
 from companion.core.compose.optimal_flights import flight_options
-from companion.core.compose.optimal_range import quantised, range_graph_bound_s
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
@@ -212,8 +211,6 @@ class OptimalComposer:
             tuple[FloatArray, FloatArray, FloatArray],
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
-        self._cells = quantised(self._t.dist)  # for the range graph's bound
-        self._range_h: dict[tuple[int, tuple[float, ...], bool, tuple[float, ...]], FloatArray] = {}
         self._rows: dict[
             tuple[int, tuple[object, ...]],
             tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]],
@@ -270,18 +267,7 @@ class OptimalComposer:
         pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
         bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
-        km1_on = np.where(np.isfinite(onset), km1, 0.0)  # (a degradation that never bites)
-        last_onset = float(onset[np.isfinite(onset)].max()) if np.isfinite(onset).any() else None
-        # the range graph's bound where stops are needed (a plan within one battery's range
-        # is found by a short dive on the distance bounds; a choice made from the inputs alone)
-        if float(t.dist[src, dst]) > range_full and (
-            last_onset is None or state.time_s >= last_onset
-        ):
-            steady_h = self._range_bound(dst, payloads, relax, km1_on, rates, blocks)
-        else:
-            steady_h = np.zeros(len(t.ids))
-        last_onset = float(onset[np.isfinite(onset)].max()) if np.isfinite(onset).any() else None
-        healthy_max = np.maximum(bounds[2], steady_h) if last_onset is None else None
+        healthy_max = bounds[2] if not np.isfinite(onset).any() else None
 
         def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
             """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
@@ -289,9 +275,6 @@ class OptimalComposer:
                 return healthy_max[idx]
             bitten = take_off_s[:, None] >= onset[None, :]
             out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
-            # every onset passed: the range graph's bound (optimal_range) applies too
-            steady = take_off_s >= (math.inf if last_onset is None else last_onset)
-            out = np.where(steady, np.maximum(out, steady_h[idx]), out)
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
@@ -434,8 +417,7 @@ class OptimalComposer:
                 old_arr = label[cand]
                 # the rows that relax their node (each node is one row: independent tests, in
                 # row order; the cap can only fall within the loop, so it is checked again)
-                # (an infinite bound: no chain of flights reaches the destination from there)
-                keep = np.isfinite(c_arr) & np.isfinite(hv_arr) & (tws + hv_arr <= cap)
+                keep = np.isfinite(c_arr) & (tws + hv_arr <= cap)
                 keep &= (tws < old_arr - 1e-9) | ((tws <= old_arr + 1e-9) & (nr_arr < risky[cand]))
                 for r in np.nonzero(keep)[0].tolist():
                     tw = float(tws[r])
@@ -562,35 +544,6 @@ class OptimalComposer:
             self._bounds.clear()
         self._bounds[key] = triple
         return triple
-
-    def _range_bound(
-        self,
-        dst: int,
-        payloads: tuple[float, ...],
-        relax: bool,
-        km1: FloatArray,
-        rates: FloatArray,
-        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-    ) -> FloatArray:
-        """:func:`range_graph_bound_s` per node (left fully charged after every predicted onset),
-        memoised per destination, payloads, rule and multipliers (everything it depends on
-        beyond the composer's fixed network, profile, speeds and reserve)."""
-        key = (dst, payloads, relax, tuple(km1.tolist()))
-        hit = self._range_h.get(key)
-        if hit is not None:
-            return hit
-        fm = self.fm
-        kappa = fm.profile.battery_capacity_j / fm.profile.charger_power_w / 100.0
-        usable = 100.0 - (fm.reserve_pct - 1e-9)
-        adjacent = 100.0 - REACH_FLOOR_PCT if relax else usable
-        h = range_graph_bound_s(
-            self._cells, self._t.adj, dst, self._speeds, rates, blocks, 1.0 + km1, kappa,
-            usable, adjacent,
-        )  # fmt: skip
-        if len(self._range_h) > 64:
-            self._range_h.clear()
-        self._range_h[key] = h
-        return h
 
     def _within(self, u: int, reach_m: float) -> npt.NDArray[np.int64]:
         """The nodes a flight from ``u`` may reach: within ``reach_m`` (+1e-6) or adjacent, in
