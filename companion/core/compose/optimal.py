@@ -268,6 +268,10 @@ class OptimalComposer:
         range_full = fm.max_range_m(payloads, 100.0)
         bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
         healthy_max = bounds[2] if not np.isfinite(onset).any() else None
+        # after every predicted onset: the nodes from which no chain of degraded flights
+        # reaches the destination (the bound is infinite there; see the module docstring)
+        last_onset = float(onset[np.isfinite(onset)].max()) if healthy_max is None else math.inf
+        dead = self._dead_after_onsets(dst, relax, km1, onset, rates, blocks)
 
         def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
             """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
@@ -275,6 +279,8 @@ class OptimalComposer:
                 return healthy_max[idx]
             bitten = take_off_s[:, None] >= onset[None, :]
             out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
+            if dead is not None:
+                out = np.where((take_off_s >= last_onset) & dead[idx], np.inf, out)
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
@@ -417,7 +423,7 @@ class OptimalComposer:
                 old_arr = label[cand]
                 # the rows that relax their node (each node is one row: independent tests, in
                 # row order; the cap can only fall within the loop, so it is checked again)
-                keep = np.isfinite(c_arr) & (tws + hv_arr <= cap)
+                keep = np.isfinite(c_arr) & np.isfinite(hv_arr) & (tws + hv_arr <= cap)
                 keep &= (tws < old_arr - 1e-9) | ((tws <= old_arr + 1e-9) & (nr_arr < risky[cand]))
                 for r in np.nonzero(keep)[0].tolist():
                     tw = float(tws[r])
@@ -461,7 +467,10 @@ class OptimalComposer:
                 # left out before the flights are evaluated: a candidate whose cheapest
                 # conceivable flight cannot beat (or tie) its label, or exceeds the cap
                 tw_lb = t_dep + lb(du[cand], cand == dst)
-                cand = cand[(tw_lb <= label[cand] + 1e-9) & (tw_lb + h_new(cand, tw_lb) <= cap)]
+                h_lb = h_new(cand, tw_lb)
+                cand = cand[
+                    (tw_lb <= label[cand] + 1e-9) & np.isfinite(h_lb) & (tw_lb + h_lb <= cap)
+                ]
                 if cand.size == 0:
                     continue
                 if key is None and cand.size > 1 and bool((cand == dst).any()):
@@ -544,6 +553,31 @@ class OptimalComposer:
             self._bounds.clear()
         self._bounds[key] = triple
         return triple
+
+    def _dead_after_onsets(
+        self,
+        dst: int,
+        relax: bool,
+        km1: FloatArray,
+        onset: FloatArray,
+        rates: FloatArray,
+        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    ) -> npt.NDArray[np.bool_] | None:
+        """Per node: True when, left after every predicted onset, no chain of flights reaches
+        ``dst`` (None without a finite onset, or when every node can). After the last onset
+        every drone ``j`` uses ``1 + km1[j]`` times its healthy share of every block, so no
+        flight is longer than :func:`longest_leg_m` with the drones' rates scaled so; the
+        breadth-first search of :func:`fewest_legs` over that length (cached per destination
+        and length) leaves those nodes unreached. A pure function of its arguments."""
+        bites = np.isfinite(onset)
+        if not bites.any():
+            return None
+        mult = np.where(bites, 1.0 + km1, 1.0)
+        usable = 100.0 - (self.fm.reserve_pct * (not relax))
+        pre_p, post_p = blocks[1] * mult, blocks[3] * mult
+        leg_m = longest_leg_m(self._speeds, rates * mult, pre_p, post_p, usable)
+        dead = ~np.isfinite(self._fewest_legs(dst, leg_m))
+        return dead if bool(dead.any()) else None
 
     def _within(self, u: int, reach_m: float) -> npt.NDArray[np.int64]:
         """The nodes a flight from ``u`` may reach: within ``reach_m`` (+1e-6) or adjacent, in

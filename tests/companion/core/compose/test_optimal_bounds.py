@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from companion.core.compose import MissionState, OptimalComposer
+from companion.core.compose.base import Degradation
 from companion.core.compose.optimal_bounds import fewest_legs, longest_leg_m, remaining_lb_s
 from companion.core.energy import PAPER_PROFILE as P
 from companion.core.requests import RequestParams, generate_requests
@@ -55,3 +56,30 @@ def test_bound_grows_with_the_distance_and_is_zero_at_the_destination() -> None:
     h = remaining_lb_s(d, speeds, rates, *comp._phase_blocks(payloads), kappa, 90.0)
     assert h[0] == 0.0 and np.isinf(h[-1])
     assert np.all(np.diff(h[:-1]) > 0.0)
+
+
+def test_nodes_dead_after_the_onsets_are_left_out_without_changing_any_plan() -> None:
+    net = default_network()
+    pruned, full = OptimalComposer(net, P), OptimalComposer(net, P)
+    full._dead_after_onsets = lambda *a, **k: None  # type: ignore[method-assign]
+    reqs = generate_requests(net, P, RequestParams(n_requests=20, seed=11))
+    some_dead = 0
+    for req in reqs:
+        state = MissionState.start(req)
+        nd = len(req.packages_kg)
+        for onset_s, mult in ((0.0, 3.0), (300.0, 2.5), (600.0, 1.6)):
+            degr = (Degradation(onset_s, mult), *((None,) * (nd - 1)))
+            a, b = pruned.plan(state, degr), full.plan(state, degr)
+            assert a == b
+            assert pruned.last_arrival_s == full.last_arrival_s
+            rates = np.array(
+                [[consumption_pct_per_s(P, float(v), p) for p in req.packages_kg]
+                 for v in pruned._speeds]
+            )  # fmt: skip
+            km1 = np.array([mult - 1.0] + [0.0] * (nd - 1))
+            onset = np.array([onset_s] + [np.inf] * (nd - 1))
+            dst = pruned._t.index[req.destination_node]
+            blocks = pruned._phase_blocks(req.packages_kg)
+            dead = pruned._dead_after_onsets(dst, True, km1, onset, rates, blocks)
+            some_dead += dead is not None
+    assert some_dead > 0  # (the rule is exercised)
