@@ -82,6 +82,16 @@ passed), with three changes that keep it exact:
   destination's label + :data:`CAP_MARGIN_S` is left out: it cannot be on an earlier plan. Within
   an expansion the destination's row is evaluated first so that its label prunes the others.
 
+* *dead after the onsets* (issue 16, the tail): a node left after every predicted onset from
+  which no chain of flights reaches the destination gets an infinite bound and is never
+  relaxed (:meth:`OptimalComposer._dead_after_onsets`: after the last onset each drone uses its
+  multiplier times its healthy share of every block, so no flight is longer than the degraded
+  :func:`longest_leg_m`; :func:`fewest_legs` over it leaves those nodes unreached). Such a node
+  is on no plan, and it is the final parent of no node that is on one (a node it could reach
+  later would give it a plan), so the labels, pops and parents of every node on a plan are
+  unchanged: the plans are the same (tested against the search without it). It matters when
+  nothing is feasible: the search used to label every node reachable before the failure bites.
+
 So the planned delivery (``last_arrival_s``) and the feasibility rules (reserve, below-reserve
 flights only when strictly earlier, ties to fewer of them) are those of the legacy search; only
 the choice among equally early plans differs (ties within the 1e-9 s tolerance of the label
