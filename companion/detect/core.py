@@ -45,6 +45,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+from companion.detect.normaliser import RunningNorm
 from companion.detect.rls import RlsPair
 from companion.features.samples import Sample
 
@@ -172,18 +173,11 @@ class DetectorStats:
 
 @dataclass
 class _Channel:
-    n: int = 0
-    mean: float = 0.0
-    m2: float = 0.0
-    sq: float = 0.0
-    var: float = 0.0
-    floor: float = 1e-6
+    norm: RunningNorm = field(default_factory=RunningNorm)
     last_t: float | None = None
     s: float = 0.0
     s_pos: float = 0.0
     s_neg: float = 0.0
-    ready: bool = False
-    dead: bool = False
 
 
 @dataclass
@@ -328,30 +322,15 @@ class OnlineDetector:
         self, st: _Channel, v: float, t: float, warm: bool
     ) -> tuple[float, float] | None:
         cfg = self.cfg
-        if warm or st.n < 2:
-            st.n += 1
-            d = v - st.mean
-            st.mean += d / st.n
-            st.m2 += d * (v - st.mean)
-            st.sq += v * v
-            st.last_t = t
-            return None
-        if not st.ready:
-            st.var = st.m2 / (st.n - 1)
-            rms = math.sqrt(st.sq / st.n)
-            st.floor = cfg.sigma_floor_frac * rms + 1e-6
-            st.dead = math.sqrt(st.var) < DEAD_SD_FRAC * (1.0 + rms)
-            st.ready = True
-        if st.dead:
-            return None
-        sigma = max(math.sqrt(st.var), st.floor)
-        z = (v - st.mean) / sigma
         dt = 0.0 if st.last_t is None else min(max(t - st.last_t, 0.0), DT_MAX_S)
-        if dt > 0:
-            a = 1.0 - math.exp(-dt / cfg.tau_s)
-            lim = cfg.z_cap * sigma
-            d = min(max(v - st.mean, -lim), lim)
-            st.mean += a * d
-            st.var = (1.0 - a) * (st.var + a * d * d)
+        z = st.norm.z(
+            v,
+            dt,
+            warm,
+            floor_frac=cfg.sigma_floor_frac,
+            dead_frac=DEAD_SD_FRAC,
+            tau_s=cfg.tau_s,
+            z_cap=cfg.z_cap,
+        )
         st.last_t = t
-        return z, dt
+        return None if z is None else (z, dt)

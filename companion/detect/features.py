@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from companion.detect.core import DEFAULT_CHANNELS, RLS_PAIRS
+from companion.detect.core import DEAD_SD_FRAC, DEFAULT_CHANNELS, RLS_PAIRS
+from companion.detect.normaliser import RunningNorm
 from companion.detect.rls import RlsPair
 
 TAU_FAST_S = 1.0
@@ -84,15 +85,7 @@ class _Track:
     slow: float = math.nan
     zfast: float = math.nan
     last_t: float | None = None
-    # per-flight normaliser (round 1's)
-    n: int = 0
-    mean: float = 0.0
-    m2: float = 0.0
-    sq: float = 0.0
-    var: float = 0.0
-    floor: float = 1e-6
-    ready: bool = False
-    dead: bool = False
+    norm: RunningNorm = field(default_factory=RunningNorm)  # per-flight normaliser (round 1's)
 
 
 def _ew(old: float, new: float, a: float) -> float:
@@ -147,30 +140,16 @@ class FeatureTracker:
             st.zfast = _ew(st.zfast, z, a_f)
 
     def _z(self, st: _Track, v: float, dt: float, warm: bool) -> float | None:
-        if warm or st.n < 2:
-            st.n += 1
-            d = v - st.mean
-            st.mean += d / st.n
-            st.m2 += d * (v - st.mean)
-            st.sq += v * v
-            return None
-        if not st.ready:
-            st.var = st.m2 / (st.n - 1)
-            rms = math.sqrt(st.sq / st.n)
-            st.floor = SIGMA_FLOOR_FRAC * rms + 1e-6
-            st.dead = math.sqrt(st.var) < 1e-4 * (1.0 + rms)
-            st.ready = True
-        if st.dead:
-            return None
-        sigma = max(math.sqrt(st.var), st.floor)
-        z = (v - st.mean) / sigma
-        if dt > 0:
-            a = 1.0 - math.exp(-dt / NORM_TAU_S)
-            lim = Z_CAP * sigma
-            d = min(max(v - st.mean, -lim), lim)
-            st.mean += a * d
-            st.var = (1.0 - a) * (st.var + a * d * d)
-        return max(-10.0, min(10.0, z))
+        z = st.norm.z(
+            v,
+            dt,
+            warm,
+            floor_frac=SIGMA_FLOOR_FRAC,
+            dead_frac=DEAD_SD_FRAC,
+            tau_s=NORM_TAU_S,
+            z_cap=Z_CAP,
+        )
+        return None if z is None else max(-10.0, min(10.0, z))
 
     def values(self) -> list[float]:
         """The current :data:`FEATURES` (``NaN``: not available yet)."""
