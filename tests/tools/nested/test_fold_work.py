@@ -13,6 +13,7 @@ import pytest
 
 from companion.paths import data_dir
 from tests.tools.nested.helpers import flights
+from tests.tools.nested.serial_reference import scheme_blocks
 from tools._cli import dispatch
 from tools.executors import ExecutorSpec
 from tools.experiments.nested.fold_work import (
@@ -23,7 +24,7 @@ from tools.experiments.nested.fold_work import (
     work_items,
 )
 from tools.experiments.nested.folds import outer_splits
-from tools.experiments.nested.run import RunConfig, scheme_blocks
+from tools.experiments.nested.run import RunConfig
 
 HAVE_RAY = importlib.util.find_spec("ray") is not None
 PROCESSED = data_dir() / "alfa" / "processed"

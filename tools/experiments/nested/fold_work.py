@@ -147,7 +147,7 @@ def scheme_results(
     spec: ExecutorSpec | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Every scheme's results.json blocks (as :func:`.run.scheme_blocks`), the work items run
+    """Every scheme's results.json blocks (as the serial loop in the tests), the work items run
     by ``spec``'s executor (default: serial, here); the same blocks whichever executor and
     however many workers."""
     items = work_items(ctx)

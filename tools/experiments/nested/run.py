@@ -17,11 +17,10 @@ from tools.experiments.nested.candidates import (
     declared,
     fit_predict,
 )
-from tools.experiments.nested.folds import Split, outer_splits
 from tools.experiments.nested.gating import CachedDetector, Detector, shared_detector
 from tools.experiments.nested.report import central_blocks, wcfl_blocks
-from tools.experiments.nested.select import FitPredict, OuterFold, Selection, nested
-from tools.experiments.nested.wcfl_nested import WcflFold, nested_wcfl, run_variants, variants
+from tools.experiments.nested.select import FitPredict, Selection, nested
+from tools.experiments.nested.wcfl_nested import WcflFold, run_variants, variants
 
 Log = Callable[[str], None]
 
@@ -104,50 +103,6 @@ def fit_predict_for(detector: Detector | None) -> FitPredict:
         return fit_predict(cands, train, test, seed=seed, detector=detector)
 
     return call
-
-
-def scheme_blocks(
-    flights: Sequence[Flight],
-    scheme: str,
-    cfg: RunConfig,
-    log: Log,
-    splits: Sequence[Split] | None = None,
-) -> dict[str, Any]:
-    """Every results.json block of one outer scheme (or of the given ``splits``), fold after
-    fold in this process (the reference loop; the command spreads the same work over
-    ``--executor`` with :func:`.fold_work.scheme_results`)."""
-    det = detector_for(cfg)
-    cands = candidate_set(cfg, det)
-    folds = list(splits) if splits is not None else outer_splits(flights, scheme, cfg.outer_k)
-    outer: list[OuterFold] = nested(
-        flights,
-        scheme,
-        cands,
-        fit_predict_for(det),
-        seeds=cfg.seeds,
-        select_seed=cfg.select_seed,
-        inner_k=cfg.inner_k,
-        splits=folds,
-        progress=log,
-        reference=cfg.reference,
-    )
-    out = central_blocks(outer, cfg.seeds)
-    if cfg.wcfl:
-        wf: list[WcflFold] = nested_wcfl(
-            folds,
-            scheme,
-            cfg.wcfl_config,
-            wcfl_names(cfg, det),
-            seeds=cfg.wcfl_seeds,
-            select_seed=cfg.select_seed,
-            inner_k=cfg.inner_k,
-            detector=det,
-            progress=log,
-        )
-        out.update(wcfl_blocks(wf, cfg.wcfl_seeds))
-    out["candidates"] = [c.name for c in cands]
-    out["detector"] = "companion.detect.offline" if det is not None else None
-    return out
 
 
 def select_on_all(flights: Sequence[Flight], cfg: RunConfig) -> Selection:
