@@ -29,7 +29,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from companion.core.compose import Composer, Leg, SpeedPhase, make_composer
+from companion.core.compose import (
+    DEFAULT_LOSS_BOUND_S,
+    Composer,
+    Leg,
+    SpeedPhase,
+    make_composer,
+)
 from companion.core.compose.base import SPEEDS_KMH
 from companion.core.energy import DroneProfile
 from companion.core.envelope import Envelope, phases_within, profile_within, speeds_within
@@ -46,17 +52,19 @@ def composer_within(
     env: Envelope | None = None,
     speeds_kmh: Sequence[float] = SPEEDS_KMH,
     phases: FlightPhases = DEFAULT_PHASES,
+    loss_bound_s: float = DEFAULT_LOSS_BOUND_S,
 ) -> Composer:
     """The approach ``name`` (as :func:`~companion.core.compose.make_composer`) choosing from
     ``speeds_kmh`` within ``env`` (``None``: unbounded), with the profile within it and every
     leg's take-off, climb, acceleration, braking and descent at the envelope's rates
     (:func:`~companion.core.envelope.phases_within` of ``phases``); exactly
     ``make_composer(name, net, profile)`` with the defaults. ``ValueError`` for an unknown name.
+    ``loss_bound_s``: the optimal's loss bound (:func:`~companion.core.compose.make_composer`).
     """
     env = env or Envelope()
     speeds = speeds_within(speeds_kmh, env)
     prof = profile_within(profile, env)
-    return make_composer(name, net, prof, speeds, phases_within(phases, env))
+    return make_composer(name, net, prof, speeds, phases_within(phases, env), loss_bound_s)
 
 
 def capped_leg(leg: Leg, max_speed_m_s: float | None) -> Leg:

@@ -31,3 +31,8 @@ def test_bad_sizes_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
 def test_sizes_with_a_network_file_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["composer", "--sizes", "104", "--network", "x.json"]) == 2
     assert "--network" in capsys.readouterr().err
+
+
+def test_negative_loss_bound_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["composer", "--sizes", "104", "--loss-bound-s", "-1"]) == 2
+    assert "--loss-bound-s" in capsys.readouterr().err

@@ -84,6 +84,7 @@ def test_parallel_run_equals_serial_run() -> None:
         (["composition", "--network", "/nonexistent/net.json"], "not found"),
         (["composition", "--miss-prob", "2"], "miss_prob"),
         (["composition", "--profile", "nope"], "unknown drone profile"),
+        (["composition", "--loss-bound-s", "-1"], "--loss-bound-s"),
     ],
 )
 def test_bad_flags_give_one_line_errors(

@@ -19,6 +19,8 @@ from tools._cli import ToolError, request_progress
 from tools.bench.composer_scale import run_sizes
 from tools.experiments.composition import (
     ExperimentConfig,
+    add_loss_bound_argument,
+    check_loss_bound,
     percentile,
     run_experiment,
 )
@@ -58,17 +60,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--cache", help="folder for the --sizes networks (default: a temporary folder)"
     )
     parser.add_argument("--data", help="shared data folder (default ../shared/data)")
+    add_loss_bound_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point."""
     if args.requests < 1:
         raise ToolError(f"--requests must be >= 1, got {args.requests}")
+    check_loss_bound(args.loss_bound_s)
     if args.sizes:
         if args.network:
             raise ToolError("--sizes builds its networks: leave out --network")
         return run_sizes(args)
-    cfg = ExperimentConfig(n_requests=args.requests, seed=args.seed, network=args.network)
+    cfg = ExperimentConfig(
+        n_requests=args.requests,
+        seed=args.seed,
+        network=args.network,
+        loss_bound_s=args.loss_bound_s,
+    )
     start = time.monotonic()
     rows = run_experiment(cfg, workers=1, progress=request_progress("bench composer"))
     figures: dict[str, dict[str, float]] = {}

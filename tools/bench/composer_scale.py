@@ -92,7 +92,11 @@ def run_sizes(args: argparse.Namespace) -> int:
     for n in sizes:
         path = network_file(args.source, n, args.spacing_m, cache, args.data)
         cfg = ExperimentConfig(
-            n_requests=args.requests, seed=args.seed, network=str(path), approaches=approaches
+            n_requests=args.requests,
+            seed=args.seed,
+            network=str(path),
+            approaches=approaches,
+            loss_bound_s=args.loss_bound_s,
         )
         rows = run_experiment(cfg, workers=1, progress=request_progress(f"bench {n} nodes"))
         for a in approaches:
@@ -101,6 +105,7 @@ def run_sizes(args: argparse.Namespace) -> int:
     output(
         f"composition time per request (CPU ms), {args.source}, {args.spacing_m:g} m spacing, "
         f"{args.requests} requests per size, one serial run ({time.monotonic() - start:.0f} s)"
+        + (f", optimal's loss bound {args.loss_bound_s:g} s" if args.loss_bound_s else "")
     )
     output(f"{'approach':<11} {'nodes':>6} {'p50_ms':>9} {'p99_ms':>9}")
     slopes: dict[str, dict[str, float]] = {}
@@ -119,6 +124,7 @@ def run_sizes(args: argparse.Namespace) -> int:
         doc: dict[str, Any] = {
             "source": args.source,
             "spacing_m": args.spacing_m,
+            "loss_bound_s": args.loss_bound_s,
             "requests": args.requests,
             "sizes": sizes,
             "approaches": figures,

@@ -24,7 +24,13 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from companion.core.compose import APPROACHES, SPEEDS_KMH, NoFailurePredictor, make_composer
+from companion.core.compose import (
+    APPROACHES,
+    DEFAULT_LOSS_BOUND_S,
+    SPEEDS_KMH,
+    NoFailurePredictor,
+    make_composer,
+)
 from companion.core.compose.base import Composer, Degradation, Predictor
 from companion.core.compose.risk import (
     ForecastSpread,
@@ -93,6 +99,8 @@ class ExperimentConfig:
     speeds_kmh: tuple[float, ...] = SPEEDS_KMH
     max_speed_kmh: float | None = None
     """An envelope's top speed (issue 17): the speed set and the profile's base/max capped."""
+    loss_bound_s: float = DEFAULT_LOSS_BOUND_S
+    """The optimal's loss bound per plan (0: exact; docs/composition.md "Fifth attempt")."""
 
 
 def _row(r: MissionResult, req: Request) -> dict[str, Any]:
@@ -131,7 +139,9 @@ class _Worker:
         env = Envelope(max_speed_m_s=top, source="--max-speed-kmh")
         self.flight = phases_within(DEFAULT_PHASES, env)  # the composers' (composer_within)
         self.composers: dict[str, Composer] = {  # requests' windows stay the profile's own
-            a: composer_within(a, self.net, self.profile, env, cfg.speeds_kmh)
+            a: composer_within(
+                a, self.net, self.profile, env, cfg.speeds_kmh, loss_bound_s=cfg.loss_bound_s
+            )
             for a in cfg.approaches
         }
         self.model = cfg.failures.exact() if cfg.exact_predictions else cfg.failures
@@ -508,6 +518,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         help="an envelope's top speed, km/h: caps the speed set and base speed (phantom3 57.6)",
     )
+    add_loss_bound_argument(parser)
     parser.add_argument("--failure-prob", type=float, default=fm.failure_prob)
     parser.add_argument("--miss-prob", type=float, default=fm.miss_prob)
     parser.add_argument("--false-alarm-prob", type=float, default=fm.false_alarm_prob)
@@ -585,6 +596,7 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
             raise ToolError(f"--speeds-kmh: not numbers: {args.speeds_kmh!r}") from None
         if not speeds or not all(math.isfinite(v) and v > 0.0 for v in speeds):
             raise ToolError(f"--speeds-kmh must be positive numbers, got {args.speeds_kmh!r}")
+    check_loss_bound(args.loss_bound_s)
     top = args.max_speed_kmh
     if top is not None and not (math.isfinite(top) and top > 0.0):
         raise ToolError(f"--max-speed-kmh must be > 0, got {top}")
@@ -603,7 +615,25 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         spread_scale=args.spread_scale,
         speeds_kmh=speeds,
         max_speed_kmh=top,
+        loss_bound_s=args.loss_bound_s,
     )
+
+
+def add_loss_bound_argument(parser: argparse.ArgumentParser) -> None:
+    """``--loss-bound-s`` (the optimal's; also the composer bench's)."""
+    parser.add_argument(
+        "--loss-bound-s",
+        type=float,
+        default=DEFAULT_LOSS_BOUND_S,
+        help="the optimal's plans may deliver up to this many seconds later than the optimum "
+        f"(a proven bound per plan; {DEFAULT_LOSS_BOUND_S:g}: exact)",
+    )
+
+
+def check_loss_bound(value: float) -> None:
+    """:class:`ToolError` unless ``value`` is a finite number >= 0."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ToolError(f"--loss-bound-s must be a finite number >= 0, got {value}")
 
 
 def parse_risk(text: str | None) -> tuple[float, ...]:

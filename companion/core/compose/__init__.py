@@ -27,7 +27,7 @@ from companion.core.compose.exhaustive import ExhaustiveComposer
 from companion.core.compose.greedy import GreedyComposer
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.lookahead import LookaheadComposer
-from companion.core.compose.optimal import OptimalComposer
+from companion.core.compose.optimal import DEFAULT_LOSS_BOUND_S, OptimalComposer
 from companion.core.compose.risk import ForecastSpread, RiskComposer, with_risk
 from companion.core.energy import DroneProfile
 from companion.core.flight_phases import DEFAULT_PHASES, FlightPhases
@@ -51,6 +51,7 @@ def make_composer(
     profile: DroneProfile,
     speeds_kmh: Sequence[float] = SPEEDS_KMH,
     flight: FlightPhases | None = DEFAULT_PHASES,
+    loss_bound_s: float = DEFAULT_LOSS_BOUND_S,
 ) -> Composer:
     """A composer by approach name; ``ValueError`` naming the known ones otherwise.
 
@@ -58,7 +59,9 @@ def make_composer(
     acceleration, braking and descent it plans every leg with (planning within a vehicle's
     envelope: :func:`companion.core.envelope.speeds_within`,
     :func:`companion.core.envelope.phases_within`; both at once:
-    :func:`companion.core.plan_within.composer_within`)."""
+    :func:`companion.core.plan_within.composer_within`). ``loss_bound_s`` is the optimal's
+    (:class:`OptimalComposer`: its plans may deliver that much later than the optimum; 0, the
+    default, exact); the other approaches ignore it."""
     v, f = speeds_kmh, flight
     if name == "baseline":
         return BaselineComposer(net, profile, v, flight=f)
@@ -71,12 +74,13 @@ def make_composer(
     if name == "exhaustive":
         return ExhaustiveComposer(net, profile, speeds_kmh=v, flight=f)
     if name == "optimal":
-        return OptimalComposer(net, profile, v, flight=f)
+        return OptimalComposer(net, profile, v, flight=f, loss_bound_s=loss_bound_s)
     raise ValueError(f"unknown approach {name!r}; known: {', '.join(APPROACHES)}, lookaheadK")
 
 
 __all__ = [
     "APPROACHES",
+    "DEFAULT_LOSS_BOUND_S",
     "SPEEDS_KMH",
     "BaselineComposer",
     "Composer",

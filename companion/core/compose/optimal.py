@@ -92,6 +92,36 @@ passed), with three changes that keep it exact:
   unchanged: the plans are the same (tested against the search without it). It matters when
   nothing is feasible: the search used to label every node reachable before the failure bites.
 
+* *loss bound* (issue 16, the fifth attempt; ``loss_bound_s = δ > 0``, pass 1 of
+  ``tie_rule="first"`` only; legacy's pass 2 is exact whatever pass 1's value, and δ = 0 runs
+  the exact code path, the same floats): with ``L`` the destination's current label (the
+  incumbent, lexicographic with its count of below-reserve flights), (a) a relaxation is left
+  out when label + bound > ``cap(L)`` = ``L - δ`` (+ :data:`CAP_MARGIN_S`), raised to the window's
+  end while ``L`` is late, and ``L`` itself (+ slack) while the incumbent has a below-reserve
+  flight (:func:`_incumbent_cap`); (b) before a pop, the search stops with the incumbent when it
+  has no below-reserve flight, ``L <= k + δ`` with ``k`` the least key in the heap, and not
+  (``L`` > window end and ``k`` <= window end) (:func:`_stop_within`). *Claim*: the returned plan
+  delivers at most δ later than the exact optimum ``C*``, is on time when an on-time plan
+  exists, and has a below-reserve flight only if no plan keeping the reserve delivers earlier.
+  *Proof*. Let ``P`` be any plan with delivery ``d < L_final - δ`` (for (b): any plan at all).
+  ``L`` only decreases, so at every moment ``d < L - δ`` and ``d + CAP_MARGIN_S`` is below every
+  cap ``P``'s nodes met (a cap is never below ``L - δ``); each node of ``P`` has label + bound
+  <= ``d`` (admissibility, and the dominance of earlier take-offs), so none of ``P``'s
+  relaxations was left out, and, as in the exactness argument above, while ``P`` is not found
+  some node of it is in the heap with key <= ``d``. Stopping by (b) at ``L <= k + δ`` then
+  gives ``d >= k >= L - δ``: a contradiction unless no such ``P`` exists, so ``L <= C* + δ``.
+  The other ends of the search are the exact ones (the destination popped: every key >= its
+  ``L``; the window stop: ``L`` within the margin of the window start, below which nothing
+  delivers), where ``L <= C* + δ`` holds the same way for the pruned plans. On time: while
+  ``L`` is late the cap is at least the window end, so no on-time plan is left out, and (b) does
+  not stop while some key (a lower bound on those plans) is on time. Reserve: (b) never stops
+  with a risky incumbent, and while the incumbent is risky the cap is the exact one; a plan
+  pruned earlier under a reserve-keeping incumbent ``L'`` delivers after ``L' - δ``, and every
+  later incumbent entered below that cap, so it is no later than those plans. The bound is per
+  plan: a mission re-plans, so its delivery under unchanged predictions is within δ per
+  re-plan of the optimum at the first call (a suffix of a plan is a plan at its next stop), and
+  under the true failures it can differ either way.
+
 So the planned delivery (``last_arrival_s``) and the feasibility rules (reserve, below-reserve
 flights only when strictly earlier, ties to fewer of them) are those of the legacy search; only
 the choice among equally early plans differs (ties within the 1e-9 s tolerance of the label
@@ -171,8 +201,69 @@ BELOW_RESERVE_RULES = ("never", "late", "earlier")
 CAP_MARGIN_S = 1e-6
 """Slack of the search's cap over the optimum's value (float rounding of the labels)."""
 
+DEFAULT_LOSS_BOUND_S = 0.0
+"""Default loss bound of the search: 0, the exact optimum. The bounded search (a plan at most
+``loss_bound_s`` later than the optimum; 5 s was chosen a priori) was measured not to shorten
+the tail (docs/composition.md "Fifth attempt"), so it is an option, not the default."""
+
 REACH_FLOOR_PCT = 1e-6
 """Least predicted landing battery of a flight below the reserve (it must still reach)."""
+
+
+def _incumbent_cap(
+    incumbent_s: float, risky: int, loss_bound_s: float, window_end_s: float
+) -> float:
+    """The cap on label + bound once the destination is labelled ``incumbent_s`` with ``risky``
+    flights below the reserve: the incumbent (+ float slack) when exact (``loss_bound_s`` 0)
+    or when the incumbent is risky; else ``loss_bound_s`` below it, never below the window's
+    end while the incumbent is late (an on-time plan is never left out for a late one).
+
+    Examples
+    --------
+    >>> _incumbent_cap(100.0, 0, 0.0, 50.0) == 100.0 + CAP_MARGIN_S
+    True
+    >>> _incumbent_cap(100.0, 0, 5.0, 500.0) == 95.0 + CAP_MARGIN_S
+    True
+    >>> _incumbent_cap(100.0, 0, 5.0, 98.0) == 98.0 + CAP_MARGIN_S
+    True
+    >>> _incumbent_cap(100.0, 1, 5.0, 500.0) == 100.0 + CAP_MARGIN_S
+    True
+    """
+    if loss_bound_s <= 0.0 or risky > 0:
+        return incumbent_s + CAP_MARGIN_S
+    lowered = incumbent_s - loss_bound_s
+    if incumbent_s > window_end_s:  # late: keep every plan that could be on time
+        lowered = max(lowered, window_end_s)
+    return lowered + CAP_MARGIN_S
+
+
+def _stop_within(
+    incumbent_s: float, risky: int, min_open_key_s: float, loss_bound_s: float, window_end_s: float
+) -> bool:
+    """True when the search may stop with its incumbent: one with no flight below the reserve
+    that delivers within ``loss_bound_s`` of the least open key (a lower bound on every plan
+    not yet found), and not late while some open key is on time.
+
+    Examples
+    --------
+    >>> _stop_within(104.0, 0, 100.0, 5.0, 500.0)
+    True
+    >>> _stop_within(106.0, 0, 100.0, 5.0, 500.0)
+    False
+    >>> _stop_within(104.0, 1, 100.0, 5.0, 500.0)  # a risky incumbent: search on
+    False
+    >>> _stop_within(104.0, 0, 100.0, 5.0, 102.0)  # late, and an on-time plan may exist
+    False
+    >>> _stop_within(math.inf, 0, 100.0, 5.0, 500.0)  # no incumbent
+    False
+    >>> _stop_within(math.inf, 0, math.inf, 5.0, 500.0)
+    False
+    """
+    if risky > 0 or not math.isfinite(incumbent_s):
+        return False  # (a risky incumbent: the exact rule, the destination's pop, decides)
+    if incumbent_s > min_open_key_s + loss_bound_s:
+        return False
+    return incumbent_s <= window_end_s or min_open_key_s > window_end_s
 
 
 @dataclass(frozen=True)
@@ -188,7 +279,9 @@ class OptimalComposer:
     ``below_reserve``: when flights below the landing reserve are planned
     (:data:`BELOW_RESERVE_RULES`). ``tie_rule``: which of several equally early plans is
     flown (:data:`TIE_RULES`: ``"first"``, that of the one exact search; ``"legacy"``, the plan
-    of the composer before issue 16, slower).
+    of the composer before issue 16, slower). ``loss_bound_s``: with ``tie_rule="first"``, a
+    plan may deliver up to this much later than the optimum (proof in the module docstring;
+    0, the default, is the exact search; ``ValueError`` if negative or not finite).
     """
 
     def __init__(
@@ -200,11 +293,15 @@ class OptimalComposer:
         below_reserve: str = "earlier",
         flight: FlightPhases | None = DEFAULT_PHASES,
         tie_rule: str = "first",
+        loss_bound_s: float = DEFAULT_LOSS_BOUND_S,
     ) -> None:
         if below_reserve not in BELOW_RESERVE_RULES:
             raise ValueError(f"below_reserve must be one of {BELOW_RESERVE_RULES}")
         if tie_rule not in TIE_RULES:
             raise ValueError(f"tie_rule must be one of {TIE_RULES}")
+        if not (math.isfinite(loss_bound_s) and loss_bound_s >= 0.0):
+            raise ValueError(f"loss_bound_s must be a finite number >= 0, got {loss_bound_s}")
+        self.loss_bound_s = float(loss_bound_s)
         self.below_reserve = below_reserve
         self.tie_rule = tie_rule
         self._fallback = HeuristicComposer(net, profile, 0, speeds_kmh, reserve_pct, flight=flight)
@@ -264,6 +361,8 @@ class OptimalComposer:
         blocks = self._phase_blocks(payloads)
         lead_s = float(blocks[0][self._base_ix])  # take-off to cruise start at base speed
         window_start = state.request.window.start_s
+        window_end = state.request.window.end_s
+        delta = self.loss_bound_s
         onset = np.array([math.inf if d is None else d.onset_s for d in degradations])
         km1 = np.array([0.0 if d is None else d.multiplier - 1.0 for d in degradations])
         src = t.index[state.node_id]
@@ -415,6 +514,7 @@ class OptimalComposer:
             correcting = key is None
             floor = window_start if correcting else -math.inf
             version = np.zeros(n, dtype=np.int64)  # a heap entry is stale once its node relabels
+            bounded = correcting and delta > 0.0
             heap = [(max(state.time_s + h_src, floor), 0.0, src, 0)]
             first = True
             cap = cap_s
@@ -451,7 +551,7 @@ class OptimalComposer:
                     settled[w] = False  # (correcting: expand again with the better label)
                     heapq.heappush(heap, (max(tw + kv, floor), tie, w, int(version[w])))
                     if w == dst and value_only:
-                        cap = min(cap, tw + CAP_MARGIN_S)
+                        cap = min(cap, _incumbent_cap(tw, int(risky[w]), delta, window_end))
                     if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
                         settled[dst] = True  # delivers when the window opens: none earlier
                         heap.clear()
@@ -459,6 +559,11 @@ class OptimalComposer:
                 return False
 
             while heap:
+                if bounded and _stop_within(
+                    float(label[dst]), int(risky[dst]), heap[0][0], delta, window_end
+                ):
+                    settled[dst] = True  # within the loss bound of the optimum (docstring)
+                    break
                 _, _, u, ver = heapq.heappop(heap)
                 if settled[u] or (correcting and ver != version[u]):
                     continue

@@ -8,9 +8,15 @@ search was changed for large networks (issue 16), with::
 ``--compare`` counts the requests whose legs differ from the recorded ones under the default
 tie rule (``tie_rule="first"``; the legacy rule flies them all, see ``test_optimal_scale.py``).
 
-It holds, per network and request, every leg :func:`companion.core.sim.run_mission` flew with
-the optimal composer under the experiment's seeded failures (noisy predictions): a request whose
-legs are all identical went through identical states, so every ``next_leg`` call matched.
+``--record-first`` writes ``fixtures/optimal_first_legs.json``: per request a digest of the legs
+the default composer flies (``tie_rule="first"``), recorded with the composer *before* the loss
+bound (the fifth attempt; commit 1a8e791's ``optimal.py``), so that ``loss_bound_s=0`` can be
+checked to fly the same legs (``test_optimal_bound.py``).
+
+The legacy fixture holds, per network and request, every leg
+:func:`companion.core.sim.run_mission` flew with the optimal composer under the experiment's
+seeded failures (noisy predictions): a request whose legs are all identical went through
+identical states, so every ``next_leg`` call matched.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from companion.core.skyway_quality import auto_build
 from companion.paths import data_dir
 
 FIXTURE = Path(__file__).parent / "fixtures" / "optimal_legs.json"
+FIRST_FIXTURE = Path(__file__).parent / "fixtures" / "optimal_first_legs.json"
 SEED = 1700
 NETWORKS: dict[str, int] = {"manhattan208": 200, "quanzhou208": 200}
 """Fixture networks and the number of requests on each."""
@@ -81,6 +88,11 @@ def leg_record(leg: Leg) -> list[Any]:
     ]
 
 
+def legs_digest(legs: list[list[Any]]) -> str:
+    """A short hash of a request's leg records (:func:`leg_record`)."""
+    return hashlib.sha256(json.dumps(legs, separators=(",", ":")).encode()).hexdigest()[:16]
+
+
 def run_requests(
     composer: Composer, net: SkywayNetwork, n_requests: int, ids: Sequence[int] | None = None
 ) -> dict[str, list[list[Any]]]:
@@ -115,6 +127,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             got = run_requests(OptimalComposer(net, PAPER_PROFILE), net, n)
             other = [rid for rid, legs in rec[name]["requests"].items() if got[rid] != legs]
             print(f"{name}: {len(other)} of {n} requests fly other legs: {other}")
+        return 0
+
+    if "--record-first" in (sys.argv[1:] if argv is None else argv):
+        first: dict[str, Any] = {"seed": SEED, "networks": {}}
+        for name, n in NETWORKS.items():
+            if name.startswith("quanzhou") and not quanzhou_path().is_file():
+                continue
+            net = network(name)
+            got = run_requests(OptimalComposer(net, PAPER_PROFILE), net, n)
+            first["networks"][name] = {
+                "digest": digest(net),
+                "requests": {rid: legs_digest(legs) for rid, legs in got.items()},
+            }
+        FIRST_FIXTURE.write_text(json.dumps(first, indent=0) + "\n", encoding="utf-8")
         return 0
 
     doc: dict[str, Any] = {"seed": SEED, "networks": {}}
