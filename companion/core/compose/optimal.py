@@ -103,13 +103,13 @@ passed), with three changes that keep it exact:
   (``L`` > window end and ``k`` <= window end) (:func:`_stop_within`). *Claim*: the returned plan
   delivers at most δ later than the exact optimum ``C*``, is on time when an on-time plan
   exists, and has a below-reserve flight only if no plan keeping the reserve delivers earlier.
-  *Proof*. Let ``P`` be any plan with delivery ``d < L_final - δ`` (for (b): any plan at all).
-  ``L`` only decreases, so at every moment ``d < L - δ`` and ``d + CAP_MARGIN_S`` is below every
-  cap ``P``'s nodes met (a cap is never below ``L - δ``); each node of ``P`` has label + bound
-  <= ``d`` (admissibility, and the dominance of earlier take-offs), so none of ``P``'s
-  relaxations was left out, and, as in the exactness argument above, while ``P`` is not found
-  some node of it is in the heap with key <= ``d``. Stopping by (b) at ``L <= k + δ`` then
-  gives ``d >= k >= L - δ``: a contradiction unless no such ``P`` exists, so ``L <= C* + δ``.
+  *Proof*. Let ``P`` be a plan with delivery ``d < L_final - δ``. ``L`` only decreases, so at
+  every moment ``d < L - δ``, and every cap is at least ``L - δ`` (the late and risky caps are
+  higher); each node of ``P`` has label + bound <= ``d`` (admissibility, and the dominance of
+  earlier take-offs), so none of ``P``'s relaxations was left out, and, as in the exactness
+  argument above, while ``P`` is not found some node of it is in the heap with key <= ``d``.
+  Stopping by (b) at ``L <= k + δ`` then gives ``L - δ <= k <= d``, contradicting
+  ``d < L - δ``: no such ``P`` exists, so ``L <= C* + δ``.
   The other ends of the search are the exact ones (the destination popped: every key >= its
   ``L``; the window stop: ``L`` within the margin of the window start, below which nothing
   delivers), where ``L <= C* + δ`` holds the same way for the pruned plans. On time: while
