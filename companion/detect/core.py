@@ -50,6 +50,7 @@ from companion.detect.rls import RlsPair
 from companion.features.samples import Sample
 
 if TYPE_CHECKING:
+    from companion.detect.heads import HeadsModel
     from companion.detect.logit import FaultModel, ModelScorer
 
 DT_MAX_S = 1.0
@@ -107,9 +108,9 @@ class DetectorConfig:
         Fault hint per channel that fires first (learnt from training flights; may be empty).
     rls_tau_s : float
         Memory of the RLS models behind ``rls:*`` channels (:data:`RLS_PAIRS`).
-    model : LogitModel or TreeModel, optional
+    model : LogitModel, TreeModel or HeadsModel, optional
         The supervised detector (:mod:`companion.detect.logit`, :mod:`companion.detect.trees`;
-        round 2 of docs/detection.md):
+        round 2 of docs/detection.md; :mod:`companion.detect.heads`, round 3):
         when set, the alarm is the model's log-odds CUSUM (its ``allowance``/``threshold``)
         over :mod:`companion.detect.features`, after ``warmup_s``; ``channels`` then only
         lists the sample channels read, and ``k_z``/``h_z_s``/``tau_s`` are not used.
@@ -124,7 +125,7 @@ class DetectorConfig:
     sigma_floor_frac: float = 0.05
     hints: tuple[tuple[str, str], ...] = ()
     rls_tau_s: float = 20.0
-    model: FaultModel | None = None
+    model: FaultModel | HeadsModel | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -266,10 +267,9 @@ class OnlineDetector:
             else:
                 self.stats.dropped += 1
         self.score = scorer.step(values, t)
-        model = scorer.model
-        if self.detection is None and self.score >= model.threshold:
+        if self.detection is None and scorer.fired():
             fired = scorer.top_channels()
-            hint = dict(self.cfg.hints).get(fired[0], "") if fired else ""
+            hint = scorer.fired_head() or (dict(self.cfg.hints).get(fired[0], "") if fired else "")
             self.detection = Detection(t, self.score, fired, hint)
             return self.detection
         return None

@@ -11,11 +11,18 @@ means, so the features do not depend on the sample rate:
   :mod:`companion.detect.core`: warm-up Welford statistics, then an exponentially weighted,
   Huber-clipped mean/variance);
 * ``trend:<c>`` fast mean minus slow mean (``TAU_SLOW_S``): e.g. an airspeed decay or a drop
-  of the body-x specific force after an engine failure.
+  of the body-x specific force after an engine failure;
+* round 3 (feature set ``P``): ``slope:<c>`` = (fast mean - mid mean) / (``TAU_MID_S`` -
+  ``TAU_FAST_S``), a causal rate of change (units of ``c`` per s), and ``cmd:climb_m_s`` =
+  ``slope:alt_error_m - lvl:vel_d_m_s``, the *commanded* climb rate: ArduPlane's altitude error
+  is target minus current altitude (``Plane::calc_altitude_error_cm``, ArduPlane/altitude.cpp),
+  so d(target)/dt = d(alt_error)/dt + climb rate (a landing approach: commanded descent with a
+  flat error; an engine failure: sink with a growing error, commanded climb near 0).
 
 ``rls:*`` channels are the a priori residuals of the RLS models of
 :data:`companion.detect.core.RLS_PAIRS` (Keipour, Mousaei & Scherer, ICRA 2019), computed here.
-The feature sets ``A``, ``B``, ``C`` are those pre-registered in docs/detection.md (round 2).
+The feature sets ``A``, ``B``, ``C`` are those pre-registered in docs/detection.md (round 2),
+``P`` = ``C`` + the phase features (round 3).
 
 Examples
 --------
@@ -40,6 +47,7 @@ from companion.detect.rls import RlsPair
 
 TAU_FAST_S = 1.0
 TAU_SLOW_S = 10.0
+TAU_MID_S = 3.0
 WARMUP_S = 25.0
 """Seconds from the first sample before features are used (round 1's chosen warm-up)."""
 NORM_TAU_S = 120.0
@@ -72,9 +80,12 @@ _C = (
     + tuple(f"rms:{c}" for c in RATES + FORCES)
     + tuple(f"z:{c}" for c in RATES + FORCES)
 )
-FEATURE_SETS: dict[str, tuple[str, ...]] = {"A": _A, "B": _B, "C": _C}
-"""Pre-registered feature sets (docs/detection.md, round 2); each extends the previous."""
-FEATURES: tuple[str, ...] = _C
+SLOPE_CHANNELS: tuple[str, ...] = ("alt_error_m", "aspd_error_m_s", "vel_d_m_s")
+CLIMB_CMD = "cmd:climb_m_s"
+_P = (*_C, "lvl:vel_d_m_s", *(f"slope:{c}" for c in SLOPE_CHANNELS), CLIMB_CMD)
+FEATURE_SETS: dict[str, tuple[str, ...]] = {"A": _A, "B": _B, "C": _C, "P": _P}
+"""Pre-registered feature sets (docs/detection.md, rounds 2 and 3); each extends the previous."""
+FEATURES: tuple[str, ...] = _P
 FEATURE_INDEX: dict[str, int] = {n: i for i, n in enumerate(FEATURES)}
 
 
@@ -83,6 +94,7 @@ class _Track:
     fast: float = math.nan
     fast_sq: float = math.nan
     slow: float = math.nan
+    mid: float = math.nan
     zfast: float = math.nan
     last_t: float | None = None
     norm: RunningNorm = field(default_factory=RunningNorm)  # per-flight normaliser (round 1's)
@@ -125,15 +137,17 @@ class FeatureTracker:
     def _one(self, st: _Track, v: float, t: float, warm: bool) -> None:
         dt = math.inf if st.last_t is None else t - st.last_t
         if dt > GAP_S:
-            st.fast = st.slow = st.fast_sq = math.nan
+            st.fast = st.slow = st.fast_sq = st.mid = math.nan
         if math.isfinite(dt):
             a_f = 1.0 - math.exp(-max(dt, 0.0) / TAU_FAST_S)
             a_s = 1.0 - math.exp(-max(dt, 0.0) / TAU_SLOW_S)
+            a_m = 1.0 - math.exp(-max(dt, 0.0) / TAU_MID_S)
         else:
-            a_f = a_s = 1.0
+            a_f = a_s = a_m = 1.0
         st.fast = _ew(st.fast, v, a_f)
         st.fast_sq = _ew(st.fast_sq, v * v, a_f)
         st.slow = _ew(st.slow, v, a_s)
+        st.mid = _ew(st.mid, v, a_m)
         st.last_t = t
         z = self._z(st, v, min(max(dt, 0.0), 1.0) if math.isfinite(dt) else 0.0, warm)
         if z is not None:
@@ -157,6 +171,9 @@ class FeatureTracker:
         tr = self._tr
         for name in FEATURES:
             kind, c = name.split(":", 1)
+            if kind == "cmd":
+                out.append(_climb_cmd(tr["alt_error_m"], tr["vel_d_m_s"]))
+                continue
             st = tr[c]
             if kind == "lvl":
                 out.append(st.fast)
@@ -164,15 +181,30 @@ class FeatureTracker:
                 out.append(math.sqrt(st.fast_sq) if st.fast_sq >= 0 else math.nan)
             elif kind == "z":
                 out.append(st.zfast)
+            elif kind == "slope":
+                out.append(_slope(st))
             else:
                 out.append(st.fast - st.slow)
         return out
 
 
+def _slope(st: _Track) -> float:
+    return (st.fast - st.mid) / (TAU_MID_S - TAU_FAST_S)
+
+
+def _climb_cmd(alt_err: _Track, vel_d: _Track) -> float:
+    """Commanded climb rate (m/s, up): d(alt_error)/dt - sink rate (alt_error = target - alt)."""
+    return _slope(alt_err) - vel_d.fast
+
+
 def channel_of(feature: str) -> str:
-    """The channel a feature is computed from.
+    """The channel a feature is computed from (``cmd:climb_m_s``: the altitude error).
 
     >>> channel_of("trend:aspd_error_m_s")
     'aspd_error_m_s'
+    >>> channel_of("cmd:climb_m_s")
+    'alt_error_m'
     """
+    if feature == CLIMB_CMD:
+        return "alt_error_m"
     return feature.split(":", 1)[1]

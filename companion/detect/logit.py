@@ -22,12 +22,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from companion.detect.features import FEATURE_INDEX, FeatureTracker, channel_of
 from companion.detect.trees import TreeModel
 from companion.features.vectors import FloatArray
+
+if TYPE_CHECKING:
+    from companion.detect.heads import HeadsModel
 
 DT_MAX_S = 1.0
 
@@ -52,9 +56,12 @@ class LogitModel:
     label_window_s : float
         The ``W`` it was trained with (samples in [onset, onset + W] were positives).
     feature_set : str
-        Name of the pre-registered feature set (``"A"``, ``"B"``, ``"C"``).
+        Name of the pre-registered feature set (``"A"``, ``"B"``, ``"C"``, ``"P"``).
     kind : str
         ``"logit"`` (:class:`~companion.detect.trees.TreeModel` says ``"trees"``).
+    gate : bool
+        Round 3's commanded-descent gate (:mod:`companion.detect.heads`): while on, the CUSUM
+        only drains.
     """
 
     features: tuple[str, ...]
@@ -67,6 +74,7 @@ class LogitModel:
     label_window_s: float = 10.0
     feature_set: str = ""
     kind: str = "logit"
+    gate: bool = False
 
     def __post_init__(self) -> None:
         n = len(self.features)
@@ -130,37 +138,78 @@ FaultModel = LogitModel | TreeModel
 
 
 class ModelScorer:
-    """One flight's online alarm from a :data:`FaultModel` (latched by the caller)."""
+    """One flight's online alarm from a :data:`FaultModel` or a
+    :class:`~companion.detect.heads.HeadsModel` (latched by the caller).
 
-    def __init__(self, model: FaultModel, *, warmup_s: float, rls_tau_s: float) -> None:
+    Each head ``i`` integrates its own ``S_i``; :attr:`s` is ``S`` (one head) or
+    ``max_i S_i / h_i`` (heads), :meth:`fired` says whether a head reached its threshold.
+    """
+
+    def __init__(
+        self, model: FaultModel | HeadsModel, *, warmup_s: float, rls_tau_s: float
+    ) -> None:
+        from companion.detect.heads import HeadsModel, is_gated
+
         self.model = model
         self.tracker = FeatureTracker(warmup_s=warmup_s, rls_tau_s=rls_tau_s)
+        self._heads: tuple[FaultModel, ...]
+        if isinstance(model, HeadsModel):
+            self._heads, self._names = model.heads, model.names
+            self._gate = model.gate
+        else:
+            self._heads, self._names = (model,), ("",)
+            self._gate = isinstance(model, LogitModel) and model.gate
+        self._is_gated = is_gated
+        self._multi = isinstance(model, HeadsModel)
+        self.s_heads = [0.0] * len(self._heads)
         self.s = 0.0
         self.log_odds = math.nan
         self._last_eval: float | None = None
-        self._terms: list[float] = []
+        self._terms: list[list[float]] = [[] for _ in self._heads]
 
     def step(self, values: Mapping[str, float], t_s: float) -> float:
-        """Fold in one sample; the CUSUM value ``S`` after it."""
+        """Fold in one sample; the score (``S``, or ``max_i S_i / h_i``) after it."""
         self.tracker.update(values, t_s)
         if not self.tracker.warm(t_s):
             return self.s
-        lo, self._terms = self.model.log_odds(self.tracker.values())
-        self.log_odds = lo
-        if self._last_eval is not None:
-            dt = min(max(t_s - self._last_eval, 0.0), DT_MAX_S)
-            self.s = max(0.0, self.s + (lo - self.model.allowance) * dt)
+        feats = self.tracker.values()
+        gated = self._gate and self._is_gated(feats)
+        dt = 0.0 if self._last_eval is None else min(max(t_s - self._last_eval, 0.0), DT_MAX_S)
+        for i, head in enumerate(self._heads):
+            lo, self._terms[i] = head.log_odds(feats)
+            if i == 0:
+                self.log_odds = lo
+            if self._last_eval is not None:
+                inc = (lo - head.allowance) * dt
+                if gated:
+                    inc = min(inc, 0.0)
+                self.s_heads[i] = max(0.0, self.s_heads[i] + inc)
         self._last_eval = t_s
+        if self._multi:
+            self.s = max(s / h.threshold for s, h in zip(self.s_heads, self._heads, strict=True))
+        else:
+            self.s = self.s_heads[0]
         return self.s
 
+    def fired(self) -> bool:
+        """Some head's ``S_i`` has reached its threshold."""
+        return any(s >= h.threshold for s, h in zip(self.s_heads, self._heads, strict=True))
+
+    def fired_head(self) -> str:
+        """Name of the head with the largest ``S_i / h_i`` (``""``: single model)."""
+        i = max(range(len(self._heads)), key=lambda j: self.s_heads[j] / self._heads[j].threshold)
+        return self._names[i]
+
     def top_channels(self, n: int = 3) -> tuple[str, ...]:
-        """Channels of the largest positive log-odds terms now (highest first)."""
-        order = sorted(range(len(self._terms)), key=lambda i: -self._terms[i])
+        """Channels of the largest positive log-odds terms now of the leading head."""
+        k = max(range(len(self._heads)), key=lambda j: self.s_heads[j] / self._heads[j].threshold)
+        terms, head = self._terms[k], self._heads[k]
+        order = sorted(range(len(terms)), key=lambda i: -terms[i])
         out: list[str] = []
         for i in order:
-            if self._terms[i] <= 0 or len(out) >= n:
+            if terms[i] <= 0 or len(out) >= n:
                 break
-            c = channel_of(self.model.features[i])
+            c = channel_of(head.features[i])
             if c not in out:
                 out.append(c)
         return tuple(out)

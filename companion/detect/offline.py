@@ -230,11 +230,13 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select")
+FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select", "phase", "heads")
 """``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2 run 1
 (supervised cross-flight logistic model, :mod:`companion.detect.supervised`); ``boost``: round 2
 run 2 (logistic and boosted-tree candidates); ``select``: round 2 run 3 (the family chosen inside
-the training folds: round 1's CUSUM or run 1's logistic candidates)."""
+the training folds: round 1's CUSUM or run 1's logistic candidates); ``phase``/``heads``: round 3
+runs 1 and 2 (:mod:`companion.detect.phase`: phase features, commanded-descent gate, label
+windows 2-10 s; ``heads`` adds engine/surface one-vs-rest heads)."""
 DEFAULT_FAMILY = "cusum"
 
 
@@ -246,6 +248,10 @@ def fit_detector(
     ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
     round 2's supervised model (inner folds shuffled by ``seed``).
     """
+    if family in ("phase", "heads"):
+        from companion.detect.phase import fit_phase_detector
+
+        return fit_phase_detector(flights, seed=seed, family=family)
     if family in ("logit", "boost", "select"):
         from companion.detect.supervised import fit_logit_detector
 

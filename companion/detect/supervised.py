@@ -23,12 +23,14 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from companion.detect.core import DetectorConfig
 from companion.detect.features import (
     BASE_CHANNELS,
     FEATURE_INDEX,
     FEATURE_SETS,
+    FEATURES,
     FeatureTracker,
     channel_of,
 )
@@ -61,6 +63,7 @@ class Trace:
     x: FloatArray
 
 
+BoolArray = npt.NDArray[np.bool_]
 Crossed = dict[tuple[float, float], float | None]
 """``(allowance c, threshold h) -> first alarm time`` (``None``: no alarm)."""
 
@@ -92,24 +95,30 @@ def feature_trace(flight: Flight) -> Trace:
         if tr.warm(t):
             ts.append(t)
             xs.append(tr.values())
-    n_feat = len(FEATURE_SETS["C"])
+    n_feat = len(FEATURES)
     out = Trace(np.asarray(ts), np.asarray(xs).reshape(len(xs), n_feat))
     _TRACES[flight] = out
     return out
 
 
-def first_crossings(t_s: FloatArray, lo: FloatArray) -> Crossed:
-    """``(c, h) -> first alarm time`` of the log-odds CUSUM (as :class:`ModelScorer`)."""
+def first_crossings(t_s: FloatArray, lo: FloatArray, gate: BoolArray | None = None) -> Crossed:
+    """``(c, h) -> first alarm time`` of the log-odds CUSUM (as :class:`ModelScorer`).
+
+    ``gate``: rows where the CUSUM only drains (round 3's commanded-descent gate)."""
     out: Crossed = {}
     tl = t_s.tolist()
     ll = lo.tolist()
+    gl = [False] * len(tl) if gate is None else gate.tolist()
     for c in C_GRID:
         s = 0.0
         first: list[float | None] = [None] * len(H_GRID)
         todo = len(H_GRID)
         for i in range(1, len(tl)):
             dt = min(max(tl[i] - tl[i - 1], 0.0), DT_MAX_S)
-            s = max(0.0, s + (ll[i] - c) * dt)
+            inc = (ll[i] - c) * dt
+            if gl[i]:
+                inc = min(inc, 0.0)
+            s = max(0.0, s + inc)
             for j, h in enumerate(H_GRID):
                 if s < h:
                     break
@@ -124,7 +133,10 @@ def first_crossings(t_s: FloatArray, lo: FloatArray) -> Crossed:
 
 
 def _training_rows(
-    flights: Sequence[Flight], names: Sequence[str], w_s: float
+    flights: Sequence[Flight],
+    names: Sequence[str],
+    w_s: float,
+    positive: Callable[[Flight], bool] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     cols = [FEATURE_INDEX[n] for n in names]
     xs, ys = [], []
@@ -134,6 +146,9 @@ def _training_rows(
             continue
         if f.onset_s is None:
             keep = np.ones(tr.t_s.size, dtype=bool)
+            y = np.zeros(tr.t_s.size)
+        elif positive is not None and not positive(f):  # another head's fault: pre-onset only
+            keep = tr.t_s < f.onset_s
             y = np.zeros(tr.t_s.size)
         else:
             keep = tr.t_s <= f.onset_s + w_s
@@ -146,12 +161,17 @@ def _training_rows(
 
 
 def fit_model(
-    flights: Sequence[Flight], feature_set: str, w_s: float, kind: str = "logit"
+    flights: Sequence[Flight],
+    feature_set: str,
+    w_s: float,
+    kind: str = "logit",
+    positive: Callable[[Flight], bool] | None = None,
 ) -> FaultModel | None:
     """The model (``kind`` ``"logit"`` or ``"trees"``) of one candidate on these flights
-    (``None``: no positives)."""
+    (``None``: no positives). ``positive``: the failure flights whose post-onset samples are
+    positives (round 3's heads; the others contribute their pre-onset samples only)."""
     names = FEATURE_SETS[feature_set]
-    x, y = _training_rows(flights, names, w_s)
+    x, y = _training_rows(flights, names, w_s, positive)
     if y.size == 0 or y.sum() == 0 or y.sum() == y.size:
         return None
     with warnings.catch_warnings():  # a feature never available: all NaN (center 0, scale 1)

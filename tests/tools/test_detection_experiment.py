@@ -46,3 +46,20 @@ def test_the_supervised_family_is_nested_too_and_its_configs_round_trip(
     assert res["protocol"]["family"] == "logit" and len(res["per_flight"]) == len(flights)
     cfg = _cfg_from_dict(res["folds"][0]["config"])
     assert cfg.model is not None and _cfg_dict(cfg) == res["folds"][0]["config"]
+
+
+def test_round3_heads_configs_are_json_and_round_trip() -> None:
+    from companion.detect.phase import build_config
+    from tests.companion.detect.test_phase import _flight as flight3
+    from tools.experiments.detection import _cfg_dict, _cfg_from_dict
+
+    train = [flight3(i, 40.0 + i) for i in range(4)] + [
+        flight3(20 + i, 42.0, "rudder") for i in range(3)
+    ]
+    train += [flight3(40 + i, None) for i in range(3)]
+    for nh, params in ((1, ((1.0, 0.5),)), (2, ((1.0, 0.5), (2.0, 1.0)))):
+        cfg = build_config(train, nh, "P", True, 4.0, params)
+        d = _cfg_dict(cfg)
+        json.dumps(d, allow_nan=False)
+        back = _cfg_from_dict(json.loads(json.dumps(d)))
+        assert back == cfg and _cfg_dict(back) == d

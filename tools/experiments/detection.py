@@ -74,12 +74,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit", "boost", "select"),
+        choices=("cusum", "logit", "boost", "select", "phase", "heads"),
         default="cusum",
         help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
         "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
-        "training folds (docs/detection.md)",
+        "training folds; 'phase' = round 3 run 1 (phase features, commanded-descent gate, "
+        "W 2-10 s); 'heads' = round 3 run 2 (+ engine/surface one-vs-rest heads) "
+        "(docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -241,6 +243,10 @@ def detection_results(
             f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)"
             if family == "cusum"
             else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
+            "3 inner fault-stratified folds choose heads (1; 2 with 'heads') x feature set C/P x "
+            "commanded-descent gate x label window W x per-head c x h by round 2's rule; refit"
+            if family in ("phase", "heads")
+            else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
             "3 inner fault-stratified folds choose model kind x feature set A/B/C x label "
             "window W x "
             "allowance c x threshold h by the pre-registered rule (precision >= 0.90, then "
@@ -268,7 +274,12 @@ def _cfg_dict(cfg: Any) -> dict[str, Any]:
     d = asdict(cfg)
     d["channels"] = list(cfg.channels)
     d["hints"] = {c: h for c, h in cfg.hints}
-    if cfg.model is not None:
+    if cfg.model is not None and cfg.model.kind == "heads":
+        d["model"] = {k: _lists(v) for k, v in d["model"].items() if k != "heads"}
+        d["model"]["heads"] = [
+            {k: _lists(v) for k, v in asdict(h).items()} for h in cfg.model.heads
+        ]
+    elif cfg.model is not None:
         d["model"] = {k: _lists(v) for k, v in d["model"].items()}
     return d
 
@@ -289,7 +300,13 @@ def _cfg_from_dict(c: dict[str, Any]) -> Any:
     c = dict(c)
     c["channels"] = tuple(c["channels"])
     c["hints"] = tuple(c["hints"].items())
-    if c.get("model") is not None:
+    if c.get("model") is not None and c["model"].get("kind") == "heads":
+        from companion.detect.heads import HeadsModel
+
+        hm: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items() if k != "heads"}
+        heads = tuple(LogitModel(**{k: _tup(v) for k, v in h.items()}) for h in c["model"]["heads"])
+        c["model"] = HeadsModel(heads=heads, **hm)
+    elif c.get("model") is not None:
         m: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items()}
         c["model"] = TreeModel(**m) if m.get("kind") == "trees" else LogitModel(**m)
     return DetectorConfig(**c)

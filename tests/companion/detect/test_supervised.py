@@ -61,8 +61,8 @@ def test_logit_family_learns_on_training_flights_and_detects_unseen_ones() -> No
 def test_the_online_detector_alarms_where_the_offline_trace_says() -> None:
     train = [_flight(i, 40.0 + i) for i in range(6)] + [_flight(10 + i, None) for i in range(3)]
     cfg = fit_detector(train, seed=1, family="logit")
-    assert cfg.model is not None
     m = cfg.model
+    assert isinstance(m, LogitModel)
     for f in (_flight(97, 50.0), _flight(96, 35.0)):
         tr = feature_trace(f)
         offline = first_crossings(tr.t_s, m.log_odds_rows(tr.x))[(m.allowance, m.threshold)]
