@@ -435,6 +435,8 @@ def _detect(r: _Reader, t: dict[str, Any]) -> DetectSettings:
             "detect.channels",
             f"must be a non-empty list of sample or rls:* channels, got {channels!r}",
         )
+    if "channels" in t:  # a CUSUM table (e.g. the mock demo's): the ALFA-fit model is dropped
+        base = replace(base, model=None)
     return DetectSettings(
         enabled,
         replace(

@@ -237,7 +237,8 @@ run 2 (logistic and boosted-tree candidates); ``select``: round 2 run 3 (the fam
 the training folds: round 1's CUSUM or run 1's logistic candidates); ``phase``/``heads``: round 3
 runs 1 and 2 (:mod:`companion.detect.phase`: phase features, commanded-descent gate, label
 windows 2-10 s; ``heads`` adds engine/surface one-vs-rest heads)."""
-DEFAULT_FAMILY = "cusum"
+DEFAULT_FAMILY = "phase"
+"""The shipped family (round 3 run 1, docs/detection.md; round 1's ``cusum`` until round 3)."""
 
 
 def fit_detector(

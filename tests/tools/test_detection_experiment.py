@@ -13,7 +13,7 @@ from tools.experiments.detection import day_folds, detection_results, fault_fold
 def test_detection_results_is_json_and_scores_every_test_flight_once_per_seed() -> None:
     fails = [_flight(i, 40.0 + 2 * i) for i in range(6)]
     flights = fails + [_flight(20 + i, None) for i in range(3)]
-    res = detection_results(flights, cv="fault", seed=0, folds=3, seeds=2)
+    res = detection_results(flights, cv="fault", seed=0, folds=3, seeds=2, family="cusum")
     json.dumps(res, allow_nan=False)
     assert len(res["per_flight"]) == 2 * len(flights)
     assert res["protocol"]["seeds"] == [0, 1] and res["protocol"]["folds"] == 3

@@ -75,8 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--family",
         choices=("cusum", "logit", "boost", "select", "phase", "heads"),
-        default="cusum",
-        help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
+        default="phase",
+        help="detector family: 'cusum' = round 1's per-flight z-score CUSUM; "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
         "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
         "training folds; 'phase' = round 3 run 1 (phase features, commanded-descent gate, "
@@ -130,7 +130,7 @@ def detection_results(
     seed: int = 0,
     folds: int = 4,
     seeds: int = 3,
-    family: str = "cusum",
+    family: str = "phase",
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Nested evaluation of the online detector (JSON-able; ``results.json["detection"]``).
@@ -142,9 +142,10 @@ def detection_results(
     cv : {"fault", "day"}
         Outer folds: fault-stratified ``folds`` folds (``seeds`` shuffles from ``seed``) or
         leave one day out (one arrangement; ``seeds`` ignored).
-    family : {"cusum", "logit"}
-        Round 1's per-flight CUSUM grid or round 2's supervised model
-        (:func:`companion.detect.offline.fit_detector`; docs/detection.md).
+    family : str
+        :data:`companion.detect.offline.FAMILIES`: round 1's per-flight CUSUM grid, round 2's
+        supervised models or round 3's (``phase``: the shipped family, the default;
+        :func:`companion.detect.offline.fit_detector`; docs/detection.md).
     """
     from companion.detect.metrics import score_alarms
     from companion.detect.offline import (
@@ -313,7 +314,7 @@ def _cfg_from_dict(c: dict[str, Any]) -> Any:
 
 
 def raw_flight_check(
-    raw_dir: Path, flights: Sequence[Any], *, family: str = "cusum"
+    raw_dir: Path, flights: Sequence[Any], *, family: str = "phase"
 ) -> dict[str, Any]:
     """Fit on the processed flights other than the raw one; run on its raw topics and rows."""
     from companion.detect.offline import alarm_time_s, fit_detector

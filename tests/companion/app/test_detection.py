@@ -96,3 +96,15 @@ def test_energy_watch_is_hurried_and_steady_cruise_gate() -> None:
     assert watch.confirm_samples == 2
     assert not steady_cruise(False, NS(climb_m_s=0.0, groundspeed_m_s=10.0), NS(commanded_m_s=10))
     assert not steady_cruise(True, NS(climb_m_s=1.0, groundspeed_m_s=10.0), NS(commanded_m_s=10))
+
+
+def test_a_detect_table_with_channels_configures_the_cusum_and_drops_the_shipped_model() -> None:
+    from companion.detect.shipped import SHIPPED_CUSUM
+
+    assert SHIPPED_DETECTOR.model is not None  # round 3: the supervised model ships
+    text = BASE + '[detect]\nchannels = ["aspd_error_m_s"]\nh_z_s = 40\n'
+    d = loads_config(text, "x.toml").detect.detector
+    assert d.model is None and d.channels == ("aspd_error_m_s",) and d.h_z_s == 40.0
+    assert (d.k_z, d.tau_s, d.warmup_s) == (SHIPPED_CUSUM.k_z, SHIPPED_CUSUM.tau_s, 25.0)
+    kept = loads_config(BASE + "[detect]\nenabled = true\n", "x.toml").detect.detector
+    assert kept.model == SHIPPED_DETECTOR.model
