@@ -436,7 +436,9 @@ def _detect(r: _Reader, t: dict[str, Any]) -> DetectSettings:
             f"must be a non-empty list of sample or rls:* channels, got {channels!r}",
         )
     if "channels" in t:  # a CUSUM table (e.g. the mock demo's): the ALFA-fit model is dropped
-        base = replace(base, model=None)
+        from companion.detect.shipped import cusum_of
+
+        base = cusum_of(base)
     return DetectSettings(
         enabled,
         replace(

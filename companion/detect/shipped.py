@@ -329,3 +329,16 @@ SHIPPED_DETECTOR = replace(
 """fit_detector(family="phase", seed=0) on the 36 ALFA processed flights; the CUSUM fields
 (``k_z``, ``h_z_s``, ``tau_s``) are round 1's, used only when a ``[detect]`` table drops the
 model."""
+
+
+def cusum_of(cfg: DetectorConfig) -> DetectorConfig:
+    """The per-flight CUSUM settings under ``cfg`` (what a ``[detect]`` table with ``channels``
+    starts from): round 1's :data:`SHIPPED_CUSUM` (its fault hints too) for the shipped model,
+    else ``cfg`` without its model.
+
+    >>> cusum_of(SHIPPED_DETECTOR) == SHIPPED_CUSUM
+    True
+    """
+    if cfg == SHIPPED_DETECTOR:
+        return SHIPPED_CUSUM
+    return replace(cfg, model=None)

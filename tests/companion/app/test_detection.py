@@ -106,5 +106,6 @@ def test_a_detect_table_with_channels_configures_the_cusum_and_drops_the_shipped
     d = loads_config(text, "x.toml").detect.detector
     assert d.model is None and d.channels == ("aspd_error_m_s",) and d.h_z_s == 40.0
     assert (d.k_z, d.tau_s, d.warmup_s) == (SHIPPED_CUSUM.k_z, SHIPPED_CUSUM.tau_s, 25.0)
+    assert dict(d.hints)["aspd_error_m_s"] == "engine"  # round 1's hints come with it
     kept = loads_config(BASE + "[detect]\nenabled = true\n", "x.toml").detect.detector
     assert kept.model == SHIPPED_DETECTOR.model
