@@ -1,20 +1,32 @@
-"""The detector settings the companion ships: :func:`~companion.detect.offline.fit_detector` on
-all 36 shared ALFA flights (no test flight: these are its training flights; the nested figures
-of docs/detection.md are what to expect on flights it never saw).
+"""The detector settings the companion ships (round 3 of docs/detection.md).
+
+:data:`SHIPPED_DETECTOR`: :func:`~companion.detect.offline.fit_detector` with the shipped family
+(``phase``, round 3 run 1: the supervised logistic model over the phase feature set, its log-odds
+CUSUM) on all 36 shared ALFA flights (no test flight: these are its training flights; the nested
+figures of docs/detection.md are what to expect on flights it never saw). It replaced round 1's
+CUSUM by the pre-registered ship rule (fault-CV precision 0.802 > 0.800 and recall 0.747 > 0.598);
+read docs/detection.md for its caveats (leave-one-day-out precision lower than round 1's).
+
+:data:`SHIPPED_CUSUM`: round 1's per-flight CUSUM settings, kept as the base of a ``[detect]``
+table that lists ``channels`` (the mock demo's hand-set settings): such a table configures the
+CUSUM and drops the model (a model learnt on the ALFA fixed-wing has no meaning on the mock
+quadrotor). The CUSUM fields of :data:`SHIPPED_DETECTOR` are round 1's too.
 
 Rebuilt by::
 
     python -m tools.experiments detection --data ../shared/data/alfa/processed --fit-all
 
-(prints the ``DetectorConfig`` below). The live companion uses it unless the ``[detect]`` table
-of the swarm configuration overrides a setting.
+(prints the ``DetectorConfig`` of the model below; ``--family cusum`` prints round 1's).
 """
 
 from __future__ import annotations
 
-from companion.detect.core import DetectorConfig
+from dataclasses import replace
 
-SHIPPED_DETECTOR = DetectorConfig(
+from companion.detect.core import DetectorConfig
+from companion.detect.logit import LogitModel
+
+SHIPPED_CUSUM = DetectorConfig(
     channels=(
         "rls:ang_vel_x_rad_s",
         "rls:ang_vel_y_rad_s",
@@ -44,4 +56,289 @@ SHIPPED_DETECTOR = DetectorConfig(
     ),
     rls_tau_s=20.0,
 )
-"""fit_detector on the 36 ALFA processed flights (seed 0)."""
+"""Round 1: fit_detector(family="cusum") on the 36 ALFA processed flights (seed 0)."""
+
+SHIPPED_MODEL = LogitModel(
+    features=(
+        "lvl:roll_error_deg",
+        "lvl:pitch_error_deg",
+        "lvl:aspd_error_m_s",
+        "lvl:alt_error_m",
+        "lvl:xtrack_error_m",
+        "lvl:rls:ang_vel_x_rad_s",
+        "lvl:rls:ang_vel_y_rad_s",
+        "lvl:rls:ang_vel_z_rad_s",
+        "lvl:rls:aspd_error_m_s",
+        "lvl:rls:roll_error_deg",
+        "lvl:rls:pitch_error_deg",
+        "rms:roll_error_deg",
+        "rms:pitch_error_deg",
+        "rms:aspd_error_m_s",
+        "rms:alt_error_m",
+        "rms:xtrack_error_m",
+        "rms:rls:ang_vel_x_rad_s",
+        "rms:rls:ang_vel_y_rad_s",
+        "rms:rls:ang_vel_z_rad_s",
+        "rms:rls:aspd_error_m_s",
+        "rms:rls:roll_error_deg",
+        "rms:rls:pitch_error_deg",
+        "z:roll_error_deg",
+        "z:pitch_error_deg",
+        "z:aspd_error_m_s",
+        "z:alt_error_m",
+        "z:xtrack_error_m",
+        "z:rls:ang_vel_x_rad_s",
+        "z:rls:ang_vel_y_rad_s",
+        "z:rls:ang_vel_z_rad_s",
+        "z:rls:aspd_error_m_s",
+        "z:rls:roll_error_deg",
+        "z:rls:pitch_error_deg",
+        "trend:aspd_error_m_s",
+        "trend:alt_error_m",
+        "trend:vel_d_m_s",
+        "trend:lin_acc_x_m_s2",
+        "trend:lin_acc_z_m_s2",
+        "rms:ang_vel_x_rad_s",
+        "rms:ang_vel_y_rad_s",
+        "rms:ang_vel_z_rad_s",
+        "rms:lin_acc_x_m_s2",
+        "rms:lin_acc_y_m_s2",
+        "rms:lin_acc_z_m_s2",
+        "z:ang_vel_x_rad_s",
+        "z:ang_vel_y_rad_s",
+        "z:ang_vel_z_rad_s",
+        "z:lin_acc_x_m_s2",
+        "z:lin_acc_y_m_s2",
+        "z:lin_acc_z_m_s2",
+        "lvl:vel_d_m_s",
+        "slope:alt_error_m",
+        "slope:aspd_error_m_s",
+        "slope:vel_d_m_s",
+        "cmd:climb_m_s",
+    ),
+    center=(
+        0.4381202006922075,
+        -0.20259645594366105,
+        -0.5411221621958595,
+        15.353037358763299,
+        1.8116148327497945,
+        -0.001147655374423174,
+        -0.006247559987386424,
+        -0.0016121729502294492,
+        0.0031042759216379566,
+        0.04601150257862105,
+        -0.015363830336866915,
+        6.341265716608827,
+        2.643189930567454,
+        1.3132490477178531,
+        15.799664867977121,
+        3.3419157119973946,
+        0.10153188507675796,
+        0.04700467079281934,
+        0.07741502416305224,
+        0.11771581341130621,
+        1.6949225255618814,
+        0.5702598820187081,
+        0.07171425371203836,
+        -0.008711172929679874,
+        0.5591260763584555,
+        0.37459852362548834,
+        0.5556434134897136,
+        0.03905576201841343,
+        -0.07950654069649839,
+        -0.07485374176186294,
+        0.04165553967526908,
+        -0.044149561300246075,
+        -0.047151417251227706,
+        0.22050264029353123,
+        0.2831179755271904,
+        0.02725883631558107,
+        0.008762226068128598,
+        0.1938548274909433,
+        0.16115607059998738,
+        0.07536840248507201,
+        0.11283692461362853,
+        0.5194852609681037,
+        0.5230612238491839,
+        10.239704108866404,
+        0.0030466393402528436,
+        -0.4149616671431263,
+        -0.2266873366776685,
+        0.4369104263785616,
+        0.035424329860197945,
+        0.23302021824604338,
+        0.08265003907008164,
+        0.032306783339716816,
+        0.024049893302105718,
+        0.0076993772068754615,
+        -0.04246547696366509,
+    ),
+    scale=(
+        7.568299741487715,
+        3.2203014439148183,
+        1.9244752185561491,
+        16.17894734138775,
+        21.814029106665213,
+        0.052587817753676006,
+        0.029679251883699645,
+        0.041098811472089214,
+        0.09401305963733783,
+        0.6965202181374257,
+        0.2314002539171576,
+        5.913189001938204,
+        2.5627991464373245,
+        1.326791784508199,
+        13.134286470878692,
+        21.789545195582566,
+        0.061963687557860754,
+        0.02955375490482623,
+        0.04815429306684409,
+        0.10613148625509096,
+        1.5185304129043284,
+        0.4116741283310953,
+        0.654799072952558,
+        0.6297463543992288,
+        0.8927752365771573,
+        0.6593117630144782,
+        0.4699581515740049,
+        0.4620239527135268,
+        0.5461535937386456,
+        0.43697220256487335,
+        0.5355098212109701,
+        0.2495366737188955,
+        0.27153131499498695,
+        1.1741312119782217,
+        1.5480263388186866,
+        0.7106417969003486,
+        0.42170684237632355,
+        1.1191283177880071,
+        0.10229337205893363,
+        0.09116839831860277,
+        0.09396238860904776,
+        0.4300324930211358,
+        0.2665638218869029,
+        1.3574145961853332,
+        0.5552935880794478,
+        0.7344091801712875,
+        0.826677762960763,
+        0.7323534787606021,
+        0.744508730799842,
+        0.565643904652184,
+        0.8216996802963017,
+        0.37275149448283157,
+        0.284283341480219,
+        0.23045160975362575,
+        0.7311355926458794,
+    ),
+    weights=(
+        0.4421655340713777,
+        -0.30730243754906966,
+        -0.532646579639078,
+        0.05438179404016988,
+        2.364909508100659,
+        -0.015326218112785978,
+        -0.8730380029085231,
+        -0.18189665719128967,
+        0.11604076006407925,
+        0.3091603376989322,
+        -0.32140742556664753,
+        1.9265108061168865,
+        -0.3518120579195284,
+        -0.1752096375762869,
+        -0.10445652108569958,
+        -2.7072292507968347,
+        0.27462302751866524,
+        0.6220385483391434,
+        -0.3902730071989824,
+        -0.06022327957391366,
+        0.8640548266260366,
+        0.28993856412596053,
+        -1.4502001830092048,
+        -0.9109829068341069,
+        -0.44520379241004576,
+        0.5729922749706311,
+        -0.28986332419835503,
+        -0.34843506612997155,
+        0.6567929129362402,
+        0.4237981240309914,
+        0.45194741200177746,
+        -0.2908744712361818,
+        0.26059360071275656,
+        1.0618093533591582,
+        -0.5621091184799928,
+        2.0566491491543544,
+        -0.06123825708828273,
+        -2.2452754888284976,
+        -2.5085572641296903,
+        -0.11077614848217784,
+        0.8125028276635985,
+        0.16301116455805395,
+        0.27782519628823615,
+        -2.471423565161871,
+        0.9600683854730854,
+        1.5651656475509719,
+        -0.37909508734183045,
+        -1.4756214360303783,
+        0.8521287497729093,
+        0.2901023372916194,
+        -0.12244537267861093,
+        0.01211487833673413,
+        0.39911074585560785,
+        -1.3452859779723396,
+        0.14378887260677867,
+    ),
+    bias=-2.495401125891618,
+    allowance=1.0,
+    threshold=8.0,
+    label_window_s=4.0,
+    feature_set="P",
+    kind="logit",
+    gate=False,
+)
+"""Round 3 run 1 (``phase``) chosen by its inner folds on all 36 flights."""
+
+SHIPPED_DETECTOR = replace(
+    SHIPPED_CUSUM,
+    channels=(
+        "roll_error_deg",
+        "pitch_error_deg",
+        "aspd_error_m_s",
+        "alt_error_m",
+        "xtrack_error_m",
+        "ang_vel_x_rad_s",
+        "ang_vel_y_rad_s",
+        "ang_vel_z_rad_s",
+        "lin_acc_x_m_s2",
+        "lin_acc_y_m_s2",
+        "lin_acc_z_m_s2",
+        "vel_d_m_s",
+    ),
+    warmup_s=25.0,
+    rls_tau_s=20.0,
+    hints=(
+        ("lin_acc_x_m_s2", "engine"),
+        ("lin_acc_y_m_s2", "rudder"),
+        ("pitch_error_deg", "elevator"),
+        ("rls:ang_vel_y_rad_s", "engine"),
+        ("rls:roll_error_deg", "engine"),
+        ("roll_error_deg", "ailerons"),
+        ("vel_d_m_s", "engine"),
+    ),
+    model=SHIPPED_MODEL,
+)
+"""fit_detector(family="phase", seed=0) on the 36 ALFA processed flights; the CUSUM fields
+(``k_z``, ``h_z_s``, ``tau_s``) are round 1's, used only when a ``[detect]`` table drops the
+model."""
+
+
+def cusum_of(cfg: DetectorConfig) -> DetectorConfig:
+    """The per-flight CUSUM settings under ``cfg`` (what a ``[detect]`` table with ``channels``
+    starts from): round 1's :data:`SHIPPED_CUSUM` (its fault hints too) for the shipped model,
+    else ``cfg`` without its model.
+
+    >>> cusum_of(SHIPPED_DETECTOR) == SHIPPED_CUSUM
+    True
+    """
+    if cfg == SHIPPED_DETECTOR:
+        return SHIPPED_CUSUM
+    return replace(cfg, model=None)

@@ -74,12 +74,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit", "boost", "select"),
-        default="cusum",
-        help="detector family: 'cusum' = round 1's per-flight z-score CUSUM (default); "
+        choices=("cusum", "logit", "boost", "select", "phase", "heads"),
+        default="phase",
+        help="detector family: 'cusum' = round 1's per-flight z-score CUSUM; "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
         "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
-        "training folds (docs/detection.md)",
+        "training folds; 'phase' = round 3 run 1 (phase features, commanded-descent gate, "
+        "W 2-10 s); 'heads' = round 3 run 2 (+ engine/surface one-vs-rest heads) "
+        "(docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -128,7 +130,7 @@ def detection_results(
     seed: int = 0,
     folds: int = 4,
     seeds: int = 3,
-    family: str = "cusum",
+    family: str = "phase",
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Nested evaluation of the online detector (JSON-able; ``results.json["detection"]``).
@@ -140,9 +142,10 @@ def detection_results(
     cv : {"fault", "day"}
         Outer folds: fault-stratified ``folds`` folds (``seeds`` shuffles from ``seed``) or
         leave one day out (one arrangement; ``seeds`` ignored).
-    family : {"cusum", "logit"}
-        Round 1's per-flight CUSUM grid or round 2's supervised model
-        (:func:`companion.detect.offline.fit_detector`; docs/detection.md).
+    family : str
+        :data:`companion.detect.offline.FAMILIES`: round 1's per-flight CUSUM grid, round 2's
+        supervised models or round 3's (``phase``: the shipped family, the default;
+        :func:`companion.detect.offline.fit_detector`; docs/detection.md).
     """
     from companion.detect.metrics import score_alarms
     from companion.detect.offline import (
@@ -241,6 +244,10 @@ def detection_results(
             f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)"
             if family == "cusum"
             else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
+            "3 inner fault-stratified folds choose heads (1; 2 with 'heads') x feature set C/P x "
+            "commanded-descent gate x label window W x per-head c x h by round 2's rule; refit"
+            if family in ("phase", "heads")
+            else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
             "3 inner fault-stratified folds choose model kind x feature set A/B/C x label "
             "window W x "
             "allowance c x threshold h by the pre-registered rule (precision >= 0.90, then "
@@ -268,7 +275,12 @@ def _cfg_dict(cfg: Any) -> dict[str, Any]:
     d = asdict(cfg)
     d["channels"] = list(cfg.channels)
     d["hints"] = {c: h for c, h in cfg.hints}
-    if cfg.model is not None:
+    if cfg.model is not None and cfg.model.kind == "heads":
+        d["model"] = {k: _lists(v) for k, v in d["model"].items() if k != "heads"}
+        d["model"]["heads"] = [
+            {k: _lists(v) for k, v in asdict(h).items()} for h in cfg.model.heads
+        ]
+    elif cfg.model is not None:
         d["model"] = {k: _lists(v) for k, v in d["model"].items()}
     return d
 
@@ -289,14 +301,20 @@ def _cfg_from_dict(c: dict[str, Any]) -> Any:
     c = dict(c)
     c["channels"] = tuple(c["channels"])
     c["hints"] = tuple(c["hints"].items())
-    if c.get("model") is not None:
+    if c.get("model") is not None and c["model"].get("kind") == "heads":
+        from companion.detect.heads import HeadsModel
+
+        hm: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items() if k != "heads"}
+        heads = tuple(LogitModel(**{k: _tup(v) for k, v in h.items()}) for h in c["model"]["heads"])
+        c["model"] = HeadsModel(heads=heads, **hm)
+    elif c.get("model") is not None:
         m: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items()}
         c["model"] = TreeModel(**m) if m.get("kind") == "trees" else LogitModel(**m)
     return DetectorConfig(**c)
 
 
 def raw_flight_check(
-    raw_dir: Path, flights: Sequence[Any], *, family: str = "cusum"
+    raw_dir: Path, flights: Sequence[Any], *, family: str = "phase"
 ) -> dict[str, Any]:
     """Fit on the processed flights other than the raw one; run on its raw topics and rows."""
     from companion.detect.offline import alarm_time_s, fit_detector
