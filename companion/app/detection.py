@@ -21,6 +21,14 @@ On the first alarm the core (:mod:`companion.app.core`) acts on the :class:`Dete
 
 Settings: the ``[detect]`` table of the swarm configuration (:class:`DetectSettings`).
 
+**Which detector, by airframe.** The shipped model (:data:`~companion.detect.shipped.SHIPPED_DETECTOR`)
+is learnt from the ALFA flights of a fixed-wing airplane: its cross-flight levels mean nothing on
+a multirotor. So a configuration whose detector carries a model runs it only on a vehicle whose
+HEARTBEAT says ``MAV_TYPE_FIXED_WING`` (1); on any other airframe, or before the first HEARTBEAT,
+the watch runs the self-normalising per-flight CUSUM under it
+(:func:`~companion.detect.shipped.cusum_of`, round 1's settings for the shipped model). The
+choice is made before the first sample is fed and is in the report (``detector``).
+
 Examples
 --------
 >>> from types import SimpleNamespace as NS
@@ -44,12 +52,15 @@ from typing import Any
 
 from companion.core.forecast import FailureForecast
 from companion.detect.core import Detection, DetectorConfig, OnlineDetector
-from companion.detect.shipped import SHIPPED_DETECTOR
+from companion.detect.shipped import SHIPPED_DETECTOR, cusum_of
 from companion.features.samples import MessageSampler
 
 CRUISE_SETTLE_S = 5.0
 """Seconds after entering cruise before the detector is fed (the acceleration to cruise speed
 after a climb is a transition, not the drone's cruise)."""
+
+MAV_TYPE_FIXED_WING = 1
+"""HEARTBEAT ``type`` of the airframe the shipped model was learnt on (ALFA's Carbon-Z T-28)."""
 
 DETECTED_CONFIRM_SAMPLES = 2
 """Consecutive over-consumption samples the energy watch needs after a detection (else its
@@ -70,9 +81,27 @@ class DetectionWatch:
     def __init__(self, settings: DetectSettings | None = None) -> None:
         self.settings = settings if settings is not None else DetectSettings()
         self.sampler = MessageSampler()
-        self.detector = OnlineDetector(self.settings.detector)
+        self.mav_type: int | None = None
+        self.detector = OnlineDetector(self.for_airframe(None))
         self.fed = 0
         self._cruise_since: float | None = None
+
+    def for_airframe(self, mav_type: int | None) -> DetectorConfig:
+        """The detector settings for a vehicle of HEARTBEAT ``type`` ``mav_type`` (None:
+        not known yet): the configured ones, but a learnt model only on a fixed wing.
+
+        Examples
+        --------
+        >>> w = DetectionWatch()
+        >>> w.for_airframe(MAV_TYPE_FIXED_WING) is SHIPPED_DETECTOR
+        True
+        >>> w.for_airframe(2).model is None  # a quadrotor: the per-flight CUSUM
+        True
+        """
+        cfg = self.settings.detector
+        if cfg.model is None or mav_type == MAV_TYPE_FIXED_WING:
+            return cfg
+        return cusum_of(cfg)
 
     @property
     def detection(self) -> Detection | None:
@@ -81,6 +110,11 @@ class DetectionWatch:
 
     def on_message(self, msg: Any, vehicle_s: float, *, cruising: bool) -> Detection | None:
         """One autopilot message at vehicle time ``vehicle_s``; the detection when it fires."""
+        if msg.get_type() == "HEARTBEAT" and self.fed == 0:
+            mav_type = getattr(msg, "type", None)
+            if isinstance(mav_type, int) and mav_type != self.mav_type:
+                self.mav_type = mav_type  # (the choice is final once a sample is fed)
+                self.detector = OnlineDetector(self.for_airframe(mav_type))
         if not cruising:
             self._cruise_since = None
             return None
@@ -114,6 +148,8 @@ class DetectionWatch:
         d = self.detector.detection
         return {
             "enabled": self.settings.enabled,
+            "detector": "model" if self.detector.cfg.model is not None else "cusum",
+            "mav_type": self.mav_type,
             "samples_fed": self.fed,
             "dropped": self.sampler.stats.dropped_values + self.detector.stats.dropped,
             "score": self.detector.score,

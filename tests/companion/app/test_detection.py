@@ -109,3 +109,31 @@ def test_a_detect_table_with_channels_configures_the_cusum_and_drops_the_shipped
     assert dict(d.hints)["aspd_error_m_s"] == "engine"  # round 1's hints come with it
     kept = loads_config(BASE + "[detect]\nenabled = true\n", "x.toml").detect.detector
     assert kept.model == SHIPPED_DETECTOR.model
+
+
+def _heartbeat(mav_type: int) -> NS:
+    return NS(get_type=lambda: "HEARTBEAT", type=mav_type, autopilot=3)
+
+
+def test_the_learnt_model_runs_only_on_a_fixed_wing() -> None:
+    assert SHIPPED_DETECTOR.model is not None
+    quad = DetectionWatch()
+    assert quad.detector.cfg.model is None  # no HEARTBEAT yet: the per-flight CUSUM
+    quad.on_message(_heartbeat(2), 1.0, cruising=False)  # MAV_TYPE_QUADROTOR
+    assert quad.detector.cfg.model is None and quad.report()["detector"] == "cusum"
+    plane = DetectionWatch()
+    plane.on_message(_heartbeat(1), 1.0, cruising=False)  # MAV_TYPE_FIXED_WING
+    assert plane.detector.cfg is SHIPPED_DETECTOR and plane.report()["detector"] == "model"
+
+
+def test_the_airframe_choice_is_final_once_a_sample_is_fed() -> None:
+    w = DetectionWatch(
+        DetectSettings(detector=DetectorConfig(channels=("aspd_error_m_s",), warmup_s=5.0))
+    )
+    w.on_message(_heartbeat(2), 0.0, cruising=True)
+    for i in range(40):
+        w.on_message(_nav(10.0), 0.5 * i, cruising=True)
+    fed = w.detector
+    assert w.fed > 0
+    w.on_message(_heartbeat(1), 21.0, cruising=True)
+    assert w.detector is fed and w.mav_type == 2
