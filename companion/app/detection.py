@@ -21,13 +21,14 @@ On the first alarm the core (:mod:`companion.app.core`) acts on the :class:`Dete
 
 Settings: the ``[detect]`` table of the swarm configuration (:class:`DetectSettings`).
 
-**Which detector, by airframe.** The shipped model (:data:`~companion.detect.shipped.SHIPPED_DETECTOR`)
-is learnt from the ALFA flights of a fixed-wing airplane: its cross-flight levels mean nothing on
-a multirotor. So a configuration whose detector carries a model runs it only on a vehicle whose
-HEARTBEAT says ``MAV_TYPE_FIXED_WING`` (1); on any other airframe, or before the first HEARTBEAT,
-the watch runs the self-normalising per-flight CUSUM under it
-(:func:`~companion.detect.shipped.cusum_of`, round 1's settings for the shipped model). The
-choice is made before the first sample is fed and is in the report (``detector``).
+**Which detector, by airframe.** The shipped model
+(:data:`~companion.detect.shipped.SHIPPED_DETECTOR`) is learnt from the ALFA flights of a
+fixed-wing airplane: its cross-flight levels mean nothing on a multirotor. So a configuration
+whose detector carries a model runs it only on a vehicle whose HEARTBEAT says
+``MAV_TYPE_FIXED_WING`` (1); on any other airframe, or before the first HEARTBEAT, the watch
+runs the self-normalising per-flight CUSUM under it (:func:`~companion.detect.shipped.cusum_of`,
+round 1's settings for the shipped model). The choice is made before the first sample is fed
+and is in the report (``detector``).
 
 Examples
 --------
