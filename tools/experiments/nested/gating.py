@@ -4,6 +4,11 @@ The detector is the detect engineer's ``companion.detect.offline`` (shared inter
 15: ``fit_detector(flights, *, seed) -> DetectorConfig`` chosen on training flights only, and
 ``alarm_time_s(flight, cfg) -> float | None`` on the flight's own clock). It is what the live
 companion does too: a detection sets time to failure to 0.
+
+The gated candidates are part of the prediction protocol fixed before its scores (commit
+a275f8c), with round 1's per-flight CUSUM: :class:`SharedDetector` pins that family
+(``family="cusum"``), so detection rounds that ship another detector do not change the
+prediction experiment's candidates, its figures or the shipped predictor it rebuilds.
 """
 
 from __future__ import annotations
@@ -36,10 +41,12 @@ class SharedDetector:
     """:class:`Detector` backed by ``companion.detect.offline`` (imported lazily)."""
 
     module: str = "companion.detect.offline"
+    family: str = "cusum"
 
     def fit(self, flights: Sequence[Flight], *, seed: int) -> Any:
-        """``fit_detector(flights, seed=seed)``."""
-        return importlib.import_module(self.module).fit_detector(list(flights), seed=seed)
+        """``fit_detector(flights, seed=seed, family=self.family)``."""
+        fit = importlib.import_module(self.module).fit_detector
+        return fit(list(flights), seed=seed, family=self.family)
 
     def alarm(self, flight: Flight, cfg: Any) -> float | None:
         """``alarm_time_s(flight, cfg)``."""
