@@ -15,8 +15,9 @@ from companion.detect.logit import LogitModel
 from companion.detect.offline import alarm_time_s, fit_detector
 from companion.detect.phase import build_config, candidates
 from companion.detect.supervised import feature_trace, first_crossings
-from companion.features.samples import CH_IDX, CHANNELS, series_from_rows
-from companion.features.vectors import N_FEATURES, Flight
+from companion.features.samples import CH_IDX, CHANNELS
+from companion.features.vectors import Flight
+from tests.companion.detect.synthetic import synthetic_flight
 
 
 @pytest.fixture
@@ -48,16 +49,7 @@ def _flight(seed: int, onset_s: float | None, fault: str = "engine", land: bool 
     x[:, CH_IDX["vel_d_m_s"]] = vel_d
     x[:, CH_IDX["alt_error_m"]] = alt_err
     x[::4, CH_IDX["ang_vel_x_rad_s"]] = rng.normal(0.0, 0.1, x[::4].shape[0])  # 2.5 Hz
-    name = fault if onset_s else "no_failure"
-    return Flight(
-        f"f{seed}",
-        name,
-        np.arange(1.0, 71.0),
-        np.zeros((70, N_FEATURES)),
-        70.0,
-        onset_s,
-        samples=series_from_rows(t, x),
-    )
+    return synthetic_flight(seed, fault, onset_s, t, x)
 
 
 def test_slope_and_commanded_climb_follow_a_ramp_and_a_descent() -> None:
