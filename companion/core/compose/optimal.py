@@ -178,7 +178,8 @@ from companion.core.compose.optimal_bounds import (
     longest_leg_m,
     remaining_lb_s,
 )
-from companion.core.compose.optimal_flights import flight_options
+from companion.core.compose.optimal_expand import EARLY_PENALTY_S as EARLY_PENALTY_S  # re-export
+from companion.core.compose.optimal_expand import Expansion, Table
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
@@ -188,9 +189,6 @@ from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
 
 FloatArray = npt.NDArray[np.float64]
-
-EARLY_PENALTY_S = 1e6
-"""Added to a plan that can only arrive before the window opens (kept as a last resort)."""
 
 TIE_RULES = ("first", "legacy")
 """Which of several equally early plans the optimal returns (see the module docstring)."""
@@ -318,10 +316,7 @@ class OptimalComposer:
             tuple[FloatArray, FloatArray, FloatArray],
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
-        self._rows: dict[
-            tuple[int, tuple[object, ...]],
-            tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]],
-        ] = {}
+        self._rows: dict[tuple[object, ...], Table] = {}  # Expansion's memo of node tables
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -359,7 +354,6 @@ class OptimalComposer:
             [[consumption_pct_per_s(profile, float(v), p) for p in payloads] for v in speeds]
         )  # (nS, nd)
         blocks = self._phase_blocks(payloads)
-        lead_s = float(blocks[0][self._base_ix])  # take-off to cruise start at base speed
         window_start = state.request.window.start_s
         window_end = state.request.window.end_s
         delta = self.loss_bound_s
@@ -372,8 +366,6 @@ class OptimalComposer:
         reserve = fm.reserve_pct - 1e-9
         reach_floor = REACH_FLOOR_PCT
         cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
-        max_pads = int(t.pads.max())
-        pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
         bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
         healthy_max = bounds[2] if not np.isfinite(onset).any() else None
@@ -395,104 +387,13 @@ class OptimalComposer:
         lb = self._leg_lb(payloads, blocks, rates)
         n = len(t.ids)
         n_speeds = len(speeds)
-
-        def expand(
-            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
-            """The best option to each candidate (the same arithmetic row by row whatever the
-            other candidates): option indices, costs, below-reserve rows and the switch
-            times of the option families (option ``o``: speed ``o % nS`` of family ``o // nS``)."""
-            dw = t.dist[u, cand]  # (m,)
-            f = onset - t_dep  # (nd,) failure onset relative to take-off
-            # two-phase families switch at a predicted onset (phases timed from cruise start)
-            switches = sorted({float(x) - lead_s for x in f if lead_s < x < math.inf})
-            tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1, blocks)
-            left = battery - used  # (m, nO, nd)
-            ok = np.all(left >= reserve, axis=-1)
-            # the rule for flights below the reserve: only over one segment, only when no option
-            # keeps the reserve to that node, and only if every drone still reaches it
-            relax_rows = t.adj[u, cand] & ~ok.any(axis=1) & relax  # (m,)
-            low = relax_rows[:, None] & np.all(left >= reach_floor, axis=-1)
-            dest_rows = np.nonzero(cand == dst)[0]
-            dest_cost: FloatArray | None = None
-            if dest_rows.size:
-                # the second-last node: wait so as not to arrive before the window opens; the
-                # later take-off is checked against the predicted failures
-                r = int(dest_rows[0])
-                wait = np.maximum(0.0, window_start - t_dep - tt_all[r] + WAIT_MARGIN_S)
-                _, used_w = self._flights(
-                    dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1, blocks
-                )
-                floor = reach_floor if relax_rows[r] else reserve
-                ok_r = low[r] if relax_rows[r] else ok[r]
-                ok_w = np.all(battery - used_w[0] >= floor, axis=-1)
-                dest_cost = np.where(
-                    ok_w, wait + tt_all[r], np.where(ok_r, tt_all[r] + EARLY_PENALTY_S, np.inf)
-                )
-            ct = np.maximum(0.0, 100.0 - left) * cap_over_p
-            # FCFS batches: with as many pads as drones every drone charges at once (the loop
-            # below then gives 0 + ct and the max of those, the same floats); fewer: the loop
-            makespan = ct.max(axis=-1)
-            pads_c = t.pads[cand]
-            few = np.nonzero(pads_c < nd)[0]
-            if few.size:
-                sub = ct[few]
-                free = np.where(pad_ix[None, None, :] < pads_c[few][:, None, None], 0.0, np.inf)
-                free = np.broadcast_to(free, (*sub.shape[:2], max_pads)).copy()
-                span = np.zeros(sub.shape[:2])
-                for i in range(nd):
-                    k = np.argmin(free, axis=-1)[..., None]
-                    fin = np.take_along_axis(free, k, -1)[..., 0] + sub[..., i]
-                    np.put_along_axis(free, k, fin[..., None], -1)
-                    span = np.maximum(span, fin)
-                makespan[few] = span
-            node_s = np.where((cand == dst)[:, None], 0.0, makespan)
-            cost = np.where(ok | low, tt_all + node_s, np.inf)
-            if dest_cost is not None:
-                cost[int(dest_rows[0])] = dest_cost
-            best = np.argmin(cost, axis=1)
-            best_cost = cost[np.arange(cand.size), best]
-            families: list[float | None] = [None, *switches]
-            return best, best_cost, relax_rows, families
-
         finite_onset = np.isfinite(onset)
-        steady_key = (payloads, tuple(km1.tolist()), tuple(finite_onset.tolist()), relax)
-
-        def steady_expand(
-            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
-            """:func:`expand`, memoised per node when its rows cannot depend on the take-off
-            time: full batteries and every predicted onset already passed (then each bite is
-            its whole block whatever the onset, and there is no switch family). The
-            destination's row (its wait depends on the take-off) is never memoised."""
-            if not (battery >= 100.0).all() or bool((onset[finite_onset] > t_dep).any()):
-                return expand(u, t_dep, battery, cand)
-            near = self._within(u, range_full)
-            mkey = (u, steady_key)
-            ent = self._rows.get(mkey)
-            if ent is None:
-                if len(self._rows) > 20_000:
-                    self._rows.clear()
-                m = near.size
-                ent = self._rows[mkey] = (
-                    np.zeros(m, dtype=np.int64),
-                    np.zeros(m),
-                    np.zeros(m, dtype=bool),
-                    np.zeros(m, dtype=bool),
-                )
-            e_best, e_cost, e_below, e_done = ent
-            pos = np.searchsorted(near, cand)
-            other = cand != dst
-            need = other & ~e_done[pos]
-            if need.any():
-                b, c, r, _ = expand(u, t_dep, battery, cand[need])
-                e_best[pos[need]], e_cost[pos[need]], e_below[pos[need]] = b, c, r
-                e_done[pos[need]] = True
-            best, cost, below = e_best[pos], e_cost[pos], e_below[pos]
-            if not other.all():
-                b, c, r, _ = expand(u, t_dep, battery, cand[~other])
-                best[~other], cost[~other], below[~other] = b, c, r
-            return best, cost, below, [None]
+        kernel = Expansion(
+            t.dist, t.adj, t.pads, speeds, self._base_ix, rates, km1, onset, blocks, relax,
+            reserve, reach_floor, cap_over_p, window_start, dst,
+            lambda u: self._within(u, range_full), self._rows,
+            (payloads, tuple(km1.tolist()), tuple(finite_onset.tolist()), relax),
+        )  # fmt: skip
 
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
@@ -525,7 +426,7 @@ class OptimalComposer:
                 """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
                 a plan delivers as the window opens (the search is over)."""
                 nonlocal cap
-                best, c_arr, below_rows, families = steady_expand(u, t_dep, battery, cand)
+                best, c_arr, below_rows, families = kernel.rows(u, t_dep, battery, cand)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
                 key_arr = hv_arr if key is None else key[cand]
@@ -761,19 +662,6 @@ class OptimalComposer:
                     pre_t[k], post_t[k] = b.duration_s, a.duration_s
                     pre_p[k, i], post_p[k, i] = b.pct(fm.profile), a.pct(fm.profile)
         return pre_t, pre_p, post_t, post_p
-
-    def _flights(
-        self,
-        dw: FloatArray,
-        f_on: FloatArray,
-        switches: Sequence[float],
-        rates: FloatArray,
-        km1: FloatArray,
-        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-    ) -> tuple[FloatArray, FloatArray]:
-        """:func:`~companion.core.compose.optimal_flights.flight_options` with this composer's
-        speed set."""
-        return flight_options(self._speeds, self._base_ix, dw, f_on, switches, rates, km1, blocks)
 
     def _lower_bounds(
         self, dst: int, payloads: tuple[float, ...], reserve_pct: float

@@ -1,8 +1,37 @@
 """The optimal composer's flight options, all at once (nodes x options x drones, numpy).
 
-Split out of :mod:`companion.core.compose.optimal` (issue 16); the arithmetic is
+Split out of :mod:`companion.core.compose.optimal` (issue 16). The arithmetic is
 :func:`~companion.core.compose.base.phases_consumption_pct` with a leg's phases, row by row, so
 a row's values do not depend on the other rows.
+
+One form for every family (the sixth attempt)
+---------------------------------------------
+A flight has four blocks: the phases before the cruise ``[0, A)``, the cruise at base speed up
+to the switch ``[A, S)``, the cruise at speed ``v`` ``[S, C)`` and the phases after it ``[C,
+L)``, with ``S = A + J``, ``C = S + T2``, ``L = C + B``. A two-phase family switching ``J``
+seconds into the cruise has ``A`` the base speed's phases, ``T2 = max(dw - v_b J, 0) / v``; the
+constant speeds are the same form with ``J = 0`` and ``A`` the speed's own phases. Every extra
+term of the constant speeds is then an exact zero: ``A + 0.0 == A``, ``dw - 0.0 == dw``, the
+empty block's bite ``max(0, A - max(A, f))`` is ``0.0`` and ``x + r_b * 0.0 == x`` for the
+non-negative shares and rates. So the constant speeds' values are the same floats as the
+composer's separate evaluation of each family (kept as the test's reference,
+``tests/companion/core/compose/flights_reference.py``) while the families take one numpy call
+per step instead of one per family; the travel time is the landing time ``L``, the same sums.
+
+Examples
+--------
+>>> import numpy as np
+>>> speeds = np.array([10.0, 20.0])
+>>> rates = np.array([[0.1], [0.3]])                      # % per s, one drone
+>>> blocks = (np.array([5.0, 5.0]), np.array([[1.0], [1.0]]),
+...           np.array([4.0, 4.0]), np.array([[0.5], [0.5]]))
+>>> k = FlightKernel(speeds, 0, rates, np.array([1.0]), blocks)   # multiplier 2 after onset
+>>> travel, used = k.options(np.array([200.0]), np.array([np.inf]), [])
+>>> travel.tolist(), used[..., 0].tolist()                # healthy: no onset
+([[29.0, 19.0]], [[3.5, 4.5]])
+>>> travel, used = k.options(np.array([200.0]), np.array([0.0]), [])
+>>> used[..., 0].tolist()                                 # degraded from the take-off on
+[[7.0, 9.0]]
 """
 
 from __future__ import annotations
@@ -15,81 +44,89 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
-def flight_options(
-    speeds: FloatArray,
-    base_ix: int,
-    dw: FloatArray,
-    f_on: FloatArray,
-    switches: Sequence[float],
-    rates: FloatArray,
-    km1: FloatArray,
-    blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-) -> tuple[FloatArray, FloatArray]:
-    """Pad-to-pad travel times (m, nO) and battery used (m, nO, nd) of every flight option.
+def block_rate(pct: FloatArray, dur_s: FloatArray) -> FloatArray:
+    """Battery share per second of a block (0 for an empty block).
 
-    ``dw``: flight distances; ``f_on``: failure onsets relative to the actual take-off,
-    broadcastable to (m, nO, nd); ``switches``: switch times of the two-phase families
-    (base speed before), relative to the start of the cruise the phases are planned from;
-    ``blocks``: :meth:`OptimalComposer._phase_blocks`;
-    ``speeds``, ``base_ix``: the cruise speed set and the index of the base speed. The arithmetic is
-    :func:`~companion.core.compose.base.phases_consumption_pct` with the leg's phases.
+    Examples
+    --------
+    >>> import numpy as np
+    >>> block_rate(np.array([2.0, 3.0]), np.array([4.0, 0.0])).tolist()
+    [0.5, 0.0]
     """
-    ns = len(speeds)
-    nd = rates.shape[1]
-    pre_t, pre_p, post_t, post_p = blocks
-    f_all = np.broadcast_to(f_on, (dw.size, ns * (1 + len(switches)), nd))
-    b = base_ix
-    rb = rates[b]
-    vb = float(speeds[b])
-    degraded = bool(np.any(km1 != 0.0))  # else every km1 term adds 0.0: left out, same floats
+    out: FloatArray = np.where(dur_s > 0.0, pct / np.where(dur_s > 0.0, dur_s, 1.0), 0.0)
+    return out
 
-    def bite(t0: FloatArray | float, t1: FloatArray, f: FloatArray) -> FloatArray:
-        """Seconds of [t0, t1) after the onset f."""
-        return np.maximum(0.0, t1 - np.maximum(t0, f))
 
-    def block_rate(pct: FloatArray, dur: FloatArray) -> FloatArray:
-        return np.where(dur > 0.0, pct / np.where(dur > 0.0, dur, 1.0), 0.0)
+class FlightKernel:
+    """Pad-to-pad travel times and battery used of every flight option, for one plan's speed
+    set, rates (nS, nd), multipliers less one ``km1`` (nd,) and phase blocks
+    (:meth:`OptimalComposer._phase_blocks`); the per-plan constants are computed once."""
 
-    if degraded:
-        rate_pre = block_rate(pre_p, pre_t[:, None])[None]
-        rate_post = block_rate(post_p, post_t[:, None])[None]
+    def __init__(
+        self,
+        speeds: FloatArray,
+        base_ix: int,
+        rates: FloatArray,
+        km1: FloatArray,
+        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    ) -> None:
+        ns, nd = rates.shape
+        pre_t, pre_p, post_t, post_p = blocks
+        b = base_ix
+        a_b = float(pre_t[b])
+        self.ns, self.nd = ns, nd
+        self.v_base = float(speeds[b])
+        self.degraded = bool(np.any(km1 != 0.0))  # else every km1 term adds 0.0: left out
+        self.km1 = km1
+        fam = nd + 1  # at most one switch family per drone
+        self.speeds3 = speeds[None, None, :]
+        self.post_t3 = post_t[None, None, :]
+        self.rates4 = rates[None, None]
+        self.post_p4 = post_p[None, None]
+        self.rb = rates[b]
+        # per family (constant speeds first, then the switches) and speed: the first block
+        a = np.empty((fam, ns))
+        a[0], a[1:] = pre_t, a_b
+        p = np.empty((fam, ns, nd))
+        p[0], p[1:] = pre_p, pre_p[b]
+        r1 = np.empty((fam, ns, nd))
+        r1[0] = block_rate(pre_p, pre_t[:, None])
+        r1[1:] = block_rate(pre_p[b], np.asarray(a_b))
+        self.a, self.a3, self.p, self.r1 = a, a[..., None], p, r1
+        self.rate_post4 = block_rate(post_p, post_t[:, None])[None, None]
 
-    # constant speed: [0, A) phases before, [A, A + tt) cruise, [A + tt, A + tt + B) after
-    tt = dw[:, None] / speeds[None, :]  # (m, nS)
-    fc = f_all[:, :ns, :]
-    a_t = pre_t[None, :, None]
-    c_end = a_t + tt[..., None]
-    l_end = c_end + post_t[None, :, None]
-    travel = [pre_t[None, :] + tt + post_t[None, :]]
-    healthy = pre_p[None] + rates[None] * tt[..., None] + post_p[None]
-    used = [
-        healthy
-        + km1
-        * (
-            rate_pre * bite(0.0, a_t, fc)
-            + rates[None] * bite(a_t, c_end, fc)
-            + rate_post * bite(c_end, l_end, fc)
-        )
-        if degraded
-        else healthy
-    ]
-    a_b = float(pre_t[b])
-    for q, j in enumerate(switches):
-        fq = f_all[:, (q + 1) * ns : (q + 2) * ns, :]
-        d1 = vb * j
-        t2 = np.maximum(dw - d1, 0.0)[:, None] / speeds[None, :]  # (m, nS)
-        s_end = a_b + j
-        c_end = s_end + t2[..., None]
-        l_end = c_end + post_t[None, :, None]
-        c = pre_p[b] + rb * j + rates[None] * t2[..., None] + post_p[None]
-        if degraded:
-            c = c + km1 * (
-                block_rate(pre_p[b], np.asarray(a_b)) * bite(0.0, np.asarray(a_b), fq)
-                + rb * bite(a_b, np.asarray(s_end), fq)
-                + rates[None] * bite(s_end, c_end, fq)
-                + rate_post * bite(c_end, l_end, fq)
+    def options(
+        self, dw: FloatArray, f: FloatArray, switches: Sequence[float]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Travel times (m, nO) and battery used (m, nO, nd) to the distances ``dw`` (m,);
+        option ``o`` is speed ``o % nS`` of family ``o // nS`` (constant speed, then one per
+        switch time of ``switches``, seconds into the cruise at base speed). ``f``: the
+        failure onsets relative to the take-off, (nd,) or per option (nO, nd). A family
+        whose switch lies beyond the flight (``dw <= v_b * switch``) is ``inf``."""
+        m = dw.size
+        nf = 1 + len(switches)
+        ns, nd = self.ns, self.nd
+        j = np.array([0.0, *switches])  # (nF,) seconds at base speed in the cruise
+        d1 = self.v_base * j
+        t2 = np.maximum(dw[:, None] - d1[None, :], 0.0)[:, :, None] / self.speeds3  # (m, nF, nS)
+        a = self.a[:nf]
+        s_end = a + j[:, None]  # (nF, nS)
+        c_end = s_end[None] + t2
+        l_end = c_end + self.post_t3
+        pj = self.p[:nf] + self.rb * j[:, None, None]  # (nF, nS, nd)
+        used = (pj[None] + self.rates4 * t2[..., None]) + self.post_p4  # (m, nF, nS, nd)
+        if self.degraded:
+            fo = f if f.ndim == 1 else f.reshape(nf, ns, nd)
+            a3, s3 = self.a3[:nf], s_end[..., None]
+            c4 = c_end[..., None]
+            b1 = np.maximum(0.0, a3 - np.maximum(0.0, fo))
+            b2 = np.maximum(0.0, s3 - np.maximum(a3, fo))
+            b3 = np.maximum(0.0, c4 - np.maximum(s3[None], fo))
+            b4 = np.maximum(0.0, l_end[..., None] - np.maximum(c4, fo))
+            extra = ((self.r1[:nf] * b1 + self.rb * b2)[None] + self.rates4 * b3) + (
+                self.rate_post4 * b4
             )
-        c[dw <= d1] = np.inf  # the switch lies beyond the flight: same as constant base
-        travel.append(a_b + j + t2 + post_t[None, :])
-        used.append(c)
-    return np.concatenate(travel, axis=1), np.concatenate(used, axis=1)
+            used = used + self.km1 * extra
+        if nf > 1:  # the switch lies beyond the flight: same as constant base, left out
+            used[:, 1:][dw[:, None] <= d1[None, 1:]] = np.inf
+        return l_end.reshape(m, nf * ns), used.reshape(m, nf * ns, nd)
