@@ -174,12 +174,13 @@ from companion.core.compose.base import (
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.optimal_bounds import (
     SHRINK,
+    bound_levels,
     fewest_legs,
     longest_leg_m,
     remaining_lb_s,
 )
 from companion.core.compose.optimal_expand import EARLY_PENALTY_S as EARLY_PENALTY_S  # re-export
-from companion.core.compose.optimal_expand import Expansion, Table
+from companion.core.compose.optimal_expand import Expansion, Memo
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
@@ -316,7 +317,8 @@ class OptimalComposer:
             tuple[FloatArray, FloatArray, FloatArray],
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
-        self._rows: dict[tuple[object, ...], Table] = {}  # Expansion's memo of node tables
+        self._rows: Memo = {}  # Expansion's memo of node tables
+        self._lbs: dict[tuple[int, tuple[float, ...], int], FloatArray] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -368,23 +370,24 @@ class OptimalComposer:
         cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
         range_full = fm.max_range_m(payloads, 100.0)
         bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
-        healthy_max = bounds[2] if not np.isfinite(onset).any() else None
         # after every predicted onset: the nodes from which no chain of degraded flights
         # reaches the destination (the bound is infinite there; see the module docstring)
-        last_onset = float(onset[np.isfinite(onset)].max()) if healthy_max is None else math.inf
         dead = self._dead_after_onsets(dst, relax, km1, onset, rates, blocks)
+        levels, level_h = bound_levels(bounds[0], bounds[1], onset, dead)
+        healthy_h = level_h[0]
 
         def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
-            """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
-            if healthy_max is not None:  # no onset predicted: the same maximum, taken once
-                return healthy_max[idx]
-            bitten = take_off_s[:, None] >= onset[None, :]
-            out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
-            if dead is not None:
-                out = np.where((take_off_s >= last_onset) & dead[idx], np.inf, out)
+            """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``
+            (:func:`bound_levels`: the drones' bounds by the onsets passed at the take-off)."""
+            if not levels.size:  # no onset predicted: one level
+                out: FloatArray = healthy_h[idx]
+            else:
+                out = level_h[np.searchsorted(levels, take_off_s, side="right"), idx]
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
+        lb_key = (payloads, dst)
+        full_battery = np.full(nd, 100.0)
         n = len(t.ids)
         n_speeds = len(speeds)
         finite_onset = np.isfinite(onset)
@@ -421,12 +424,18 @@ class OptimalComposer:
             cap = cap_s
 
             def relax_from(
-                u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
+                u: int,
+                t_dep: float,
+                battery: FloatArray,
+                cand: npt.NDArray[np.int64],
+                pos: npt.NDArray[np.int64],
+                full: bool,
             ) -> bool:
-                """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
-                a plan delivers as the window opens (the search is over)."""
+                """Evaluate the flights from ``u`` to ``cand`` (at ``pos`` in its neighbours)
+                and relax their nodes; True when a plan delivers as the window opens (the
+                search is over)."""
                 nonlocal cap
-                best, c_arr, below_rows, families = kernel.rows(u, t_dep, battery, cand)
+                best, c_arr, below_rows, families = kernel.rows(u, t_dep, battery, cand, pos, full)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
                 key_arr = hv_arr if key is None else key[cand]
@@ -472,34 +481,42 @@ class OptimalComposer:
                 if u == dst:
                     break
                 t_dep = float(label[u])
-                battery = np.array(state.battery_pct) if first else np.full(nd, 100.0)
-                reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
-                first = False
-                du = t.dist[u]
-                near = self._within(u, reach)
-                cand = near if correcting else near[~settled[near]]
-                if cand.size == 0:
-                    continue
+                if first:  # the swarm's batteries now; every later take-off is fully charged
+                    battery = np.array(state.battery_pct)
+                    full = bool((battery >= 100.0).all())
+                    near = self._within(u, fm.max_range_m(payloads, float(battery.min())))
+                    lb_near = lb(t.dist[u, near], near == dst)
+                    first = False
+                else:
+                    battery, full = full_battery, True
+                    near = self._within(u, range_full)
+                    lb_near = self._lb_near(u, near, lb, lb_key)
                 # left out before the flights are evaluated: a candidate whose cheapest
-                # conceivable flight cannot beat (or tie) its label, or exceeds the cap
-                tw_lb = t_dep + lb(du[cand], cand == dst)
-                h_lb = h_new(cand, tw_lb)
-                cand = cand[
-                    (tw_lb <= label[cand] + 1e-9) & np.isfinite(h_lb) & (tw_lb + h_lb <= cap)
-                ]
-                if cand.size == 0:
+                # conceivable flight cannot beat (or tie) its label, or exceeds the cap (row by
+                # row, so the same rows and floats as over the candidates alone)
+                tw_lb = t_dep + lb_near
+                h_lb = h_new(near, tw_lb)
+                ok = (tw_lb <= label[near] + 1e-9) & np.isfinite(h_lb) & (tw_lb + h_lb <= cap)
+                if not correcting:
+                    ok &= ~settled[near]
+                pos = np.flatnonzero(ok)
+                if pos.size == 0:
                     continue
+                cand = near[pos]
                 if key is None and cand.size > 1 and bool((cand == dst).any()):
                     # the destination first: its label is an incumbent that leaves out the
                     # other candidates it beats (they would only be popped after it)
-                    if relax_from(u, t_dep, battery, cand[cand == dst]):
+                    at = cand == dst
+                    if relax_from(u, t_dep, battery, cand[at], pos[at], full):
                         break
-                    cand = cand[cand != dst]
-                    tw_lb = t_dep + lb(du[cand], cand == dst)
-                    cand = cand[tw_lb + h_new(cand, tw_lb) <= cap]
+                    pos = pos[~at]
+                    cand = near[pos]
+                    tw_lb = t_dep + lb_near[pos]
+                    keep = tw_lb + h_new(cand, tw_lb) <= cap
+                    pos, cand = pos[keep], cand[keep]
                     if cand.size == 0:
                         continue
-                if relax_from(u, t_dep, battery, cand):
+                if relax_from(u, t_dep, battery, cand, pos, full):
                     break
             return label, settled, parent
 
@@ -607,6 +624,24 @@ class OptimalComposer:
             hit = self._near[key] = np.nonzero(
                 (du > 0.0) & ((du <= reach_m + 1e-6) | self._t.adj[u])
             )[0]
+        return hit
+
+    def _lb_near(
+        self,
+        u: int,
+        near: npt.NDArray[np.int64],
+        lb: Callable[[FloatArray, npt.NDArray[np.bool_]], FloatArray],
+        key: tuple[tuple[float, ...], int],
+    ) -> FloatArray:
+        """``lb`` of the flights from ``u`` to its full-range neighbours ``near``, memoised
+        per node, payloads and destination (a pure function of them; row by row)."""
+        k = (u, *key)
+        hit = self._lbs.get(k)
+        if hit is None:
+            if len(self._lbs) > 50_000:
+                self._lbs.clear()
+            dst = key[1]
+            hit = self._lbs[k] = lb(self._t.dist[u, near], near == dst)
         return hit
 
     def _fewest_legs(self, dst: int, leg_m: float) -> FloatArray:

@@ -156,6 +156,44 @@ def fewest_legs(dist_m: FloatArray, dst: int, leg_m: float) -> FloatArray:
     return out
 
 
+def bound_levels(
+    healthy_s: FloatArray,
+    degraded_s: FloatArray,
+    onset_s: FloatArray,
+    dead: npt.NDArray[np.bool_] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """The bound from every node for every take-off time, as a table by *level*.
+
+    ``healthy_s`` and ``degraded_s`` (n, nd): each drone's bound without and with its predicted
+    degradation; a drone is degraded for a take-off at or after its onset ``onset_s`` (nd,;
+    ``inf``: none); ``dead`` (n,): nodes with no plan after every onset (bound ``inf`` then).
+    The bound of a take-off is the maximum over the drones, so it changes only at the distinct
+    onsets: with ``levels`` those onsets sorted, a take-off at ``t`` has level
+    ``searchsorted(levels, t, side="right")`` (how many are at or before ``t``) and the bound
+    ``table[level, node]``, the same floats as the maximum taken row by row (a maximum is
+    exact).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> healthy = np.array([[10.0, 12.0], [5.0, 4.0]])
+    >>> degraded = np.array([[20.0, 13.0], [9.0, 6.0]])
+    >>> levels, table = bound_levels(healthy, degraded, np.array([100.0, np.inf]))
+    >>> levels.tolist(), table.tolist()
+    ([100.0], [[12.0, 5.0], [20.0, 9.0]])
+    >>> float(table[np.searchsorted(levels, 100.0, side="right"), 0])
+    20.0
+    """
+    levels = np.unique(onset_s[np.isfinite(onset_s)])  # sorted, distinct
+    rows = [healthy_s.max(axis=1)]
+    for onset in levels.tolist():
+        bitten = onset_s <= onset
+        rows.append(np.where(bitten[None, :], degraded_s, healthy_s).max(axis=1))
+    if dead is not None and levels.size:
+        rows[-1] = np.where(dead, np.inf, rows[-1])
+    return levels, np.stack(rows)
+
+
 def _prices(inv_v: FloatArray, e: FloatArray, kappa: float) -> list[float]:
     """0, ``kappa`` and every price in between at which two speeds cost the same."""
     out = {0.0, kappa}

@@ -54,8 +54,15 @@ Table = tuple[IntArray, FloatArray, BoolArray, BoolArray, FloatArray, FloatArray
 EARLY_PENALTY_S = 1e6
 """Added to a plan that can only arrive before the window opens (kept as a last resort)."""
 
+Memo = dict[tuple[object, ...], dict[tuple[int, tuple[bool, ...]], Table]]
+"""The composer's memo: per payloads, multipliers, finite onsets and rule, the node tables by
+(node, which onsets passed)."""
+
 MEMO_TABLES = 20_000
-"""The composer's memo is cleared beyond this many node tables."""
+"""A key's node tables are cleared beyond this many."""
+
+MEMO_KEYS = 64
+"""The memo is cleared beyond this many keys."""
 
 
 class Expansion:
@@ -87,7 +94,7 @@ class Expansion:
         window_start_s: float,
         dst: int,
         within: Callable[[int], IntArray],
-        memo: dict[tuple[object, ...], Table],
+        memo: Memo,
         memo_key: tuple[object, ...],
     ) -> None:
         self.dist, self.adj, self.pads = dist, adj, pads
@@ -95,7 +102,10 @@ class Expansion:
         self.rates, self.km1, self.onset, self.blocks = rates, km1, onset, blocks
         self.relax, self.reserve, self.reach_floor = relax, reserve_pct, reach_floor_pct
         self.cap_over_p, self.window_start, self.dst = cap_over_p, window_start_s, dst
-        self.within, self.memo, self.memo_key = within, memo, memo_key
+        self.within = within
+        if memo_key not in memo and len(memo) >= MEMO_KEYS:
+            memo.clear()
+        self.tables = memo.setdefault(memo_key, {})  # this plan's node tables, by passed onsets
         self.nd = len(onset)
         self.lead_s = float(blocks[0][base_ix])  # take-off to cruise start at base speed
         self.v_base = float(speeds[base_ix])
@@ -165,8 +175,7 @@ class Expansion:
         """The memo of ``u`` for the onsets ``passed`` (the others still ahead): per full-range
         neighbour, best, cost, below (filled as rows are evaluated), whether filled, the
         slowest option's landing time after take-off and the distance."""
-        key = (u, passed, *self.memo_key)
-        hit = self.memo.get(key)
+        hit = self.tables.get((u, passed))
         if hit is not None:
             return hit
         near = self.within(u)
@@ -175,10 +184,10 @@ class Expansion:
         pre_t, _, post_t, _ = self.blocks
         l_end = ((pre_t[None, :] + dw[:, None] / self.speeds[None, :]) + post_t[None, :]).max(
             axis=1
-        )  # as flight_options times the landing, option by option
-        if len(self.memo) > MEMO_TABLES:
-            self.memo.clear()
-        table = self.memo[key] = (
+        )  # as FlightKernel times the landing, option by option
+        if len(self.tables) > MEMO_TABLES:
+            self.tables.clear()
+        table = self.tables[(u, passed)] = (
             np.zeros(m, dtype=np.int64),
             np.zeros(m),
             np.zeros(m, dtype=bool),
@@ -188,23 +197,33 @@ class Expansion:
         )
         return table
 
-    def rows(self, u: int, t_dep: float, battery: FloatArray, cand: IntArray) -> Rows:
+    def rows(
+        self,
+        u: int,
+        t_dep: float,
+        battery: FloatArray,
+        cand: IntArray,
+        pos: IntArray | None = None,
+        full: bool | None = None,
+    ) -> Rows:
         """:meth:`expand`, with the rows that cannot depend on the take-off time (the module
         docstring says when: full batteries, the flight lands by every onset still ahead;
         never the destination's row) memoised per node: such a row is evaluated once, in an
         ordinary fresh evaluation, and then taken from the memo. ``cand`` must lie within
-        ``within(u)``."""
-        if not (battery >= 100.0).all():
+        ``within(u)`` (``pos``: its positions there, if known); ``full``: whether every
+        battery is full (if known)."""
+        if not (bool((battery >= 100.0).all()) if full is None else full):
             return self.expand(u, t_dep, battery, cand)
-        passed = tuple(x <= t_dep for x in self.onsets)
+        passed = tuple([x <= t_dep for x in self.onsets])
         ahead = [x - t_dep for x in self.onsets if x > t_dep]
         e_best, e_cost, e_below, e_done, l_end, dw = self._table(u, passed)
-        pos = np.searchsorted(self.within(u), cand)
+        if pos is None:
+            pos = np.searchsorted(self.within(u), cand)
         steady = cand != self.dst
         if ahead:
             steady &= l_end[pos] <= min(ahead)
             switch_m = [self.v_base * (x - self.lead_s) for x in ahead if x > self.lead_s]
-            if switch_m:
+            if switch_m:  # (implied by the landing test up to rounding; checked as the kernel)
                 steady &= dw[pos] <= min(switch_m)
         hit = steady & e_done[pos]
         best, cost, below = e_best[pos], e_cost[pos], e_below[pos]
@@ -213,13 +232,10 @@ class Expansion:
         fresh = ~hit
         b, c, r, families = self.expand(u, t_dep, battery, cand[fresh])
         best[fresh], cost[fresh], below[fresh] = b, c, r
-        store = pos[steady & ~hit]
-        if store.size:  # the same floats as the memo's own evaluation (module docstring)
-            e_best[store], e_cost[store], e_below[store] = (
-                best[steady & ~hit],
-                cost[steady & ~hit],
-                below[steady & ~hit],
-            )
+        new = steady & fresh
+        if new.any():  # the same floats as the memo's own evaluation (module docstring)
+            store = pos[new]
+            e_best[store], e_cost[store], e_below[store] = best[new], cost[new], below[new]
             e_done[store] = True
         return best, cost, below, families
 

@@ -11,7 +11,7 @@ import numpy.typing as npt
 import pytest
 
 from companion.core.compose import OptimalComposer
-from companion.core.compose.optimal_expand import Expansion, Table, _fcfs_makespan
+from companion.core.compose.optimal_expand import Expansion, Memo, _fcfs_makespan
 from companion.core.compose.optimal_flights import FlightKernel
 from companion.core.energy import PAPER_PROFILE as P
 from companion.core.severity import consumption_pct_per_s
@@ -73,9 +73,6 @@ def test_charging_makespan_is_the_fcfs_loop() -> None:
         assert _same(got, fcfs_reference(ct, pads, 6))
 
 
-Memo = dict[tuple[object, ...], Table]
-
-
 def _expansion(
     comp: OptimalComposer,
     payloads: tuple[float, ...],
@@ -117,7 +114,7 @@ def test_memoised_rows_are_the_fresh_evaluation(nd: int) -> None:
                 if cand.size == 0:
                     continue
                 passed = tuple(bool(x <= t_dep) for x in onset[np.isfinite(onset)])
-                table = memo.get((int(u), passed, *memo_kernel.memo_key))
+                table = memo_kernel.tables.get((int(u), passed))
                 done_before = 0 if table is None else int(table[3].sum())
                 got = memo_kernel.rows(int(u), float(t_dep), full, cand)
                 want = fresh_kernel.expand(int(u), float(t_dep), full, cand)
