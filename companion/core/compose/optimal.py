@@ -272,6 +272,11 @@ class _Option:
     below_reserve: bool = False  # a reaching flight below the landing reserve (see the rule)
 
 
+Parent = tuple[int, int, bool, list[float | None]]
+"""A node's parent in the search: the node, the option index, below the reserve, the option
+families of that expansion (:class:`~companion.core.compose.optimal_expand.Expansion`)."""
+
+
 class OptimalComposer:
     """Exact earliest-delivery composer over stops, speeds and nonstop multi-hop flights.
 
@@ -318,7 +323,10 @@ class OptimalComposer:
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
         self._rows: Memo = {}  # Expansion's memo of node tables
-        self._lbs: dict[tuple[int, tuple[float, ...], int], FloatArray] = {}
+        self._lbs: dict[
+            tuple[int, float, tuple[float, ...], int],
+            tuple[npt.NDArray[np.int64], FloatArray, int],
+        ] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
         """The first flight of an earliest-delivery plan under the predictions."""
@@ -400,14 +408,14 @@ class OptimalComposer:
 
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
-        ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, tuple[int, _Option]]]:
+        ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, Parent]]:
             """Label-setting from the source, popping by label + ``key``; a relaxation whose
             label + ``h_new`` exceeds ``cap_s`` is dropped (``value_only``: the cap follows the
             destination's label, for the optimum's value alone)."""
             label = np.full(n, math.inf)
             label[src] = state.time_s
             risky = np.zeros(n, dtype=np.int64)  # flights below the reserve on the way
-            parent: dict[int, tuple[int, _Option]] = {}
+            parent: dict[int, Parent] = {}
             settled = np.zeros(n, dtype=bool)
             h_src = h_new(np.array([src]), np.array([state.time_s]))[0] if key is None else key[src]
             # pass 1 pops by max(label + bound, window start) (no plan delivers before the
@@ -417,7 +425,8 @@ class OptimalComposer:
             # by label + key, then the index, label-setting
             correcting = key is None
             floor = window_start if correcting else -math.inf
-            version = np.zeros(n, dtype=np.int64)  # a heap entry is stale once its node relabels
+            version = [0] * n  # a heap entry is stale once its node relabels
+            any_risky = False  # a label with a flight below the reserve
             bounded = correcting and delta > 0.0
             heap = [(max(state.time_s + h_src, floor), 0.0, src, 0)]
             first = True
@@ -434,34 +443,47 @@ class OptimalComposer:
                 """Evaluate the flights from ``u`` to ``cand`` (at ``pos`` in its neighbours)
                 and relax their nodes; True when a plan delivers as the window opens (the
                 search is over)."""
-                nonlocal cap
+                nonlocal cap, any_risky
                 best, c_arr, below_rows, families = kernel.rows(u, t_dep, battery, cand, pos, full)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
-                key_arr = hv_arr if key is None else key[cand]
-                nr_arr = risky[u] + below_rows.astype(np.int64)
-                old_arr = label[cand]
+                f_arr = tws + hv_arr
                 # the rows that relax their node (each node is one row: independent tests, in
-                # row order; the cap can only fall within the loop, so it is checked again)
-                keep = np.isfinite(c_arr) & np.isfinite(hv_arr) & (tws + hv_arr <= cap)
-                keep &= (tws < old_arr - 1e-9) | ((tws <= old_arr + 1e-9) & (nr_arr < risky[cand]))
-                for r in np.nonzero(keep)[0].tolist():
-                    tw = float(tws[r])
-                    if tw + float(hv_arr[r]) > cap:
+                # row order; the cap can only fall within the loop, so it is checked again).
+                # Finite label and bound and label + bound <= cap: with a finite cap the sum's
+                # test implies the other two (t_dep is finite)
+                keep = f_arr <= cap if cap < math.inf else np.isfinite(f_arr)
+                old_arr = label[cand]
+                better = tws < old_arr - 1e-9
+                if any_risky or below_rows.any():  # (else no count of risky flights differs)
+                    nr_arr = risky[u] + below_rows.astype(np.int64)
+                    better |= (tws <= old_arr + 1e-9) & (nr_arr < risky[cand])
+                rows_k = (keep & better).nonzero()[0]
+                if rows_k.size == 0:
+                    return False
+                r_u = int(risky[u])
+                for tw, hv, w, o, below in zip(
+                    tws[rows_k].tolist(),
+                    hv_arr[rows_k].tolist(),
+                    cand[rows_k].tolist(),
+                    best[rows_k].tolist(),
+                    below_rows[rows_k].tolist(),
+                    strict=True,
+                ):
+                    if tw + hv > cap:
                         continue
-                    w = int(cand[r])
+                    nr = r_u + below
                     label[w] = tw
-                    risky[w] = nr_arr[r]
-                    o = int(best[r])
-                    below = bool(below_rows[r])
-                    parent[w] = (u, _Option(o % n_speeds, families[o // n_speeds], below))
-                    kv = float(key_arr[r])
+                    risky[w] = nr
+                    any_risky = any_risky or nr > 0
+                    parent[w] = (u, o, below, families)
+                    kv = hv if key is None else float(key[w])
                     tie = kv if key is None else 0.0
                     version[w] += 1
                     settled[w] = False  # (correcting: expand again with the better label)
-                    heapq.heappush(heap, (max(tw + kv, floor), tie, w, int(version[w])))
+                    heapq.heappush(heap, (max(tw + kv, floor), tie, w, version[w]))
                     if w == dst and value_only:
-                        cap = min(cap, _incumbent_cap(tw, int(risky[w]), delta, window_end))
+                        cap = min(cap, _incumbent_cap(tw, nr, delta, window_end))
                     if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
                         settled[dst] = True  # delivers when the window opens: none earlier
                         heap.clear()
@@ -486,27 +508,30 @@ class OptimalComposer:
                     full = bool((battery >= 100.0).all())
                     near = self._within(u, fm.max_range_m(payloads, float(battery.min())))
                     lb_near = lb(t.dist[u, near], near == dst)
+                    at_dst = (near == dst).nonzero()[0]
+                    dpos = int(at_dst[0]) if at_dst.size else -1
                     first = False
                 else:
                     battery, full = full_battery, True
-                    near = self._within(u, range_full)
-                    lb_near = self._lb_near(u, near, lb, lb_key)
+                    near, lb_near, dpos = self._lb_near(u, range_full, lb, lb_key)
                 # left out before the flights are evaluated: a candidate whose cheapest
                 # conceivable flight cannot beat (or tie) its label, or exceeds the cap (row by
-                # row, so the same rows and floats as over the candidates alone)
+                # row, so the same rows and floats as over the candidates alone; a finite
+                # bound is implied by the cap's test when the cap is finite)
                 tw_lb = t_dep + lb_near
                 h_lb = h_new(near, tw_lb)
-                ok = (tw_lb <= label[near] + 1e-9) & np.isfinite(h_lb) & (tw_lb + h_lb <= cap)
+                ok = tw_lb <= label[near] + 1e-9
+                ok &= tw_lb + h_lb <= cap if cap < math.inf else np.isfinite(h_lb)
                 if not correcting:
                     ok &= ~settled[near]
-                pos = np.flatnonzero(ok)
+                pos = ok.nonzero()[0]
                 if pos.size == 0:
                     continue
                 cand = near[pos]
-                if key is None and cand.size > 1 and bool((cand == dst).any()):
+                if key is None and pos.size > 1 and dpos >= 0 and ok[dpos]:
                     # the destination first: its label is an incumbent that leaves out the
                     # other candidates it beats (they would only be popped after it)
-                    at = cand == dst
+                    at = pos == dpos
                     if relax_from(u, t_dep, battery, cand[at], pos[at], full):
                         break
                     pos = pos[~at]
@@ -539,8 +564,8 @@ class OptimalComposer:
         out: list[tuple[int, _Option]] = []
         node = dst
         while node != src:
-            u, opt = parent[node]
-            out.append((t.ids[node], opt))
+            u, o, below, families = parent[node]
+            out.append((t.ids[node], _Option(o % n_speeds, families[o // n_speeds], below)))
             node = u
         out.reverse()
         return out
@@ -629,19 +654,23 @@ class OptimalComposer:
     def _lb_near(
         self,
         u: int,
-        near: npt.NDArray[np.int64],
+        reach_m: float,
         lb: Callable[[FloatArray, npt.NDArray[np.bool_]], FloatArray],
         key: tuple[tuple[float, ...], int],
-    ) -> FloatArray:
-        """``lb`` of the flights from ``u`` to its full-range neighbours ``near``, memoised
-        per node, payloads and destination (a pure function of them; row by row)."""
-        k = (u, *key)
+    ) -> tuple[npt.NDArray[np.int64], FloatArray, int]:
+        """The nodes within ``reach_m`` of ``u`` (:meth:`_within`), ``lb`` of the flights to
+        them and the destination's position among them (-1: none), memoised per node, range,
+        payloads and destination ``key`` (a pure function of them; ``lb`` row by row)."""
+        k = (u, reach_m, *key)
         hit = self._lbs.get(k)
         if hit is None:
             if len(self._lbs) > 50_000:
                 self._lbs.clear()
             dst = key[1]
-            hit = self._lbs[k] = lb(self._t.dist[u, near], near == dst)
+            near = self._within(u, reach_m)
+            at_dst = (near == dst).nonzero()[0]
+            dpos = int(at_dst[0]) if at_dst.size else -1
+            hit = self._lbs[k] = (near, lb(self._t.dist[u, near], near == dst), dpos)
         return hit
 
     def _fewest_legs(self, dst: int, leg_m: float) -> FloatArray:

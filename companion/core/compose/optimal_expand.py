@@ -109,11 +109,17 @@ class Expansion:
         self.nd = len(onset)
         self.lead_s = float(blocks[0][base_ix])  # take-off to cruise start at base speed
         self.v_base = float(speeds[base_ix])
-        self.pad_ix = np.arange(int(pads.max()))
         self.any_few = int(pads.min()) < self.nd  # else every node charges the swarm at once
         self.kernel = FlightKernel(speeds, base_ix, rates, km1, blocks)
+        self.full_column = np.full((self.nd, 1, 1), 100.0)
         self.finite = [j for j in range(self.nd) if math.isfinite(float(onset[j]))]
         self.onsets = [float(onset[j]) for j in self.finite]
+
+    def column(self, battery: FloatArray) -> FloatArray:
+        """``battery`` (nd,) as (nd, 1, 1), against the drone-first battery used."""
+        if (battery == 100.0).all():
+            return self.full_column
+        return battery[:, None, None]
 
     def expand(self, u: int, t_dep: float, battery: FloatArray, cand: IntArray) -> Rows:
         """The best option to each candidate, evaluated fresh (the onsets relative to
@@ -126,17 +132,19 @@ class Expansion:
         # two-phase families switch at a predicted onset (phases timed from cruise start)
         switches = sorted({(x - t_dep) - lead_s for x in self.onsets if x - t_dep > lead_s})
         tt_all, used = self.kernel.options(dw, f, switches)
-        left = battery - used  # (m, nO, nd)
-        ok: BoolArray = _all_last(left >= reserve)
+        left = self.column(battery) - used  # (nd, m, nO): drone first (FlightKernel)
+        ok: BoolArray = _all_drones(left >= reserve)
         # the rule for flights below the reserve: only over one segment, only when no option
         # keeps the reserve to that node, and only if every drone still reaches it
         relax_rows: BoolArray = (
-            self.adj[u, cand] & ~ok.any(axis=1) if self.relax else np.zeros(m, dtype=bool)
+            self.adj[u, cand] & ~np.logical_or.reduce(ok, axis=1)
+            if self.relax
+            else np.zeros(m, dtype=bool)
         )  # (m,)
         feasible = ok
         low = ok  # (read only where a row is relaxed)
         if relax_rows.any():
-            low = relax_rows[:, None] & _all_last(left >= reach_floor)
+            low = relax_rows[:, None] & _all_drones(left >= reach_floor)
             feasible = ok | low
         at_dst = cand == self.dst
         has_dst = bool(at_dst.any())
@@ -149,25 +157,25 @@ class Expansion:
             _, used_w = self.kernel.options(dw[r : r + 1], f[None, :] - wait[:, None], switches)
             floor = reach_floor if relax_rows[r] else reserve
             ok_r = low[r] if relax_rows[r] else ok[r]
-            ok_w = _all_last((battery - used_w[0]) >= floor)
+            ok_w = _all_drones((battery[:, None] - used_w[:, 0]) >= floor)
             dest_cost = np.where(
                 ok_w, wait + tt_all[r], np.where(ok_r, tt_all[r] + EARLY_PENALTY_S, np.inf)
             )
         ct = np.maximum(0.0, 100.0 - left) * self.cap_over_p
         # FCFS batches: with as many pads as drones every drone charges at once (the loop
         # below then gives 0 + ct and the max of those, the same floats); fewer: the loop
-        makespan = ct.max(axis=-1)
+        makespan = np.maximum.reduce(ct, axis=0)  # (exact: the order does not matter)
         if self.any_few:
             pads_c = self.pads[cand]
-            few = np.flatnonzero(pads_c < self.nd)
+            few = (pads_c < self.nd).nonzero()[0]
             if few.size:
-                makespan[few] = _fcfs_makespan(ct[few], pads_c[few], self.pad_ix)
+                makespan[few] = _fcfs_makespan(ct[:, few], pads_c[few])
         node_s = np.where(at_dst[:, None], 0.0, makespan) if has_dst else makespan
         cost = np.where(feasible, tt_all + node_s, np.inf)
         if dest_cost is not None:
             cost[r] = dest_cost
         best = cost.argmin(axis=1)
-        best_cost = cost.min(axis=1)  # (the value at the first least index)
+        best_cost = cost[np.arange(m), best]
         families: list[float | None] = [None, *switches]
         return best, best_cost, relax_rows, families
 
@@ -240,34 +248,48 @@ class Expansion:
         return best, cost, below, families
 
 
-def _all_last(x: BoolArray) -> BoolArray:
-    """``np.all(x, axis=-1)`` (one ufunc reduction)."""
-    out: BoolArray = np.logical_and.reduce(x, axis=-1)
+def _all_drones(x: BoolArray) -> BoolArray:
+    """``np.all(x, axis=0)``: every drone (the first axis), as one ufunc reduction."""
+    out: BoolArray = np.logical_and.reduce(x, axis=0)
     return out
 
 
-def _fcfs_makespan(ct: FloatArray, pads: IntArray, pad_ix: IntArray) -> FloatArray:
-    """First-come-first-served charging makespan (k, nO) of the recharge times ``ct`` (k, nO,
-    nd) at nodes with ``pads`` pads (k,): each drone in turn takes the first pad to free up.
+def _fcfs_makespan(ct: FloatArray, pads: IntArray) -> FloatArray:
+    """First-come-first-served charging makespan (k, nO) of the recharge times ``ct`` (nd, k,
+    nO) at nodes with ``pads`` pads (k,): each drone in turn takes the pad that frees up
+    first, and the makespan is the latest finish.
+
+    Only the pads' free times matter, not which pad is taken, so they are kept sorted, one
+    array per rank (``inf`` past a node's pads): a drone finishes at the least free time plus
+    its recharge, which is inserted back in order (the median of neighbours and the new
+    time). The sums are those of the composer's loop over pad indices (its ``argmin`` took
+    the same least free time), the ranks only select among them.
 
     Examples
     --------
     >>> import numpy as np
-    >>> ct = np.array([[[30.0, 20.0, 10.0]]])       # one node, one option, three drones
-    >>> _fcfs_makespan(ct, np.array([2]), np.arange(2)).tolist()
+    >>> ct = np.array([30.0, 20.0, 10.0])[:, None, None]  # three drones, one node and option
+    >>> _fcfs_makespan(ct, np.array([2])).tolist()
     [[30.0]]
-    >>> _fcfs_makespan(ct, np.array([1]), np.arange(2)).tolist()
+    >>> _fcfs_makespan(ct, np.array([1])).tolist()
     [[60.0]]
     """
-    k, n_opt, nd = ct.shape
-    free = np.where(pad_ix[None, :] < pads[:, None], 0.0, np.inf)  # (k, pads)
-    free = np.repeat(free, n_opt, axis=0)  # one row per node and option
-    sub = ct.reshape(k * n_opt, nd)
-    rows = np.arange(k * n_opt)
+    nd, k, n_opt = ct.shape
+    q = int(pads.max())
+    sub = ct.reshape(nd, k * n_opt)
+    per = np.repeat(pads, n_opt)
+    free = [np.where(per > p, 0.0, np.inf) for p in range(q)]  # sorted free times by rank
     span = np.zeros(k * n_opt)
     for i in range(nd):
-        pad = free.argmin(axis=1)
-        fin = free[rows, pad] + sub[:, i]
-        free[rows, pad] = fin
+        fin = free[0] + sub[i]
         span = np.maximum(span, fin)
+        if i == nd - 1:
+            break
+        if q == 1:
+            free[0] = fin
+            continue
+        new = [np.minimum(fin, free[1])]
+        new.extend(np.maximum(free[p], np.minimum(fin, free[p + 1])) for p in range(1, q - 1))
+        new.append(np.maximum(free[q - 1], fin))
+        free = new
     return span.reshape(k, n_opt)

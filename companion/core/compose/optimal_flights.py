@@ -27,10 +27,10 @@ Examples
 ...           np.array([4.0, 4.0]), np.array([[0.5], [0.5]]))
 >>> k = FlightKernel(speeds, 0, rates, np.array([1.0]), blocks)   # multiplier 2 after onset
 >>> travel, used = k.options(np.array([200.0]), np.array([np.inf]), [])
->>> travel.tolist(), used[..., 0].tolist()                # healthy: no onset
+>>> travel.tolist(), used[0].tolist()                     # healthy: no onset
 ([[29.0, 19.0]], [[3.5, 4.5]])
 >>> travel, used = k.options(np.array([200.0]), np.array([0.0]), [])
->>> used[..., 0].tolist()                                 # degraded from the take-off on
+>>> used[0].tolist()                                      # degraded from the take-off on
 [[7.0, 9.0]]
 """
 
@@ -60,7 +60,11 @@ def block_rate(pct: FloatArray, dur_s: FloatArray) -> FloatArray:
 class FlightKernel:
     """Pad-to-pad travel times and battery used of every flight option, for one plan's speed
     set, rates (nS, nd), multipliers less one ``km1`` (nd,) and phase blocks
-    (:meth:`OptimalComposer._phase_blocks`); the per-plan constants are computed once."""
+    (:meth:`OptimalComposer._phase_blocks`); the per-plan constants are computed once.
+
+    The battery used is laid out drone first, (nd, m, nO): the reductions over the drones
+    (every drone keeps the reserve, the longest recharge) are then element-wise over nd
+    slabs, where numpy's reduction over a short last axis costs tens of microseconds."""
 
     def __init__(
         self,
@@ -77,28 +81,32 @@ class FlightKernel:
         self.ns, self.nd = ns, nd
         self.v_base = float(speeds[b])
         self.degraded = bool(np.any(km1 != 0.0))  # else every km1 term adds 0.0: left out
-        self.km1 = km1
+        self.km1_4 = km1[:, None, None, None]
         fam = nd + 1  # at most one switch family per drone
         self.speeds3 = speeds[None, None, :]
         self.post_t3 = post_t[None, None, :]
-        self.rates4 = rates[None, None]
-        self.post_p4 = post_p[None, None]
-        self.rb = rates[b]
+        self.rates4 = rates.T[:, None, None, :]  # (nd, 1, 1, nS)
+        self.post_p4 = post_p.T[:, None, None, :]
+        self.rb, self.rb3, self.rb4 = (
+            rates[b],
+            rates[b][:, None, None],
+            rates[b][:, None, None, None],
+        )
         # per family (constant speeds first, then the switches) and speed: the first block
         a = np.empty((fam, ns))
         a[0], a[1:] = pre_t, a_b
-        p = np.empty((fam, ns, nd))
-        p[0], p[1:] = pre_p, pre_p[b]
-        r1 = np.empty((fam, ns, nd))
-        r1[0] = block_rate(pre_p, pre_t[:, None])
-        r1[1:] = block_rate(pre_p[b], np.asarray(a_b))
-        self.a, self.a3, self.p, self.r1 = a, a[..., None], p, r1
-        self.rate_post4 = block_rate(post_p, post_t[:, None])[None, None]
+        p = np.empty((nd, fam, ns))
+        p[:, 0], p[:, 1:] = pre_p.T, pre_p[b][:, None, None]
+        r1 = np.empty((nd, fam, ns))
+        r1[:, 0] = block_rate(pre_p, pre_t[:, None]).T
+        r1[:, 1:] = block_rate(pre_p[b], np.asarray(a_b))[:, None, None]
+        self.a, self.p, self.r1 = a, p, r1
+        self.rate_post4 = block_rate(post_p, post_t[:, None]).T[:, None, None, :]
 
     def options(
         self, dw: FloatArray, f: FloatArray, switches: Sequence[float]
     ) -> tuple[FloatArray, FloatArray]:
-        """Travel times (m, nO) and battery used (m, nO, nd) to the distances ``dw`` (m,);
+        """Travel times (m, nO) and battery used (nd, m, nO) to the distances ``dw`` (m,);
         option ``o`` is speed ``o % nS`` of family ``o // nS`` (constant speed, then one per
         switch time of ``switches``, seconds into the cruise at base speed). ``f``: the
         failure onsets relative to the take-off, (nd,) or per option (nO, nd). A family
@@ -113,20 +121,18 @@ class FlightKernel:
         s_end = a + j[:, None]  # (nF, nS)
         c_end = s_end[None] + t2
         l_end = c_end + self.post_t3
-        pj = self.p[:nf] + self.rb * j[:, None, None]  # (nF, nS, nd)
-        used = (pj[None] + self.rates4 * t2[..., None]) + self.post_p4  # (m, nF, nS, nd)
+        pj = self.p[:, :nf] + self.rb3 * j[None, :, None]  # (nd, nF, nS)
+        used = (pj[:, None] + self.rates4 * t2[None]) + self.post_p4  # (nd, m, nF, nS)
         if self.degraded:
-            fo = f if f.ndim == 1 else f.reshape(nf, ns, nd)
-            a3, s3 = self.a3[:nf], s_end[..., None]
-            c4 = c_end[..., None]
-            b1 = np.maximum(0.0, a3 - np.maximum(0.0, fo))
-            b2 = np.maximum(0.0, s3 - np.maximum(a3, fo))
-            b3 = np.maximum(0.0, c4 - np.maximum(s3[None], fo))
-            b4 = np.maximum(0.0, l_end[..., None] - np.maximum(c4, fo))
-            extra = ((self.r1[:nf] * b1 + self.rb * b2)[None] + self.rates4 * b3) + (
+            fo = f[:, None, None, None] if f.ndim == 1 else f.T.reshape(nd, 1, nf, ns)
+            b1 = np.maximum(0.0, a - np.maximum(0.0, fo))  # (nd, 1, nF, nS)
+            b2 = np.maximum(0.0, s_end - np.maximum(a, fo))
+            b3 = np.maximum(0.0, c_end - np.maximum(s_end, fo))  # (nd, m, nF, nS)
+            b4 = np.maximum(0.0, l_end - np.maximum(c_end, fo))
+            extra = ((self.r1[:, None, :nf] * b1 + self.rb4 * b2) + self.rates4 * b3) + (
                 self.rate_post4 * b4
             )
-            used = used + self.km1 * extra
+            used = used + self.km1_4 * extra
         if nf > 1:  # the switch lies beyond the flight: same as constant base, left out
-            used[:, 1:][dw[:, None] <= d1[None, 1:]] = np.inf
-        return l_end.reshape(m, nf * ns), used.reshape(m, nf * ns, nd)
+            used[:, :, 1:][:, dw[:, None] <= d1[None, 1:]] = np.inf
+        return l_end.reshape(m, nf * ns), used.reshape(nd, m, nf * ns)

@@ -53,14 +53,14 @@ def test_fused_flight_options_are_the_per_family_floats(nd: int) -> None:
         kernel = FlightKernel(speeds, b, rates, km1, blocks)
         want = flight_options(speeds, b, dw, f[None, None, :], switches, rates, km1, blocks)
         got = kernel.options(dw, f, switches)
-        assert _same(got[0], want[0]) and _same(got[1], want[1])
+        assert _same(got[0], want[0]) and _same(np.moveaxis(got[1], 0, -1), want[1])
         # per option onsets (the destination's row, delayed by its wait for the window)
         n_opt = want[0].shape[1]
         delay = np.asarray(rng.uniform(0.0, 400.0, size=n_opt), dtype=np.float64)
         f_opt = f[None, :] - delay[:, None]
         want = flight_options(speeds, b, dw[:1], f_opt[None], switches, rates, km1, blocks)
         got = kernel.options(dw[:1], f_opt, switches)
-        assert _same(got[0], want[0]) and _same(got[1], want[1])
+        assert _same(got[0], want[0]) and _same(np.moveaxis(got[1], 0, -1), want[1])
 
 
 def test_charging_makespan_is_the_fcfs_loop() -> None:
@@ -69,7 +69,8 @@ def test_charging_makespan_is_the_fcfs_loop() -> None:
         ct = rng.uniform(0.0, 3000.0, (12, 14, nd))
         ct[0, 0] = ct[0, 0, 0]  # ties between drones
         pads = rng.integers(1, nd, 12)
-        got = _fcfs_makespan(ct, pads, np.arange(6))
+        ct[1] = np.where(rng.random((14, nd)) < 0.5, 100.0, ct[1])  # equal free times
+        got = _fcfs_makespan(np.ascontiguousarray(np.moveaxis(ct, -1, 0)), pads)
         assert _same(got, fcfs_reference(ct, pads, 6))
 
 
