@@ -323,6 +323,10 @@ class OptimalComposer:
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
         self._rows: Memo = {}  # Expansion's memo of node tables
+        self._swarms: dict[
+            tuple[float, ...],
+            tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+        ] = {}
         self._lbs: dict[
             tuple[int, float, tuple[float, ...], int],
             tuple[npt.NDArray[np.int64], FloatArray, int],
@@ -360,10 +364,7 @@ class OptimalComposer:
         payloads = state.payloads_kg
         nd = len(payloads)
         speeds = self._speeds
-        rates = np.array(
-            [[consumption_pct_per_s(profile, float(v), p) for p in payloads] for v in speeds]
-        )  # (nS, nd)
-        blocks = self._phase_blocks(payloads)
+        rates, blocks = self._swarm(payloads)
         window_start = state.request.window.start_s
         window_end = state.request.window.end_s
         delta = self.loss_bound_s
@@ -390,7 +391,7 @@ class OptimalComposer:
             if not levels.size:  # no onset predicted: one level
                 out: FloatArray = healthy_h[idx]
             else:
-                out = level_h[np.searchsorted(levels, take_off_s, side="right"), idx]
+                out = level_h[levels.searchsorted(take_off_s, side="right"), idx]
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
@@ -708,6 +709,29 @@ class OptimalComposer:
             return out
 
         return lb
+
+    def _swarm(
+        self, payloads: tuple[float, ...]
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+        """Per speed and drone the healthy consumption (% per s, (nS, nd)) and
+        :meth:`_phase_blocks`, memoised per payloads (a pure function of them; read-only
+        arrays)."""
+        hit = self._swarms.get(payloads)
+        if hit is None:
+            profile = self.fm.profile
+            rates = np.array(
+                [
+                    [consumption_pct_per_s(profile, float(v), p) for p in payloads]
+                    for v in self._speeds
+                ]
+            )  # (nS, nd)
+            blocks = self._phase_blocks(payloads)
+            for a in (rates, *blocks):
+                a.setflags(write=False)
+            if len(self._swarms) > 256:
+                self._swarms.clear()
+            hit = self._swarms[payloads] = (rates, blocks)
+        return hit
 
     def _phase_blocks(
         self, payloads: tuple[float, ...]
