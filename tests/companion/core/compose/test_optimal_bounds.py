@@ -6,7 +6,12 @@ import numpy as np
 
 from companion.core.compose import MissionState, OptimalComposer
 from companion.core.compose.base import Degradation
-from companion.core.compose.optimal_bounds import fewest_legs, longest_leg_m, remaining_lb_s
+from companion.core.compose.optimal_bounds import (
+    bound_levels,
+    fewest_legs,
+    longest_leg_m,
+    remaining_lb_s,
+)
 from companion.core.energy import PAPER_PROFILE as P
 from companion.core.requests import RequestParams, generate_requests
 from companion.core.severity import consumption_pct_per_s
@@ -83,3 +88,22 @@ def test_nodes_dead_after_the_onsets_are_left_out_without_changing_any_plan() ->
             dead = pruned._dead_after_onsets(dst, True, km1, onset, rates, blocks)
             some_dead += dead is not None
     assert some_dead > 0  # (the rule is exercised)
+
+
+def test_bound_levels_give_the_row_by_row_maximum() -> None:
+    rng = np.random.default_rng(4)
+    n, nd = 40, 3
+    healthy = rng.uniform(0.0, 1000.0, (n, nd))
+    degraded = healthy + rng.uniform(0.0, 300.0, (n, nd))
+    onset = np.array([500.0, np.inf, 200.0])
+    degraded[:, 1] = healthy[:, 1]  # no predicted degradation: multiplier 1, the same floats
+    dead = rng.random(n) < 0.2
+    levels, table = bound_levels(healthy, degraded, onset, dead)
+    idx = rng.integers(0, n, 200)
+    take_off = np.concatenate([rng.uniform(0.0, 800.0, 197), [200.0, 500.0, np.inf]])
+    # the composer's formula before the levels (issue 16, up to the fifth attempt)
+    bitten = take_off[:, None] >= onset[None, :]
+    want = np.where(bitten, degraded[idx], healthy[idx]).max(axis=1)
+    want = np.where((take_off >= 500.0) & dead[idx], np.inf, want)
+    got = table[np.searchsorted(levels, take_off, side="right"), idx]
+    assert got.tobytes() == want.tobytes()
