@@ -171,7 +171,8 @@ def bound_levels(
     onsets: with ``levels`` those onsets sorted, a take-off at ``t`` has level
     ``searchsorted(levels, t, side="right")`` (how many are at or before ``t``) and the bound
     ``table[level, node]``, the same floats as the maximum taken row by row (a maximum is
-    exact).
+    exact; at ``t = inf`` that maximum also counts the drones without an onset as degraded,
+    whose two columns the composer's bounds have equal: multiplier 1).
 
     Examples
     --------
