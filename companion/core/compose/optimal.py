@@ -50,9 +50,10 @@ when they are used:
 * ``"never"``: the reserve always (the old behaviour); nothing feasible -> the heuristic's
   best-effort leg.
 
-All candidate flights of one expansion are evaluated at once with numpy (nodes × options ×
-drones). The composer re-plans at every call; it returns the first flight of the plan and the
-remaining stops as :attr:`Leg.planned_route`.
+All candidate flights of one expansion are evaluated at once with numpy (drones × nodes ×
+options; :class:`~companion.core.compose.optimal_expand.Expansion`). The composer re-plans at
+every call; it returns the first flight of the plan and the remaining stops as
+:attr:`Leg.planned_route`.
 
 At scale (issue 16): one exact search and a documented tie rule
 ----------------------------------------------------------------
@@ -146,7 +147,13 @@ threshold; the equivalence test (recorded legs of 400 seeded requests) checks it
 Per expansion (both rules, the same floats): the bounds are memoised per destination, payloads
 and multipliers, the reachable sets per node and range; the charging makespan of a node with at
 least as many pads as drones is the longest recharge (what the FCFS loop gives then); a swarm
-with no predicted degradation skips the degradation terms (they add 0.0).
+with no predicted degradation skips the degradation terms (they add 0.0). Sixth attempt
+(docs/composition.md): a row whose flight cannot depend on the take-off time (full batteries,
+landing by every onset still ahead, or every onset passed) is memoised per node
+(:mod:`~companion.core.compose.optimal_expand`); the flight families share one fused kernel
+(:class:`~companion.core.compose.optimal_flights.FlightKernel`); the bound is tabled by the count
+of onsets passed (:func:`~companion.core.compose.optimal_bounds.bound_levels`); each the same
+floats as before (tested byte for byte against the previous evaluation).
 """
 
 from __future__ import annotations
