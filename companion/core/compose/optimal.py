@@ -50,9 +50,10 @@ when they are used:
 * ``"never"``: the reserve always (the old behaviour); nothing feasible -> the heuristic's
   best-effort leg.
 
-All candidate flights of one expansion are evaluated at once with numpy (nodes × options ×
-drones). The composer re-plans at every call; it returns the first flight of the plan and the
-remaining stops as :attr:`Leg.planned_route`.
+All candidate flights of one expansion are evaluated at once with numpy (drones × nodes ×
+options; :class:`~companion.core.compose.optimal_expand.Expansion`). The composer re-plans at
+every call; it returns the first flight of the plan and the remaining stops as
+:attr:`Leg.planned_route`.
 
 At scale (issue 16): one exact search and a documented tie rule
 ----------------------------------------------------------------
@@ -146,7 +147,13 @@ threshold; the equivalence test (recorded legs of 400 seeded requests) checks it
 Per expansion (both rules, the same floats): the bounds are memoised per destination, payloads
 and multipliers, the reachable sets per node and range; the charging makespan of a node with at
 least as many pads as drones is the longest recharge (what the FCFS loop gives then); a swarm
-with no predicted degradation skips the degradation terms (they add 0.0).
+with no predicted degradation skips the degradation terms (they add 0.0). Sixth attempt
+(docs/composition.md): a row whose flight cannot depend on the take-off time (full batteries,
+landing by every onset still ahead, or every onset passed) is memoised per node
+(:mod:`~companion.core.compose.optimal_expand`); the flight families share one fused kernel
+(:class:`~companion.core.compose.optimal_flights.FlightKernel`); the bound is tabled by the count
+of onsets passed (:func:`~companion.core.compose.optimal_bounds.bound_levels`); each the same
+floats as before (tested byte for byte against the previous evaluation).
 """
 
 from __future__ import annotations
@@ -174,11 +181,13 @@ from companion.core.compose.base import (
 from companion.core.compose.heuristic import HeuristicComposer
 from companion.core.compose.optimal_bounds import (
     SHRINK,
+    bound_levels,
     fewest_legs,
     longest_leg_m,
     remaining_lb_s,
 )
-from companion.core.compose.optimal_flights import flight_options
+from companion.core.compose.optimal_expand import EARLY_PENALTY_S as EARLY_PENALTY_S  # re-export
+from companion.core.compose.optimal_expand import Expansion, Memo
 from companion.core.compose.optimal_tables import net_tables
 from companion.core.compose.wording import mission_clock
 from companion.core.energy import LANDING_RESERVE_PCT, DroneProfile
@@ -188,9 +197,6 @@ from companion.core.severity import consumption_pct_per_s
 from companion.core.skyway import SkywayNetwork
 
 FloatArray = npt.NDArray[np.float64]
-
-EARLY_PENALTY_S = 1e6
-"""Added to a plan that can only arrive before the window opens (kept as a last resort)."""
 
 TIE_RULES = ("first", "legacy")
 """Which of several equally early plans the optimal returns (see the module docstring)."""
@@ -273,6 +279,11 @@ class _Option:
     below_reserve: bool = False  # a reaching flight below the landing reserve (see the rule)
 
 
+Parent = tuple[int, int, bool, list[float | None]]
+"""A node's parent in the search: the node, the option index, below the reserve, the option
+families of that expansion (:class:`~companion.core.compose.optimal_expand.Expansion`)."""
+
+
 class OptimalComposer:
     """Exact earliest-delivery composer over stops, speeds and nonstop multi-hop flights.
 
@@ -318,9 +329,14 @@ class OptimalComposer:
             tuple[FloatArray, FloatArray, FloatArray],
         ] = {}
         self._near: dict[tuple[int, float], npt.NDArray[np.int64]] = {}
-        self._rows: dict[
-            tuple[int, tuple[object, ...]],
-            tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]],
+        self._rows: Memo = {}  # Expansion's memo of node tables
+        self._swarms: dict[
+            tuple[float, ...],
+            tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+        ] = {}
+        self._lbs: dict[
+            tuple[int, float, tuple[float, ...], int],
+            tuple[npt.NDArray[np.int64], FloatArray, int],
         ] = {}
 
     def next_leg(self, state: MissionState, predictions: Sequence[FailureForecast | None]) -> Leg:
@@ -355,11 +371,7 @@ class OptimalComposer:
         payloads = state.payloads_kg
         nd = len(payloads)
         speeds = self._speeds
-        rates = np.array(
-            [[consumption_pct_per_s(profile, float(v), p) for p in payloads] for v in speeds]
-        )  # (nS, nd)
-        blocks = self._phase_blocks(payloads)
-        lead_s = float(blocks[0][self._base_ix])  # take-off to cruise start at base speed
+        rates, blocks = self._swarm(payloads)
         window_start = state.request.window.start_s
         window_end = state.request.window.end_s
         delta = self.loss_bound_s
@@ -372,138 +384,46 @@ class OptimalComposer:
         reserve = fm.reserve_pct - 1e-9
         reach_floor = REACH_FLOOR_PCT
         cap_over_p = profile.battery_capacity_j / profile.charger_power_w / 100.0
-        max_pads = int(t.pads.max())
-        pad_ix = np.arange(max_pads)
         range_full = fm.max_range_m(payloads, 100.0)
         bounds = self._strong_bounds(dst, payloads, relax, km1, rates, blocks)
-        healthy_max = bounds[2] if not np.isfinite(onset).any() else None
         # after every predicted onset: the nodes from which no chain of degraded flights
         # reaches the destination (the bound is infinite there; see the module docstring)
-        last_onset = float(onset[np.isfinite(onset)].max()) if healthy_max is None else math.inf
         dead = self._dead_after_onsets(dst, relax, km1, onset, rates, blocks)
+        levels, level_h = bound_levels(bounds[0], bounds[1], onset, dead)
+        healthy_h = level_h[0]
 
         def h_new(idx: npt.NDArray[np.int64], take_off_s: FloatArray) -> FloatArray:
-            """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``."""
-            if healthy_max is not None:  # no onset predicted: the same maximum, taken once
-                return healthy_max[idx]
-            bitten = take_off_s[:, None] >= onset[None, :]
-            out: FloatArray = np.where(bitten, bounds[1][idx], bounds[0][idx]).max(axis=1)
-            if dead is not None:
-                out = np.where((take_off_s >= last_onset) & dead[idx], np.inf, out)
+            """Lower bound on the time still needed from nodes ``idx`` left at ``take_off_s``
+            (:func:`bound_levels`: the drones' bounds by the onsets passed at the take-off)."""
+            if not levels.size:  # no onset predicted: one level
+                out: FloatArray = healthy_h[idx]
+            else:
+                out = level_h[levels.searchsorted(take_off_s, side="right"), idx]
             return out
 
         lb = self._leg_lb(payloads, blocks, rates)
+        lb_key = (payloads, dst)
+        full_battery = np.full(nd, 100.0)
         n = len(t.ids)
         n_speeds = len(speeds)
-
-        def expand(
-            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
-            """The best option to each candidate (the same arithmetic row by row whatever the
-            other candidates): option indices, costs, below-reserve rows and the switch
-            times of the option families (option ``o``: speed ``o % nS`` of family ``o // nS``)."""
-            dw = t.dist[u, cand]  # (m,)
-            f = onset - t_dep  # (nd,) failure onset relative to take-off
-            # two-phase families switch at a predicted onset (phases timed from cruise start)
-            switches = sorted({float(x) - lead_s for x in f if lead_s < x < math.inf})
-            tt_all, used = self._flights(dw, f[None, None, :], switches, rates, km1, blocks)
-            left = battery - used  # (m, nO, nd)
-            ok = np.all(left >= reserve, axis=-1)
-            # the rule for flights below the reserve: only over one segment, only when no option
-            # keeps the reserve to that node, and only if every drone still reaches it
-            relax_rows = t.adj[u, cand] & ~ok.any(axis=1) & relax  # (m,)
-            low = relax_rows[:, None] & np.all(left >= reach_floor, axis=-1)
-            dest_rows = np.nonzero(cand == dst)[0]
-            dest_cost: FloatArray | None = None
-            if dest_rows.size:
-                # the second-last node: wait so as not to arrive before the window opens; the
-                # later take-off is checked against the predicted failures
-                r = int(dest_rows[0])
-                wait = np.maximum(0.0, window_start - t_dep - tt_all[r] + WAIT_MARGIN_S)
-                _, used_w = self._flights(
-                    dw[r : r + 1], (f[None, :] - wait[:, None])[None], switches, rates, km1, blocks
-                )
-                floor = reach_floor if relax_rows[r] else reserve
-                ok_r = low[r] if relax_rows[r] else ok[r]
-                ok_w = np.all(battery - used_w[0] >= floor, axis=-1)
-                dest_cost = np.where(
-                    ok_w, wait + tt_all[r], np.where(ok_r, tt_all[r] + EARLY_PENALTY_S, np.inf)
-                )
-            ct = np.maximum(0.0, 100.0 - left) * cap_over_p
-            # FCFS batches: with as many pads as drones every drone charges at once (the loop
-            # below then gives 0 + ct and the max of those, the same floats); fewer: the loop
-            makespan = ct.max(axis=-1)
-            pads_c = t.pads[cand]
-            few = np.nonzero(pads_c < nd)[0]
-            if few.size:
-                sub = ct[few]
-                free = np.where(pad_ix[None, None, :] < pads_c[few][:, None, None], 0.0, np.inf)
-                free = np.broadcast_to(free, (*sub.shape[:2], max_pads)).copy()
-                span = np.zeros(sub.shape[:2])
-                for i in range(nd):
-                    k = np.argmin(free, axis=-1)[..., None]
-                    fin = np.take_along_axis(free, k, -1)[..., 0] + sub[..., i]
-                    np.put_along_axis(free, k, fin[..., None], -1)
-                    span = np.maximum(span, fin)
-                makespan[few] = span
-            node_s = np.where((cand == dst)[:, None], 0.0, makespan)
-            cost = np.where(ok | low, tt_all + node_s, np.inf)
-            if dest_cost is not None:
-                cost[int(dest_rows[0])] = dest_cost
-            best = np.argmin(cost, axis=1)
-            best_cost = cost[np.arange(cand.size), best]
-            families: list[float | None] = [None, *switches]
-            return best, best_cost, relax_rows, families
-
         finite_onset = np.isfinite(onset)
-        steady_key = (payloads, tuple(km1.tolist()), tuple(finite_onset.tolist()), relax)
-
-        def steady_expand(
-            u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
-        ) -> tuple[npt.NDArray[np.int64], FloatArray, npt.NDArray[np.bool_], list[float | None]]:
-            """:func:`expand`, memoised per node when its rows cannot depend on the take-off
-            time: full batteries and every predicted onset already passed (then each bite is
-            its whole block whatever the onset, and there is no switch family). The
-            destination's row (its wait depends on the take-off) is never memoised."""
-            if not (battery >= 100.0).all() or bool((onset[finite_onset] > t_dep).any()):
-                return expand(u, t_dep, battery, cand)
-            near = self._within(u, range_full)
-            mkey = (u, steady_key)
-            ent = self._rows.get(mkey)
-            if ent is None:
-                if len(self._rows) > 20_000:
-                    self._rows.clear()
-                m = near.size
-                ent = self._rows[mkey] = (
-                    np.zeros(m, dtype=np.int64),
-                    np.zeros(m),
-                    np.zeros(m, dtype=bool),
-                    np.zeros(m, dtype=bool),
-                )
-            e_best, e_cost, e_below, e_done = ent
-            pos = np.searchsorted(near, cand)
-            other = cand != dst
-            need = other & ~e_done[pos]
-            if need.any():
-                b, c, r, _ = expand(u, t_dep, battery, cand[need])
-                e_best[pos[need]], e_cost[pos[need]], e_below[pos[need]] = b, c, r
-                e_done[pos[need]] = True
-            best, cost, below = e_best[pos], e_cost[pos], e_below[pos]
-            if not other.all():
-                b, c, r, _ = expand(u, t_dep, battery, cand[~other])
-                best[~other], cost[~other], below[~other] = b, c, r
-            return best, cost, below, [None]
+        kernel = Expansion(
+            t.dist, t.adj, t.pads, speeds, self._base_ix, rates, km1, onset, blocks, relax,
+            reserve, reach_floor, cap_over_p, window_start, dst,
+            lambda u: self._within(u, range_full), self._rows,
+            (payloads, tuple(km1.tolist()), tuple(finite_onset.tolist()), relax),
+        )  # fmt: skip
 
         def search(
             key: FloatArray | None, cap_s: float, value_only: bool
-        ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, tuple[int, _Option]]]:
+        ) -> tuple[FloatArray, npt.NDArray[np.bool_], dict[int, Parent]]:
             """Label-setting from the source, popping by label + ``key``; a relaxation whose
             label + ``h_new`` exceeds ``cap_s`` is dropped (``value_only``: the cap follows the
             destination's label, for the optimum's value alone)."""
             label = np.full(n, math.inf)
             label[src] = state.time_s
             risky = np.zeros(n, dtype=np.int64)  # flights below the reserve on the way
-            parent: dict[int, tuple[int, _Option]] = {}
+            parent: dict[int, Parent] = {}
             settled = np.zeros(n, dtype=bool)
             h_src = h_new(np.array([src]), np.array([state.time_s]))[0] if key is None else key[src]
             # pass 1 pops by max(label + bound, window start) (no plan delivers before the
@@ -513,45 +433,65 @@ class OptimalComposer:
             # by label + key, then the index, label-setting
             correcting = key is None
             floor = window_start if correcting else -math.inf
-            version = np.zeros(n, dtype=np.int64)  # a heap entry is stale once its node relabels
+            version = [0] * n  # a heap entry is stale once its node relabels
+            any_risky = False  # a label with a flight below the reserve
             bounded = correcting and delta > 0.0
             heap = [(max(state.time_s + h_src, floor), 0.0, src, 0)]
             first = True
             cap = cap_s
 
             def relax_from(
-                u: int, t_dep: float, battery: FloatArray, cand: npt.NDArray[np.int64]
+                u: int,
+                t_dep: float,
+                battery: FloatArray,
+                cand: npt.NDArray[np.int64],
+                pos: npt.NDArray[np.int64],
+                full: bool,
             ) -> bool:
-                """Evaluate the flights from ``u`` to ``cand`` and relax their nodes; True when
-                a plan delivers as the window opens (the search is over)."""
-                nonlocal cap
-                best, c_arr, below_rows, families = steady_expand(u, t_dep, battery, cand)
+                """Evaluate the flights from ``u`` to ``cand`` (at ``pos`` in its neighbours)
+                and relax their nodes; True when a plan delivers as the window opens (the
+                search is over)."""
+                nonlocal cap, any_risky
+                best, c_arr, below_rows, families = kernel.rows(u, t_dep, battery, cand, pos, full)
                 tws = t_dep + c_arr
                 hv_arr = h_new(cand, tws)
-                key_arr = hv_arr if key is None else key[cand]
-                nr_arr = risky[u] + below_rows.astype(np.int64)
-                old_arr = label[cand]
+                f_arr = tws + hv_arr
                 # the rows that relax their node (each node is one row: independent tests, in
-                # row order; the cap can only fall within the loop, so it is checked again)
-                keep = np.isfinite(c_arr) & np.isfinite(hv_arr) & (tws + hv_arr <= cap)
-                keep &= (tws < old_arr - 1e-9) | ((tws <= old_arr + 1e-9) & (nr_arr < risky[cand]))
-                for r in np.nonzero(keep)[0].tolist():
-                    tw = float(tws[r])
-                    if tw + float(hv_arr[r]) > cap:
+                # row order; the cap can only fall within the loop, so it is checked again).
+                # Finite label and bound and label + bound <= cap: with a finite cap the sum's
+                # test implies the other two (t_dep is finite)
+                keep = f_arr <= cap if cap < math.inf else np.isfinite(f_arr)
+                old_arr = label[cand]
+                better = tws < old_arr - 1e-9
+                if any_risky or below_rows.any():  # (else no count of risky flights differs)
+                    nr_arr = risky[u] + below_rows.astype(np.int64)
+                    better |= (tws <= old_arr + 1e-9) & (nr_arr < risky[cand])
+                rows_k = (keep & better).nonzero()[0]
+                if rows_k.size == 0:
+                    return False
+                r_u = int(risky[u])
+                for tw, hv, w, o, below in zip(
+                    tws[rows_k].tolist(),
+                    hv_arr[rows_k].tolist(),
+                    cand[rows_k].tolist(),
+                    best[rows_k].tolist(),
+                    below_rows[rows_k].tolist(),
+                    strict=True,
+                ):
+                    if tw + hv > cap:
                         continue
-                    w = int(cand[r])
+                    nr = r_u + below
                     label[w] = tw
-                    risky[w] = nr_arr[r]
-                    o = int(best[r])
-                    below = bool(below_rows[r])
-                    parent[w] = (u, _Option(o % n_speeds, families[o // n_speeds], below))
-                    kv = float(key_arr[r])
+                    risky[w] = nr
+                    any_risky = any_risky or nr > 0
+                    parent[w] = (u, o, below, families)
+                    kv = hv if key is None else float(key[w])
                     tie = kv if key is None else 0.0
                     version[w] += 1
                     settled[w] = False  # (correcting: expand again with the better label)
-                    heapq.heappush(heap, (max(tw + kv, floor), tie, w, int(version[w])))
+                    heapq.heappush(heap, (max(tw + kv, floor), tie, w, version[w]))
                     if w == dst and value_only:
-                        cap = min(cap, _incumbent_cap(tw, int(risky[w]), delta, window_end))
+                        cap = min(cap, _incumbent_cap(tw, nr, delta, window_end))
                     if w == dst and tw <= window_start + 2.0 * WAIT_MARGIN_S:
                         settled[dst] = True  # delivers when the window opens: none earlier
                         heap.clear()
@@ -571,34 +511,45 @@ class OptimalComposer:
                 if u == dst:
                     break
                 t_dep = float(label[u])
-                battery = np.array(state.battery_pct) if first else np.full(nd, 100.0)
-                reach = fm.max_range_m(payloads, float(battery.min())) if first else range_full
-                first = False
-                du = t.dist[u]
-                near = self._within(u, reach)
-                cand = near if correcting else near[~settled[near]]
-                if cand.size == 0:
-                    continue
+                if first:  # the swarm's batteries now; every later take-off is fully charged
+                    battery = np.array(state.battery_pct)
+                    full = bool((battery >= 100.0).all())
+                    near = self._within(u, fm.max_range_m(payloads, float(battery.min())))
+                    lb_near = lb(t.dist[u, near], near == dst)
+                    at_dst = (near == dst).nonzero()[0]
+                    dpos = int(at_dst[0]) if at_dst.size else -1
+                    first = False
+                else:
+                    battery, full = full_battery, True
+                    near, lb_near, dpos = self._lb_near(u, range_full, lb, lb_key)
                 # left out before the flights are evaluated: a candidate whose cheapest
-                # conceivable flight cannot beat (or tie) its label, or exceeds the cap
-                tw_lb = t_dep + lb(du[cand], cand == dst)
-                h_lb = h_new(cand, tw_lb)
-                cand = cand[
-                    (tw_lb <= label[cand] + 1e-9) & np.isfinite(h_lb) & (tw_lb + h_lb <= cap)
-                ]
-                if cand.size == 0:
+                # conceivable flight cannot beat (or tie) its label, or exceeds the cap (row by
+                # row, so the same rows and floats as over the candidates alone; a finite
+                # bound is implied by the cap's test when the cap is finite)
+                tw_lb = t_dep + lb_near
+                h_lb = h_new(near, tw_lb)
+                ok = tw_lb <= label[near] + 1e-9
+                ok &= tw_lb + h_lb <= cap if cap < math.inf else np.isfinite(h_lb)
+                if not correcting:
+                    ok &= ~settled[near]
+                pos = ok.nonzero()[0]
+                if pos.size == 0:
                     continue
-                if key is None and cand.size > 1 and bool((cand == dst).any()):
+                cand = near[pos]
+                if key is None and pos.size > 1 and dpos >= 0 and ok[dpos]:
                     # the destination first: its label is an incumbent that leaves out the
                     # other candidates it beats (they would only be popped after it)
-                    if relax_from(u, t_dep, battery, cand[cand == dst]):
+                    at = pos == dpos
+                    if relax_from(u, t_dep, battery, cand[at], pos[at], full):
                         break
-                    cand = cand[cand != dst]
-                    tw_lb = t_dep + lb(du[cand], cand == dst)
-                    cand = cand[tw_lb + h_new(cand, tw_lb) <= cap]
+                    pos = pos[~at]
+                    cand = near[pos]
+                    tw_lb = t_dep + lb_near[pos]
+                    keep = tw_lb + h_new(cand, tw_lb) <= cap
+                    pos, cand = pos[keep], cand[keep]
                     if cand.size == 0:
                         continue
-                if relax_from(u, t_dep, battery, cand):
+                if relax_from(u, t_dep, battery, cand, pos, full):
                     break
             return label, settled, parent
 
@@ -621,8 +572,8 @@ class OptimalComposer:
         out: list[tuple[int, _Option]] = []
         node = dst
         while node != src:
-            u, opt = parent[node]
-            out.append((t.ids[node], opt))
+            u, o, below, families = parent[node]
+            out.append((t.ids[node], _Option(o % n_speeds, families[o // n_speeds], below)))
             node = u
         out.reverse()
         return out
@@ -708,6 +659,28 @@ class OptimalComposer:
             )[0]
         return hit
 
+    def _lb_near(
+        self,
+        u: int,
+        reach_m: float,
+        lb: Callable[[FloatArray, npt.NDArray[np.bool_]], FloatArray],
+        key: tuple[tuple[float, ...], int],
+    ) -> tuple[npt.NDArray[np.int64], FloatArray, int]:
+        """The nodes within ``reach_m`` of ``u`` (:meth:`_within`), ``lb`` of the flights to
+        them and the destination's position among them (-1: none), memoised per node, range,
+        payloads and destination ``key`` (a pure function of them; ``lb`` row by row)."""
+        k = (u, reach_m, *key)
+        hit = self._lbs.get(k)
+        if hit is None:
+            if len(self._lbs) > 50_000:
+                self._lbs.clear()
+            dst = key[1]
+            near = self._within(u, reach_m)
+            at_dst = (near == dst).nonzero()[0]
+            dpos = int(at_dst[0]) if at_dst.size else -1
+            hit = self._lbs[k] = (near, lb(self._t.dist[u, near], near == dst), dpos)
+        return hit
+
     def _fewest_legs(self, dst: int, leg_m: float) -> FloatArray:
         """:func:`fewest_legs` to ``dst``, cached per composer (a request re-plans to the same
         destination with the same swarm at every node)."""
@@ -744,6 +717,29 @@ class OptimalComposer:
 
         return lb
 
+    def _swarm(
+        self, payloads: tuple[float, ...]
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+        """Per speed and drone the healthy consumption (% per s, (nS, nd)) and
+        :meth:`_phase_blocks`, memoised per payloads (a pure function of them; read-only
+        arrays)."""
+        hit = self._swarms.get(payloads)
+        if hit is None:
+            profile = self.fm.profile
+            rates = np.array(
+                [
+                    [consumption_pct_per_s(profile, float(v), p) for p in payloads]
+                    for v in self._speeds
+                ]
+            )  # (nS, nd)
+            blocks = self._phase_blocks(payloads)
+            for a in (rates, *blocks):
+                a.setflags(write=False)
+            if len(self._swarms) > 256:
+                self._swarms.clear()
+            hit = self._swarms[payloads] = (rates, blocks)
+        return hit
+
     def _phase_blocks(
         self, payloads: tuple[float, ...]
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -761,19 +757,6 @@ class OptimalComposer:
                     pre_t[k], post_t[k] = b.duration_s, a.duration_s
                     pre_p[k, i], post_p[k, i] = b.pct(fm.profile), a.pct(fm.profile)
         return pre_t, pre_p, post_t, post_p
-
-    def _flights(
-        self,
-        dw: FloatArray,
-        f_on: FloatArray,
-        switches: Sequence[float],
-        rates: FloatArray,
-        km1: FloatArray,
-        blocks: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-    ) -> tuple[FloatArray, FloatArray]:
-        """:func:`~companion.core.compose.optimal_flights.flight_options` with this composer's
-        speed set."""
-        return flight_options(self._speeds, self._base_ix, dw, f_on, switches, rates, km1, blocks)
 
     def _lower_bounds(
         self, dst: int, payloads: tuple[float, ...], reserve_pct: float
