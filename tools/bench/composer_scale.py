@@ -117,9 +117,10 @@ def run_sizes(args: argparse.Namespace) -> int:
             q: loglog_slope(sizes, [figures[a][str(n)][f"{q}_ms"] for n in sizes])
             for q in ("p50", "p99")
         }
-    output(f"{'approach':<11} {'slope p50':>10} {'slope p99':>10}  (log-log over the sizes)")
-    for a, s in slopes.items():
-        output(f"{a:<11} {s['p50']:>10.2f} {s['p99']:>10.2f}")
+    if len(sizes) >= 2:  # (one size has no slope)
+        output(f"{'approach':<11} {'slope p50':>10} {'slope p99':>10}  (log-log over the sizes)")
+        for a, s in slopes.items():
+            output(f"{a:<11} {s['p50']:>10.2f} {s['p99']:>10.2f}")
     if args.json_out:
         doc: dict[str, Any] = {
             "source": args.source,
