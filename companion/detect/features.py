@@ -22,7 +22,8 @@ means, so the features do not depend on the sample rate:
 ``rls:*`` channels are the a priori residuals of the RLS models of
 :data:`companion.detect.core.RLS_PAIRS` (Keipour, Mousaei & Scherer, ICRA 2019), computed here.
 The feature sets ``A``, ``B``, ``C`` are those pre-registered in docs/detection.md (round 2),
-``P`` = ``C`` + the phase features (round 3).
+``P`` = ``C`` + the phase features (round 3), ``Y`` = ``P`` + level, RMS and z of the yaw error
+(round 4; the rudder's commanded - measured residual, ALFA ``delta_yaw``).
 
 Examples
 --------
@@ -68,8 +69,14 @@ TREND_CHANNELS: tuple[str, ...] = (
     "lin_acc_z_m_s2",
 )
 BASE_CHANNELS: tuple[str, ...] = RESIDUALS + RATES + FORCES + ("vel_d_m_s",)
-"""Sample channels the tracker reads (the RLS inputs are among them)."""
-WATCHED: tuple[str, ...] = RESIDUALS + MODEL_RESIDUALS + RATES + FORCES + ("vel_d_m_s",)
+"""Sample channels rounds 2-3 read (the RLS inputs are among them)."""
+YAW_CHANNELS: tuple[str, ...] = ("yaw_error_deg",)
+"""Round 4: ALFA ``delta_yaw``; live NAV_CONTROLLER_OUTPUT.nav_bearing - ATTITUDE.yaw."""
+WIDE_CHANNELS: tuple[str, ...] = BASE_CHANNELS + YAW_CHANNELS
+"""Sample channels the tracker reads (round 4's feature set ``Y`` needs the yaw error)."""
+WATCHED: tuple[str, ...] = (
+    RESIDUALS + MODEL_RESIDUALS + RATES + FORCES + ("vel_d_m_s",) + YAW_CHANNELS
+)
 
 _RM = RESIDUALS + MODEL_RESIDUALS
 _A = tuple(f"lvl:{c}" for c in _RM) + tuple(f"rms:{c}" for c in _RM)
@@ -83,9 +90,10 @@ _C = (
 SLOPE_CHANNELS: tuple[str, ...] = ("alt_error_m", "aspd_error_m_s", "vel_d_m_s")
 CLIMB_CMD = "cmd:climb_m_s"
 _P = (*_C, "lvl:vel_d_m_s", *(f"slope:{c}" for c in SLOPE_CHANNELS), CLIMB_CMD)
-FEATURE_SETS: dict[str, tuple[str, ...]] = {"A": _A, "B": _B, "C": _C, "P": _P}
-"""Pre-registered feature sets (docs/detection.md, rounds 2 and 3); each extends the previous."""
-FEATURES: tuple[str, ...] = _P
+_Y = (*_P, *(f"{k}:{c}" for c in YAW_CHANNELS for k in ("lvl", "rms", "z")))
+FEATURE_SETS: dict[str, tuple[str, ...]] = {"A": _A, "B": _B, "C": _C, "P": _P, "Y": _Y}
+"""Pre-registered feature sets (docs/detection.md, rounds 2-4); each extends the previous."""
+FEATURES: tuple[str, ...] = _Y
 FEATURE_INDEX: dict[str, int] = {n: i for i, n in enumerate(FEATURES)}
 
 

@@ -230,13 +230,14 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select", "phase", "heads")
+FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select", "phase", "heads", "wide")
 """``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2 run 1
 (supervised cross-flight logistic model, :mod:`companion.detect.supervised`); ``boost``: round 2
 run 2 (logistic and boosted-tree candidates); ``select``: round 2 run 3 (the family chosen inside
 the training folds: round 1's CUSUM or run 1's logistic candidates); ``phase``/``heads``: round 3
 runs 1 and 2 (:mod:`companion.detect.phase`: phase features, commanded-descent gate, label
-windows 2-10 s; ``heads`` adds engine/surface one-vs-rest heads)."""
+windows 2-10 s; ``heads`` adds engine/surface one-vs-rest heads); ``wide``: round 4 (``phase``
++ feature set ``Y``: the yaw error ALFA ``delta_yaw`` / NAV_CONTROLLER_OUTPUT.nav_bearing)."""
 DEFAULT_FAMILY = "phase"
 """The shipped family (round 3 run 1, docs/detection.md; round 1's ``cusum`` until round 3)."""
 
@@ -249,7 +250,7 @@ def fit_detector(
     ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
     round 2's supervised model (inner folds shuffled by ``seed``).
     """
-    if family in ("phase", "heads"):
+    if family in ("phase", "heads", "wide"):
         from companion.detect.phase import fit_phase_detector
 
         return fit_phase_detector(flights, seed=seed, family=family)

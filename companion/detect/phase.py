@@ -5,7 +5,8 @@
 
 * heads: 1 (round 2's single logistic) or, with ``family="heads"``, also 2 (one-vs-rest
   ``engine`` / ``surface`` heads of :mod:`companion.detect.heads`, each its own (c, h));
-* feature set ``C`` (round 2) or ``P`` (``C`` + phase features, :mod:`.features`);
+* feature set ``C`` (round 2) or ``P`` (``C`` + phase features, :mod:`.features`) and, with
+  ``family="wide"`` (round 4), also ``Y`` (``P`` + level, RMS and z of the yaw error);
 * the commanded-descent gate off / on; label window W in :data:`W_GRID`;
 * CUSUM allowance c and threshold h from round 2's grids (per head),
 
@@ -20,6 +21,8 @@ Examples
 [(1, 'C', False, 2.0), (1, 'C', False, 4.0)]
 >>> len(candidates("heads"))
 24
+>>> len(candidates("wide")), candidates("wide")[-1]
+(18, (1, 'Y', True, 10.0))
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 from companion.detect.core import DetectorConfig
-from companion.detect.features import BASE_CHANNELS
+from companion.detect.features import BASE_CHANNELS, WIDE_CHANNELS
 from companion.detect.heads import HEADS, HeadsModel, gate_mask, head_of
 from companion.detect.logit import LogitModel
 from companion.detect.metrics import score_alarms
@@ -50,8 +53,10 @@ from companion.features.vectors import Flight
 SETS: tuple[str, ...] = ("C", "P")
 W_GRID: tuple[float, ...] = (2.0, 4.0, 10.0)
 GATES: tuple[bool, ...] = (False, True)
-FAMILIES: dict[str, tuple[int, ...]] = {"phase": (1,), "heads": (1, 2)}
-"""Family -> numbers of heads among the candidates (round 3 runs 1 and 2)."""
+FAMILIES: dict[str, tuple[int, ...]] = {"phase": (1,), "heads": (1, 2), "wide": (1,)}
+"""Family -> numbers of heads among the candidates (round 3 runs 1 and 2, round 4)."""
+EXTRA_SETS: dict[str, tuple[str, ...]] = {"wide": ("Y",)}
+"""Family -> feature sets added after :data:`SETS` (round 4's ``wide`` adds ``Y``)."""
 
 Cand = tuple[int, str, bool, float]
 """(heads, feature set, gate, W s)."""
@@ -66,7 +71,8 @@ def candidates(family: str) -> list[Cand]:
     """The pre-registered candidates of ``family`` in tie order (heads, set, gate, W)."""
     if family not in FAMILIES:
         raise ValueError(f"unknown round-3 family {family!r} (one of {', '.join(FAMILIES)})")
-    return [(nh, fs, g, w) for nh in FAMILIES[family] for fs in SETS for g in GATES for w in W_GRID]
+    sets = (*SETS, *EXTRA_SETS.get(family, ()))
+    return [(nh, fs, g, w) for nh in FAMILIES[family] for fs in sets for g in GATES for w in W_GRID]
 
 
 def _fit_heads(flights: Sequence[Flight], fs: str, w: float, nh: int) -> list[LogitModel | None]:
@@ -150,7 +156,8 @@ def build_config(
 ) -> DetectorConfig:
     """Refit candidate ``(nh, fs, gate, w)`` on ``flights`` with per-head ``params`` (c, h)."""
     models = _fit_heads(flights, fs, w, nh)
-    cfg = DetectorConfig(channels=BASE_CHANNELS, warmup_s=WARMUP_S)
+    chans = WIDE_CHANNELS if fs == "Y" else BASE_CHANNELS  # rounds 2-3 configs unchanged
+    cfg = DetectorConfig(channels=chans, warmup_s=WARMUP_S)
     if nh == 1:
         m = models[0]
         if m is None:

@@ -31,6 +31,7 @@ from companion.detect.features import (
     FEATURE_INDEX,
     FEATURE_SETS,
     FEATURES,
+    WIDE_CHANNELS,
     FeatureTracker,
     channel_of,
 )
@@ -72,7 +73,7 @@ _TRACES: weakref.WeakKeyDictionary[Flight, Trace] = weakref.WeakKeyDictionary()
 
 def _rows(flight: Flight) -> Iterator[tuple[float, dict[str, float]]]:
     series = flight_series(flight)
-    idx = [(c, series.channels.index(c)) for c in BASE_CHANNELS if c in series.channels]
+    idx = [(c, series.channels.index(c)) for c in WIDE_CHANNELS if c in series.channels]
     for i, t in enumerate(series.t_s.tolist()):
         row = series.x[i]
         yield t, {c: float(row[j]) for c, j in idx if math.isfinite(row[j])}

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from companion.features.samples import CH_IDX, series_from_rows, unfill, widen
+from companion.features.samples import CH_IDX, series_from_rows, unfill, widen, wrap_deg_array
 from companion.features.vectors import (
     ASPD_ERROR_SCALE,
     IDX,
@@ -161,7 +161,9 @@ _PROCESSED_MAP: dict[str, tuple[str, float]] = {
 _PROCESSED_EXTRA: dict[str, str] = {
     "roll_error_deg": "delta_roll",
     "pitch_error_deg": "delta_pitch",
+    "yaw_error_deg": "delta_yaw",  # round 4; wrapped to [-180, 180) (ALFA's is not)
 }
+_WRAPPED: frozenset[str] = frozenset({"yaw_error_deg"})
 PROCESSED_FEATURES: tuple[str, ...] = tuple(_PROCESSED_MAP)
 """Features the ALFA processed CSVs provide; all others are missing (NaN) for that source."""
 
@@ -237,7 +239,7 @@ def load_processed_flight(
     for ch, col in _PROCESSED_EXTRA.items():
         values = _column(header, rows, col)
         if values is not None:
-            rows_x[:, CH_IDX[ch]] = values
+            rows_x[:, CH_IDX[ch]] = wrap_deg_array(values) if ch in _WRAPPED else values
     return Flight(
         p.name.split(".")[0],
         fault,
@@ -363,6 +365,7 @@ RAW_TOPICS: tuple[str, ...] = tuple(_RAW_TOPICS)
 _RAW_RESIDUALS: dict[str, str] = {
     "mavros-nav_info-roll": "roll_error_deg",
     "mavros-nav_info-pitch": "pitch_error_deg",
+    "mavros-nav_info-yaw": "yaw_error_deg",  # round 4; wrapped to [-180, 180)
 }
 
 
@@ -439,7 +442,7 @@ def load_raw_flight(
         if got is not None:
             rows_t.append(got[0])
             x = np.full((got[0].size, len(CH_IDX)), np.nan)
-            x[:, CH_IDX[ch]] = got[1]
+            x[:, CH_IDX[ch]] = wrap_deg_array(got[1]) if ch in _WRAPPED else got[1]
             rows_x.append(x)
     if not topics:
         raise FeatureError(f"{root}: no readable mavros feature topic CSVs")

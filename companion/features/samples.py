@@ -14,10 +14,17 @@ roll_error_deg     NAV_CONTROLLER_OUTPUT.nav_roll - degrees(ATTITUDE.     proces
                                                                           commanded - measured
 pitch_error_deg    NAV_CONTROLLER_OUTPUT.nav_pitch - degrees(ATTITUDE.    ``delta_pitch``; raw
                    pitch)                                                 nav_info/pitch
+yaw_error_deg      NAV_CONTROLLER_OUTPUT.nav_bearing - degrees(ATTITUDE.  ``delta_yaw`` wrapped;
+                   yaw), wrapped to [-180, 180) (round 4)                 raw nav_info/yaw
 =================  ====================================================  =======================
 
 (mavros fills nav_info/roll and /pitch from exactly those two messages, so the live and the ALFA
-residuals are the same quantity.)
+residuals are the same quantity. ``nav_bearing`` is MAVLink's "current desired heading" (int16,
+deg; common.xml NAV_CONTROLLER_OUTPUT, mavros_msgs/NavControllerOutput.msg); ALFA's raw
+``nav_info/yaw`` carries integer ``commanded`` values in +-179 and non-integer ``measured`` in
++-180 (ATTITUDE.yaw in degrees). ALFA's processed ``delta_yaw`` is not wrapped (values to
++-356), so :func:`wrap_deg` is applied to it. A NAV_CONTROLLER_OUTPUT without ``nav_bearing``
+gives no yaw error, the other channels as before.)
 
 * :class:`MessageSampler` (sans-IO): ``sample(msg, now_s) -> Sample | None`` per live message.
 * :class:`SampleSeries`: a flight's samples as arrays (rows = samples, ``NaN`` = the sample does
@@ -49,7 +56,7 @@ import numpy as np
 from companion.features.vectors import ASPD_ERROR_SCALE, FEATURES, FloatArray
 from companion.features.window import message_pairs
 
-EXTRA_CHANNELS: tuple[str, ...] = ("roll_error_deg", "pitch_error_deg")
+EXTRA_CHANNELS: tuple[str, ...] = ("roll_error_deg", "pitch_error_deg", "yaw_error_deg")
 """Commanded-minus-measured attitude residuals (samples only; not in the 1-s vectors)."""
 
 CHANNELS: tuple[str, ...] = FEATURES + EXTRA_CHANNELS
@@ -116,6 +123,7 @@ class MessageSampler:
         self.raw_imu_scaled = raw_imu_scaled
         self.stats = SamplerStats()
         self._att: tuple[float, float, float] | None = None  # (t_s, roll_deg, pitch_deg)
+        self._yaw_deg: float = math.nan  # of the same ATTITUDE (NaN: none or not finite)
 
     def sample(self, msg: Any, now_s: float) -> Sample | None:
         """The sample of one message received at ``now_s`` (``None``: nothing usable)."""
@@ -147,15 +155,28 @@ class MessageSampler:
     def _residuals(self, mtype: str, m: Any, now_s: float) -> list[tuple[str, float]]:
         if mtype == "ATTITUDE":
             self._att = (now_s, math.degrees(float(m.roll)), math.degrees(float(m.pitch)))
+            self._yaw_deg = math.degrees(_num(getattr(m, "yaw", None)))
             return []
         if mtype == "NAV_CONTROLLER_OUTPUT" and self._att is not None:
             t_att, roll_deg, pitch_deg = self._att
             if abs(now_s - t_att) <= ATTITUDE_MAX_AGE_S:
-                return [
+                out = [
                     ("roll_error_deg", float(m.nav_roll) - roll_deg),
                     ("pitch_error_deg", float(m.nav_pitch) - pitch_deg),
                 ]
+                if hasattr(m, "nav_bearing"):  # NaN (bad bearing / yaw): dropped and counted
+                    bearing = _num(m.nav_bearing)
+                    out.append(("yaw_error_deg", wrap_deg(bearing - self._yaw_deg)))
+                return out
         return []
+
+
+def _num(v: Any) -> float:
+    """``float(v)``, ``NaN`` if ``v`` is missing or not a number."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 @dataclass(frozen=True, eq=False)
@@ -211,6 +232,26 @@ def series_from_rows(t_s: FloatArray, x: FloatArray) -> SampleSeries:
     t, xx = t[ok], xx[ok]
     order = np.argsort(t, kind="stable")
     return SampleSeries(t[order], xx[order])
+
+
+def wrap_deg(angle_deg: float) -> float:
+    """An angle difference wrapped to [-180, 180) degrees (``NaN`` stays ``NaN``).
+
+    Examples
+    --------
+    >>> wrap_deg(350.0), wrap_deg(-190.0), wrap_deg(180.0), wrap_deg(12.5)
+    (-10.0, 170.0, -180.0, 12.5)
+    """
+    return (angle_deg + 180.0) % 360.0 - 180.0
+
+
+def wrap_deg_array(angle_deg: FloatArray) -> FloatArray:
+    """:func:`wrap_deg` over an array (``NaN`` stays ``NaN``).
+
+    >>> wrap_deg_array(np.array([356.0, -344.1, np.nan])).round(1).tolist()
+    [-4.0, 15.9, nan]
+    """
+    return np.asarray((np.asarray(angle_deg, dtype=np.float64) + 180.0) % 360.0 - 180.0)
 
 
 def unfill(x: FloatArray) -> FloatArray:

@@ -74,14 +74,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit", "boost", "select", "phase", "heads"),
+        choices=("cusum", "logit", "boost", "select", "phase", "heads", "wide"),
         default="phase",
         help="detector family: 'cusum' = round 1's per-flight z-score CUSUM; "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
         "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
         "training folds; 'phase' = round 3 run 1 (phase features, commanded-descent gate, "
-        "W 2-10 s); 'heads' = round 3 run 2 (+ engine/surface one-vs-rest heads) "
-        "(docs/detection.md)",
+        "W 2-10 s); 'heads' = round 3 run 2 (+ engine/surface one-vs-rest heads); 'wide' = "
+        "round 4 (phase + feature set Y with the yaw error) (docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -246,7 +246,8 @@ def detection_results(
             else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
             "3 inner fault-stratified folds choose heads (1; 2 with 'heads') x feature set C/P x "
             "commanded-descent gate x label window W x per-head c x h by round 2's rule; refit"
-            if family in ("phase", "heads")
+            " ('wide', round 4: feature sets C/P/Y, Y = P + yaw-error level/RMS/z)"
+            if family in ("phase", "heads", "wide")
             else f"fit_detector(family={family!r}) on each outer fold's training flights only: "
             "3 inner fault-stratified folds choose model kind x feature set A/B/C x label "
             "window W x "
