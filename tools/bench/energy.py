@@ -21,7 +21,7 @@ from companion.config import loads_config
 from companion.sim.swarm import InMemorySwarm
 from sitl_mock.scenario import load_scenario
 from tools._cli import ToolError
-from tools.bench.envelope import SITL_PARAMS, _config
+from tools.bench.envelope import _config, make_sitl_like
 
 HELP = "planned vs flown battery over flights while a SITL-like mock's power curve is learned"
 
@@ -47,11 +47,7 @@ def fly(scale: float, destination: int, history: Path, flight: int) -> dict[str,
     )
     sw = InMemorySwarm(loads_config(text, "bench.toml"), load_scenario(sc), speedup=10.0)
     v = sw.vehicles[1]
-    for name, value in SITL_PARAMS:
-        if not v.params.set(name, value):
-            raise ToolError(f"the mock refused {name} = {value:g}")
-    v._apply_rate_params()
-    v.pm.set_speed(v.params.cruise_m_s())
+    make_sitl_like(v)
     sw.run(6000.0, stop=lambda s: s.core(1).finished(s.mono_s))
     sw.close()
     core = sw.core(1)

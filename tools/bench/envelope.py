@@ -24,6 +24,7 @@ from companion.cli_common import output
 from companion.config import loads_config
 from companion.sim.swarm import InMemorySwarm
 from sitl_mock.scenario import load_scenario
+from sitl_mock.vehicle import Vehicle
 from tools._cli import ToolError
 
 HELP = "planned vs flown (speed, leg time, battery) on a SITL-like mock ArduCopter"
@@ -70,6 +71,16 @@ peer = "127.0.0.1:15540"
 """
 
 
+def make_sitl_like(vehicle: Vehicle) -> None:
+    """Set :data:`SITL_PARAMS` on a mock ArduCopter vehicle and apply them (rates, cruise
+    speed); a refused parameter is a :class:`ToolError`."""
+    for name, value in SITL_PARAMS:
+        if not vehicle.params.set(name, value):
+            raise ToolError(f"the mock refused {name} = {value:g}")
+    vehicle._apply_rate_params()
+    vehicle.pm.set_speed(vehicle.params.cruise_m_s())
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``python -m tools.bench envelope``."""
     parser.add_argument("--destination", type=int, default=18, help="destination node (18)")
@@ -86,11 +97,7 @@ def fly(limits: str, destination: int) -> dict[str, float | str]:
         cfg = loads_config(_config(limits, destination, Path(d) / "h"), "bench.toml")
         sw = InMemorySwarm(cfg, load_scenario(sc), speedup=10.0, use_history=False)
         v = sw.vehicles[1]
-        for name, value in SITL_PARAMS:
-            if not v.params.set(name, value):
-                raise ToolError(f"the mock refused {name} = {value:g}")
-        v._apply_rate_params()
-        v.pm.set_speed(v.params.cruise_m_s())
+        make_sitl_like(v)
         top = [0.0]
 
         def done(s: InMemorySwarm) -> bool:

@@ -1,5 +1,5 @@
 """A synthetic ALFA-like flight for the detector tests: raw-rate sample rows, 1-s vectors of
-zeros, 70 s long (shared by the supervised and round-3 tests)."""
+zeros (shared by the detector tests)."""
 
 from __future__ import annotations
 
@@ -16,16 +16,17 @@ def synthetic_flight(
     onset_s: float | None,
     t: npt.NDArray[np.float64],
     rows: npt.NDArray[np.float64],
+    duration_s: int = 70,
 ) -> Flight:
-    """Flight ``f{seed}`` of ``fault`` (``no_failure`` without an onset) with sample ``rows``
-    at times ``t`` (columns: :data:`companion.features.samples.CHANNELS`)."""
+    """Flight ``f{seed}`` of ``fault`` (``no_failure`` without an onset), ``duration_s`` long,
+    with sample ``rows`` at times ``t`` (columns: :data:`companion.features.samples.CHANNELS`)."""
     name = fault if onset_s else "no_failure"
     return Flight(
         f"f{seed}",
         name,
-        np.arange(1.0, 71.0),
-        np.zeros((70, N_FEATURES)),
-        70.0,
+        np.arange(1.0, duration_s + 1.0),
+        np.zeros((duration_s, N_FEATURES)),
+        float(duration_s),
         onset_s,
         samples=series_from_rows(t, rows),
     )

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from companion.detect.offline import alarm_time_s, fit_detector, flight_series
-from companion.features.samples import CH_IDX, CHANNELS, series_from_rows
-from companion.features.vectors import N_FEATURES, Flight
+from companion.features.samples import CH_IDX, CHANNELS
+from companion.features.vectors import Flight
+from tests.companion.detect.synthetic import synthetic_flight
 
 
 def _flight(seed: int, onset_s: float | None, fault: str = "engine") -> Flight:
@@ -18,11 +19,7 @@ def _flight(seed: int, onset_s: float | None, fault: str = "engine") -> Flight:
         aspd += np.where(t >= onset_s, 3.0, 0.0)
     x[:, CH_IDX["aspd_error_m_s"]] = aspd
     x[:, CH_IDX["roll_error_deg"]] = rng.normal(0.0, 2.0, t.size)
-    n = 80
-    name = fault if onset_s else "no_failure"
-    grid = np.arange(1.0, n + 1.0)
-    series = series_from_rows(t, x)
-    return Flight(f"f{seed}", name, grid, np.zeros((n, N_FEATURES)), 80.0, onset_s, samples=series)
+    return synthetic_flight(seed, fault, onset_s, t, x, duration_s=80)
 
 
 def test_fit_on_training_flights_then_detect_unseen_ones_after_their_onset() -> None:
