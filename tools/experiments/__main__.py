@@ -1,5 +1,5 @@
-"""``python -m tools.experiments calibration|composition|detection|fleet|prediction ...``
-(installed: ``failsentient experiments ...``)."""
+"""``python -m tools.experiments calibration|composition|detection|detection-ceiling|fleet|
+prediction ...`` (installed: ``failsentient experiments ...``)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "prediction": "tools.experiments.prediction",
     "fleet": "tools.experiments.fleet",
     "detection": "tools.experiments.detection",
+    "detection-ceiling": "tools.experiments.detection_ceiling",
     "envelope-compare": "tools.experiments.envelope_compare",
 }
 
