@@ -52,6 +52,7 @@ from companion.features.samples import Sample
 if TYPE_CHECKING:
     from companion.detect.heads import HeadsModel
     from companion.detect.logit import FaultModel, ModelScorer
+    from companion.detect.novelty import RangeModel, RangeScorer
 
 DT_MAX_S = 1.0
 """A gap longer than this counts as this long in the CUSUM (a link outage is not evidence)."""
@@ -108,9 +109,11 @@ class DetectorConfig:
         Fault hint per channel that fires first (learnt from training flights; may be empty).
     rls_tau_s : float
         Memory of the RLS models behind ``rls:*`` channels (:data:`RLS_PAIRS`).
-    model : LogitModel, TreeModel or HeadsModel, optional
+    model : LogitModel, TreeModel, HeadsModel or RangeModel, optional
         The supervised detector (:mod:`companion.detect.logit`, :mod:`companion.detect.trees`;
-        round 2 of docs/detection.md; :mod:`companion.detect.heads`, round 3):
+        round 2 of docs/detection.md; :mod:`companion.detect.heads`, round 3) or round 5's
+        novelty count (:mod:`companion.detect.novelty`: the alarm is its held count reaching
+        ``k``):
         when set, the alarm is the model's log-odds CUSUM (its ``allowance``/``threshold``)
         over :mod:`companion.detect.features`, after ``warmup_s``; ``channels`` then only
         lists the sample channels read, and ``k_z``/``h_z_s``/``tau_s`` are not used.
@@ -125,7 +128,7 @@ class DetectorConfig:
     sigma_floor_frac: float = 0.05
     hints: tuple[tuple[str, str], ...] = ()
     rls_tau_s: float = 20.0
-    model: FaultModel | HeadsModel | None = None
+    model: FaultModel | HeadsModel | RangeModel | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -197,7 +200,7 @@ class OnlineDetector:
     _pairs: list[RlsPair] = field(default_factory=list)
     _t0: float | None = None
     _last_t: float | None = None
-    _scorer: ModelScorer | None = None
+    _scorer: ModelScorer | RangeScorer | None = None
 
     def __post_init__(self) -> None:
         self.reset()
@@ -214,12 +217,16 @@ class OnlineDetector:
         self.detection = None
         self.score = 0.0
         self._scorer = None
-        if self.cfg.model is not None:
+        model = self.cfg.model
+        if model is not None:
             from companion.detect.logit import ModelScorer
+            from companion.detect.novelty import RangeModel, RangeScorer
 
-            self._scorer = ModelScorer(
-                self.cfg.model, warmup_s=self.cfg.warmup_s, rls_tau_s=self.cfg.rls_tau_s
-            )
+            kw = {"warmup_s": self.cfg.warmup_s, "rls_tau_s": self.cfg.rls_tau_s}
+            if isinstance(model, RangeModel):
+                self._scorer = RangeScorer(model, **kw)
+            else:
+                self._scorer = ModelScorer(model, **kw)
 
     def channel_scores(self) -> dict[str, float]:
         """Current CUSUM value per channel (z·s)."""
@@ -247,7 +254,7 @@ class OnlineDetector:
         return None
 
     def _feed_model(
-        self, scorer: ModelScorer, sample: Sample | Mapping[str, float], t_s: float
+        self, scorer: ModelScorer | RangeScorer, sample: Sample | Mapping[str, float], t_s: float
     ) -> Detection | None:
         if not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
             self.stats.dropped += 1

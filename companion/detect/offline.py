@@ -230,7 +230,16 @@ def fit_from_crossings(
     return replace(cfg, hints=hints)
 
 
-FAMILIES: tuple[str, ...] = ("cusum", "logit", "boost", "select", "phase", "heads", "wide")
+FAMILIES: tuple[str, ...] = (
+    "cusum",
+    "logit",
+    "boost",
+    "select",
+    "phase",
+    "heads",
+    "wide",
+    "range",
+)
 """``cusum``: round 1 (per-flight z-score CUSUM, this module's grid); ``logit``: round 2 run 1
 (supervised cross-flight logistic model, :mod:`companion.detect.supervised`); ``boost``: round 2
 run 2 (logistic and boosted-tree candidates); ``select``: round 2 run 3 (the family chosen inside
@@ -250,6 +259,10 @@ def fit_detector(
     ``family`` (:data:`FAMILIES`): round 1's grid search (deterministic, ``seed`` unused) or
     round 2's supervised model (inner folds shuffled by ``seed``).
     """
+    if family == "range":
+        from companion.detect.range_fit import fit_range_detector
+
+        return fit_range_detector(flights, seed=seed)
     if family in ("phase", "heads", "wide"):
         from companion.detect.phase import fit_phase_detector
 

@@ -74,14 +74,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
         "--family",
-        choices=("cusum", "logit", "boost", "select", "phase", "heads", "wide"),
+        choices=("cusum", "logit", "boost", "select", "phase", "heads", "wide", "range"),
         default="phase",
         help="detector family: 'cusum' = round 1's per-flight z-score CUSUM; "
         "'logit' = round 2's supervised cross-flight logistic model; 'boost' = logistic and "
         "boosted-tree candidates; 'select' = the family (cusum or logit) chosen inside the "
         "training folds; 'phase' = round 3 run 1 (phase features, commanded-descent gate, "
         "W 2-10 s); 'heads' = round 3 run 2 (+ engine/surface one-vs-rest heads); 'wide' = "
-        "round 4 (phase + feature set Y with the yaw error) (docs/detection.md)",
+        "round 4 (phase + feature set Y with the yaw error); 'range' = round 5 (the number of "
+        "features out of the flight's own range) (docs/detection.md)",
     )
     parser.add_argument(
         "--fit-all",
@@ -310,7 +311,12 @@ def _cfg_from_dict(c: dict[str, Any]) -> Any:
         c["model"] = HeadsModel(heads=heads, **hm)
     elif c.get("model") is not None:
         m: dict[str, Any] = {k: _tup(v) for k, v in c["model"].items()}
-        c["model"] = TreeModel(**m) if m.get("kind") == "trees" else LogitModel(**m)
+        if m.get("kind") == "range":
+            from companion.detect.novelty import RangeModel
+
+            c["model"] = RangeModel(**m)
+        else:
+            c["model"] = TreeModel(**m) if m.get("kind") == "trees" else LogitModel(**m)
     return DetectorConfig(**c)
 
 

@@ -40,6 +40,11 @@ def _choice(cfg: dict[str, Any]) -> str:
             for n, h in zip(m["names"], m["heads"], strict=True)
         )
         return f"heads {m['feature_set']} W={m['label_window_s']} gate={m['gate']}: {hs}"
+    if m.get("kind") == "range":
+        return (
+            f"range {m['feature_set']} m={m['margin']} lag={m['lag_s']} hold={m['hold_s']} "
+            f"k={m['k']}"
+        )
     gate = m.get("gate", False)
     return (
         f"{m['kind']} {m['feature_set']} W={m['label_window_s']} gate={gate} "
