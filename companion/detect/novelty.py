@@ -19,7 +19,7 @@ Examples
 >>> t = np.arange(6.0)
 >>> x = np.array([[0.0], [1.0], [0.5], [0.2], [3.0], [0.4]])
 >>> range_counts(t, x, margin=0.0, lag_s=1.0).tolist()
-[0, 0, 0, 0, 1, 0]
+[0, 1, 0, 0, 1, 0]
 >>> first_alarms(t, np.array([0, 0, 1, 1, 1, 0]), hold_s=1.0, ks=(1, 2), t_min_s=0.0)
 {1: 3.0, 2: None}
 """
