@@ -63,3 +63,20 @@ def test_round3_heads_configs_are_json_and_round_trip() -> None:
         json.dumps(d, allow_nan=False)
         back = _cfg_from_dict(json.loads(json.dumps(d)))
         assert back == cfg and _cfg_dict(back) == d
+
+
+def test_a_given_split_scores_only_its_test_flights_with_the_given_fit() -> None:
+    from companion.detect.core import DetectorConfig
+
+    train = [_flight(i, 40.0 + 2 * i) for i in range(4)] + [_flight(20, None)]
+    test = [_flight(30, 44.0), _flight(31, None)]
+    got: list[int] = []
+
+    def fit(tr: object, seed: int) -> DetectorConfig:
+        got.append(len(tr))  # type: ignore[arg-type]
+        return DetectorConfig(channels=("aspd_error_m_s",), k_z=2.0, h_z_s=2.0)
+
+    res = detection_results([*train, *test], outer=[(train, test)], fit=fit, choice="given")
+    assert got == [5] and res["protocol"]["choice"] == "given"
+    assert sorted(r["flight"] for r in res["per_flight"]) == sorted(f.name for f in test)
+    assert res["protocol"]["cv"].startswith("given split")

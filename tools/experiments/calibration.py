@@ -166,6 +166,7 @@ def calibration_results(
     levels: Sequence[float] = DEFAULT_LEVELS,
     methods: Sequence[str] = METHODS,
     progress: Callable[[str], None] | None = None,
+    outer: Sequence[tuple[Sequence[Flight], Sequence[Flight]]] | None = None,
 ) -> dict[str, Any]:
     """Nested coverage of the calibrated intervals on outer test flights (JSON-able).
 
@@ -182,16 +183,22 @@ def calibration_results(
         Default: :func:`shipped_point_model` of ``point_name`` (default: the shipped
         configuration named in ``predictor_default.npz``'s provenance).
     methods : sequence of str
-        The declared interval methods the rule chooses among in every outer training set.
+        The declared interval methods the rule chooses among in every outer training set
+        (one method: no choice, e.g. the shipped one in ``--frozen``).
+    outer : sequence of (train, test), optional
+        Given outer splits instead of ``cv``'s folds (e.g. ``--train`` -> ``--test``); the
+        inner folds are then fault-stratified unless ``cv`` is ``day``.
     """
     name = None if point_model is not None else (point_name or shipped_candidate_name())
     fit_point = point_model or shipped_point_model(name)
-    outer = splits(flights, cv, seed)
+    folds = (
+        splits(flights, cv, seed) if outer is None else [(list(tr), list(te)) for tr, te in outer]
+    )
     start = time.process_time()
     parts: dict[str, list[Any]] = {k: [] for k in ("pred", "y", "kind", "fault", "flight", "fold")}
     models: list[IntervalModel] = []
     choices: list[MethodChoice] = []
-    for i, (tr, te) in enumerate(outer):
+    for i, (tr, te) in enumerate(folds):
         te = sorted(te, key=lambda f: f.name)
         predict, model, choice = fit_calibrated(
             tr, fit_point, seed=seed, cv=cv, levels=levels, methods=methods
@@ -210,7 +217,7 @@ def calibration_results(
         )
         parts["fold"].append(np.full(y.shape[0], i, dtype=np.int64))
         if progress:
-            progress(f"cv {cv} seed {seed}: outer fold {i + 1}/{len(outer)}: {choice.winner}")
+            progress(f"cv {cv} seed {seed}: outer fold {i + 1}/{len(folds)}: {choice.winner}")
     h = HeldOut(
         np.vstack(parts["pred"]),
         np.vstack(parts["y"]),
@@ -228,9 +235,9 @@ def calibration_results(
         "fold_methods": [
             {"winner": c.winner, "inner_loss": c.loss, "groups": c.groups} for c in choices
         ],
-        "cv": cv,
+        "cv": cv if outer is None else "given split (train -> test)",
         "seed": seed,
-        "outer_folds": len(outer),
+        "outer_folds": len(folds),
         "inner_folds": "same kind as the outer folds, inside each outer training set",
         "point_model": name or "custom",
         "epochs": None,

@@ -133,6 +133,9 @@ def detection_results(
     seeds: int = 3,
     family: str = "phase",
     progress: Callable[[str], None] | None = None,
+    outer: Sequence[tuple[Sequence[Any], Sequence[Any]]] | None = None,
+    fit: Callable[[Sequence[Any], int], Any] | None = None,
+    choice: str | None = None,
 ) -> dict[str, Any]:
     """Nested evaluation of the online detector (JSON-able; ``results.json["detection"]``).
 
@@ -147,6 +150,13 @@ def detection_results(
         :data:`companion.detect.offline.FAMILIES`: round 1's per-flight CUSUM grid, round 2's
         supervised models or round 3's (``phase``: the shipped family, the default;
         :func:`companion.detect.offline.fit_detector`; docs/detection.md).
+    outer : sequence of (train, test), optional
+        Given outer splits instead of ``cv``'s folds (one arrangement, seed ``seed``): e.g. a
+        held-out ``--test`` folder scored by settings chosen on ``--train`` only.
+    fit : callable ``(train flights, seed) -> DetectorConfig``, optional
+        Instead of ``fit_detector(train, family=family)``: e.g. the shipped configuration
+        refitted with no choice (the prediction experiment's ``--frozen``); ``choice``
+        then describes it in ``protocol``.
     """
     from companion.detect.metrics import score_alarms
     from companion.detect.offline import (
@@ -175,7 +185,9 @@ def detection_results(
         if (i + 1) % 6 == 0 or i + 1 == len(flights):
             say(f"detector statistics {i + 1}/{len(flights)} flights")
     arrangements: list[tuple[int, list[tuple[list[Any], list[Any]]]]]
-    if cv == "day":
+    if outer is not None:
+        arrangements = [(seed, [(list(tr), list(te)) for tr, te in outer])]
+    elif cv == "day":
         arrangements = [(seed, day_folds(flights))]
     else:
         arrangements = [(s, fault_folds(flights, folds, s)) for s in range(seed, seed + seeds)]
@@ -188,7 +200,9 @@ def detection_results(
         for k, (train, test) in enumerate(splits):
             if not test or not train:
                 continue
-            if family == "cusum":
+            if fit is not None:
+                cfg = fit(train, s)
+            elif family == "cusum":
                 cfg = fit_from_crossings(train, [crossing_table(f) for f in train])
             else:
                 cfg = fit_detector(train, seed=s, family=family)
@@ -236,11 +250,13 @@ def detection_results(
     )
     return {
         "protocol": {
-            "cv": cv,
+            "cv": cv if outer is None else "given split (train -> test)",
             "folds": len(arrangements[0][1]),
             "seeds": [s for s, _ in arrangements],
             "family": family,
-            "choice": "fit_detector on each outer fold's training flights only (grid: "
+            "choice": choice
+            if choice is not None
+            else "fit_detector on each outer fold's training flights only (grid: "
             f"{len(CHANNEL_SETS)} channel sets x {len(STAT_GRID)} (warm-up, tau) x "
             f"{len(K_GRID)} k x {len(H_GRID)} h; objective F1 - 0.02 x mean delay s)"
             if family == "cusum"

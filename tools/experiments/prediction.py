@@ -82,8 +82,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--blocks",
         default="detection,calibration",
-        help="extra results.json blocks, each its own nested evaluation over all the flights "
-        "(detection,calibration; 'none': skip them)",
+        help="extra results.json blocks (detection,calibration; 'none': skip them): nested "
+        "over --train, or with --test chosen on --train and scored on --test (--frozen: the "
+        "shipped configurations refitted, no choice)",
     )
     a("--make-split", metavar="DIR", help="only write DIR/train and DIR/test (CV fold 1), exit")
     add_executor_arguments(parser)
@@ -94,12 +95,18 @@ def extra_blocks(
 ) -> dict[str, Any]:
     """The ``detection`` and ``calibration`` blocks of results.json (``--blocks``).
 
-    Each is its own nested evaluation (settings chosen inside training folds only, scored on the
-    outer test flights) over every flight of the run (``--train`` plus ``--test``), with the
-    outer folds of ``--cv`` (``both``/unset: fault-stratified):
-    :func:`tools.experiments.detection.detection_results` (the online detector against Keipour
-    et al.) and :func:`tools.experiments.calibration.calibration_results` (coverage of the
-    calibrated intervals around the shipped point model, `prior_b5`).
+    * Cross-validation (no ``--test``): each block is its own nested evaluation over the
+      ``--train`` flights (settings chosen inside training folds only), with the outer folds
+      of ``--cv`` (``both``/unset: fault-stratified):
+      :func:`tools.experiments.detection.detection_results` (the online detector against
+      Keipour et al.) and :func:`tools.experiments.calibration.calibration_results` (coverage
+      of the calibrated intervals around the shipped point model).
+    * ``--test`` (split): settings chosen on ``--train`` only (the same choice as in a fold),
+      the ``--test`` flights scored once.
+    * ``--frozen --test``: the shipped configurations refitted on ``--train`` with no choice
+      at all -- the detector's candidate and (c, h) of
+      :data:`companion.detect.shipped.SHIPPED_DETECTOR`, the interval method of
+      ``companion/data/intervals_default.json`` -- and the ``--test`` flights scored.
     """
     wanted = {b.strip() for b in str(getattr(args, "blocks", "")).split(",") if b.strip()}
     wanted.discard("none")
@@ -108,18 +115,68 @@ def extra_blocks(
         raise ToolError(f"--blocks: unknown block(s) {', '.join(sorted(unknown))}")
     flights = [*train_flights, *test_flights]
     cv = "day" if getattr(args, "cv", None) == "day" else "fault"
+    held = [(list(train_flights), list(test_flights))] if test_flights else None
+    frozen = bool(getattr(args, "frozen", False)) and held is not None
+    where = (
+        f"{len(train_flights)} --train -> {len(test_flights)} --test flights"
+        + (" (frozen)" if frozen else "")
+        if held
+        else f"nested {cv} folds over {len(flights)} flights"
+    )
     blocks: dict[str, Any] = {}
     if "detection" in wanted:
         from tools.experiments.detection import detection_results
 
-        _log.info("detection block: nested %s folds over %d flights", cv, len(flights))
-        blocks["detection"] = detection_results(flights, cv=cv, seed=0)
+        _log.info("detection block: %s", where)
+        fit, choice = shipped_detector_refit() if frozen else (None, None)
+        blocks["detection"] = detection_results(
+            flights, cv=cv, seed=0, outer=held, fit=fit, choice=choice
+        )
     if "calibration" in wanted:
-        from tools.experiments.calibration import calibration_results
+        from tools.experiments.calibration import calibration_results, shipped_candidate_name
+        from tools.experiments.calibration_select import METHODS
 
-        _log.info("calibration block: nested %s folds over %d flights", cv, len(flights))
-        blocks["calibration"] = calibration_results(flights, cv=cv, seed=0)
+        _log.info("calibration block: %s", where)
+        methods = (shipped_interval_method(),) if frozen else METHODS
+        point = shipped_candidate_name(getattr(args, "model_file", None)) if frozen else None
+        blocks["calibration"] = calibration_results(
+            flights, cv=cv, seed=0, outer=held, methods=methods, point_name=point
+        )
     return blocks
+
+
+def shipped_detector_refit() -> tuple[Any, str]:
+    """``(fit, description)``: the shipped detector's candidate and (c, h), refitted on the
+    flights given, no choice made (:data:`companion.detect.shipped.SHIPPED_DETECTOR`)."""
+    from companion.detect.logit import LogitModel
+    from companion.detect.phase import build_config
+    from companion.detect.shipped import SHIPPED_DETECTOR
+
+    m = SHIPPED_DETECTOR.model
+    if not isinstance(m, LogitModel):
+        raise ToolError("the shipped detector is not a single logistic model; cannot refit it")
+    params = ((m.allowance, m.threshold),)
+
+    def fit(train: Sequence[Flight], seed: int) -> Any:
+        return build_config(train, 1, m.feature_set, m.gate, m.label_window_s, params)
+
+    return fit, (
+        f"frozen: the shipped candidate (feature set {m.feature_set}, gate {m.gate}, W "
+        f"{m.label_window_s} s, c {m.allowance}, h {m.threshold}) refitted on --train, no choice"
+    )
+
+
+def shipped_interval_method() -> str:
+    """The interval method named in ``companion/data/intervals_default.json``."""
+    import json
+
+    from companion.predict.intervals import DEFAULT_INTERVALS_PATH
+
+    try:
+        doc = json.loads(Path(DEFAULT_INTERVALS_PATH).read_text(encoding="utf-8"))
+        return str(doc["method"]).split(":", 1)[0].strip()
+    except (OSError, ValueError, KeyError) as exc:
+        raise ToolError(f"cannot read the shipped interval method: {exc}") from None
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:

@@ -120,3 +120,46 @@ def test_results_carry_the_detection_and_calibration_blocks(
     assert r["calibration"] == {"fake": "calibration", "cv": "fault"}
     assert seen == {"detection": 8, "calibration": 8}
     assert dispatch("x", "", SUB, [*argv, *tiny, "--blocks", "nope", "--out", str(out)]) == 2
+
+
+def test_with_a_test_folder_the_blocks_choose_on_train_and_score_the_test_flights(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Split: settings chosen on --train only, --test scored; --frozen: the shipped detector
+    candidate and interval method refitted, no choice (fakes record what they are given)."""
+    import tools.experiments.calibration as calibration
+    import tools.experiments.detection as detection
+
+    seen: dict[str, dict[str, Any]] = {}
+
+    def fake(name: str) -> Any:
+        def run(flights: Any, **kw: Any) -> dict[str, Any]:
+            seen[name] = kw
+            return {"fake": name}
+
+        return run
+
+    monkeypatch.setattr(detection, "detection_results", fake("detection"))
+    monkeypatch.setattr(calibration, "calibration_results", fake("calibration"))
+    train = _subset(tmp_path / "train", {"engine": 4, "ailerons": 2, "no_failure": 2})
+    test = _subset(tmp_path / "test", {"engine": 2, "no_failure": 1}, offset=6)
+    tiny = [t for t in TINY if t not in ("--blocks", "none")]
+    argv = ["prediction", "--train", str(train), "--test", str(test), "--no-wcfl", *tiny]
+    assert dispatch("x", "", SUB, [*argv, "--out", str(tmp_path / "split")]) == 0
+    for name in ("detection", "calibration"):
+        (tr, te), *rest = seen[name]["outer"]
+        assert not rest and (len(tr), len(te)) == (8, 3)
+    assert seen["detection"]["fit"] is None
+    assert len(seen["calibration"]["methods"]) > 1
+
+    ship = tmp_path / "p.npz"
+    nested = ["prediction", "--train", str(train), "--cv", "fault", "--folds", "2", "--no-wcfl"]
+    assert (
+        dispatch("x", "", SUB, [*nested, *TINY, "--ship", str(ship), "--out", str(tmp_path / "n")])
+        == 0
+    )
+    frozen = [*argv, "--frozen", "--model-file", str(ship), "--out", str(tmp_path / "frozen")]
+    assert dispatch("x", "", SUB, frozen) == 0
+    assert callable(seen["detection"]["fit"]) and "no choice" in seen["detection"]["choice"]
+    assert seen["calibration"]["methods"] == ("group_b3",)
+    assert seen["calibration"]["point_name"]
