@@ -69,6 +69,7 @@ def test_the_command_writes_json_with_every_analysis(
             "best_recall_at_precision": None,
             "best_f1": None,
             "meeting_goal": [],
+            "cloud": [(0.5, 0.5, 3.0)],
         },
     )
     monkeypatch.setattr("companion.features.alfa.load_processed_folder", lambda *a, **k: flights)
@@ -77,6 +78,7 @@ def test_the_command_writes_json_with_every_analysis(
     assert main(["detection-ceiling", "--data", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     res = json.loads((tmp_path / "o" / "ceiling.json").read_text())
     assert set(res) >= {"family", "instant", "single_feature", "range_control"}
+    assert (tmp_path / "o" / "ceiling.png").stat().st_size > 0
     assert not math.isnan(res["instant"]["trees"]["failure_flights"])
 
 

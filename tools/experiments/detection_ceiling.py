@@ -202,6 +202,7 @@ def family_ceiling(flights: Sequence[Any], *, family: str = "wide") -> dict[str,
     best: dict[str, Any] | None = None
     best_f1: dict[str, Any] | None = None
     meeting: list[dict[str, Any]] = []
+    cloud: list[tuple[float, float, float]] = []
     n_points = 0
     for nh, fs, gate, w in candidates(family):
         model = _fit_heads(flights, fs, w, nh)[0]
@@ -219,6 +220,7 @@ def family_ceiling(flights: Sequence[Any], *, family: str = "wide") -> dict[str,
             for h in H_GRID:
                 sc = score_alarms([(o, None if cr is None else cr[(c, h)]) for o, cr in crossed])
                 n_points += 1
+                cloud.append((sc.precision, sc.recall, sc.delay_mean_s))
                 row = {"feature_set": fs, "gate": gate, "w_s": w, "c": c, "h": h, **sc.as_dict()}
                 ok_p = sc.precision >= MIN_PRECISION
                 if ok_p and (
@@ -236,6 +238,7 @@ def family_ceiling(flights: Sequence[Any], *, family: str = "wide") -> dict[str,
         "best_recall_at_precision": best,
         "best_f1": best_f1,
         "meeting_goal": meeting,
+        "cloud": cloud,
     }
 
 
@@ -325,6 +328,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--data", required=True, help="ALFA processed folder (flights.csv + <fault>/*.csv.gz)"
     )
     parser.add_argument("--out", default="out/detection_ceiling", help="output folder")
+    parser.add_argument("--no-plots", action="store_true", help="skip OUT/ceiling.png")
     parser.add_argument(
         "--horizon-s",
         type=float,
@@ -365,8 +369,69 @@ def run(args: argparse.Namespace) -> int:
     (out / "ceiling.json").write_text(json.dumps(_clean(res), indent=2, allow_nan=False))
     for line in summary_lines(res):
         say(line)
+    if not args.no_plots:
+        say(f"figure {plot(res, out / 'ceiling.png')}")
     say(f"wrote {out / 'ceiling.json'}")
     return 0
+
+
+def plot(res: dict[str, Any], path: Path) -> Path:
+    """Analysis 1's (precision, recall) points coloured by mean delay, analysis 2's best
+    points, and the goal's corner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    pts = [(p, r, d) for p, r, d in res["family"]["cloud"] if not (math.isnan(p) or math.isnan(r))]
+    if pts:
+        sc = ax.scatter(
+            [p for p, _, _ in pts],
+            [r for _, r, _ in pts],
+            c=[min(d, 15.0) if not math.isnan(d) else 15.0 for _, _, d in pts],
+            cmap="viridis_r",
+            s=10,
+            alpha=0.7,
+            label="1. rounds 3-4 candidates x (c, h), in-sample",
+        )
+        fig.colorbar(sc, ax=ax, label="mean delay, s (clipped at 15)")
+    for (kind, sw), marker in zip(res["instant"].items(), "sD^", strict=False):
+        b = sw["best_recall_at_precision"]
+        if b is not None:
+            ax.scatter(
+                b["precision"],
+                b["recall"],
+                marker=marker,
+                s=60,
+                color="tab:red",
+                label=f"2. instant {kind}, within {res['horizon_s']:g} s",
+            )
+    g = res["goal"]
+    ax.add_patch(
+        Rectangle(
+            (g["precision"], g["recall"]),
+            1.02 - g["precision"],
+            1.02 - g["recall"],
+            color="tab:green",
+            alpha=0.15,
+            label=f"goal (and mean delay <= {g['delay_mean_s']:g} s)",
+        )
+    )
+    ax.scatter(0.882, 0.882, marker="*", s=140, color="k", label="Keipour et al. 2019 (2.02 s)")
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("precision (flights)")
+    ax.set_ylabel("recall (failure flights)")
+    ax.set_title(
+        f"Detection ceiling on {res['flights']} ALFA flights (every choice in-sample)", fontsize=9
+    )
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def _clean(v: Any) -> Any:
