@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -80,3 +81,25 @@ def test_a_given_split_scores_only_its_test_flights_with_the_given_fit() -> None
     assert got == [5] and res["protocol"]["choice"] == "given"
     assert sorted(r["flight"] for r in res["per_flight"]) == sorted(f.name for f in test)
     assert res["protocol"]["cv"].startswith("given split")
+
+
+def test_the_command_scores_a_test_folder_with_the_shipped_candidate_refitted(
+    tmp_path: Path,
+) -> None:
+    from tests.tools.test_prediction_experiment import PROCESSED, _subset
+    from tools.experiments.__main__ import main
+
+    if not (PROCESSED / "flights.csv").is_file():
+        pytest.skip("no ALFA data")
+    train = _subset(tmp_path / "train", {"engine": 3, "rudder": 1, "no_failure": 1})
+    test = _subset(tmp_path / "test", {"engine": 1, "no_failure": 1}, offset=3)
+    out = tmp_path / "o"
+    argv = ["detection", "--data", str(train), "--test", str(test), "--no-plots"]
+    assert main([*argv, "--frozen", "--out", str(out)]) == 0
+    res = json.loads((out / "detection.json").read_text())
+    assert res["protocol"]["choice"].startswith("frozen: the shipped candidate")
+    assert {r["flight"] for r in res["per_flight"]} == {
+        p.name.removesuffix(".csv.gz") for p in test.glob("*/*.csv.gz")
+    }
+    assert main(["detection", "--data", str(train), "--frozen"]) == 2
+    assert main(["detection", "--data", str(train), "--test", str(train)]) == 2

@@ -9,6 +9,9 @@ and scored once on the fold's test flights; nothing is chosen on a test flight. 
 (definitions: :mod:`companion.detect.metrics`), the spread over folds and seeds, side by side with
 Keipour, Mousaei & Scherer (ICRA 2019) on ALFA. ``--raw DIR``: also run the detector fitted on
 the other processed flights over one flight's *raw* mavros topics (their own rates).
+``--test DIR``: no cross-validation -- settings chosen on ``--data`` only, the ``DIR`` flights
+scored once; with ``--frozen``, the shipped detector's candidate and (c, h)
+(:data:`companion.detect.shipped.SHIPPED_DETECTOR`) refitted on ``--data`` with no choice.
 
 Writes ``OUT/detection.json`` and ``OUT/detection_timelines.png`` (per flight: score, threshold,
 onset, alarm). :func:`detection_results` is the JSON block ``results.json["detection"]``.
@@ -70,6 +73,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=3, help="fold shuffles with --cv fault (3)")
     parser.add_argument("--seed", type=int, default=0, help="first seed (0)")
     parser.add_argument("--raw", help="raw mavros topic folder of one flight (raw_one_flight)")
+    parser.add_argument(
+        "--test",
+        help="held-out flights folder (flights.csv + <fault>/*.csv.gz): chosen on --data only, "
+        "scored on these (no cross-validation)",
+    )
+    parser.add_argument(
+        "--frozen",
+        action="store_true",
+        help="with --test: the shipped detector's candidate and (c, h) refitted on --data, no "
+        "choice made",
+    )
     parser.add_argument("--out", default="out/detection", help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     parser.add_argument(
@@ -440,6 +454,19 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError(str(exc)) from None
     if len(flights) < 4:
         raise ToolError(f"{args.data}: needs at least 4 usable flights, found {len(flights)}")
+    if args.frozen and not args.test:
+        raise ToolError("--frozen needs --test DIR")
+    test: list[Any] = []
+    if args.test:
+        try:
+            test = load_processed_folder(args.test, report=rep)
+        except FeatureError as exc:
+            raise ToolError(str(exc)) from None
+        if not test:
+            raise ToolError(f"{args.test}: no usable flights")
+        both = {f.name for f in flights} & {f.name for f in test}
+        if both:
+            raise ToolError(f"flight {sorted(both)[0]} is in both --data and --test")
     if args.fit_all:
         from companion.detect.offline import fit_detector
 
@@ -449,14 +476,18 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         _log.info("[%6.1fs] %s", time.perf_counter() - t0, msg)
 
+    fit, choice = shipped_detector_refit() if args.frozen else (None, None)
     res = detection_results(
-        flights,
+        [*flights, *test],
         cv=args.cv,
         seed=args.seed,
         folds=args.folds,
         seeds=args.seeds,
         family=args.family,
         progress=say,
+        outer=[(flights, test)] if test else None,
+        fit=fit,
+        choice=choice,
     )
     if args.raw:
         say("raw-topic flight")
@@ -465,7 +496,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "detection.json").write_text(json.dumps(res, indent=2, allow_nan=False))
     if not args.no_plots:
-        say(f"figure {_plot(out, flights, res)}")
+        say(f"figure {_plot(out, test or flights, res)}")
     o = res["overall"]
     say(
         f"wrote {out / 'detection.json'}: precision {o['precision']:.3f} recall "
@@ -473,6 +504,28 @@ def run(args: argparse.Namespace) -> int:
         f"(Keipour et al. 2019: 0.882 / 0.882 / 2.02 s)"
     )
     return 0
+
+
+def shipped_detector_refit() -> tuple[Callable[[Sequence[Any], int], Any], str]:
+    """``(fit, description)``: the shipped detector's candidate and (c, h), refitted on the
+    flights given, no choice made (:data:`companion.detect.shipped.SHIPPED_DETECTOR`)."""
+    from companion.detect.logit import LogitModel
+    from companion.detect.phase import build_config
+    from companion.detect.shipped import SHIPPED_DETECTOR
+
+    m = SHIPPED_DETECTOR.model
+    if not isinstance(m, LogitModel):
+        raise ToolError("the shipped detector is not a single logistic model; cannot refit it")
+    params = ((m.allowance, m.threshold),)
+
+    def fit(train: Sequence[Any], seed: int) -> Any:
+        return build_config(train, 1, m.feature_set, m.gate, m.label_window_s, params)
+
+    return fit, (
+        f"frozen: the shipped candidate (feature set {m.feature_set}, gate {m.gate}, W "
+        f"{m.label_window_s} s, c {m.allowance}, h {m.threshold}) refitted on the training "
+        "flights, no choice"
+    )
 
 
 def _s(v: float | None) -> str:

@@ -125,7 +125,7 @@ def extra_blocks(
     )
     blocks: dict[str, Any] = {}
     if "detection" in wanted:
-        from tools.experiments.detection import detection_results
+        from tools.experiments.detection import detection_results, shipped_detector_refit
 
         _log.info("detection block: %s", where)
         fit, choice = shipped_detector_refit() if frozen else (None, None)
@@ -143,27 +143,6 @@ def extra_blocks(
             flights, cv=cv, seed=0, outer=held, methods=methods, point_name=point
         )
     return blocks
-
-
-def shipped_detector_refit() -> tuple[Any, str]:
-    """``(fit, description)``: the shipped detector's candidate and (c, h), refitted on the
-    flights given, no choice made (:data:`companion.detect.shipped.SHIPPED_DETECTOR`)."""
-    from companion.detect.logit import LogitModel
-    from companion.detect.phase import build_config
-    from companion.detect.shipped import SHIPPED_DETECTOR
-
-    m = SHIPPED_DETECTOR.model
-    if not isinstance(m, LogitModel):
-        raise ToolError("the shipped detector is not a single logistic model; cannot refit it")
-    params = ((m.allowance, m.threshold),)
-
-    def fit(train: Sequence[Flight], seed: int) -> Any:
-        return build_config(train, 1, m.feature_set, m.gate, m.label_window_s, params)
-
-    return fit, (
-        f"frozen: the shipped candidate (feature set {m.feature_set}, gate {m.gate}, W "
-        f"{m.label_window_s} s, c {m.allowance}, h {m.threshold}) refitted on --train, no choice"
-    )
 
 
 def shipped_interval_method() -> str:
