@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from companion.features.vectors import Flight
+from companion.procpool import process_pool
 from sitl_mock.offline import (
     DEFAULT_FLIGHT_S,
     DEFAULT_SEED,
@@ -119,7 +119,7 @@ def mock_fleet(
     if jobs <= 1:
         done = [as_flights(fl, name) for fl, name in work]
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
+        with process_pool(jobs) as ex:
             done = list(ex.map(as_flights, *zip(*work, strict=True)))
     old = [f for part in done[:drones] for f in part]
     cur = [f for part in done[drones:] for f in part]

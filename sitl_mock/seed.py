@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from companion.procpool import process_pool
 from sitl_mock.offline import (
     DEFAULT_FLIGHT_S,
     DEFAULT_SEED,
@@ -109,7 +109,7 @@ def seed_folder(
             if say:
                 say(f"drone {d}: {results[-1].flown} flown, {results[-1].skipped} already seeded")
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
+        with process_pool(jobs) as ex:
             futs = [
                 ex.submit(seed_drone, o, d, fl, cfg.profile, cfg.telemetry_hz) for o, d, fl in work
             ]

@@ -35,6 +35,7 @@ from typing import IO, Any
 from companion.cli_common import add_common_options, error_line, log_message, setup_logging
 from companion.paths import runs_dir
 from sitl_mock.scenario import SCENARIOS_DIR
+from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 from tools.demo_links import describe_links, mock_link_args, pty_link, use_serial
 from tools.demo_plan import plan_watch_lines, plan_watch_summary
@@ -768,7 +769,7 @@ def _run(args: argparse.Namespace) -> int:
                 rep["offline_replay"] = offline_replay(run_dir, rep)
             except Exception as exc:  # the report must still be written
                 rep["offline_replay"] = {"same_legs": False, "error": repr(exc)}
-        (run_dir / "report.json").write_text(json.dumps(rep, indent=1, default=str))
+        (run_dir / "report.json").write_text(strict_json.dumps(rep, indent=1, default=str))
         print_report(rep, sys.stdout)
         mon = last_monitor_view(procs[0].lines if procs and procs[0].name == "monitor" else [])
         if mon:

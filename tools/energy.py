@@ -8,7 +8,6 @@ Example::
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from collections.abc import Sequence
@@ -24,6 +23,7 @@ from companion.core.energy import (
     m_s_to_kmh,
     min_energy_speed_m_s,
 )
+from tools import _json as strict_json
 from tools._cli import ToolError, float_list, run_subcommand, tool_parser
 
 log = logging.getLogger("tools.energy")
@@ -76,7 +76,7 @@ def _curve(args: argparse.Namespace) -> int:
     log.info("wrote %s", args.out)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        Path(args.json).write_text(strict_json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         log.info("wrote %s", args.json)
     for key, d in payload_docs.items():
         assert isinstance(d, dict)

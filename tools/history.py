@@ -51,6 +51,7 @@ from companion.cli_common import add_common_options, output, setup_logging
 from sitl_mock.mock_fleet import fmt_w, train_model, wcfl_mock
 from sitl_mock.offline import DEFAULT_FLIGHT_S, DEFAULT_SEED
 from sitl_mock.seed import seed_folder
+from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 
 PROG = "python -m tools.history"
@@ -157,8 +158,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_wcfl(args: argparse.Namespace, say: Callable[[str], None]) -> int:
-    import json
-
     import torch
 
     try:
@@ -194,7 +193,9 @@ def _run_wcfl(args: argparse.Namespace, say: Callable[[str], None]) -> int:
     )  # fmt: skip
     res["wall_s"] = round(time.monotonic() - t0, 1)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
+    (args.out / "results.json").write_text(
+        strict_json.dumps(res, indent=2) + "\n", encoding="utf-8"
+    )
     for key in ["mean_baseline", "ncfl", "w0", *(f"w{fmt_w(w)}" for w in weights)]:
         b = res[key]
         gain = (

@@ -38,6 +38,7 @@ from companion.cli_common import add_common_options, error_line, setup_logging
 from companion.core.skyway import default_network
 from companion.mavlink.modes import COPTER_MODES
 from companion.paths import runs_dir
+from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 from tools.sitl.envelope_figures import EnvelopeFigures, envelope_figures, format_envelope_table
 from tools.sitl.layout import (
@@ -333,7 +334,9 @@ def _runs(args: argparse.Namespace) -> int:
         }
         figs = _envelope_figures(results, run_dir)
         meta["planned_vs_flown"] = [asdict(f) for f in figs]
-        (run_dir / "summary.json").write_text(json.dumps(summary_dict(results, meta), indent=1))
+        (run_dir / "summary.json").write_text(
+            strict_json.dumps(summary_dict(results, meta), indent=1)
+        )
         head = f"n={n}" if args.flights == 1 else f"n={n} flight {k}"
         print(f"\n{head} ({run_dir / 'summary.json'})\n{format_table(results)}", flush=True)
         print(format_envelope_table(figs), flush=True)

@@ -9,12 +9,12 @@ exhaustive baseline's.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 from companion.cli_common import output
 from companion.core.compose import APPROACHES
+from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.bench.composer_scale import run_sizes
 from tools.experiments.composition import (
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.json_out:
         Path(args.json_out).write_text(
-            json.dumps({"requests": args.requests, "approaches": figures}, indent=1) + "\n",
+            strict_json.dumps({"requests": args.requests, "approaches": figures}, indent=1) + "\n",
             encoding="utf-8",
         )
     return 0

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import math
 import sys
 import tempfile
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.cli_common import output
+from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.experiments.composition import ExperimentConfig, percentile, run_experiment
 
@@ -131,5 +131,5 @@ def run_sizes(args: argparse.Namespace) -> int:
             "approaches": figures,
             "loglog_slope": slopes,
         }
-        Path(args.json_out).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        Path(args.json_out).write_text(strict_json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return 0

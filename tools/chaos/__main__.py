@@ -11,13 +11,13 @@ adds one live-socket run per fault class (``sitl-mock`` and ``companion run`` pr
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from companion.cli_common import add_common_options, error_line, progress_enabled, setup_logging
+from companion.procpool import process_pool
+from tools import _json as strict_json
 from tools._cli import run_guarded
 
 PROG = "python -m tools.chaos"
@@ -45,7 +45,7 @@ def _matrix(args: argparse.Namespace) -> int:
         names = ["none", *names]
     show = progress_enabled()
     outcomes: list[Outcome] = []
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with process_pool(args.jobs) as pool:
         futs = [pool.submit(run_named, n, args.seed) for n in names]
         for i, f in enumerate(futs):
             o = f.result()
@@ -62,9 +62,11 @@ def _matrix(args: argparse.Namespace) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "chaos.md").write_text(markdown(outcomes))
-        (args.out / "chaos.json").write_text(json.dumps(as_json(outcomes, args.seed), indent=1))
+        (args.out / "chaos.json").write_text(
+            strict_json.dumps(as_json(outcomes, args.seed), indent=1)
+        )
     if args.json is not None:
-        args.json.write_text(json.dumps(as_json(outcomes, args.seed), indent=1))
+        args.json.write_text(strict_json.dumps(as_json(outcomes, args.seed), indent=1))
     return 0
 
 

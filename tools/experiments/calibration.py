@@ -19,7 +19,6 @@ nested code's ``fit_predict``), so another model family can be swapped in.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +31,7 @@ import numpy.typing as npt
 from companion.features.labels import LABEL_EXACT
 from companion.features.vectors import Flight
 from companion.predict.intervals import DEFAULT_LEVELS, IntervalModel
+from tools import _json as strict_json
 from tools._cli import ToolError
 from tools.experiments.calibration_metrics import HeldOut, coverage_block, reliability_figure
 from tools.experiments.calibration_select import METHODS, MethodChoice, fit_method, select_method
@@ -307,7 +307,7 @@ def ship_intervals(
     }
     d["provenance"] = prov
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
+    path.write_text(strict_json.dumps(d, indent=1) + "\n", encoding="utf-8")
     return prov
 
 
@@ -416,7 +416,7 @@ def run(args: argparse.Namespace) -> int:
         }
         doc[cv] = {"over_seeds": spread, "per_seed": runs}
         _print(cv, runs, spread)
-    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(strict_json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     reliability_figure(
         {cv: doc[cv]["per_seed"][0]["coverage"] for cv in cvs},
         out / "reliability.png",

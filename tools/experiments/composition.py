@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import logging
 import math
 import os
@@ -55,6 +54,7 @@ from companion.core.sim import (
     run_mission,
 )
 from companion.core.skyway import SkywayError, SkywayNetwork, network_or_default
+from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.executors import (
     ExecutorSpec,
@@ -673,7 +673,7 @@ def run(args: argparse.Namespace) -> int:
         summary["noise"] = cfg.noise
         summary["risk_sweep"] = risk_sweep(all_rows, cfg)
         sweep_figure(summary, out / "risk_sweep.png")
-    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(strict_json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     write_csv(all_rows, out / "results.csv")
     extra: dict[str, Any] = {
         "config": {
@@ -690,7 +690,7 @@ def run(args: argparse.Namespace) -> int:
     }
     if "optimal" in cfg.approaches and "exhaustive" in cfg.approaches:
         extra["optimal_vs_exhaustive"] = compare(rows, "optimal", "exhaustive")
-    (out / "run.json").write_text(json.dumps(extra, indent=1) + "\n", encoding="utf-8")
+    (out / "run.json").write_text(strict_json.dumps(extra, indent=1) + "\n", encoding="utf-8")
     write_figures(summary, out)
     _print_table(summary, extra["exec_percentiles"])
     if cfg.risk:

@@ -499,8 +499,8 @@ def run(args: argparse.Namespace) -> int:
         say(f"figure {_plot(out, test or flights, res)}")
     o = res["overall"]
     say(
-        f"wrote {out / 'detection.json'}: precision {o['precision']:.3f} recall "
-        f"{o['recall']:.3f} delay mean {_s(o['delay_mean_s'])} p90 {_s(o['delay_p90_s'])} "
+        f"wrote {out / 'detection.json'}: precision {_r(o['precision'])} recall "
+        f"{_r(o['recall'])} delay mean {_s(o['delay_mean_s'])} p90 {_s(o['delay_p90_s'])} "
         f"(Keipour et al. 2019: 0.882 / 0.882 / 2.02 s)"
     )
     return 0
@@ -526,6 +526,11 @@ def shipped_detector_refit() -> tuple[Callable[[Sequence[Any], int], Any], str]:
         f"{m.label_window_s} s, c {m.allowance}, h {m.threshold}) refitted on the training "
         "flights, no choice"
     )
+
+
+def _r(v: float | None) -> str:
+    """A rate for the log line (``n/a``: undefined, e.g. precision with no alarm)."""
+    return "n/a" if v is None else f"{v:.3f}"
 
 
 def _s(v: float | None) -> str:

@@ -27,7 +27,6 @@ array([False,  True])
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 import warnings
@@ -37,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from tools import _json as strict_json
 from tools._cli import ToolError
 
 HELP = "in-sample upper bounds on the detection goal (every choice made on the scored flights)"
@@ -366,7 +366,7 @@ def run(args: argparse.Namespace) -> int:
     res["range_control"] = range_control(flights, horizon_s=args.horizon_s)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "ceiling.json").write_text(json.dumps(_clean(res), indent=2, allow_nan=False))
+    (out / "ceiling.json").write_text(strict_json.dumps(res, indent=2))
     for line in summary_lines(res):
         say(line)
     if not args.no_plots:
@@ -432,16 +432,6 @@ def plot(res: dict[str, Any], path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-
-
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    return v
 
 
 def _pt(r: dict[str, Any] | None) -> str:

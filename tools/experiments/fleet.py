@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import logging
 import statistics
 import time
@@ -29,6 +28,7 @@ from companion.core.fleet.sim import PAD_POLICIES, FleetConfig, FleetResult, run
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
 from companion.core.sim import FailureModel, FailureScenario, draw_scenario
 from companion.core.skyway import SkywayError, network_or_default
+from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.executors import add_executor_arguments, map_ordered, parse_executor
 
@@ -274,7 +274,7 @@ def run(args: argparse.Namespace) -> int:
             "days": {str(d["seed"]): d["summary"] for d in mine},
             "over_seeds": spread(mine),
         }
-    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(strict_json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     write_orders_csv(days, out / "orders.csv")
     from tools.experiments.fleet_plots import write_fleet_figures
 

@@ -24,7 +24,6 @@ used for training (before they are flown) or for the standardisation statistics.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import time
 from collections.abc import Sequence
@@ -33,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from tools import _json as strict_json
 from tools._cli import ToolError
 from tools.experiments.nested import folds
 
@@ -428,7 +428,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(strict_json.dumps(results, indent=2) + "\n", encoding="utf-8")
     if not args.no_plots:
         _plots(out, results, wkeys)
     log(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import time
@@ -12,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.features.vectors import Flight
+from tools import _json as strict_json
 from tools._cli import ToolError
 from tools.executors import ExecutorSpec, parse_executor
 from tools.experiments.nested import protocol
@@ -174,7 +174,9 @@ def run_nested(
             for scheme in names:
                 part = Path(args.out) / f"partial_{scheme}.json"  # survives a later failure
                 part.parent.mkdir(parents=True, exist_ok=True)
-                part.write_text(json.dumps(by_scheme[scheme], indent=2) + "\n", encoding="utf-8")
+                part.write_text(
+                    strict_json.dumps(by_scheme[scheme], indent=2) + "\n", encoding="utf-8"
+                )
             headline, mode = names[0], "cross-validation"
     except ValueError as exc:
         raise ToolError(str(exc)) from None
@@ -223,7 +225,7 @@ def run_nested(
     }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(strict_json.dumps(results, indent=2) + "\n", encoding="utf-8")
     if not args.no_plots:
         from tools.experiments.nested.plots import plots
 
