@@ -32,10 +32,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from companion import strict_json
 from companion.cli_common import add_common_options, error_line, log_message, setup_logging
 from companion.paths import runs_dir
 from sitl_mock.scenario import SCENARIOS_DIR
-from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 from tools.demo_links import describe_links, mock_link_args, pty_link, use_serial
 from tools.demo_plan import plan_watch_lines, plan_watch_summary

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from companion import strict_json
 from companion.cli_common import add_common_options, output
 from companion.core.energy import (
     energy_per_metre_j_m,
@@ -23,7 +24,6 @@ from companion.core.energy import (
     m_s_to_kmh,
     min_energy_speed_m_s,
 )
-from tools import _json as strict_json
 from tools._cli import ToolError, float_list, run_subcommand, tool_parser
 
 log = logging.getLogger("tools.energy")

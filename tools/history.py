@@ -47,11 +47,11 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from companion import strict_json
 from companion.cli_common import add_common_options, output, setup_logging
 from sitl_mock.mock_fleet import fmt_w, train_model, wcfl_mock
 from sitl_mock.offline import DEFAULT_FLIGHT_S, DEFAULT_SEED
 from sitl_mock.seed import seed_folder
-from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 
 PROG = "python -m tools.history"

@@ -34,11 +34,11 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from companion.cli_common import add_common_options, error_line, setup_logging
 from companion.core.skyway import default_network
 from companion.mavlink.modes import COPTER_MODES
 from companion.paths import runs_dir
-from tools import _json as strict_json
 from tools._cli import ToolError, run_guarded
 from tools.sitl.envelope_figures import EnvelopeFigures, envelope_figures, format_envelope_table
 from tools.sitl.layout import (

@@ -27,6 +27,7 @@ from companion.core.energy_fit import EnergyFit, fit_from_dict
 from companion.core.envelope import Envelope, envelope_from_dict
 from companion.core.forecast import FailureForecast
 from companion.core.model import DeliveryWindow, Request
+from companion.strict_json import finite
 
 TAG_STATUS = 1
 TAG_PLAN = 2
@@ -183,24 +184,14 @@ class Plan:
         return self.legs[-1] if self.legs else None
 
 
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
-
-
 def encode_status(s: Status) -> bytes:
     """Status -> bytes."""
-    return json.dumps(_clean(asdict(s)), separators=(",", ":")).encode()
+    return json.dumps(finite(asdict(s)), separators=(",", ":")).encode()
 
 
 def encode_plan(p: Plan) -> bytes:
     """Plan -> bytes."""
-    return json.dumps(_clean(asdict(p)), separators=(",", ":")).encode()
+    return json.dumps(finite(asdict(p)), separators=(",", ":")).encode()
 
 
 def _pair(v: Any) -> tuple[float, float] | None:

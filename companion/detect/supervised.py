@@ -161,6 +161,18 @@ def _training_rows(
     return np.vstack(xs), np.concatenate(ys)
 
 
+def standardise(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per column median ``center`` and standard deviation ``scale`` (NaN ignored; a column
+    never available: 0 and 1; a constant one: scale 1) and the standardised rows (NaN -> 0)."""
+    with warnings.catch_warnings():  # a feature never available: all NaN (center 0, scale 1)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        center = np.nanmedian(x, axis=0)
+        scale = np.nanstd(x, axis=0)
+    center = np.where(np.isnan(center), 0.0, center)
+    scale = np.where(~(scale > 1e-9), 1.0, scale)
+    return center, scale, np.where(np.isnan(x), 0.0, (x - center) / scale)
+
+
 def fit_model(
     flights: Sequence[Flight],
     feature_set: str,
@@ -175,13 +187,7 @@ def fit_model(
     x, y = _training_rows(flights, names, w_s, positive)
     if y.size == 0 or y.sum() == 0 or y.sum() == y.size:
         return None
-    with warnings.catch_warnings():  # a feature never available: all NaN (center 0, scale 1)
-        warnings.simplefilter("ignore", RuntimeWarning)
-        center = np.nanmedian(x, axis=0)
-        scale = np.nanstd(x, axis=0)
-    center = np.where(np.isnan(center), 0.0, center)
-    scale = np.where(~(scale > 1e-9), 1.0, scale)
-    z = np.where(np.isnan(x), 0.0, (x - center) / scale)
+    center, scale, z = standardise(x)
     pos = y.sum()
     sw = np.where(y > 0, (y.size - pos) / pos, 1.0)
     if kind == "trees":  # rows thinned (speed; features have a 1-s memory, rows are 20 Hz)

@@ -12,9 +12,9 @@ import argparse
 import time
 from pathlib import Path
 
+from companion import strict_json
 from companion.cli_common import output
 from companion.core.compose import APPROACHES
-from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.bench.composer_scale import run_sizes
 from tools.experiments.composition import (

@@ -21,8 +21,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from companion.cli_common import output
-from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.experiments.composition import ExperimentConfig, percentile, run_experiment
 

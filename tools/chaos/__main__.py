@@ -15,9 +15,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from companion import strict_json
 from companion.cli_common import add_common_options, error_line, progress_enabled, setup_logging
 from companion.procpool import process_pool
-from tools import _json as strict_json
 from tools._cli import run_guarded
 
 PROG = "python -m tools.chaos"

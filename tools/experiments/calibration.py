@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from companion import strict_json
 from companion.features.labels import LABEL_EXACT
 from companion.features.vectors import Flight
 from companion.predict.intervals import DEFAULT_LEVELS, IntervalModel
-from tools import _json as strict_json
 from tools._cli import ToolError
 from tools.experiments.calibration_metrics import HeldOut, coverage_block, reliability_figure
 from tools.experiments.calibration_select import METHODS, MethodChoice, fit_method, select_method

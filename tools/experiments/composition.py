@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from companion.core.compose import (
     APPROACHES,
     DEFAULT_LOSS_BOUND_S,
@@ -54,7 +55,6 @@ from companion.core.sim import (
     run_mission,
 )
 from companion.core.skyway import SkywayError, SkywayNetwork, network_or_default
-from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.executors import (
     ExecutorSpec,

@@ -20,7 +20,6 @@ onset, alarm). :func:`detection_results` is the JSON block ``results.json["detec
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import statistics
@@ -29,6 +28,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from tools._cli import ToolError
 from tools.experiments.nested import folds
 
@@ -494,7 +494,7 @@ def run(args: argparse.Namespace) -> int:
         res["raw_flight"] = raw_flight_check(Path(args.raw), flights, family=args.family)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "detection.json").write_text(json.dumps(res, indent=2, allow_nan=False))
+    (out / "detection.json").write_text(strict_json.dumps(res, indent=2))
     if not args.no_plots:
         say(f"figure {_plot(out, test or flights, res)}")
     o = res["overall"]

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from tools import _json as strict_json
+from companion import strict_json
 from tools._cli import ToolError
 
 HELP = "in-sample upper bounds on the detection goal (every choice made on the scored flights)"
@@ -104,16 +104,6 @@ def _rows(flights: Sequence[Any]) -> list[tuple[Any, np.ndarray, np.ndarray]]:
     return out
 
 
-def _standardise(x: np.ndarray) -> np.ndarray:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        center = np.nanmedian(x, axis=0)
-        scale = np.nanstd(x, axis=0)
-    center = np.where(np.isnan(center), 0.0, center)
-    scale = np.where(~(scale > 1e-9), 1.0, scale)
-    return np.where(np.isnan(x), 0.0, (x - center) / scale)
-
-
 def _fit_scorer(kind: str, z: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     from companion.detect.logit import fit_logistic
     from companion.detect.trees import TreeModel, fit_trees
@@ -147,7 +137,9 @@ def instant_ceiling(
     all features (module doc), and the mean delay at the best-recall threshold."""
     rows = _rows(flights)
     x = np.vstack([xx for _, _, xx in rows])
-    z_all = _standardise(x)
+    from companion.detect.supervised import standardise
+
+    z_all = standardise(x)[2]
     ys, keep = [], []
     for f, t, _ in rows:
         if f.onset_s is None:

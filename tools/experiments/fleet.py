@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from companion.core.compose import make_composer
 from companion.core.energy import get_profile
 from companion.core.fleet.arrivals import DAY_S, Order, arrival_times_s, parse_arrivals
@@ -28,7 +29,6 @@ from companion.core.fleet.sim import PAD_POLICIES, FleetConfig, FleetResult, run
 from companion.core.requests import RequestParams, generate_requests, nominal_delivery_s
 from companion.core.sim import FailureModel, FailureScenario, draw_scenario
 from companion.core.skyway import SkywayError, network_or_default
-from tools import _json as strict_json
 from tools._cli import ToolError, request_progress
 from tools.executors import add_executor_arguments, map_ordered, parse_executor
 

@@ -117,12 +117,11 @@ def extra_blocks(
     cv = "day" if getattr(args, "cv", None) == "day" else "fault"
     held = [(list(train_flights), list(test_flights))] if test_flights else None
     frozen = bool(getattr(args, "frozen", False)) and held is not None
-    where = (
-        f"{len(train_flights)} --train -> {len(test_flights)} --test flights"
-        + (" (frozen)" if frozen else "")
-        if held
-        else f"nested {cv} folds over {len(flights)} flights"
-    )
+    if held:
+        frozen_tag = " (frozen)" if frozen else ""
+        where = f"{len(train_flights)} --train -> {len(test_flights)} --test flights{frozen_tag}"
+    else:
+        where = f"nested {cv} folds over {len(flights)} flights"
     blocks: dict[str, Any] = {}
     if "detection" in wanted:
         from tools.experiments.detection import detection_results, shipped_detector_refit
@@ -147,14 +146,11 @@ def extra_blocks(
 
 def shipped_interval_method() -> str:
     """The interval method named in ``companion/data/intervals_default.json``."""
-    import json
-
-    from companion.predict.intervals import DEFAULT_INTERVALS_PATH
+    from companion.predict.intervals import IntervalError, load_intervals
 
     try:
-        doc = json.loads(Path(DEFAULT_INTERVALS_PATH).read_text(encoding="utf-8"))
-        return str(doc["method"]).split(":", 1)[0].strip()
-    except (OSError, ValueError, KeyError) as exc:
+        return load_intervals().method.split(":", 1)[0].strip()
+    except IntervalError as exc:
         raise ToolError(f"cannot read the shipped interval method: {exc}") from None
 
 

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from tools import _json as strict_json
+from companion import strict_json
 from tools._cli import ToolError
 from tools.experiments.nested import folds
 

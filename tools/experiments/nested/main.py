@@ -10,8 +10,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from companion import strict_json
 from companion.features.vectors import Flight
-from tools import _json as strict_json
 from tools._cli import ToolError
 from tools.executors import ExecutorSpec, parse_executor
 from tools.experiments.nested import protocol

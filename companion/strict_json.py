@@ -1,8 +1,8 @@
-"""Strict JSON for the tools' result files: NaN and infinities become ``null``.
+"""Strict JSON: NaN and infinities become ``null`` (result files, the swarm protocol).
 
 Python's :mod:`json` writes ``NaN``/``Infinity`` by default, which strict parsers (browsers,
-``jq``, most languages) reject. Result files go through :func:`finite` and are written with
-``allow_nan=False``.
+``jq``, most languages) reject. The tools' result files and the companions' status and plan
+messages go through :func:`finite`; :func:`dumps` also refuses any left (``allow_nan=False``).
 
 Examples
 --------

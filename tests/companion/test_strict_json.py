@@ -1,4 +1,4 @@
-"""``tools._json``: result files are strict JSON (no NaN / Infinity tokens)."""
+"""``companion.strict_json``: strict JSON (no NaN / Infinity tokens)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from tools import _json as strict_json
+from companion import strict_json
 
 
 def test_non_finite_floats_become_null_everywhere() -> None:
